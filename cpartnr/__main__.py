@@ -1,0 +1,5 @@
+"""``python -m cpartnr``."""
+
+from cpartnr.cli.main import main
+
+main()

@@ -1,0 +1,117 @@
+"""The agent API: an agent is reset with a view of its episode, then asked to act.
+
+Like Gymnasium's ``Env`` seen from the other side: the engine hands an observation and
+awaits an action; nothing else passes between them. ``act`` is async so that an LLM
+agent's call is awaited while many episodes are in flight; a scripted agent returns at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+from cpartnr.agents.actions import Action
+from cpartnr.scene.geometry import Geometry
+from cpartnr.scene.models import Scene
+from cpartnr.scene.worldgraph import WorldGraph
+from cpartnr.tasks.models import Evaluation
+
+ROBOT = "agent_0"
+HUMAN = "agent_1"
+AGENT_IDS = (ROBOT, HUMAN)
+
+
+def partner_of(agent_id: str) -> str:
+    """The other agent's id."""
+    return HUMAN if agent_id == ROBOT else ROBOT
+
+
+@dataclass(frozen=True)
+class EpisodeView:
+    """What an agent may know of its episode before it starts.
+
+    It holds the house (every agent knows rooms and furniture from the start), the
+    instruction and the structured evaluation (read only by the structured-goal scripted
+    baseline), and the agent's own tool names. It never holds the objects' positions.
+    """
+
+    episode_id: str
+    agent_id: str
+    instruction: str
+    evaluation: Evaluation
+    tools: tuple[str, ...]
+    condition: str
+    scene: Scene
+    geometry: Geometry
+    seed: int = 0
+
+    @property
+    def partner_id(self) -> str:
+        """The other agent."""
+        return partner_of(self.agent_id)
+
+    @property
+    def is_robot(self) -> bool:
+        """Whether this agent is the robot (agent_0)."""
+        return self.agent_id == ROBOT
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What an agent gets when its previous action has ended.
+
+    Attributes:
+        agent_id: the agent deciding.
+        step: the sim step of the decision.
+        result: the previous action's result text ("" before the first action).
+        messages: the delivered messages, one ``Message from Agent_0: "text"`` line each.
+        text: the full observation: result, then messages (one per line).
+        world: the agent's own world graph (read only by contract).
+        last_action: the action whose end this is (None at the start).
+        last_success: whether it succeeded (None at the start).
+        woken: whether the agent was Done and a message woke it.
+        position_room: the room the agent stands in (it can see that).
+    """
+
+    agent_id: str
+    step: int
+    result: str
+    messages: tuple[str, ...]
+    text: str
+    world: WorldGraph
+    last_action: Action | None = None
+    last_success: bool | None = None
+    woken: bool = False
+    position_room: str = ""
+
+
+@dataclass
+class AgentUsage:
+    """LLM accounting of one agent over one episode (zeros for non-LLM agents)."""
+
+    calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    cache_hits: int = 0
+    parse_errors: int = 0
+    llm_wall_s: float = 0.0
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """An agent: reset per episode, then one ``act`` per planning cycle."""
+
+    kind: str
+    """How results name it: "scripted", "script", "oracle", "llm:<model>"."""
+
+    def reset(self, view: EpisodeView) -> None:
+        """Forget the previous episode and take this one's view."""
+
+    async def act(self, observation: Observation) -> Action:
+        """Return the next action for this observation (never raises for bad model output)."""
+        ...
+
+    def usage(self) -> AgentUsage:
+        """LLM accounting for the current episode."""
+        ...

@@ -1,0 +1,1 @@
+"""The oracle: episodes compiled to PDDL, solved by Fast Downward, scheduled for two agents."""

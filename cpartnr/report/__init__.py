@@ -1,0 +1,1 @@
+"""Reports: results.jsonl to tables, statistics, figures, markdown and HTML."""

@@ -1,0 +1,1 @@
+"""The SimPy engine: true state, timed skills, perception, the channel and the event log."""

@@ -1,0 +1,55 @@
+"""The options of one simulated episode (semantics.md), validated once per run.
+
+The original's behaviour is the default; every option beyond it is off by default.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Condition = Literal["no_message", "opaque", "binary", "causal", "traceable"]
+CONDITIONS: tuple[Condition, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
+FEEDBACK_MODES: tuple[Condition, ...] = ("opaque", "binary", "causal", "traceable")
+
+STEP_LIMIT = 20_000
+MAX_PLANNING_CYCLES = 50
+DEFAULT_RANGE = 7.0
+DEFAULT_VIEW_RADIUS = 4.0
+
+
+class SimConfig(BaseModel):
+    """Everything that changes what happens in an episode, apart from the agents."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    condition: Condition = "opaque"
+    range: float = Field(default=DEFAULT_RANGE, ge=0.0)
+    """Delivery range in metres; ``inf`` for any distance, 0 for same room only."""
+    range_metric: Literal["euclidean", "geodesic"] = "euclidean"
+    wake_up: bool = True
+    view_radius: float = Field(default=DEFAULT_VIEW_RADIUS, gt=0.0)
+    seed: int = 0
+    robot_sees_human: bool = True
+    place_checks_open: bool = True
+    interrupt_on_message: bool = False
+    loss_probability: float = Field(default=0.0, ge=0.0, le=1.0)
+    latency: int = Field(default=0, ge=0)
+    """Steps between a send and its delivery (the rule is checked at the send instant)."""
+    max_chars: int | None = Field(default=None, ge=1)
+    feedback_preset: Literal["paper", "original"] = "paper"
+    step_limit: int = Field(default=STEP_LIMIT, ge=1)
+    max_planning_cycles: int = Field(default=MAX_PLANNING_CYCLES, ge=1)
+    list_states: bool = False
+
+    @property
+    def has_channel(self) -> bool:
+        """Whether SendMessageTool exists in this condition."""
+        return self.condition != "no_message"
+
+    @property
+    def range_text(self) -> str:
+        """The range as the feedback texts print it (``7.0m``; ``inf`` never prints ``inf m``)."""
+        return "any distance" if math.isinf(self.range) else f"{self.range:.1f}m"

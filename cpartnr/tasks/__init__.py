@@ -1,0 +1,1 @@
+"""Tasks: the episode model, PARTNR evaluation, the generator and dataset tools."""

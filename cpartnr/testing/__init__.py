@@ -1,0 +1,1 @@
+"""Conformance checks for new agent kinds and tasks (like Gymnasium's ``check_env``)."""
