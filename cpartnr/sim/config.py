@@ -43,6 +43,8 @@ class SimConfig(BaseModel):
     step_limit: int = Field(default=STEP_LIMIT, ge=1)
     max_planning_cycles: int = Field(default=MAX_PLANNING_CYCLES, ge=1)
     list_states: bool = False
+    full_observability: bool = False
+    """Every world graph starts with every object (the oracle's view); off in experiments."""
 
     @property
     def has_channel(self) -> bool:
