@@ -1,0 +1,263 @@
+"""PARTNR's propositions checked on a :class:`WorldState` (semantics.md, "Evaluation").
+
+Two implementations of one meaning, on purpose:
+
+- the *reference* (:func:`satisfying_count`, :func:`satisfying_values`, :func:`holds`)
+  reads the pydantic proposition directly and is written to be obviously right;
+- the *compiled* form (:class:`CompiledProposition`, built once per episode by
+  :func:`compile_proposition`) holds plain tuples and sets, so the engine's inner loop
+  touches no pydantic object. The property tests check that both agree.
+
+A proposition's *count* is how many of its (distinct) handles satisfy it at once, capped
+at its ``number``: unit ``i`` of the proposition is satisfied when the count is at least ``i``.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+from cpartnr.tasks.models import (
+    STATE_FUNCTIONS,
+    InRoom,
+    Inside,
+    NextTo,
+    OnFloor,
+    OnTop,
+    StateProp,
+)
+from cpartnr.tasks.state import WorldState
+
+AnyProposition = OnTop | Inside | InRoom | OnFloor | NextTo | StateProp
+
+HANDLE_ARGS = {
+    "is_on_top": ("object_handles", "receptacle_handles"),
+    "is_inside": ("object_handles", "receptacle_handles"),
+    "is_in_room": ("object_handles", "room_ids"),
+    "is_on_floor": ("object_handles", ""),
+    "is_next_to": ("entity_handles_a", "entity_handles_b"),
+}
+"""Per function: the argument naming the handles that are counted, and the one naming
+their targets ("" when the target is not an argument). State functions count
+``object_handles`` and have no target."""
+
+
+def handle_arg_names(function: str) -> tuple[str, str]:
+    """The (counted handles, targets) argument names of a proposition function."""
+    return HANDLE_ARGS.get(function, ("object_handles", ""))
+
+
+# --- the reference ------------------------------------------------------------------
+
+
+def _matches(prop: AnyProposition, state: WorldState) -> dict[str, set[str]]:
+    """Each counted handle -> the targets it satisfies the proposition with (if any)."""
+    out: dict[str, set[str]] = {}
+    if isinstance(prop, NextTo):
+        for a in prop.args.entity_handles_a:
+            out[a] = {b for b in prop.args.entity_handles_b if state.are_next_to(a, b)}
+        return out
+    for obj in prop.args.object_handles:
+        out[obj] = _object_targets(prop, obj, state)
+    return out
+
+
+def _object_targets(prop: AnyProposition, obj: str, state: WorldState) -> set[str]:
+    furniture = state.furniture.get(obj)
+    if isinstance(prop, StateProp):
+        key, wanted = STATE_FUNCTIONS[prop.function]
+        # An object that does not afford the state never satisfies it.
+        value = state.states.get(obj, {}).get(key)
+        return {obj} if value is not None and value == wanted else set()
+    if furniture is None:  # held: on nothing, in no room
+        return set()
+    if isinstance(prop, OnTop | Inside):
+        relation = "on" if isinstance(prop, OnTop) else "within"
+        ok = state.relation.get(obj) == relation and furniture in prop.args.receptacle_handles
+        return {furniture} if ok else set()
+    if isinstance(prop, InRoom):
+        room = state.furniture_room.get(furniture)
+        return {room} if room is not None and room in prop.args.room_ids else set()
+    return {furniture} if furniture in state.floors else set()
+
+
+def _is_same(prop: AnyProposition) -> bool:
+    if isinstance(prop, OnTop | Inside):
+        return prop.args.is_same_receptacle
+    if isinstance(prop, InRoom):
+        return prop.args.is_same_room
+    if isinstance(prop, NextTo):
+        return prop.args.is_same_b
+    return False
+
+
+def _best_targets(prop: AnyProposition, matches: dict[str, set[str]]) -> tuple[int, set[str]]:
+    """The uncapped count, and the targets that reach it when one target is required."""
+    if not _is_same(prop):
+        return sum(1 for targets in matches.values() if targets), set()
+    per_target: dict[str, int] = {}
+    for targets in matches.values():
+        for t in targets:
+            per_target[t] = per_target.get(t, 0) + 1
+    best = max(per_target.values(), default=0)
+    return best, {t for t, n in per_target.items() if n >= prop.args.number}
+
+
+def satisfying_count(prop: AnyProposition, state: WorldState) -> int:
+    """How many handles satisfy the proposition at once, capped at its ``number``."""
+    count, _ = _best_targets(prop, _matches(prop, state))
+    return min(count, prop.args.number)
+
+
+def holds(prop: AnyProposition, state: WorldState) -> bool:
+    """Whether the proposition holds in the state (all its units), ignoring dependencies."""
+    return satisfying_count(prop, state) >= prop.args.number
+
+
+def satisfying_values(prop: AnyProposition, state: WorldState, arg: str) -> set[str]:
+    """The values of argument ``arg`` with which the proposition holds now (empty if not).
+
+    For the counted handles: those that satisfy it; for the targets: those some satisfying
+    handle stands on/in/next to (with ``is_same_*``: only targets with enough handles).
+    A scalar argument gives its own value as text; an unknown argument gives nothing.
+    """
+    if not holds(prop, state):
+        return set()
+    matches = _matches(prop, state)
+    _, same_targets = _best_targets(prop, matches)
+    if _is_same(prop):
+        matches = {h: ts & same_targets for h, ts in matches.items()}
+    counted, target = handle_arg_names(prop.function)
+    if arg == counted:
+        return {h for h, ts in matches.items() if ts}
+    if arg == target:
+        return set().union(*matches.values())
+    value = getattr(prop.args, arg, None)
+    return set() if value is None or isinstance(value, list) else {str(value)}
+
+
+# --- the compiled form --------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class CompiledProposition:
+    """One proposition as plain data, for fast repeated checks.
+
+    Attributes:
+        kind: "on", "within", "room", "floor", "next_to" or "state".
+        handles: the counted handles, deduplicated, in the order given.
+        targets: receptacles, rooms or b-entities (empty for floor and state kinds).
+        number: the units it counts for.
+        same: whether all handles must share one target.
+        state_key: the state read by a state kind ("" otherwise).
+        state_value: the value a state kind asks for.
+        reads: the objects whose change can change its truth.
+        scalars: the scalar arguments as text, for SameArg/DifferentArg on them.
+        arg_roles: argument name -> "handles" or "targets".
+    """
+
+    kind: str
+    handles: tuple[str, ...]
+    targets: tuple[str, ...]
+    number: int
+    same: bool
+    state_key: str
+    state_value: bool
+    reads: frozenset[str]
+    scalars: dict[str, str]
+    arg_roles: dict[str, str]
+
+    def pairs(self, state: WorldState) -> list[tuple[str, str]]:
+        """Every (handle, target) with which a handle satisfies the proposition now."""
+        kind = self.kind
+        if kind == "next_to":
+            return [(a, b) for a in self.handles for b in self.targets if state.are_next_to(a, b)]
+        out: list[tuple[str, str]] = []
+        furniture, relation = state.furniture, state.relation
+        for obj in self.handles:
+            f = furniture.get(obj)
+            if kind == "state":
+                value = state.states.get(obj, {}).get(self.state_key)
+                if value is not None and value == self.state_value:
+                    out.append((obj, obj))
+            elif f is None:
+                continue
+            elif kind == "room":
+                room = state.furniture_room.get(f)
+                if room is not None and room in self.targets:
+                    out.append((obj, room))
+            elif kind == "floor":
+                if f in state.floors:
+                    out.append((obj, f))
+            elif relation.get(obj) == kind and f in self.targets:
+                out.append((obj, f))
+        return out
+
+    def count(self, state: WorldState) -> int:
+        """How many handles satisfy it at once, capped at ``number``."""
+        pairs = self.pairs(state)
+        if not pairs:
+            return 0
+        if self.same:
+            best = max(Counter(t for _, t in pairs).values())
+        else:
+            best = len({h for h, _ in pairs})
+        return min(best, self.number)
+
+    def values(self, state: WorldState, arg: str) -> frozenset[str]:
+        """The values of ``arg`` with which it holds now (see :func:`satisfying_values`)."""
+        pairs = self.pairs(state)
+        if self.same:
+            per_target = Counter(t for _, t in pairs)
+            pairs = [(h, t) for h, t in pairs if per_target[t] >= self.number]
+        if len({h for h, _ in pairs}) < self.number:
+            return frozenset()
+        role = self.arg_roles.get(arg)
+        if role == "handles":
+            return frozenset(h for h, _ in pairs)
+        if role == "targets":
+            return frozenset(t for _, t in pairs)
+        scalar = self.scalars.get(arg)
+        return frozenset() if scalar is None else frozenset((scalar,))
+
+
+def _kind(prop: AnyProposition) -> str:
+    if isinstance(prop, OnTop):
+        return "on"
+    if isinstance(prop, Inside):
+        return "within"
+    if isinstance(prop, InRoom):
+        return "room"
+    if isinstance(prop, OnFloor):
+        return "floor"
+    if isinstance(prop, NextTo):
+        return "next_to"
+    return "state"
+
+
+def compile_proposition(prop: AnyProposition) -> CompiledProposition:
+    """The fast plain-data form of a proposition (built once per episode)."""
+    counted, target = handle_arg_names(prop.function)
+    args = prop.args.model_dump()
+    handles = tuple(dict.fromkeys(args[counted]))
+    targets = tuple(dict.fromkeys(args[target])) if target else ()
+    kind = _kind(prop)
+    key, value = STATE_FUNCTIONS.get(prop.function, ("", False))
+    # Rooms are not objects; b-entities of next_to are (moving one can break the pair).
+    reads = frozenset(handles + targets) if kind == "next_to" else frozenset(handles)
+    roles = {counted: "handles"}
+    if target:
+        roles[target] = "targets"
+    scalars = {k: str(v) for k, v in args.items() if not isinstance(v, list)}
+    return CompiledProposition(
+        kind=kind,
+        handles=handles,
+        targets=targets,
+        number=prop.args.number,
+        same=_is_same(prop),
+        state_key=key,
+        state_value=value,
+        reads=reads,
+        scalars=scalars,
+        arg_roles=roles,
+    )
