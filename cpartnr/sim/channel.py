@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import string
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -38,6 +39,7 @@ Preset = Literal["paper", "original"]
 MODES: tuple[FeedbackMode, ...] = get_args(FeedbackMode)
 REASONS: tuple[Reason, ...] = get_args(Reason)
 PLACEHOLDERS = frozenset({"range", "room", "distance", "agent"})
+TOP_LEVEL_KEYS = ("range", "range_infinite", "distance_format")
 
 EMPTY_TEXT = "Message send failed: empty message field"
 """The failure of an empty message in the paper preset (every mode)."""
@@ -172,12 +174,22 @@ def _require_str(table: dict[str, object], key: str, path: Path, field: str) -> 
     return value
 
 
+def _reject_unknown(
+    table: dict[str, object], known: Iterable[str], path: Path, prefix: str
+) -> None:
+    for key in table:
+        if key not in known:
+            raise InputFileError(path, f"{prefix}{key}", "unknown field")
+
+
 def _parse_texts(data: dict[str, object], path: Path) -> FeedbackTexts:
+    _reject_unknown(data, (*MODES, *TOP_LEVEL_KEYS), path, "")
     templates: dict[tuple[FeedbackMode, Reason], str] = {}
     for mode in MODES:
         table = data.get(mode)
         if not isinstance(table, dict):
             raise InputFileError(path, mode, "field required (a table)")
+        _reject_unknown(table, REASONS, path, f"{mode}.")
         for reason in REASONS:
             template = _require_str(table, reason, path, f"{mode}.{reason}")
             unknown = _fields(template) - PLACEHOLDERS

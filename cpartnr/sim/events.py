@@ -176,7 +176,7 @@ def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
 def _build(item: _EventBase | _Pending) -> Event:
     if isinstance(item, tuple):
         cls, values = item
-        item = cls(**dict(zip(_field_names(cls), values, strict=True)))
+        item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
     return cast(Event, item)
 
 
@@ -276,7 +276,11 @@ class EventLog:
         self._record(EpisodeEnded, step, success, percent_complete, sim_steps, truncated)
 
     def __iter__(self) -> Iterator[Event]:
-        return (_build(item) for item in self._items)
+        items = self._items
+        for i, item in enumerate(items):
+            event = _build(item)
+            items[i] = event  # built once: later reads reuse the model
+            yield event
 
     def __len__(self) -> int:
         return len(self._items)
@@ -290,11 +294,15 @@ class EventLog:
 
     def to_jsonl(self) -> str:
         """One compact JSON object a line, keys in field order (kind first); byte-deterministic."""
-        return "".join(event.model_dump_json() + "\n" for event in self)
+        return self._jsonl_bytes().decode("utf-8")
+
+    def _jsonl_bytes(self) -> bytes:
+        # The serializer straight to bytes: what model_dump_json does, without its str round trip.
+        return b"".join(event.__pydantic_serializer__.to_json(event) + b"\n" for event in self)
 
     def write_jsonl(self, path: Path | str) -> None:
-        """Write :meth:`to_jsonl` to a file (UTF-8)."""
-        Path(path).write_text(self.to_jsonl(), encoding="utf-8")
+        """Write :meth:`to_jsonl` to a file (UTF-8, the same bytes on every platform)."""
+        Path(path).write_bytes(self._jsonl_bytes())
 
     @classmethod
     def read_jsonl(cls, path: Path | str) -> EventLog:
@@ -305,7 +313,9 @@ class EventLog:
         """
         p = Path(path)
         try:
-            lines = p.read_text(encoding="utf-8").splitlines()
+            # Only "\n" ends a line: str.splitlines() would also cut at U+2028 or U+0085,
+            # which JSON leaves unescaped inside strings.
+            lines = p.read_text(encoding="utf-8").split("\n")
         except FileNotFoundError:
             raise InputFileError(p, "", "no such file") from None
         except (OSError, UnicodeDecodeError) as exc:

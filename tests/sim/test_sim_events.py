@@ -1,0 +1,234 @@
+"""The typed event log: kinds, JSONL round trips, determinism, one-line errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from pydantic import ValidationError
+
+from cpartnr.errors import InputFileError
+from cpartnr.sim.events import (
+    ActionEnded,
+    ActionStarted,
+    AgentDone,
+    AgentWoken,
+    EpisodeEnded,
+    EventLog,
+    LLMCall,
+    MessageDelivered,
+    MessageLost,
+    MessageSent,
+    ObservationEvent,
+    PropositionSatisfied,
+    event_adapter,
+)
+
+PROMPT = [{"role": "system", "content": "You are…"}, {"role": "user", "content": 'Say "hi"'}]
+
+
+def recorded_log() -> EventLog:
+    """One event of every kind, through the typed recorders."""
+    log = EventLog()
+    log.action_started(0, "agent_0", "Navigate[kitchen_1]", 88)
+    log.observation(0, "agent_1", 'Successful execution!\nMessage from Agent_0: "ünïcode"')
+    log.llm_call(0, "agent_0", PROMPT, "Thought: go\nNavigate[kitchen_1]", 120, 9, 0.25, False)
+    log.llm_call(1, "agent_1", "plain prompt", "Wait[]", 3, 2, 0.0, True)
+    log.message_sent(1, "agent_0", "hi", "Message delivered.", ["agent_1"], "delivered")
+    log.message_delivered(1, "agent_1", "agent_0", "hi")
+    log.message_sent(2, "agent_1", "far", "Message failed.", [], "out_of_range")
+    log.message_lost(2, "agent_1", "agent_0", "out_of_range")
+    log.action_ended(88, "agent_0", "Navigate[kitchen_1]", "Successful execution!", True)
+    log.proposition_satisfied(90, 0, "agent_1")
+    log.proposition_satisfied(91, 1, None)
+    log.agent_done(92, "agent_1", "done")
+    log.agent_woken(93, "agent_1")
+    log.episode_ended(94, False, 0.5, 94, False)
+    return log
+
+
+def built_log() -> EventLog:
+    """The same events as :func:`recorded_log`, as ready models through ``append``."""
+    log = EventLog()
+    for event in (
+        ActionStarted(step=0, agent="agent_0", action="Navigate[kitchen_1]", duration=88),
+        ObservationEvent(
+            step=0, agent="agent_1", text='Successful execution!\nMessage from Agent_0: "ünïcode"'
+        ),
+        LLMCall(
+            step=0,
+            agent="agent_0",
+            prompt=PROMPT,
+            output="Thought: go\nNavigate[kitchen_1]",
+            prompt_tokens=120,
+            completion_tokens=9,
+            latency_s=0.25,
+            cached=False,
+        ),
+        LLMCall(
+            step=1,
+            agent="agent_1",
+            prompt="plain prompt",
+            output="Wait[]",
+            prompt_tokens=3,
+            completion_tokens=2,
+            latency_s=0.0,
+            cached=True,
+        ),
+        MessageSent(
+            step=1,
+            sender="agent_0",
+            text="hi",
+            feedback="Message delivered.",
+            delivered_to=["agent_1"],
+            reason="delivered",
+        ),
+        MessageDelivered(step=1, recipient="agent_1", sender="agent_0", text="hi"),
+        MessageSent(
+            step=2,
+            sender="agent_1",
+            text="far",
+            feedback="Message failed.",
+            delivered_to=[],
+            reason="out_of_range",
+        ),
+        MessageLost(step=2, sender="agent_1", recipient="agent_0", reason="out_of_range"),
+        ActionEnded(
+            step=88,
+            agent="agent_0",
+            action="Navigate[kitchen_1]",
+            result="Successful execution!",
+            success=True,
+        ),
+        PropositionSatisfied(step=90, index=0, actor="agent_1"),
+        PropositionSatisfied(step=91, index=1, actor=None),
+        AgentDone(step=92, agent="agent_1", reason="done"),
+        AgentWoken(step=93, agent="agent_1"),
+        EpisodeEnded(step=94, success=False, percent_complete=0.5, sim_steps=94, truncated=False),
+    ):
+        log.append(event)
+    return log
+
+
+def test_every_kind_is_covered() -> None:
+    kinds = {event.kind for event in recorded_log()}
+    assert len(kinds) == 11
+
+
+def test_recorders_and_models_give_the_same_log() -> None:
+    assert recorded_log() == built_log()
+    assert recorded_log().to_jsonl() == built_log().to_jsonl()
+    assert len(recorded_log()) == 14
+
+
+def test_round_trip_through_a_file(tmp_path: Path) -> None:
+    path = tmp_path / "ep.jsonl"
+    log = recorded_log()
+    log.write_jsonl(path)
+    back = EventLog.read_jsonl(path)
+    assert back == log
+    assert list(back) == list(built_log())
+    assert path.read_bytes() == log.to_jsonl().encode("utf-8")
+
+
+def test_jsonl_is_compact_with_kind_then_step_first() -> None:
+    lines = recorded_log().to_jsonl().splitlines()
+    assert len(lines) == 14
+    for line in lines:
+        assert line.startswith('{"kind":"')
+        assert ', "' not in line and '": ' not in line
+        assert list(json.loads(line))[:2] == ["kind", "step"]
+    assert lines[0] == (
+        '{"kind":"action_started","step":0,"agent":"agent_0",'
+        '"action":"Navigate[kitchen_1]","duration":88}'
+    )
+
+
+def test_to_jsonl_is_deterministic_and_iteration_is_repeatable() -> None:
+    log = recorded_log()
+    first = log.to_jsonl()
+    assert first == log.to_jsonl() == recorded_log().to_jsonl()
+    assert list(log) == list(log)
+
+
+def test_empty_log() -> None:
+    log = EventLog()
+    assert len(log) == 0
+    assert log.to_jsonl() == ""
+
+
+def test_recorded_values_are_validated_when_read() -> None:
+    log = EventLog()
+    log.agent_done(1, "agent_0", "exhausted")  # type: ignore[arg-type]
+    with pytest.raises(ValidationError):
+        log.to_jsonl()
+
+
+def test_models_are_strict() -> None:
+    with pytest.raises(ValidationError):
+        AgentWoken(step=1, agent="agent_0", mood="happy")  # type: ignore[call-arg]
+    with pytest.raises(ValidationError):
+        event_adapter().validate_python({"kind": "agent_woken", "agent": "agent_0"})
+
+
+def _read_error(tmp_path: Path, lines: list[str]) -> str:
+    path = tmp_path / "bad.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with pytest.raises(InputFileError) as info:
+        EventLog.read_jsonl(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(str(path))
+    return message
+
+
+def test_unknown_kind_is_a_one_line_error(tmp_path: Path) -> None:
+    good = '{"kind":"agent_woken","step":3,"agent":"agent_1"}'
+    message = _read_error(tmp_path, [good, '{"kind":"teleported","step":4,"agent":"agent_1"}'])
+    assert ": line 2: " in message
+    assert "teleported" in message
+
+
+def test_missing_field_bad_json_and_missing_file_are_one_line_errors(tmp_path: Path) -> None:
+    missing = _read_error(tmp_path, ['{"kind":"agent_woken","agent":"agent_1"}'])
+    assert "line 1.agent_woken.step: field required" in missing
+    assert "line 1" in _read_error(tmp_path, ["{not json"])
+    with pytest.raises(InputFileError, match="no such file"):
+        EventLog.read_jsonl(tmp_path / "absent.jsonl")
+
+
+def test_blank_lines_are_skipped(tmp_path: Path) -> None:
+    path = tmp_path / "ep.jsonl"
+    path.write_text("\n" + recorded_log().to_jsonl() + "\n\n", encoding="utf-8")
+    assert EventLog.read_jsonl(path) == recorded_log()
+
+
+texts = st.text(alphabet=st.characters(blacklist_categories=["Cs"]))
+
+
+@given(
+    step=st.integers(min_value=0, max_value=10**9),
+    text=texts,
+    feedback=texts,
+    latency=st.floats(min_value=0.0, max_value=1e6, allow_nan=False),
+)
+def test_any_text_survives_the_round_trip(
+    step: int, text: str, feedback: str, latency: float
+) -> None:
+    log = EventLog()
+    log.message_sent(step, "agent_0", text, feedback, ["agent_1"], "delivered")
+    log.llm_call(step, "agent_1", [{"role": "user", "content": text}], text, 1, 2, latency, False)
+    log.observation(step, "agent_1", text)
+    adapter = event_adapter()
+    back = [adapter.validate_json(line) for line in log.to_jsonl().split("\n")[:-1]]
+    assert back == list(log)
+
+
+def test_line_separators_inside_texts_survive_a_file(tmp_path: Path) -> None:
+    log = EventLog()
+    log.observation(1, "agent_0", "a\u2028b\x85c\rd\x1ce")
+    log.write_jsonl(tmp_path / "ep.jsonl")
+    assert EventLog.read_jsonl(tmp_path / "ep.jsonl") == log
