@@ -154,6 +154,13 @@ def test_done_partner_without_wake_up_loses_the_message_even_in_the_same_room() 
     assert (d.delivered, d.reason, d.woken) == (False, "partner_done", False)
 
 
+def test_done_without_wake_up_is_the_reason_even_out_of_range() -> None:
+    # the original's traceable text reports "Done" for such a partner, not its distance
+    d = send(recipient_done=True, wake_up=False, distance_m=30.0)
+    assert d.reason == "partner_done"
+    assert send("  ", recipient_done=True, wake_up=False).reason == "empty"
+
+
 def test_done_partner_with_wake_up_is_delivered_and_woken() -> None:
     d = send(recipient_done=True, wake_up=True)
     assert (d.delivered, d.reason, d.woken) == (True, "delivered", True)
