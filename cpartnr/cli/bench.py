@@ -1,9 +1,56 @@
-"""`cpartnr bench` (placeholder until its issue lands)."""
+"""``cpartnr bench [NAME...] [--quick] [--json PATH]``: the benchmarks of targets.md."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import typer
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app."""
+    """Add ``bench`` to the app."""
+
+    @app.command()
+    def bench(
+        names: list[str] = typer.Argument(
+            None, help="sweep, decision, llm-pipeline, oracle, memory, startup (default: all)"
+        ),
+        quick: bool = typer.Option(
+            False, "--quick", help="small sizes: proves each runs (< 1 min)"
+        ),
+        json_path: Path = typer.Option(Path("bench.json"), "--json", help="where to write figures"),
+    ) -> None:
+        """Run the performance benchmarks; print each figure and its ratio to the target."""
+        from rich.console import Console
+        from rich.table import Table
+
+        from cpartnr.bench.core import Figure
+        from cpartnr.bench.suite import resolve, run_benchmarks, write
+
+        console = Console()
+        selected = resolve(list(names or []))
+
+        def show(name: str, figures: list[Figure]) -> None:
+            table = Table(title=f"bench {name}", title_justify="left")
+            for col in ("figure", "median", "min", "max", "unit", "target", "ratio"):
+                table.add_column(
+                    col, justify="right" if col not in ("figure", "target") else "left"
+                )
+            for f in figures:
+                ratio = "" if f.ratio is None else f"{f.ratio:.2f}"
+                if f.target is not None:
+                    ratio += " ok" if f.target.met(f.median) else " MISSED"
+                table.add_row(
+                    f.name,
+                    f"{f.median:.4g}",
+                    f"{f.min:.4g}",
+                    f"{f.max:.4g}",
+                    f.unit,
+                    f.target.text if f.target else "",
+                    ratio,
+                )
+            console.print(table)
+
+        doc = run_benchmarks(selected, quick, on_figures=show)
+        write(doc, json_path)
+        console.print(f"figures written to {json_path}")

@@ -1,0 +1,1 @@
+"""``cpartnr bench``: the performance benchmarks of targets.md."""
