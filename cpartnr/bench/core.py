@@ -27,7 +27,7 @@ class Target:
     text: str
 
     def ratio(self, value: float) -> float:
-        """value / limit; meets the target when <= 1 for "max" and >= 1 for "min"."""
+        """The value over the limit: a "max" target is met at <= 1, a "min" target at >= 1."""
         return value / self.limit if self.limit else float("inf")
 
     def met(self, value: float) -> bool:
