@@ -1,0 +1,294 @@
+"""An async client for any OpenAI-compatible server (vLLM, llama.cpp, Ollama, OpenAI).
+
+One :class:`LLMClient` serves every LLM agent of a run: it bounds the requests in
+flight, shares them round-robin over the base URLs, retries transient faults with
+exponential backoff and jitter (:mod:`cpartnr.llm.retry`), answers from the response
+cache when it can (:mod:`cpartnr.llm.cache`), and raises
+:class:`~cpartnr.errors.LLMError` when the retry limit is spent. The API key is read
+from the environment into a request header and goes nowhere else.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any
+
+import httpx
+
+from cpartnr.agents.actions import STOP_TOKEN
+from cpartnr.errors import LLMError
+from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
+from cpartnr.llm.options import LLMOptions
+from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
+
+ChatMessage = dict[str, str]
+
+
+@dataclass(frozen=True)
+class LLMRequest:
+    """One completion to ask for: chat ``messages`` or a raw ``prompt``.
+
+    Attributes:
+        messages: the chat, ``{"role": ..., "content": ...}`` each (chat endpoint).
+        prompt: the raw prompt (completions endpoint).
+        response_format: sent as is (constrained decoding), or None.
+        stop: stop strings (none in constrained mode: they could cut the JSON).
+        sample_index: which sample of this prompt (part of the cache key and the seed).
+    """
+
+    messages: tuple[ChatMessage, ...] = ()
+    prompt: str | None = None
+    response_format: dict[str, Any] | None = None
+    stop: tuple[str, ...] = (STOP_TOKEN,)
+    sample_index: int = 0
+
+
+@dataclass(frozen=True)
+class LLMResponse:
+    """One answer.
+
+    Attributes:
+        text: the completion text.
+        prompt_tokens: as the server counted them.
+        completion_tokens: as the server counted them.
+        latency_s: the generation's wall time (on a cache hit: the stored one, so a
+            replay logs what the live run logged).
+        wall_s: this call's own wall time (near 0 on a hit).
+        cached: whether the cache answered.
+        attempts: HTTP attempts made (0 on a hit).
+        finish_reason: ``stop``, ``length``, ...
+    """
+
+    text: str
+    prompt_tokens: int
+    completion_tokens: int
+    latency_s: float
+    wall_s: float
+    cached: bool
+    attempts: int
+    finish_reason: str = ""
+
+
+@dataclass
+class ClientTotals:
+    """What a client did over its life."""
+
+    requests: int = 0
+    attempts: int = 0
+    cache_hits: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    faults: dict[str, int] = field(default_factory=dict)
+
+
+class _BadBody(Exception):
+    """A 200 whose body is not a completion (not JSON, or no choices)."""
+
+
+class LLMClient:
+    """The shared, concurrency-bounded, retrying, caching client of a run.
+
+    Args:
+        options: the run's LLM options.
+        transport: an httpx transport (tests pass ``httpx.MockTransport``).
+        cache: a response cache; by default one at ``options.cache_path`` if set.
+        sleep: how to wait between attempts (tests pass a recorder).
+    """
+
+    def __init__(
+        self,
+        options: LLMOptions,
+        *,
+        transport: httpx.AsyncBaseTransport | None = None,
+        cache: ResponseCache | None = None,
+        sleep: Callable[[float], Awaitable[None]] | None = None,
+    ) -> None:
+        self.options = options
+        if cache is None and options.cache_path is not None:
+            cache = ResponseCache(options.cache_path)
+        self.cache = cache
+        self.totals = ClientTotals()
+        self._http = httpx.AsyncClient(
+            transport=transport, timeout=httpx.Timeout(options.timeout_s), headers=_headers(options)
+        )
+        self._limit = asyncio.Semaphore(options.max_in_flight)
+        self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
+        self._sleep = sleep or asyncio.sleep
+        self._turn = 0
+
+    async def __aenter__(self) -> LLMClient:
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.aclose()
+
+    async def aclose(self) -> None:
+        """Close the connections and the cache file."""
+        await self._http.aclose()
+        if self.cache is not None:
+            self.cache.close()
+
+    def body(self, request: LLMRequest) -> dict[str, Any]:
+        """The JSON body of a request (what is sent, less the API key header)."""
+        opts = self.options
+        body: dict[str, Any] = {"model": opts.model}
+        if opts.endpoint == "chat":
+            body["messages"] = [dict(m) for m in request.messages]
+        else:
+            body["prompt"] = request.prompt or ""
+        body.update(self.sampling(request))
+        return body
+
+    def sampling(self, request: LLMRequest) -> dict[str, Any]:
+        """The sampling parameters of a request (part of its cache key)."""
+        params: dict[str, Any] = {
+            "temperature": self.options.temperature,
+            "max_tokens": self.options.max_tokens,
+            "seed": self.options.seed + request.sample_index,
+        }
+        if request.stop:
+            params["stop"] = list(request.stop)
+        if request.response_format is not None:
+            params["response_format"] = request.response_format
+        return params
+
+    def key(self, request: LLMRequest) -> str:
+        """The cache key: model, messages or prompt, sampling parameters, sample index."""
+        chat = self.options.endpoint == "chat"
+        return cache_key(
+            self.options.model,
+            messages=[dict(m) for m in request.messages] if chat else None,
+            prompt=None if chat else (request.prompt or ""),
+            sampling=self.sampling(request),
+            sample_index=request.sample_index,
+        )
+
+    async def complete(self, request: LLMRequest) -> LLMResponse:
+        """Answer one request, from the cache or the servers.
+
+        Raises:
+            LLMError: the retry limit was spent, or a server refused the request (4xx).
+        """
+        started = time.perf_counter()
+        self.totals.requests += 1
+        key = self.key(request) if self.cache is not None else ""
+        hit = self.cache.get(key) if self.cache is not None else None
+        if hit is not None:
+            self.totals.cache_hits += 1
+            return _response(hit, time.perf_counter() - started, cached=True, attempts=0)
+        answer, attempts = await self._post(self.body(request))
+        if self.cache is not None:
+            answer = self.cache.put(key, self.options.model, answer)
+        self.totals.prompt_tokens += answer.prompt_tokens
+        self.totals.completion_tokens += answer.completion_tokens
+        return _response(answer, time.perf_counter() - started, cached=False, attempts=attempts)
+
+    async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
+        fault = ""
+        tries = self.options.max_retries + 1
+        for attempt in range(tries):
+            url = self._next_url()
+            retry_after: float | None = None
+            self.totals.attempts += 1
+            try:
+                async with self._limit:
+                    t0 = time.perf_counter()
+                    reply = await self._http.post(url, json=body)
+                    latency = time.perf_counter() - t0
+            except httpx.RequestError as exc:
+                fault = f"{type(exc).__name__} from {url}: {exc}".rstrip(": ")
+            else:
+                if reply.status_code == 200:
+                    try:
+                        return _parse(reply, self.options.endpoint, latency), attempt + 1
+                    except _BadBody as exc:
+                        fault = f"unreadable answer from {url}: {exc}"
+                elif is_retryable_status(reply.status_code):
+                    fault = f"HTTP {reply.status_code} from {url}"
+                    retry_after = parse_retry_after(reply.headers.get("retry-after"))
+                else:
+                    raise LLMError(f"HTTP {reply.status_code} from {url}: {_snippet(reply.text)}")
+            kind = fault.split(" ", 1)[0]
+            self.totals.faults[kind] = self.totals.faults.get(kind, 0) + 1
+            if attempt + 1 < tries:
+                await self._sleep(self._backoff.delay(attempt, retry_after))
+        raise LLMError(f"no answer after {tries} attempts; last: {fault}")
+
+    def _next_url(self) -> str:
+        urls = self.options.urls
+        base = urls[self._turn % len(urls)].rstrip("/")
+        self._turn += 1
+        if not base.endswith("/v1"):
+            base += "/v1"
+        path = "/chat/completions" if self.options.endpoint == "chat" else "/completions"
+        return base + path
+
+
+def _headers(options: LLMOptions) -> dict[str, str]:
+    key = os.environ.get(options.api_key_env, "")
+    return {"Authorization": f"Bearer {key}"} if key else {}
+
+
+def _parse(reply: httpx.Response, endpoint: str, latency: float) -> CachedResponse:
+    try:
+        data = json.loads(reply.content)
+        choice = data["choices"][0]
+        if endpoint == "chat":
+            text = choice["message"].get("content") or ""
+        else:
+            text = choice.get("text") or ""
+        usage = data.get("usage") or {}
+        return CachedResponse(
+            text=str(text),
+            prompt_tokens=int(usage.get("prompt_tokens") or 0),
+            completion_tokens=int(usage.get("completion_tokens") or 0),
+            latency_s=round(latency, 6),
+            finish_reason=str(choice.get("finish_reason") or ""),
+        )
+    except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
+        raise _BadBody(f"{type(exc).__name__}: {_snippet(reply.text)}") from None
+
+
+def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: int) -> LLMResponse:
+    return LLMResponse(
+        text=answer.text,
+        prompt_tokens=answer.prompt_tokens,
+        completion_tokens=answer.completion_tokens,
+        latency_s=answer.latency_s,
+        wall_s=wall,
+        cached=cached,
+        attempts=attempts,
+        finish_reason=answer.finish_reason,
+    )
+
+
+def _snippet(text: str, limit: int = 200) -> str:
+    flat = " ".join(text.split())
+    return flat if len(flat) <= limit else flat[:limit] + "..."
+
+
+@asynccontextmanager
+async def open_client(options: LLMOptions) -> AsyncIterator[LLMClient]:
+    """The shared client; with ``options.local``, the embedded server behind it."""
+    if not options.local:
+        async with LLMClient(options) as client:
+            yield client
+        return
+    from cpartnr.llm.server import LocalServer
+
+    async with LocalServer(model_alias=options.model, seed=options.seed) as server:
+        local = options.model_copy(update={"urls": [server.url]})
+        async with LLMClient(local) as client:
+            yield client

@@ -1,0 +1,108 @@
+"""The options of the LLM side of a run: which server, which model, how to ask it.
+
+One :class:`LLMOptions` is validated per run and shared by every LLM agent of the run;
+:func:`open_llm` turns it into the one :class:`~cpartnr.llm.client.LLMClient` they share
+(and, for ``local``, the embedded server behind it). The API key is never an option: only
+the *name* of the environment variable that holds it is, so no key reaches a run
+directory, a log or a cache key.
+"""
+
+from __future__ import annotations
+
+from contextlib import AbstractAsyncContextManager
+from pathlib import Path
+from typing import TYPE_CHECKING, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+if TYPE_CHECKING:
+    from cpartnr.llm.client import LLMClient
+
+LOCAL_MODEL = "smollm2-135m-instruct"
+"""The name the embedded server gives SmolLM2-135M-Instruct (its ``--model_alias``)."""
+DEFAULT_URL = "http://127.0.0.1:8000/v1"
+LOCAL_N_CTX = 8192
+"""SmolLM2's trained context; the embedded server is started with it."""
+
+
+class LLMOptions(BaseModel):
+    """How LLM agents reach their model.
+
+    Attributes:
+        urls: base URLs of OpenAI-compatible servers (``http://host:8000/v1``; a URL
+            without ``/v1`` gets it appended); requests are shared round-robin, and a
+            retry goes to the next URL. Ignored when ``local``.
+        model: the model name sent with every request (and shown as ``llm:<model>``).
+        local: start the embedded llama.cpp server with SmolLM2-135M-Instruct.
+        action_mode: ``react`` (free text) or ``constrained`` (JSON schema whose action
+            is an enum of the calls well-formed now).
+        temperature: sampling temperature (0 is greedy).
+        max_tokens: the completion budget of one call.
+        timeout_s: the timeout of one HTTP request.
+        max_retries: retries after the first attempt before the call fails with LLMError.
+        max_in_flight: requests in flight at once over the whole client.
+        cache_path: the SQLite response cache (None: no cache).
+        prompts_dir: a folder of prompt templates replacing the packaged ones.
+        endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
+        api_key_env: the environment variable that holds the API key (may be unset).
+        seed: the base sampling seed (a request sends ``seed + sample_index``).
+        schema_format: how constrained mode sends its schema: ``json_object`` (llama.cpp:
+            ``{"type": "json_object", "schema": ...}``) or ``json_schema`` (OpenAI, vLLM).
+        context_chars: prompt budget in characters; above it the oldest history is
+            shortened (None: the whole history, the original's behaviour; ``local``
+            uses a budget that fits ``LOCAL_N_CTX``).
+        backoff_s: the first retry's mean back-off; it doubles per retry.
+        max_backoff_s: the cap of one back-off (a longer Retry-After is still honoured).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    urls: list[str] = Field(default_factory=lambda: [DEFAULT_URL])
+    model: str = LOCAL_MODEL
+    local: bool = False
+    action_mode: Literal["react", "constrained"] = "react"
+    temperature: float = Field(default=0.0, ge=0.0, le=2.0)
+    max_tokens: int = Field(default=256, ge=1)
+    timeout_s: float = Field(default=120.0, gt=0.0)
+    max_retries: int = Field(default=5, ge=0)
+    max_in_flight: int = Field(default=64, ge=1)
+    cache_path: Path | None = None
+    prompts_dir: Path | None = None
+    endpoint: Literal["chat", "completions"] = "chat"
+    api_key_env: str = "OPENAI_API_KEY"
+    seed: int = 0
+    schema_format: Literal["json_object", "json_schema"] = "json_object"
+    context_chars: int | None = Field(default=None, ge=1000)
+    backoff_s: float = Field(default=0.5, ge=0.0)
+    max_backoff_s: float = Field(default=30.0, ge=0.0)
+
+    @field_validator("urls")
+    @classmethod
+    def _check_urls(cls, urls: list[str]) -> list[str]:
+        if not urls:
+            raise ValueError("at least one server URL is needed")
+        for url in urls:
+            if not url.startswith(("http://", "https://")):
+                raise ValueError(f"{url!r} is not an http(s) URL")
+        return urls
+
+    @property
+    def prompt_budget(self) -> int | None:
+        """The prompt budget in characters (a default that fits the embedded model)."""
+        if self.context_chars is not None:
+            return self.context_chars
+        if self.local:
+            # About 3 characters per token for this text, leaving room for the answer.
+            return (LOCAL_N_CTX - self.max_tokens - 256) * 3
+        return None
+
+
+def open_llm(options: LLMOptions) -> AbstractAsyncContextManager[LLMClient]:
+    """The shared client of a run, as an async context manager.
+
+    With ``options.local`` it starts the embedded server first, waits until it answers,
+    and stops it on exit. Use as ``async with open_llm(options) as client: ...``.
+    """
+    from cpartnr.llm.client import open_client
+
+    return open_client(options)

@@ -1,0 +1,215 @@
+"""The prompt of an LLM agent, rendered from the templates in ``prompts/`` (data, not code).
+
+The layout follows semantics.md: a fixed system text; a task text with the agent's role
+line, the instruction, its world description, its own tools (one line each, sorted by
+name, ``Done`` last) and the output format with an example; then every earlier turn: the
+agent's output, and the observation that followed it (result, messages, the world
+description as it was then). Templates use :class:`string.Template` (``$name``; a literal
+dollar is ``$$``). A folder given with ``--prompts`` overrides the packaged files one by
+one; a file it lacks comes from the package.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from string import Template
+
+from cpartnr.agents.actions import MESSAGE_TOOL
+from cpartnr.agents.base import EpisodeView
+from cpartnr.errors import InputFileError
+from cpartnr.paths import prompts_dir
+
+TEXT_FILES = (
+    "system",
+    "role_robot",
+    "role_human",
+    "task",
+    "observation",
+    "format_react",
+    "format_constrained",
+    "format_constrained_message",
+    "completion",
+    "completion_turn",
+)
+TABLE_FILE = "llm.toml"
+_REQUIRED_TEXTS = ("constrained_parse_error", "history_omitted", "message_choice")
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One earlier planning cycle: what the agent wrote, and what it observed after it."""
+
+    output: str
+    observation: str
+    world: str
+
+
+@dataclass(frozen=True)
+class PromptSet:
+    """The loaded templates.
+
+    Attributes:
+        texts: the text templates by file stem (``system``, ``task``, ...).
+        tools: one-line tool descriptions by tool name.
+        strings: short fixed texts (``constrained_parse_error``, ...).
+    """
+
+    texts: dict[str, str]
+    tools: dict[str, str]
+    strings: dict[str, str]
+
+    @classmethod
+    def load(cls, folder: Path | None = None) -> PromptSet:
+        """Load the packaged templates, each overridden by ``folder``'s file if present.
+
+        Raises:
+            InputFileError: a file that cannot be read, or a TOML table that is malformed.
+        """
+        if folder is not None and not folder.is_dir():
+            raise InputFileError(folder, "", "the prompts folder does not exist")
+        texts = {name: _read(_pick(folder, f"{name}.txt")) for name in TEXT_FILES}
+        table_path = _pick(folder, TABLE_FILE)
+        try:
+            table = tomllib.loads(_read(table_path))
+        except tomllib.TOMLDecodeError as exc:
+            raise InputFileError(table_path, "", f"not valid TOML: {exc}") from None
+        tools, strings = table.get("tools", {}), table.get("texts", {})
+        for section, values in (("tools", tools), ("texts", strings)):
+            if not isinstance(values, dict) or not all(isinstance(v, str) for v in values.values()):
+                raise InputFileError(table_path, section, "must be a table of strings")
+        for name in _REQUIRED_TEXTS:
+            if name not in strings:
+                raise InputFileError(table_path, f"texts.{name}", "is missing")
+        return cls(texts=texts, tools=dict(tools), strings=dict(strings))
+
+    def fill(self, name: str, **values: str) -> str:
+        """Render one text template.
+
+        Raises:
+            InputFileError: the template names a placeholder that is not offered.
+        """
+        try:
+            return Template(self.texts[name]).substitute(values)
+        except (KeyError, ValueError) as exc:
+            offered = ", ".join(f"${v}" for v in sorted(values))
+            raise InputFileError(
+                f"{name}.txt", "", f"bad placeholder {exc} (offered: {offered})"
+            ) from None
+
+    def tool_lines(self, view: EpisodeView) -> str:
+        """The agent's own tools, one line each, sorted by name with ``Done`` last."""
+        names = [t for t in view.tools if t != MESSAGE_TOOL or view.condition != "no_message"]
+        ordered = sorted((n for n in set(names) if n != "Done"), key=str.lower)
+        if "Done" in names:
+            ordered.append("Done")
+        return "\n".join(f"- {self.tools.get(n, f'{n}[]')}" for n in ordered)
+
+    def format_text(self, view: EpisodeView, mode: str) -> str:
+        """The output-format section for an action mode."""
+        if mode == "react":
+            return self.texts["format_react"]
+        with_message = MESSAGE_TOOL in view.tools and view.condition != "no_message"
+        return self.texts["format_constrained_message" if with_message else "format_constrained"]
+
+    def opening(self, view: EpisodeView, mode: str, world: str, first_observation: str) -> str:
+        """The task text of the first user turn (plus the first observation, if any)."""
+        text = self.fill(
+            "task",
+            role=self.texts["role_robot" if view.is_robot else "role_human"],
+            instruction=view.instruction,
+            world=world,
+            tools=self.tool_lines(view),
+            format=self.format_text(view, mode),
+        )
+        return f"{text}\n\n{first_observation}" if first_observation else text
+
+    def observation(self, turn: Turn, with_world: bool = True) -> str:
+        """The user turn after an action: result and messages, then the world description."""
+        if not with_world:
+            return turn.observation
+        return self.fill("observation", observation=turn.observation, world=turn.world)
+
+    def chat(
+        self, opening: str, turns: Sequence[Turn], budget: int | None = None
+    ) -> list[dict[str, str]]:
+        """The chat messages of one call, shortened to ``budget`` characters if needed."""
+        kept, worlds, dropped = _fit(self, opening, turns, budget)
+        first = opening if not dropped else f"{opening}\n\n{self._omitted(dropped)}"
+        messages = [
+            {"role": "system", "content": self.texts["system"]},
+            {"role": "user", "content": first},
+        ]
+        for index, turn in enumerate(kept):
+            messages.append({"role": "assistant", "content": turn.output})
+            messages.append({"role": "user", "content": self.observation(turn, index >= worlds)})
+        return messages
+
+    def completion(self, opening: str, turns: Sequence[Turn], budget: int | None = None) -> str:
+        """The raw prompt of one call (completions endpoint), shortened like :meth:`chat`."""
+        kept, worlds, dropped = _fit(self, opening, turns, budget)
+        task = opening if not dropped else f"{opening}\n\n{self._omitted(dropped)}"
+        history = "".join(
+            self.fill(
+                "completion_turn",
+                output=turn.output,
+                observation=self.observation(turn, index >= worlds),
+            )
+            for index, turn in enumerate(kept)
+        )
+        return self.fill("completion", system=self.texts["system"], task=task, history=history)
+
+    def _omitted(self, count: int) -> str:
+        return Template(self.strings["history_omitted"]).safe_substitute(count=str(count))
+
+
+def _fit(
+    prompts: PromptSet, opening: str, turns: Sequence[Turn], budget: int | None
+) -> tuple[list[Turn], int, int]:
+    """Which turns to keep: (kept turns, index from which they keep their world, dropped).
+
+    Within the budget, everything is kept. Above it, older observations lose their world
+    description first (the latest one is always complete); then the oldest turns go.
+    """
+    turns = list(turns)
+    if budget is None:
+        return turns, 0, 0
+
+    def size(kept: list[Turn], worlds: int) -> int:
+        total = len(prompts.texts["system"]) + len(opening) + 80
+        for index, turn in enumerate(kept):
+            total += len(turn.output) + len(prompts.observation(turn, index >= worlds))
+        return total
+
+    worlds = 0
+    if size(turns, worlds) > budget:
+        worlds = max(len(turns) - 1, 0)
+    dropped = 0
+    while len(turns) > 1 and size(turns, worlds) > budget:
+        turns.pop(0)
+        dropped += 1
+        worlds = max(worlds - 1, 0)
+    return turns, worlds, dropped
+
+
+def prompt_text(messages: Sequence[dict[str, str]] | None, prompt: str | None) -> str:
+    """The prompt of a call as one string for the event log (chat messages as JSON)."""
+    if messages is None:
+        return prompt or ""
+    return json.dumps(list(messages), ensure_ascii=False)
+
+
+def _pick(folder: Path | None, name: str) -> Path:
+    if folder is not None and (folder / name).is_file():
+        return folder / name
+    return prompts_dir() / name
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8").rstrip("\n")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(path, "", f"cannot read the prompt file: {exc}") from None
