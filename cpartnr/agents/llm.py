@@ -25,7 +25,7 @@ from cpartnr.llm.constrained import (
     response_format,
 )
 from cpartnr.llm.options import LLMOptions
-from cpartnr.llm.prompt import PromptSet, Turn, prompt_text
+from cpartnr.llm.prompt import PromptSet, Turn
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,8 @@ class LLMCallRecord:
         agent_id: who called.
         step: the sim step of the decision.
         model: the model name.
-        prompt: the prompt (chat messages as a JSON list, or the raw prompt).
+        prompt: the prompt: the chat messages (``{"role", "content"}`` each), or the raw
+            prompt of the completions endpoint.
         output: the completion text.
         prompt_tokens: as the server counted them.
         completion_tokens: as the server counted them.
@@ -50,7 +51,7 @@ class LLMCallRecord:
     agent_id: str
     step: int
     model: str
-    prompt: str
+    prompt: str | list[dict[str, str]]
     output: str
     prompt_tokens: int
     completion_tokens: int
@@ -170,12 +171,13 @@ class LLMAgent:
         self, step: int, request: LLMRequest, response: LLMResponse, action: Action
     ) -> None:
         chat = self.options.endpoint == "chat"
+        prompt = [dict(m) for m in request.messages] if chat else (request.prompt or "")
         self._calls.append(
             LLMCallRecord(
                 agent_id=self.agent_id,
                 step=step,
                 model=self.options.model,
-                prompt=prompt_text(request.messages if chat else None, request.prompt),
+                prompt=prompt,
                 output=response.text,
                 prompt_tokens=response.prompt_tokens,
                 completion_tokens=response.completion_tokens,

@@ -11,7 +11,6 @@ one; a file it lacks comes from the package.
 
 from __future__ import annotations
 
-import json
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from cpartnr.agents.actions import MESSAGE_TOOL
 from cpartnr.agents.base import EpisodeView
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
+from cpartnr.sim.tools import DONE_TOOL, SPEC_BY_NAME
 
 TEXT_FILES = (
     "system",
@@ -101,12 +101,22 @@ class PromptSet:
             ) from None
 
     def tool_lines(self, view: EpisodeView) -> str:
-        """The agent's own tools, one line each, sorted by name with ``Done`` last."""
+        """The agent's own tools, one line each, sorted by name with ``Done`` last.
+
+        A line is ``usage: description`` from :mod:`cpartnr.sim.tools`, or the
+        ``[tools]`` entry of ``llm.toml`` when it has one for that tool.
+        """
         names = [t for t in view.tools if t != MESSAGE_TOOL or view.condition != "no_message"]
-        ordered = sorted((n for n in set(names) if n != "Done"), key=str.lower)
-        if "Done" in names:
-            ordered.append("Done")
-        return "\n".join(f"- {self.tools.get(n, f'{n}[]')}" for n in ordered)
+        ordered = sorted(n for n in set(names) if n != DONE_TOOL)
+        if DONE_TOOL in names:
+            ordered.append(DONE_TOOL)
+        return "\n".join(f"- {self._tool_line(name)}" for name in ordered)
+
+    def _tool_line(self, name: str) -> str:
+        if name in self.tools:
+            return self.tools[name]
+        spec = SPEC_BY_NAME.get(name)
+        return f"{name}[]" if spec is None else f"{spec.usage}: {spec.description}"
 
     def format_text(self, view: EpisodeView, mode: str) -> str:
         """The output-format section for an action mode."""
@@ -193,13 +203,6 @@ def _fit(
         dropped += 1
         worlds = max(worlds - 1, 0)
     return turns, worlds, dropped
-
-
-def prompt_text(messages: Sequence[dict[str, str]] | None, prompt: str | None) -> str:
-    """The prompt of a call as one string for the event log (chat messages as JSON)."""
-    if messages is None:
-        return prompt or ""
-    return json.dumps(list(messages), ensure_ascii=False)
 
 
 def _pick(folder: Path | None, name: str) -> Path:

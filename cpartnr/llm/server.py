@@ -153,6 +153,12 @@ class LocalServer:
                 await asyncio.sleep(0.2)
         raise LLMError(f"the embedded LLM server gave no answer in {self.startup_timeout_s:.0f} s")
 
+    async def wait(self) -> int:
+        """Wait until the process exits on its own; its exit code (0 if not started)."""
+        if self._proc is None:
+            return 0
+        return await self._proc.wait()
+
     async def stop(self) -> None:
         """Terminate the process (kill it if it lingers) and drop its log."""
         proc, self._proc = self._proc, None
