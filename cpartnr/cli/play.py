@@ -1,9 +1,183 @@
-"""`cpartnr play` (placeholder until its issue lands)."""
+"""``cpartnr play``: one episode from action scripts (schemas.md).
+
+Each agent plays a script file (``--robot``, ``--human``); an agent without one is Done
+from the start. ``--json`` prints the documented object, otherwise rich tables.
+"""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
 import typer
+
+if TYPE_CHECKING:
+    from cpartnr.sim.outcome import EpisodeOutcome
+    from cpartnr.tasks.models import Episode
+
+
+def _pick_episode(episodes: list[Episode], episode_id: str | None, path: Path) -> Episode:
+    from cpartnr.errors import InputFileError, UnknownNameError
+
+    if episode_id is None:
+        if len(episodes) == 1:
+            return episodes[0]
+        raise InputFileError(
+            path, "", f"holds {len(episodes)} episodes; choose one with --episode-id"
+        )
+    for episode in episodes:
+        if episode.episode_id == episode_id:
+            return episode
+    raise UnknownNameError(f"episode {episode_id!r} is not in {path}")
+
+
+def _config(options: dict[str, Any]) -> Any:
+    from pydantic import ValidationError
+
+    from cpartnr.errors import CpartnrError
+    from cpartnr.sim.config import SimConfig
+
+    try:
+        return SimConfig(**{k: v for k, v in options.items() if v is not None})
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        field = ".".join(str(p) for p in err["loc"]).replace("_", "-")
+        raise CpartnrError(f"--{field}: {err['msg']}") from None
+
+
+def _print_tables(outcome: EpisodeOutcome) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    console = Console()
+    actions = Table(title=f"{outcome.episode_id} ({outcome.condition})")
+    for column in ("agent", "action", "start", "end", "observation"):
+        actions.add_column(column)
+    for a in outcome.actions:
+        actions.add_row(
+            a.agent, escape(a.action), str(a.start_step), str(a.end_step), escape(a.observation)
+        )
+    console.print(actions)
+    if outcome.messages:
+        messages = Table(title="messages")
+        for column in ("sender", "step", "text", "delivered to", "feedback"):
+            messages.add_column(column)
+        for msg in outcome.messages:
+            messages.add_row(
+                msg.sender,
+                str(msg.step),
+                escape(msg.text),
+                ", ".join(msg.delivered_to),
+                escape(msg.feedback),
+            )
+        console.print(messages)
+    m = outcome.metrics
+    cycles = ", ".join(f"{k} {v}" for k, v in m.planning_cycles.items())
+    console.print(
+        f"success {m.success}, percent_complete {m.percent_complete:.2f}, "
+        f"sim_steps {m.sim_steps}{' (truncated)' if m.truncated else ''}, planning cycles: {cycles}"
+    )
+
+
+def play(
+    scene: Path = typer.Option(..., "--scene", help="The scene JSON file."),
+    episodes: Path = typer.Option(..., "--episodes", help="The episodes JSONL file."),
+    episode_id: str | None = typer.Option(
+        None, "--episode-id", help="Which episode (default: the only one)."
+    ),
+    robot: Path | None = typer.Option(
+        None, "--robot", help="Action script of agent_0 (the robot)."
+    ),
+    human: Path | None = typer.Option(
+        None, "--human", help="Action script of agent_1 (the human)."
+    ),
+    condition: str = typer.Option(
+        "opaque", "--condition", help="no_message, opaque, binary, causal or traceable."
+    ),
+    range_m: float | None = typer.Option(
+        None, "--range", help="Delivery range in metres (inf allowed, 0 = same room)."
+    ),
+    range_metric: str | None = typer.Option(None, "--range-metric", help="euclidean or geodesic."),
+    wake_up: bool | None = typer.Option(
+        None, "--wake-up/--no-wake-up", help="A message wakes a Done partner."
+    ),
+    view_radius: float | None = typer.Option(
+        None, "--view-radius", help="How far an agent sees, metres."
+    ),
+    seed: int | None = typer.Option(None, "--seed", help="Seed of the episode's randomness."),
+    robot_sees_human: bool | None = typer.Option(None, "--robot-sees-human/--no-robot-sees-human"),
+    place_checks_open: bool | None = typer.Option(
+        None, "--place-checks-open/--no-place-checks-open"
+    ),
+    interrupt_on_message: bool | None = typer.Option(
+        None, "--interrupt-on-message/--no-interrupt-on-message"
+    ),
+    loss_probability: float | None = typer.Option(None, "--loss-probability"),
+    latency: int | None = typer.Option(
+        None, "--latency", help="Steps between a send and its delivery."
+    ),
+    max_chars: int | None = typer.Option(None, "--max-chars", help="Longest message delivered."),
+    feedback_preset: str | None = typer.Option(
+        None, "--feedback-preset", help="paper or original."
+    ),
+    step_limit: int | None = typer.Option(None, "--step-limit"),
+    max_planning_cycles: int | None = typer.Option(None, "--max-planning-cycles"),
+    full_observability: bool | None = typer.Option(
+        None, "--full-observability/--partial-observability"
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the outcome as one JSON object."),
+    save_events: Path | None = typer.Option(
+        None, "--save-events", help="Write the event log (JSONL) here."
+    ),
+) -> None:
+    """Play one episode from action scripts and print what happened."""
+    from cpartnr.agents.script import ScriptAgent
+    from cpartnr.errors import InputFileError
+    from cpartnr.scene.models import load_scene
+    from cpartnr.sim.engine import play_episode
+    from cpartnr.tasks.models import load_episodes
+
+    config = _config(
+        {
+            "condition": condition, "range": range_m, "range_metric": range_metric,
+            "wake_up": wake_up, "view_radius": view_radius, "seed": seed,
+            "robot_sees_human": robot_sees_human, "place_checks_open": place_checks_open,
+            "interrupt_on_message": interrupt_on_message, "loss_probability": loss_probability,
+            "latency": latency, "max_chars": max_chars, "feedback_preset": feedback_preset,
+            "step_limit": step_limit, "max_planning_cycles": max_planning_cycles,
+            "full_observability": full_observability,
+        }
+    )  # fmt: skip
+    the_scene = load_scene(scene)
+    episode = _pick_episode(load_episodes(episodes), episode_id, episodes)
+    if episode.scene_id != the_scene.scene_id:
+        raise InputFileError(
+            episodes,
+            "scene_id",
+            f"episode {episode.episode_id!r} is for scene {episode.scene_id!r}, "
+            f"not {the_scene.scene_id!r}",
+        )
+    agents = {
+        agent_id: ScriptAgent(agent_id, path)
+        for agent_id, path in (("agent_0", robot), ("agent_1", human))
+        if path is not None
+    }
+    outcome = play_episode(
+        the_scene, episode, agents, config, record_events=save_events is not None
+    )
+    if save_events is not None:
+        try:
+            outcome.events.write_jsonl(save_events)
+        except OSError as exc:
+            raise InputFileError(save_events, "", f"cannot be written ({exc.strerror})") from None
+    if as_json:
+        typer.echo(json.dumps(outcome.to_dict(), indent=2, ensure_ascii=False))
+    else:
+        _print_tables(outcome)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app."""
+    """Add ``play`` to the app."""
+    app.command("play")(play)

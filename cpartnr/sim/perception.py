@@ -1,0 +1,134 @@
+"""What an agent sees, and how it changes its world graph (semantics.md, "Partial observability").
+
+An agent sees the objects in its own room, within ``view_radius`` of it, and not inside a
+closed articulated furniture, plus what it holds, plus what an agent it can see holds.
+What it sees replaces what it believed about those objects; a believed object that should
+be in view but is not there becomes "location unknown". Looking never reveals states
+(clean, filled, on): those reach a graph only through :func:`record_state`, called by the
+agent's own successful actions. With ``robot_sees_human`` the robot's graph receives
+everything the human sees and the states the human's actions set.
+
+Looking costs a pass over the episode's objects (a dozen or so), no geometry beyond one
+distance per object of the room.
+"""
+
+from __future__ import annotations
+
+from cpartnr.agents.base import HUMAN, ROBOT
+from cpartnr.scene.geometry import Point, distance
+from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
+from cpartnr.sim.runtime import Runtime
+
+Sighting = tuple[str | None, str | None, str | None]
+"""(furniture, relation, holder) of a seen object: a placement or a holder."""
+
+
+def _listeners(rt: Runtime, agent_id: str) -> tuple[WorldGraph, ...]:
+    """The graphs an agent's perception and action results reach."""
+    own = rt.graphs[agent_id]
+    if agent_id == HUMAN and rt.config.robot_sees_human and ROBOT in rt.graphs:
+        return (own, rt.graphs[ROBOT])
+    return (own,)
+
+
+def visible_objects(rt: Runtime, agent_id: str, point: Point, room: str) -> dict[str, Sighting]:
+    """Every object the agent sees from ``point`` in ``room`` now, with where it is."""
+    now = rt.env.now
+    radius = rt.config.view_radius
+    st = rt.state
+    fpoint = rt.geo.furniture_point
+    froom = rt.geo.furniture_room
+    seen: dict[str, Sighting] = {}
+    for obj, furniture in st.furniture.items():
+        if furniture is None:
+            holder = st.holder[obj]
+            assert holder is not None
+            if holder == agent_id or _sees_agent(rt, holder, point, room, now):
+                seen[obj] = (None, None, holder)
+            continue
+        if froom[furniture] != room or distance(point, fpoint[furniture]) > radius:
+            continue
+        relation = st.relation[obj]
+        if relation == "within" and st.is_open.get(furniture) is False:
+            continue
+        seen[obj] = (furniture, relation, None)
+    return seen
+
+
+def _sees_agent(rt: Runtime, other: str, point: Point, room: str, now: float) -> bool:
+    body = rt.bodies[other]
+    if body.room_at(now) != room:
+        return False
+    return distance(point, body.position_at(now)) <= rt.config.view_radius
+
+
+def _should_see(
+    rt: Runtime, looker: str, belief: ObjectBelief, point: Point, room: str, now: float
+) -> bool:
+    """Whether a believed object would be in view if the belief were true."""
+    if belief.furniture is not None:
+        furniture = belief.furniture
+        if rt.geo.furniture_room[furniture] != room:
+            return False
+        if distance(point, rt.geo.furniture_point[furniture]) > rt.config.view_radius:
+            return False
+        return not (belief.relation == "within" and rt.state.is_open.get(furniture) is False)
+    if belief.held_by is None:
+        return False
+    return belief.held_by == looker or _sees_agent(rt, belief.held_by, point, room, now)
+
+
+def _apply(
+    rt: Runtime, graph: WorldGraph, looker: str, point: Point, room: str, seen: dict[str, Sighting]
+) -> None:
+    now = rt.env.now
+    step = int(now)
+    for obj, (furniture, relation, holder) in seen.items():
+        belief = graph.objects.get(obj)
+        if belief is None:
+            graph.objects[obj] = ObjectBelief(
+                rt.object_type[obj], furniture, relation, holder, False, {}, step
+            )
+            continue
+        belief.furniture, belief.relation, belief.held_by = furniture, relation, holder
+        belief.unknown = False
+        belief.last_seen = step
+    for obj, belief in graph.objects.items():
+        if obj in seen or belief.unknown:
+            continue
+        if _should_see(rt, looker, belief, point, room, now):
+            belief.furniture = belief.relation = belief.held_by = None
+            belief.unknown = True
+
+
+def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | None = None) -> None:
+    """The agent looks around from ``point`` in ``room`` (default: where it stands now)."""
+    if point is None or room is None:
+        point, room = rt.position(agent_id), rt.room(agent_id)
+    seen = visible_objects(rt, agent_id, point, room)
+    for graph in _listeners(rt, agent_id):
+        _apply(rt, graph, agent_id, point, room, seen)
+    rt.ever_seen[agent_id].update(seen)
+    rt.notify("look", agent_id)
+
+
+def record_state(rt: Runtime, agent_id: str, obj: str, state: str, value: bool) -> None:
+    """An agent's own successful action set an object's state: it now knows it."""
+    for graph in _listeners(rt, agent_id):
+        belief = graph.objects.get(obj)
+        if belief is None:
+            belief = ObjectBelief(rt.object_type[obj], unknown=True, last_seen=rt.now)
+            graph.objects[obj] = belief
+        belief.states[state] = value
+
+
+def reveal_all(rt: Runtime) -> None:
+    """Full observability (the oracle's view): every graph starts with every object."""
+    st = rt.state
+    for agent_id, graph in rt.graphs.items():
+        for obj, otype in rt.object_type.items():
+            graph.objects[obj] = ObjectBelief(
+                otype, st.furniture[obj], st.relation[obj], st.holder[obj], False,
+                dict(st.states[obj]), 0,
+            )  # fmt: skip
+        rt.ever_seen[agent_id].update(rt.object_type)

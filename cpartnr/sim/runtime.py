@@ -1,0 +1,260 @@
+"""The true state of a running episode: the world, where each agent stands, what it holds.
+
+:class:`WorldState` (from ``cpartnr.tasks.state``) is what the evaluator reads; the
+:class:`Runtime` adds the agents' bodies, their world graphs and the SimPy clock. A walking
+agent's position and room are defined at every instant (the channel needs them): it turns
+for :data:`TURN_STEPS` steps, then moves along its path at 1/12 m per step.
+
+Per-scene work (furniture points, paths between points) lives in :class:`SceneGeometry`,
+a :class:`~cpartnr.scene.geometry.Geometry` that memoises paths: build it once per scene
+and hand it to every episode of that scene.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import simpy
+
+from cpartnr.scene.geometry import Geometry, Point, WalkPath, distance
+from cpartnr.scene.models import Scene
+from cpartnr.scene.worldgraph import WorldGraph
+from cpartnr.sim.config import SimConfig
+from cpartnr.tasks.models import Episode
+from cpartnr.tasks.state import WorldState
+
+TURN_STEPS = 10
+"""Steps of turning before every walk (semantics.md: 10 + 12 per metre)."""
+STEPS_PER_METRE = 12
+"""An agent walks 1/12 m per step (linear speed 10 over control rate 120)."""
+REACH = 2.0
+"""Pick, Place, Open and Close need the agent within this many metres of the furniture."""
+STATE_REACH = 1.5
+"""Clean, Fill, Pour, PowerOn and PowerOff need the agent this close to the object."""
+_EPS = 1e-9
+_PATH_CACHE_LIMIT = 50_000
+
+
+def walk_steps(length_m: float) -> int:
+    """Steps of a walk of ``length_m`` metres: the ceiling of 10 + 12 per metre.
+
+    A tiny epsilon keeps float noise (6.5 m -> 88.00000000001) from adding a step.
+    """
+    return math.ceil(TURN_STEPS + STEPS_PER_METRE * length_m - _EPS)
+
+
+class SceneGeometry(Geometry):
+    """A :class:`Geometry` that memoises paths and knows furniture points and room centres.
+
+    Share one instance across all episodes of a scene: agents mostly walk between the
+    same points (furniture, room centres), so most paths are computed once per scene.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        super().__init__(scene)
+        self.furniture_point: dict[str, Point] = {f.id: (f.x, f.y) for f in scene.all_furniture}
+        self.furniture_room: dict[str, str] = {f.id: f.room for f in scene.all_furniture}
+        self.room_centre: dict[str, Point] = {r.id: r.centre for r in scene.rooms}
+        self._paths: dict[tuple[Point, str, Point, str], WalkPath] = {}
+
+    def path(
+        self, a: Point, b: Point, a_room: str | None = None, b_room: str | None = None
+    ) -> WalkPath:
+        """The shortest walk from ``a`` to ``b`` (memoised per pair of points and rooms)."""
+        ra = a_room or self.room_of(a)
+        rb = b_room or self.room_of(b)
+        key = (a, ra, b, rb)
+        found = self._paths.get(key)
+        if found is None:
+            if len(self._paths) >= _PATH_CACHE_LIMIT:
+                # Interrupted walks leave odd start points; keep the cache bounded.
+                self._paths.clear()
+            found = super().path(a, b, ra, rb)
+            self._paths[key] = found
+        return found
+
+
+def scene_geometry(scene: Scene, geometry: Geometry | None) -> SceneGeometry:
+    """The given geometry if it already is a :class:`SceneGeometry`, else a new one."""
+    if isinstance(geometry, SceneGeometry) and geometry.scene is scene:
+        return geometry
+    return SceneGeometry(scene)
+
+
+@dataclass
+class Body:
+    """Where one agent is: a point and a room, or a walk in progress.
+
+    While walking, ``walk`` is the path and ``move_start`` the instant the agent starts
+    moving along it (after turning); :meth:`position_at` and :meth:`room_at` give its
+    place at any instant.
+    """
+
+    agent_id: str
+    position: Point
+    room: str
+    walk: WalkPath | None = None
+    move_start: float = 0.0
+
+    def walked(self, now: float) -> float:
+        """Metres walked along the current path by ``now`` (0 when standing)."""
+        if self.walk is None:
+            return 0.0
+        metres = (now - self.move_start) / STEPS_PER_METRE
+        return min(max(metres, 0.0), self.walk.length)
+
+    def position_at(self, now: float) -> Point:
+        """The agent's point at ``now``."""
+        if self.walk is None:
+            return self.position
+        return self.walk.point_at(self.walked(now))
+
+    def room_at(self, now: float) -> str:
+        """The agent's true room at ``now``."""
+        if self.walk is None:
+            return self.room
+        return self.walk.room_at(self.walked(now))
+
+    def start_walk(self, path: WalkPath, now: float) -> None:
+        """Begin a walk at ``now``: turning first, then moving."""
+        self.walk = path
+        self.move_start = now + TURN_STEPS
+
+    def stop_walk(self, now: float, arrived: bool) -> None:
+        """End the walk: at its goal if ``arrived``, else wherever the agent is at ``now``."""
+        path = self.walk
+        if path is None:
+            return
+        if arrived:
+            self.position, self.room = path.points[-1], path.rooms[-1]
+        else:
+            walked = self.walked(now)
+            self.position, self.room = path.point_at(walked), path.room_at(walked)
+        self.walk = None
+
+
+ChangeHook = Callable[[str, tuple[str, ...]], None]
+
+
+@dataclass
+class Runtime:
+    """Everything true about a running episode, shared by skills, perception and engine.
+
+    Attributes:
+        env: the SimPy clock (in sim steps).
+        scene: the house.
+        geo: its (shared) geometry.
+        episode: the task.
+        config: the episode's options.
+        state: the true world state (what the evaluator reads).
+        bodies: each agent's body.
+        graphs: each agent's world graph (its belief).
+        held: what each agent holds (None for an empty gripper).
+        object_type: each object's type.
+        on_change: called with the actor and the objects concerned after every change of
+            ``state`` (the engine's evaluator update).
+        interrupts: per agent, an event a delivered message triggers (interrupt_on_message).
+        probe: an optional observer called on every change and look (tests use it).
+    """
+
+    env: simpy.Environment
+    scene: Scene
+    geo: SceneGeometry
+    episode: Episode
+    config: SimConfig
+    state: WorldState
+    bodies: dict[str, Body]
+    graphs: dict[str, WorldGraph]
+    held: dict[str, str | None]
+    object_type: dict[str, str]
+    on_change: ChangeHook = field(default=lambda actor, objects: None)
+    interrupts: dict[str, simpy.Event | None] = field(default_factory=dict)
+    probe: Callable[[str, Runtime, str], None] | None = None
+    ever_seen: dict[str, set[str]] = field(default_factory=dict)
+
+    @classmethod
+    def create(
+        cls,
+        env: simpy.Environment,
+        scene: Scene,
+        geo: SceneGeometry,
+        episode: Episode,
+        config: SimConfig,
+    ) -> Runtime:
+        """The runtime at step 0: initial state, agents at their starts, empty graphs."""
+        bodies: dict[str, Body] = {}
+        graphs: dict[str, WorldGraph] = {}
+        for agent_id, start in episode.agents.items():
+            point = (start.x, start.y)
+            bodies[agent_id] = Body(agent_id, point, geo.room_of(point))
+            graphs[agent_id] = WorldGraph.from_scene(scene, agent_id)
+        return cls(
+            env=env,
+            scene=scene,
+            geo=geo,
+            episode=episode,
+            config=config,
+            state=WorldState.initial(scene, episode),
+            bodies=bodies,
+            graphs=graphs,
+            held={agent_id: None for agent_id in bodies},
+            object_type={o.id: o.type for o in episode.objects},
+            ever_seen={agent_id: set() for agent_id in bodies},
+        )
+
+    @property
+    def now(self) -> int:
+        """The current sim step."""
+        return int(self.env.now)
+
+    def position(self, agent_id: str) -> Point:
+        """The agent's point now."""
+        return self.bodies[agent_id].position_at(self.env.now)
+
+    def room(self, agent_id: str) -> str:
+        """The agent's true room now."""
+        return self.bodies[agent_id].room_at(self.env.now)
+
+    def object_point(self, obj: str) -> Point:
+        """Where an object is now: its furniture's point, or its holder's position."""
+        holder = self.state.holder.get(obj)
+        if holder is not None:
+            return self.position(holder)
+        furniture = self.state.furniture[obj]
+        assert furniture is not None, f"{obj} is neither placed nor held"
+        return self.geo.furniture_point[furniture]
+
+    def object_room(self, obj: str) -> str:
+        """The true room of an object now (its holder's room while held)."""
+        holder = self.state.holder.get(obj)
+        if holder is not None:
+            return self.room(holder)
+        furniture = self.state.furniture[obj]
+        assert furniture is not None
+        return self.geo.furniture_room[furniture]
+
+    def distance_to(self, agent_id: str, point: Point) -> float:
+        """Euclidean metres from the agent to a point."""
+        return distance(self.position(agent_id), point)
+
+    def in_closed(self, obj: str) -> bool:
+        """Whether the object is inside a closed articulated furniture."""
+        if self.state.relation.get(obj) != "within":
+            return False
+        furniture = self.state.furniture[obj]
+        assert furniture is not None
+        return self.state.is_open.get(furniture, True) is False
+
+    def changed(self, actor: str, objects: tuple[str, ...]) -> None:
+        """Report a change of the true state: ``objects`` moved or changed (evaluator, probe)."""
+        if objects:
+            self.on_change(actor, objects)
+        if self.probe is not None:
+            self.probe("change", self, actor)
+
+    def notify(self, kind: str, agent_id: str) -> None:
+        """Tell the probe (if any) about a non-state event such as a look."""
+        if self.probe is not None:
+            self.probe(kind, self, agent_id)

@@ -1,0 +1,144 @@
+"""Skills that walk: Navigate, Explore and Rearrange.
+
+A walk takes ``ceil(10 + 12 * metres)`` steps (10 of turning, then 1/12 m per step). The
+agent looks when it enters a room (at the door point), Explore also at each furniture it
+reaches. Limits: a Navigate longer than 600 steps walks for 600 and fails; Explore is cut
+at 2,400 steps, Rearrange at 1,000. Navigate to an object goes to where the object is
+when the walk starts (its furniture, or its holder) and fails if the other agent holds it
+when the walk ends.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator
+from typing import Any
+
+import simpy
+
+from cpartnr.scene.geometry import Point, WalkPath
+from cpartnr.sim import skills_base as T
+from cpartnr.sim.perception import look
+from cpartnr.sim.runtime import Runtime, walk_steps
+from cpartnr.sim.skills_state import IN_PLACE, run_in_place
+
+WalkGen = Generator[simpy.Event, Any, str]
+ARRIVED, CUT, INTERRUPTED = "arrived", "cut", "interrupted"
+
+
+def walk(
+    rt: Runtime, agent_id: str, path: WalkPath, limit: int, interruptible: bool = False
+) -> WalkGen:
+    """Walk ``path`` for at most ``limit`` steps, looking at each room entered.
+
+    Returns ``arrived``, ``cut`` (the limit came first: the agent stops on the way) or
+    ``interrupted`` (a message arrived during an interruptible walk).
+    """
+    env = rt.env
+    body = rt.bodies[agent_id]
+    start = env.now
+    total = walk_steps(path.length)
+    cut = min(total, limit)
+    body.start_walk(path, start)
+    for i in range(1, len(path.points) - 1):
+        if path.rooms[i] == path.rooms[i - 1]:
+            continue
+        at = walk_steps(path.cumulative[i])
+        if at >= cut:
+            break
+        done = yield from T.hold(rt, agent_id, int(start + at - env.now), interruptible)
+        if not done.success:
+            body.stop_walk(env.now, arrived=False)
+            return INTERRUPTED
+        look(rt, agent_id, path.points[i], path.rooms[i])
+    done = yield from T.hold(rt, agent_id, int(start + cut - env.now), interruptible)
+    if not done.success:
+        body.stop_walk(env.now, arrived=False)
+        return INTERRUPTED
+    body.stop_walk(env.now, arrived=cut == total)
+    return ARRIVED if cut == total else CUT
+
+
+def target_of(rt: Runtime, name: str) -> tuple[Point, str]:
+    """Where Navigate[name] goes now: a room's centre, a furniture's point, an object's place."""
+    geo = rt.geo
+    if name in geo.room_centre:
+        return geo.room_centre[name], name
+    if name in geo.furniture_point:
+        return geo.furniture_point[name], geo.furniture_room[name]
+    return rt.object_point(name), rt.object_room(name)
+
+
+def navigate(rt: Runtime, agent_id: str, target: str, budget: int = T.NAVIGATE_LIMIT) -> T.SkillGen:
+    """Walk to a room, furniture or object; ``budget`` < 600 only inside Rearrange."""
+    point, room = target_of(rt, target)
+    body = rt.bodies[agent_id]
+    path = rt.geo.path(body.position, point, body.room, room)
+    limit = min(T.NAVIGATE_LIMIT, budget)
+    end = yield from walk(rt, agent_id, path, limit)
+    if end != ARRIVED:
+        # Cut by Navigate's own limit, or by what is left of a Rearrange.
+        return T.fail(T.NAVIGATE_TIMEOUT if limit == T.NAVIGATE_LIMIT else T.REARRANGE_TIMEOUT)
+    holder = rt.state.holder.get(target)
+    if holder is not None and holder != agent_id:
+        return T.fail(T.HELD_BY_OTHER)
+    return T.OK
+
+
+def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
+    """Visit every furniture of a room in the scene's order (floor last), looking at each."""
+    if room not in rt.geo.room_centre:
+        return (yield from T.failed_check(rt, T.EXPLORE_NOT_ROOM.format(name=room)))
+    env = rt.env
+    interruptible = rt.config.interrupt_on_message
+    if interruptible:
+        rt.interrupts[agent_id] = env.event()
+    try:
+        start = env.now
+        body = rt.bodies[agent_id]
+        for furniture in rt.scene.furniture_of_room[room]:
+            point = rt.geo.furniture_point[furniture]
+            path = rt.geo.path(body.position, point, body.room, room)
+            end = yield from walk(
+                rt, agent_id, path, int(start + T.EXPLORE_LIMIT - env.now), interruptible
+            )
+            if end == INTERRUPTED:
+                return T.OK
+            if end == CUT:
+                return T.fail(T.EXPLORE_TIMEOUT)
+            look(rt, agent_id)
+        return T.OK
+    finally:
+        rt.interrupts[agent_id] = None
+
+
+def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
+    """Navigate to the object, Pick it, Navigate to the furniture, Place it: one action.
+
+    Fails at the first failing part with that part's reason; cut at 1,000 steps.
+    """
+    env = rt.env
+    start = env.now
+    obj, furniture = args[0], args[2]
+
+    def budget() -> int:
+        return int(start + T.REARRANGE_LIMIT - env.now)
+
+    parts: tuple[tuple[str, tuple[str, ...]], ...] = (
+        ("Navigate", (obj,)),
+        ("Pick", (obj,)),
+        ("Navigate", (furniture,)),
+        ("Place", args),
+    )
+    for tool, part_args in parts:
+        if tool == "Navigate":
+            # Walking to the furniture of a held object ends at the agent's own position.
+            outcome = yield from navigate(rt, agent_id, part_args[0], budget())
+        else:
+            skill = IN_PLACE[tool]
+            if budget() < skill.steps:
+                yield env.timeout(max(budget(), 0))
+                return T.fail(T.REARRANGE_TIMEOUT)
+            outcome = yield from run_in_place(rt, agent_id, skill, part_args)
+        if not outcome.success:
+            return outcome
+    return T.OK
