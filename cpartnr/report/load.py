@@ -1,0 +1,221 @@
+"""Reading a run directory (schemas.md, "A run directory") into pandas, for reports and notebooks.
+
+:func:`load_results` gives one row per episode x condition x agents, with the nested fields
+of :class:`~cpartnr.runner.records.ResultRecord` flattened into columns. Nothing here
+re-runs anything: the run directory is the only input.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cpartnr.errors import InputFileError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from cpartnr.runner.records import ResultRecord
+
+RESULTS_FILE = "results.jsonl"
+RUN_FILE = "run.json"
+EVENTS_DIR = "episodes"
+ORACLE = "oracle"
+CATEGORIES: tuple[str, ...] = ("constraint_free", "spatial", "temporal", "heterogeneous")
+"""PARTNR's task categories, in the order the report shows them."""
+KEY = ("episode_id", "condition", "agents")
+
+COLUMNS: tuple[str, ...] = (
+    "run_id",
+    "episode_id",
+    "scene_id",
+    "condition",
+    "agents",
+    "categories",
+    *(f"cat_{c}" for c in CATEGORIES),
+    "status",
+    "error",
+    "success",
+    "percent_complete",
+    "sim_steps",
+    "truncated",
+    "planning_cycles_robot",
+    "planning_cycles_human",
+    "messages_attempted",
+    "messages_delivered",
+    "messages_failed",
+    "messages_failed_by_reason",
+    "dialogue_length",
+    "communicated",
+    "wake_ups",
+    "robot_share",
+    "wall_s",
+    "llm_calls",
+    "llm_prompt_tokens",
+    "llm_completion_tokens",
+    "llm_cache_hits",
+    "llm_parse_errors",
+    "makespan_steps",
+    "plan_length",
+    "solve_s",
+)
+"""The columns of :func:`load_results`, in order."""
+
+
+def _flatten(rec: ResultRecord) -> dict[str, Any]:
+    cats = tuple(rec.categories)
+    row: dict[str, Any] = {
+        "run_id": rec.run_id,
+        "episode_id": rec.episode_id,
+        "scene_id": rec.scene_id,
+        "condition": rec.condition,
+        "agents": rec.agents,
+        "categories": cats,
+        **{f"cat_{c}": c in cats for c in CATEGORIES},
+        "status": rec.status,
+        "error": rec.error,
+        "success": rec.success,
+        "percent_complete": rec.percent_complete,
+        "sim_steps": rec.sim_steps,
+        "truncated": rec.truncated,
+        "planning_cycles_robot": rec.planning_cycles.agent_0,
+        "planning_cycles_human": rec.planning_cycles.agent_1,
+        "messages_attempted": rec.messages.attempted,
+        "messages_delivered": rec.messages.delivered,
+        "messages_failed": rec.messages.failed,
+        "messages_failed_by_reason": dict(rec.messages.failed_by_reason),
+        "dialogue_length": rec.dialogue_length,
+        "communicated": rec.dialogue_length > 0 or rec.messages.attempted > 0,
+        "wake_ups": rec.wake_ups,
+        "robot_share": rec.robot_share,
+        "wall_s": rec.wall_s,
+        "llm_calls": rec.llm.calls,
+        "llm_prompt_tokens": rec.llm.prompt_tokens,
+        "llm_completion_tokens": rec.llm.completion_tokens,
+        "llm_cache_hits": rec.llm.cache_hits,
+        "llm_parse_errors": rec.llm.parse_errors,
+        "makespan_steps": rec.makespan_steps,
+        "plan_length": rec.plan_length,
+        "solve_s": rec.solve_s,
+    }
+    return row
+
+
+def records_frame(records: Iterable[ResultRecord]) -> pd.DataFrame:
+    """The frame of :func:`load_results` from records already in memory.
+
+    A key (episode, condition, agents) that occurs more than once keeps its last line: a
+    resumed run appends the re-run of an episode that had ended with ``status: error``.
+    """
+    import pandas as pd
+
+    rows = {(r.episode_id, r.condition, r.agents): _flatten(r) for r in records}
+    frame = pd.DataFrame(list(rows.values()), columns=list(COLUMNS))
+    for col in ("robot_share", "makespan_steps", "plan_length", "solve_s"):
+        frame[col] = pd.to_numeric(frame[col], errors="coerce").astype("float64")
+    for col in ("success", "truncated", "communicated", *(f"cat_{c}" for c in CATEGORIES)):
+        frame[col] = frame[col].astype(bool)
+    return frame.reset_index(drop=True)
+
+
+def results_path(run_dir: Path | str) -> Path:
+    """The ``results.jsonl`` of a run directory, or a one-line error if there is none."""
+    root = Path(run_dir)
+    if not root.is_dir():
+        raise InputFileError(root, "", "no such run directory")
+    path = root / RESULTS_FILE
+    if not path.is_file():
+        raise InputFileError(path, "", "no such file (is this a run directory?)")
+    return path
+
+
+def load_results(run_dir: Path | str) -> pd.DataFrame:
+    """Load a run's ``results.jsonl``: one row per episode x condition x agents.
+
+    Every line is validated as a :class:`~cpartnr.runner.records.ResultRecord`; a bad line
+    raises :class:`~cpartnr.errors.InputFileError` naming the line, field and reason.
+    Columns are :data:`COLUMNS`: nested fields are flattened (``planning_cycles_robot``,
+    ``messages_failed_by_reason`` ...), ``cat_<category>`` flags membership of each task
+    category, and ``communicated`` is true when an agent called SendMessageTool.
+    Oracle lines have ``agents == condition == "oracle"``.
+
+    Args:
+        run_dir: the run directory (``runs/<run_id>``).
+    """
+    from cpartnr.io import iter_jsonl_models
+    from cpartnr.runner.records import ResultRecord
+
+    return records_frame(iter_jsonl_models(ResultRecord, results_path(run_dir)))
+
+
+def load_run_config(run_dir: Path | str) -> dict[str, Any]:
+    """The run's ``run.json`` as a dict; empty when the run has none."""
+    from cpartnr.io import read_json
+
+    path = Path(run_dir) / RUN_FILE
+    if not path.is_file():
+        return {}
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise InputFileError(path, "", "must hold a JSON object")
+    return data
+
+
+def events_path(run_dir: Path | str, condition: str, episode_id: str) -> Path:
+    """Where the event log of one episode under one condition lives."""
+    return Path(run_dir) / EVENTS_DIR / condition / f"{episode_id}.jsonl"
+
+
+def _read_with_events_module(path: Path) -> list[dict[str, Any]] | None:
+    try:
+        from cpartnr.sim import events as events_module
+    except ImportError:
+        return None
+    reader = getattr(events_module, "read_jsonl", None)
+    if reader is None:
+        return None
+    try:
+        return [event.model_dump(mode="json") for event in reader(path)]
+    except Exception:
+        # A log written by another version of the engine: fall back to the raw lines,
+        # which the report reads defensively anyway.
+        return None
+
+
+def _read_raw(path: Path) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    with path.open(encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, start=1):
+            if not line.strip():
+                continue
+            try:
+                data = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise InputFileError(
+                    path, f"line {lineno}", f"not valid JSON ({exc.msg})"
+                ) from None
+            if isinstance(data, dict) and isinstance(data.get("kind"), str):
+                out.append(data)
+    return out
+
+
+def read_events(path: Path | str) -> list[dict[str, Any]]:
+    """The events of one event log as dicts with a ``kind`` (lines without one are skipped).
+
+    Uses :func:`cpartnr.sim.events.read_jsonl` when the engine provides it.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(p, "", "no such event log")
+    parsed = _read_with_events_module(p)
+    return parsed if parsed is not None else _read_raw(p)
+
+
+def logged_conditions(run_dir: Path | str, episode_id: str) -> list[str]:
+    """The conditions that have an event log of ``episode_id``, sorted."""
+    root = Path(run_dir) / EVENTS_DIR
+    if not root.is_dir():
+        return []
+    return sorted(d.name for d in root.iterdir() if (d / f"{episode_id}.jsonl").is_file())

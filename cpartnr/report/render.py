@@ -1,0 +1,260 @@
+"""Building a report: a run directory in; ``report.md``, ``report.html``, tables and figures out.
+
+:func:`build_report` reads only the run directory (and, for ``vs``, a second one) and the
+paper's Table 1; it never re-runs anything. The HTML is one self-contained file: figures
+are embedded as data URIs, styles inline, no script; every text that reaches it passes
+through jinja2's autoescape.
+"""
+
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cpartnr.errors import InputFileError, UnknownNameError
+from cpartnr.report import comm, figures, tables
+from cpartnr.report.compare import compare_runs, comparison_section
+from cpartnr.report.doc import Figure, Section, Table
+from cpartnr.report.load import (
+    ORACLE,
+    events_path,
+    load_results,
+    load_run_config,
+    logged_conditions,
+    read_events,
+    results_path,
+)
+from cpartnr.report.paper import directions, load_paper_table, paper_section
+from cpartnr.report.sections import (
+    communication_section,
+    figure3_section,
+    method_section,
+    oracle_gap_section,
+    overview_section,
+    table1_section,
+    timeline_section,
+)
+from cpartnr.report.stats import N_RESAMPLES
+from cpartnr.report.timeline import Timeline, build_timeline
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+REPORT_DIR = "report"
+
+
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data).decode("ascii")
+
+
+_TAG_START = re.compile(r"<(?=[A-Za-z/!?])")
+_ENTITY_START = re.compile(r"&(?=[A-Za-z#])")
+
+
+def md_cell(value: object) -> str:
+    """A text made safe for one markdown table cell or line (no HTML, no pipes, one line).
+
+    Only a ``<`` that could open a tag and an ``&`` that could open an entity are escaped,
+    so ``<0.001`` stays readable in the raw file.
+    """
+    text = _ENTITY_START.sub("&amp;", str(value))
+    text = _TAG_START.sub("&lt;", text)
+    return text.replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+
+
+def md_table(table: Table) -> str:
+    """A :class:`Table` as a GitHub markdown table."""
+    lines = ["| " + " | ".join(md_cell(h) for h in table.headers) + " |"]
+    lines.append("|" + "---|" * len(table.headers))
+    lines.extend("| " + " | ".join(md_cell(c) for c in row) + " |" for row in table.rows)
+    return "\n".join(lines)
+
+
+def _environment(autoescape: bool) -> Any:
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(TEMPLATES),
+        autoescape=autoescape,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+    env.filters["b64"] = _b64
+    env.filters["cell"] = md_cell
+    env.filters["md_table"] = md_table
+    return env
+
+
+def render_html(title: str, sections: list[Section]) -> str:
+    """The self-contained HTML page (autoescaped)."""
+    template = _environment(autoescape=True).get_template("report.html.j2")
+    return str(template.render(title=title, sections=sections))
+
+
+def render_markdown(title: str, sections: list[Section]) -> str:
+    """The markdown report (cells escaped by :func:`md_cell`)."""
+    template = _environment(autoescape=False).get_template("report.md.j2")
+    text = str(template.render(title=title, sections=sections))
+    while "\n\n\n" in text:
+        text = text.replace("\n\n\n", "\n\n")
+    return text
+
+
+def _write_csv(frame: pd.DataFrame, out: Path, name: str) -> None:
+    folder = out / "tables"
+    folder.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(folder / f"{name}.csv", index=False, float_format="%.6g")
+
+
+def choose_episode(df: pd.DataFrame, run_dir: Path) -> str | None:
+    """The episode to draw when none is asked for: most messages among those with a log."""
+    rows = df[(df["status"] == "ok") & (df["agents"] != ORACLE)]
+    ranked = rows.sort_values(["messages_attempted", "episode_id"], ascending=[False, True])
+    seen: set[str] = set()
+    for episode_id, cond in zip(ranked["episode_id"], ranked["condition"], strict=True):
+        if episode_id in seen:
+            continue
+        if events_path(run_dir, cond, episode_id).is_file():
+            return str(episode_id)
+        seen.add(episode_id)
+        if len(seen) > 200:
+            # A run that saved no logs: stop looking instead of probing thousands of files.
+            break
+    return None
+
+
+def _timelines(df: pd.DataFrame, run_dir: Path, episode: str) -> list[Timeline]:
+    if episode not in set(df["episode_id"]):
+        raise UnknownNameError(f"episode {episode!r} is not in {run_dir / 'results.jsonl'}")
+    conds = logged_conditions(run_dir, episode)
+    if not conds:
+        raise InputFileError(
+            run_dir / "episodes", "", f"no event log of episode {episode} (run with --save-events)"
+        )
+    order = {c: i for i, c in enumerate(tables.CONDITION_ORDER)}
+    conds.sort(key=lambda c: (order.get(c, len(order)), c))
+    return [
+        build_timeline(read_events(events_path(run_dir, c, episode)), episode, c) for c in conds
+    ]
+
+
+def _timeline_section(
+    df: pd.DataFrame, run_dir: Path, out: Path, episode: str | None
+) -> Section | None:
+    chosen = episode if episode is not None else choose_episode(df, run_dir)
+    if chosen is None:
+        return None
+    tls = _timelines(df, run_dir, chosen)
+    how = (
+        "chosen with --episode" if episode is not None else "the logged episode with most messages"
+    )
+    fig = figures.save(
+        figures.timeline_chart(tls),
+        "timeline",
+        f"Timeline of {chosen}: actions as bars (green ok, red failed), messages as arrows "
+        "(solid delivered, dashed lost).",
+        out,
+    )
+    return timeline_section(tls, fig, f"Episode {chosen} ({how}), every condition with a log.")
+
+
+def _analysis_sections(df: pd.DataFrame, out: Path, seed: int) -> tuple[list[Section], Any]:
+    t1 = tables.table1(df, seed=seed)
+    fig3 = tables.figure3_data(df, seed=seed)
+    gap_eps = tables.oracle_gap_episodes(df)
+    gap = tables.oracle_gap(gap_eps, seed=seed)
+    by_cond, by_cat, dist = (
+        comm.by_condition(df),
+        comm.by_category(df),
+        comm.dialogue_distribution(df),
+    )
+    for frame, name in (
+        (t1, "table1"),
+        (fig3, "figure3"),
+        (gap, "oracle_gap"),
+        (gap_eps, "oracle_gap_episodes"),
+        (by_cond, "communication_by_condition"),
+        (by_cat, "communication_by_category"),
+        (dist, "dialogue_length"),
+    ):
+        _write_csv(frame, out, name)
+    fig3_fig: Figure | None = None
+    if not fig3.empty:
+        caption = "Figure 3: change in success rate against no_message per task category (95% CI)."
+        fig3_fig = figures.save(figures.figure3_chart(fig3), "figure3", caption, out)
+    gap_fig: Figure | None = None
+    if gap_eps["ratio"].notna().any():
+        caption = "Sim steps over the oracle's makespan per episode (log scale; 1 = oracle)."
+        gap_fig = figures.save(figures.oracle_gap_chart(gap_eps), "oracle_gap", caption, out)
+    dist_fig: Figure | None = None
+    if not dist.empty and dist["condition"].isin(tables.FEEDBACK_MODES).any():
+        bins = [b[0] for b in comm.DIALOGUE_BINS]
+        caption = "Dialogue length distribution per feedback mode."
+        dist_fig = figures.save(figures.dialogue_chart(dist, bins), "dialogue_length", caption, out)
+    sections = [
+        table1_section(t1, df),
+        figure3_section(fig3, fig3_fig),
+        oracle_gap_section(gap, gap_fig),
+        communication_section(by_cond, by_cat, dist, comm.failure_reasons(df), dist_fig),
+    ]
+    return sections, t1
+
+
+def build_report(
+    run_dir: Path | str,
+    out_dir: Path | str | None = None,
+    *,
+    episode: str | None = None,
+    vs: Path | str | None = None,
+    paper: bool = True,
+    seed: int = 0,
+) -> Path:
+    """Write the report of a run and return the path of its ``report.html``.
+
+    Writes ``report.md``, ``report.html``, ``tables/*.csv`` and ``figures/*.png|svg`` into
+    ``out_dir`` (default ``RUN_DIR/report``).
+
+    Args:
+        run_dir: the run directory (``results.jsonl``, ``run.json``, ``episodes/``).
+        out_dir: where to write; created if missing.
+        episode: an episode id to draw as a timeline (default: the logged episode with the
+            most messages, if the run saved event logs).
+        vs: a second run directory to compare with.
+        paper: whether to add the paper's Table 1 side by side.
+        seed: the seed of every bootstrap and permutation test.
+
+    Raises:
+        InputFileError: a missing or malformed input file.
+        UnknownNameError: ``episode`` is not in the run.
+    """
+    root = Path(run_dir)
+    df = load_results(root)
+    if df.empty:
+        raise InputFileError(results_path(root), "", "holds no result lines")
+    out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    sections = [overview_section(df, load_run_config(root), str(root))]
+    analysis, t1 = _analysis_sections(df, out, seed)
+    sections.extend(analysis)
+    timeline = _timeline_section(df, root, out, episode)
+    if timeline is not None:
+        sections.append(timeline)
+    if paper:
+        dirs = directions(t1, load_paper_table())
+        _write_csv(dirs, out, "paper_directions")
+        sections.append(paper_section(t1, load_paper_table(), dirs))
+    if vs is not None:
+        cmp = compare_runs(df, load_results(vs), seed=seed)
+        _write_csv(cmp, out, "comparison")
+        sections.append(comparison_section(cmp, str(root), str(vs)))
+    sections.append(method_section(seed, N_RESAMPLES))
+    title = f"cpartnr report: {', '.join(sorted(df['run_id'].unique()))}"
+    (out / "report.md").write_text(render_markdown(title, sections), encoding="utf-8")
+    html_path = out / "report.html"
+    html_path.write_text(render_html(title, sections), encoding="utf-8")
+    return html_path

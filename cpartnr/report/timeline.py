@@ -1,0 +1,151 @@
+"""One episode's event log as a timeline: action bars per agent, messages between lanes.
+
+The log is read as plain dicts with a ``kind`` (``action_started``, ``action_ended``,
+``message_sent``, ``message_delivered``, ``message_lost``, ``episode_ended`` ...); kinds
+this module does not draw are ignored, and a field that is missing falls back to what
+can be inferred, so a log from a newer engine still gives a timeline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+ROBOT, HUMAN = "agent_0", "agent_1"
+
+
+@dataclass
+class ActionBar:
+    """One action of one agent, from its start step to its end step."""
+
+    agent: str
+    action: str
+    start: int
+    end: int
+    success: bool | None = None
+    result: str = ""
+
+    @property
+    def tool(self) -> str:
+        """The tool name of the action (``Navigate`` of ``Navigate[table_5]``)."""
+        return self.action.split("[", 1)[0].strip()
+
+
+@dataclass
+class Arrow:
+    """One message to one recipient: delivered at ``end``, or lost (``end`` is the send step)."""
+
+    recipient: str
+    delivered: bool
+    end: int
+    reason: str = ""
+
+
+@dataclass
+class MessageMark:
+    """A SendMessageTool call and what became of it for each recipient."""
+
+    sender: str
+    step: int
+    text: str
+    feedback: str
+    arrows: list[Arrow] = field(default_factory=list)
+
+
+@dataclass
+class Timeline:
+    """Everything the timeline figure and the message table need for one episode."""
+
+    episode_id: str
+    condition: str
+    agents: list[str]
+    bars: list[ActionBar]
+    messages: list[MessageMark]
+    end_step: int
+
+
+def _int(value: Any, default: int = 0) -> int:
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        return default
+
+
+def _agent(event: dict[str, Any]) -> str:
+    return str(event.get("agent") or event.get("agent_id") or event.get("sender") or "")
+
+
+def _step(event: dict[str, Any]) -> int:
+    return _int(event.get("step", event.get("time", event.get("sim_steps", 0))))
+
+
+def _bars(events: list[dict[str, Any]]) -> list[ActionBar]:
+    open_bars: dict[str, ActionBar] = {}
+    bars: list[ActionBar] = []
+    for ev in events:
+        kind, agent = ev.get("kind"), _agent(ev)
+        if kind == "action_started":
+            start = _step(ev)
+            end = start + max(0, _int(ev.get("duration")))
+            bar = ActionBar(agent, str(ev.get("action", "")), start, end)
+            open_bars[agent] = bar
+            bars.append(bar)
+        elif kind == "action_ended" and agent in open_bars:
+            bar = open_bars.pop(agent)
+            bar.end = max(bar.start, _step(ev))
+            success = ev.get("success")
+            bar.success = success if isinstance(success, bool) else None
+            bar.result = str(ev.get("result", "") or "")
+    return bars
+
+
+def _recipients(ev: dict[str, Any], agents: list[str]) -> list[str]:
+    listed = ev.get("recipients")
+    if isinstance(listed, list) and listed:
+        return [str(r) for r in listed]
+    sender = _agent(ev)
+    return [a for a in agents if a != sender]
+
+
+def _messages(events: list[dict[str, Any]], agents: list[str]) -> list[MessageMark]:
+    marks: list[MessageMark] = []
+    pending: dict[str, list[Arrow]] = {}
+    for ev in events:
+        kind = ev.get("kind")
+        if kind == "message_sent":
+            delivered_to = {str(r) for r in ev.get("delivered_to") or []}
+            step, reason = _step(ev), str(ev.get("reason") or "")
+            arrows = [
+                Arrow(r, r in delivered_to, step, "" if r in delivered_to else reason)
+                for r in _recipients(ev, agents)
+            ]
+            for arrow in arrows:
+                if arrow.delivered:
+                    pending.setdefault(arrow.recipient, []).append(arrow)
+            text, feedback = str(ev.get("text", "")), str(ev.get("feedback", "") or "")
+            marks.append(MessageMark(_agent(ev), step, text, feedback, arrows))
+        elif kind == "message_delivered":
+            # With latency the message arrives later than it was sent: move the arrow's head.
+            recipient = str(ev.get("recipient") or ev.get("to") or ev.get("agent") or "")
+            queue = pending.get(recipient)
+            if queue:
+                queue.pop(0).end = _step(ev)
+    return marks
+
+
+def _agents_of(events: list[dict[str, Any]]) -> list[str]:
+    seen = {_agent(ev) for ev in events if _agent(ev)}
+    for ev in events:
+        seen.update(str(r) for r in ev.get("delivered_to") or [])
+    base = [ROBOT, HUMAN]
+    return base + sorted(seen - set(base))
+
+
+def build_timeline(events: list[dict[str, Any]], episode_id: str, condition: str) -> Timeline:
+    """The timeline of one episode under one condition, from its events in log order."""
+    agents = _agents_of(events)
+    bars = _bars(events)
+    messages = _messages(events, agents)
+    ends = [b.end for b in bars] + [m.step for m in messages]
+    ends += [_step(ev) for ev in events if ev.get("kind") == "episode_ended"]
+    return Timeline(episode_id, condition, agents, bars, messages, max(ends, default=0))
