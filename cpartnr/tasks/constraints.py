@@ -3,10 +3,14 @@
 A *dependency* gates when a proposition is checked at all; it reads the raw truth of
 the propositions it depends on (does it hold in the state, ignoring their own gates):
 
-- ``while_satisfied``: open while each (``all``) / some (``any``) of them holds now;
+- ``while_satisfied``: open while they hold now;
 - ``after_satisfied``: open once they have first held, at an earlier or the same update;
 - ``after_unsatisfied``: open once they have held and then stopped holding;
-- ``before_satisfied``: open until they first hold (closed at that very update).
+- ``before_satisfied``: open until they have first held (closed at that very update).
+
+"They" means each of them (``dependency_mode: all``) or one of them (``any``): with
+``all``, ``before_satisfied`` stays open until the last of them has held; with ``any``,
+it closes as soon as one has.
 
 A *constraint* invalidates propositions when the result is computed, from what was
 recorded over the episode (:class:`Records`). An invalidated proposition counts 0 units.
@@ -14,7 +18,7 @@ recorded over the episode (:class:`Records`). An invalidated proposition counts 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from cpartnr.tasks.models import (
@@ -49,14 +53,17 @@ class Gate:
         """
         rel = self.relation
         if rel == "while_satisfied":
-            conds = (holds_now[d] for d in self.depends_on)
-        elif rel == "after_satisfied":
-            conds = (first_held[d] is not None for d in self.depends_on)
+            events = (holds_now[d] for d in self.depends_on)
         elif rel == "after_unsatisfied":
-            conds = (released[d] is not None for d in self.depends_on)
+            events = (released[d] is not None for d in self.depends_on)
         else:
-            conds = (first_held[d] is None for d in self.depends_on)
-        return all(conds) if self.all_of else any(conds)
+            events = (first_held[d] is not None for d in self.depends_on)
+        return self._combine(events)
+
+    def _combine(self, events: Iterable[bool]) -> bool:
+        """Join the per-proposition events by the mode; before_satisfied is their negation."""
+        happened = all(events) if self.all_of else any(events)
+        return not happened if self.relation == "before_satisfied" else happened
 
     def is_open_in_history(self, history: Sequence[Sequence[bool]], update: int) -> bool:
         """Whether the gate is open at ``update``, from the full truth history (from scratch).
@@ -65,12 +72,13 @@ class Gate:
             history: ``history[p][u]`` is whether proposition ``p`` held at update ``u``.
             update: the update to decide.
         """
-        conds = [_condition(self.relation, history[d][: update + 1]) for d in self.depends_on]
-        return all(conds) if self.all_of else any(conds)
+        return self._combine(
+            _event(self.relation, history[d][: update + 1]) for d in self.depends_on
+        )
 
 
-def _condition(relation: str, past: Sequence[bool]) -> bool:
-    """One depended-on proposition's condition, from its truth up to now (``past[-1]``)."""
+def _event(relation: str, past: Sequence[bool]) -> bool:
+    """Whether one depended-on proposition's event has happened, from its truth up to now."""
     if relation == "while_satisfied":
         return past[-1]
     if relation == "after_satisfied":
@@ -82,7 +90,7 @@ def _condition(relation: str, past: Sequence[bool]) -> bool:
                 return True
             held = held or now
         return False
-    return not any(past)
+    return any(past)
 
 
 def gates_of(evaluation: Evaluation) -> list[tuple[Gate, ...]]:
