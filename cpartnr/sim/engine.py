@@ -149,6 +149,8 @@ class _Run:
     def _life(self, slot: _Slot, start_done: bool) -> ProcGen:
         result, last, success, woken = "", None, None, False
         if start_done:
+            # Even an agent nobody plays looks once: it stands in the house from step 0.
+            look(self.rt, slot.agent_id)
             yield from self._done(slot, "done")
             result, woken = channel.WAKE_UP_TEXT, True
         while True:
@@ -171,7 +173,7 @@ class _Run:
                 and action.tool == DONE_TOOL
                 and not self._bad_call(slot, action)
             ):
-                record.result, record.success = SUCCESS, True
+                record.result, record.success, record.ended = SUCCESS, True, True
                 record.end_step = record.start_step
                 if self.log is not None:
                     self.log.action_ended(
@@ -182,11 +184,8 @@ class _Run:
                 result, last, success, woken = channel.WAKE_UP_TEXT, action, True, True
                 continue
             outcome = yield from self._act(slot, action)
-            record.end_step, record.result, record.success = (
-                self.rt.now,
-                outcome.text,
-                outcome.success,
-            )
+            record.end_step, record.result = self.rt.now, outcome.text
+            record.success, record.ended = outcome.success, True
             if self.log is not None:
                 self.log.action_ended(
                     record.end_step, slot.agent_id, record.action, outcome.text, outcome.success
@@ -369,7 +368,7 @@ class _Run:
         return EpisodeOutcome(
             episode_id=self.rt.episode.episode_id,
             condition=self.config.condition,
-            actions=self.actions,
+            actions=[a for a in self.actions if a.ended],
             messages=self.messages,
             metrics=m,
             events=log,

@@ -20,7 +20,7 @@ class ActionRecord:
 
     ``observation`` is the full text the agent got after it (result, then messages); for
     ``Done[]`` that is the wake-up text if a message woke it (``end_step`` is then the wake
-    step), else empty.
+    step), else empty. An action still running when the episode ends is not kept.
     """
 
     agent: str
@@ -30,6 +30,7 @@ class ActionRecord:
     result: str = ""
     observation: str = ""
     success: bool = False
+    ended: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The ``play --json`` form."""
