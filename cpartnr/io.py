@@ -14,9 +14,28 @@ from cpartnr.errors import FieldError, InputFileError
 M = TypeVar("M", bound=BaseModel)
 
 
-def _first_error(exc: ValidationError) -> tuple[str, str]:
+def _file_path(data: object, loc: tuple[int | str, ...]) -> str:
+    """The dotted path of an error location as it reads in the file.
+
+    pydantic puts union members in the location (``propositions.0.is_on_top.args``);
+    a part that names nothing in the data, before the last, is such a tag and is dropped.
+    """
+    parts: list[str] = []
+    node = data
+    for k, part in enumerate(loc):
+        in_dict = isinstance(node, dict) and part in node
+        in_list = isinstance(node, list | tuple) and isinstance(part, int) and part < len(node)
+        if in_dict or in_list:
+            node = node[part]  # type: ignore[index]
+        elif k < len(loc) - 1:
+            continue
+        parts.append(str(part))
+    return ".".join(parts)
+
+
+def _first_error(exc: ValidationError, data: object) -> tuple[str, str]:
     err = exc.errors(include_url=False)[0]
-    field = ".".join(str(part) for part in err["loc"])
+    field = _file_path(data, tuple(err["loc"]))
     reason = err["msg"]
     origin = (err.get("ctx") or {}).get("error")
     if isinstance(origin, FieldError):
@@ -36,7 +55,7 @@ def validate(model: type[M], data: object, path: Path | str, prefix: str = "") -
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        field, reason = _first_error(exc)
+        field, reason = _first_error(exc, data)
         full = ".".join(p for p in (prefix, field) if p)
         raise InputFileError(path, full, reason) from None
 

@@ -137,11 +137,13 @@ class Scene(_Strict):
 
     def _check_ids(self) -> None:
         seen: set[str] = set()
-        names = [r.id for r in self.rooms] + [f.id for f in self.furniture]
-        names += [floor_id(r.id) for r in self.rooms]
-        for name in names:
+        # Each id with the field it comes from, so that a clash names the later one.
+        names = [(r.id, f"rooms.{k}.id") for k, r in enumerate(self.rooms)]
+        names += [(floor_id(r.id), f"rooms.{k}.id") for k, r in enumerate(self.rooms)]
+        names += [(f.id, f"furniture.{k}.id") for k, f in enumerate(self.furniture)]
+        for name, field in names:
             if name in seen:
-                raise FieldError("furniture", f"id {name!r} is used twice (floors are implicit)")
+                raise FieldError(field, f"id {name!r} is used twice (floors are implicit)")
             seen.add(name)
 
     def _check_connected(self) -> None:
@@ -206,10 +208,20 @@ def _check_door(index: int, door: Door, rooms: dict[str, Room]) -> None:
         if rid not in rooms:
             raise FieldError(f"{field}.rooms", f"unknown room {rid!r}")
     a, b = rooms[a_id], rooms[b_id]
-    if not (a.on_boundary(door.x, door.y) and b.on_boundary(door.x, door.y)):
+    on_both = a.on_boundary(door.x, door.y) and b.on_boundary(door.x, door.y)
+    if not (on_both and _share_wall(a, b)):
         raise FieldError(
             field, f"({door.x}, {door.y}) is not on the wall that {a_id!r} and {b_id!r} share"
         )
+
+
+def _share_wall(a: Room, b: Room) -> bool:
+    """Whether two rooms touch along a wall of positive length (a corner is not a wall)."""
+    x_overlap = min(a.x + a.width, b.x + b.width) - max(a.x, b.x)
+    y_overlap = min(a.y + a.depth, b.y + b.depth) - max(a.y, b.y)
+    return (abs(x_overlap) <= EPS and y_overlap > EPS) or (
+        abs(y_overlap) <= EPS and x_overlap > EPS
+    )
 
 
 def load_scene(path: Path | str) -> Scene:
