@@ -1,0 +1,224 @@
+"""The goals of a generated task, and their compilation to a PARTNR evaluation.
+
+A task is a list of *steps*, each a list of *goals*. Every goal compiles to one or more
+propositions (and maybe a SameArgConstraint); placement propositions get a
+TerminalSatisfactionConstraint; when the task is temporal, every proposition of a step
+gets a DAG edge to every proposition of the next one. The same goals are rendered into
+words by :mod:`cpartnr.tasks.generator.language`, so the instruction and the evaluation
+come from one source.
+
+Targets are *sets* named by a furniture type and optionally a room type ("a table in
+the living room" is every table of every living room), so a phrase means exactly the
+handles it compiles to.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Literal
+
+from cpartnr.scene.models import Furniture, Relation, Scene
+
+JSON = dict[str, Any]
+PLACEMENT_FUNCTIONS = frozenset(
+    ("is_on_top", "is_inside", "is_in_room", "is_on_floor", "is_next_to")
+)
+"""Propositions about where things are; they must still hold at the end."""
+
+
+class SceneIndex:
+    """Lookups over one scene: furniture sets by (type, room type), rooms by type."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.room_type = {r.id: r.type for r in scene.rooms}
+
+    @cached_property
+    def rooms_of_type(self) -> dict[str, tuple[str, ...]]:
+        """Room ids per room type, in file order."""
+        out: dict[str, list[str]] = {}
+        for r in self.scene.rooms:
+            out.setdefault(r.type, []).append(r.id)
+        return {k: tuple(v) for k, v in out.items()}
+
+    def furniture_set(self, ftype: str, room_type: str | None) -> tuple[Furniture, ...]:
+        """Every furniture of ``ftype`` (floors included), in rooms of ``room_type`` if given."""
+        return tuple(
+            f
+            for f in self.scene.all_furniture
+            if f.type == ftype and (room_type is None or self.room_type[f.room] == room_type)
+        )
+
+    def room_type_of(self, furniture: Furniture) -> str:
+        """The type of the room a furniture stands in."""
+        return self.room_type[furniture.room]
+
+
+@dataclass(eq=False)
+class Obj:
+    """A movable object of an episode being built; its id is given when the episode is final."""
+
+    type: str
+    furniture: Furniture
+    relation: Relation
+    states: dict[str, bool] = field(default_factory=dict)
+    id: str = ""
+
+
+@dataclass(frozen=True)
+class Target:
+    """Where objects go: a set of furniture (``on``/``within``), of rooms, or any floor.
+
+    ``kind`` is ``furniture`` (``ftype`` set, ``room_type`` optional), ``room``
+    (``room_type`` set) or ``floor`` (any floor at all: ``is_on_floor``).
+    """
+
+    kind: Literal["furniture", "room", "floor"]
+    relation: Relation
+    ftype: str | None
+    room_type: str | None
+    handles: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Move:
+    """Put each of some objects (of any types) at one target; one proposition each."""
+
+    objects: tuple[Obj, ...]
+    target: Target
+
+
+@dataclass(frozen=True)
+class MoveSome:
+    """Put ``number`` of a group of same-type objects at a target (one proposition)."""
+
+    objects: tuple[Obj, ...]
+    number: int
+    target: Target
+
+
+@dataclass(frozen=True)
+class MoveTogether:
+    """Put two objects on the same furniture of a set (SameArgConstraint or is_same_receptacle)."""
+
+    objects: tuple[Obj, Obj]
+    target: Target
+    style: Literal["same_arg", "same_receptacle"]
+
+
+@dataclass(frozen=True)
+class NextTo:
+    """Put ``a`` next to ``b``: on ``target`` if given, moving ``b`` there too if ``both``."""
+
+    a: Obj
+    b: Obj
+    target: Target | None = None
+    both: bool = False
+
+
+StateFunction = Literal["is_clean", "is_filled", "is_powered_on", "is_powered_off"]
+
+
+@dataclass(frozen=True)
+class State:
+    """Bring an object to a state: ``is_clean``, ``is_filled``, ``is_powered_on``/``off``."""
+
+    obj: Obj
+    function: StateFunction
+
+
+Goal = Move | MoveSome | MoveTogether | NextTo | State
+
+
+def goal_objects(goal: Goal) -> tuple[Obj, ...]:
+    """Every object a goal mentions, in the order the instruction names them."""
+    if isinstance(goal, NextTo):
+        return (goal.a, goal.b)
+    if isinstance(goal, State):
+        return (goal.obj,)
+    return tuple(goal.objects)
+
+
+def _placement(objs: Sequence[Obj], target: Target, number: int = 1, same: bool = False) -> JSON:
+    handles = [o.id for o in objs]
+    if target.kind == "room":
+        args: JSON = {"object_handles": handles, "room_ids": list(target.handles)}
+        function = "is_in_room"
+    elif target.kind == "floor":
+        args, function = {"object_handles": handles}, "is_on_floor"
+    else:
+        args = {"object_handles": handles, "receptacle_handles": list(target.handles)}
+        function = "is_on_top" if target.relation == "on" else "is_inside"
+        if same:
+            args["is_same_receptacle"] = True
+    if number != 1:
+        args["number"] = number
+    return {"function": function, "args": args}
+
+
+def _next_to(a: Obj, b: Obj) -> JSON:
+    return {
+        "function": "is_next_to",
+        "args": {"entity_handles_a": [a.id], "entity_handles_b": [b.id]},
+    }
+
+
+def compile_goal(goal: Goal) -> tuple[list[JSON], list[tuple[int, int]]]:
+    """The propositions of one goal, and index pairs that must share their receptacle."""
+    if isinstance(goal, Move):
+        return [_placement([o], goal.target) for o in goal.objects], []
+    if isinstance(goal, MoveSome):
+        return [_placement(goal.objects, goal.target, number=goal.number)], []
+    if isinstance(goal, MoveTogether):
+        if goal.style == "same_receptacle":
+            return [_placement(goal.objects, goal.target, number=2, same=True)], []
+        return [_placement([o], goal.target) for o in goal.objects], [(0, 1)]
+    if isinstance(goal, NextTo):
+        props = []
+        if goal.target is not None:
+            props.append(_placement([goal.a], goal.target))
+            if goal.both:
+                props.append(_placement([goal.b], goal.target))
+        return [*props, _next_to(goal.a, goal.b)], []
+    return [{"function": goal.function, "args": {"object_handles": [goal.obj.id]}}], []
+
+
+def compile_steps(steps: Sequence[Sequence[Goal]], temporal: bool) -> JSON:
+    """The evaluation of a task (a JSON dict in the episode format)."""
+    props: list[JSON] = []
+    same: list[tuple[int, int]] = []
+    step_indices: list[list[int]] = []
+    for step in steps:
+        indices: list[int] = []
+        for goal in step:
+            base = len(props)
+            goal_props, pairs = compile_goal(goal)
+            props += goal_props
+            same += [(base + i, base + j) for i, j in pairs]
+            indices += range(base, len(props))
+        step_indices.append(indices)
+    constraints: list[JSON] = []
+    if temporal:
+        edges = [
+            [a, b]
+            for earlier, later in itertools.pairwise(step_indices)
+            for a in earlier
+            for b in later
+        ]
+        constraints.append({"type": "TemporalConstraint", "args": {"dag_edges": edges}})
+    for i, j in same:
+        constraints.append(
+            {
+                "type": "SameArgConstraint",
+                "args": {"proposition_indices": [i, j], "arg_names": ["receptacle_handles"]},
+            }
+        )
+    terminal = [i for i, p in enumerate(props) if p["function"] in PLACEMENT_FUNCTIONS]
+    if terminal:
+        constraints.append(
+            {"type": "TerminalSatisfactionConstraint", "args": {"proposition_indices": terminal}}
+        )
+    return {"propositions": props, "dependencies": [], "constraints": constraints}
