@@ -18,11 +18,14 @@ def _file_path(data: object, loc: tuple[int | str, ...]) -> str:
     """The dotted path of an error location as it reads in the file.
 
     pydantic puts union members in the location (``propositions.0.is_on_top.args``);
-    a part that names nothing in the data, before the last, is such a tag and is dropped.
+    a part that names nothing in the data, before the last, is such a tag and is dropped;
+    so is the ``[key]`` it appends when a dict key (not its value) is wrong.
     """
     parts: list[str] = []
     node = data
     for k, part in enumerate(loc):
+        if part == "[key]":
+            continue
         in_dict = isinstance(node, dict) and part in node
         in_list = isinstance(node, list | tuple) and isinstance(part, int) and part < len(node)
         if in_dict or in_list:
