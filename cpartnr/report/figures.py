@@ -31,6 +31,10 @@ COLORS: dict[str, str] = {
     "traceable": "#d62728",
 }
 LANE_COLORS = {True: "#4c9f70", False: "#d1495b", None: "#8d99ae"}
+MARKS: dict[str, dict[str, Any]] = {
+    "done": {"marker": "|", "color": "black", "markersize": 14, "markeredgewidth": 2},
+    "woken": {"marker": "*", "color": "#f4a259", "markersize": 11},
+}
 _RC: dict[str, Any] = {
     "text.parse_math": False,  # task and message texts may hold "$": never mathtext
     "svg.hashsalt": "cpartnr",
@@ -59,6 +63,9 @@ def save(fig: Any, name: str, caption: str, out_dir: Path) -> Figure:
     """Write ``figures/<name>.png`` and ``.svg`` under ``out_dir``; the PNG bytes are kept."""
     folder = out_dir / "figures"
     folder.mkdir(parents=True, exist_ok=True)
+    # Lay the figure out once, then freeze it: both formats reuse the same layout.
+    fig.draw_without_rendering()
+    fig.set_layout_engine("none")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     png = buf.getvalue()
@@ -175,6 +182,9 @@ def _draw_lanes(ax: Any, tl: Timeline) -> None:
             if not arrow.delivered:
                 ax.plot([arrow.end], [y1], marker="x", color="#c1121f", markersize=7)
         ax.plot([msg.step], [y0], marker="o", color="#1b4965", markersize=3)
+    for mark in tl.marks:
+        style = MARKS[mark.kind]
+        ax.plot([mark.step], [lane.get(mark.agent, 0)], linestyle="none", **style)
     ax.axvline(tl.end_step, color="#555555", linewidth=0.8, linestyle=":")
     ax.set_yticks(range(len(tl.agents)), tl.agents)
     ax.set_ylim(-0.7, len(tl.agents) - 0.3)
@@ -192,9 +202,11 @@ def _legend(fig: Any) -> None:
         Patch(color=LANE_COLORS[False], label="action failed"),
         Line2D([], [], color="#1b4965", label="message delivered"),
         Line2D([], [], color="#c1121f", linestyle="--", marker="x", label="message lost"),
+        Line2D([], [], linestyle="none", label="Done", **MARKS["done"]),
+        Line2D([], [], linestyle="none", label="woken by a message", **MARKS["woken"]),
         Line2D([], [], color="#555555", linestyle=":", label="episode end"),
     ]
-    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
 
 
 def timeline_chart(timelines: list[Timeline]) -> Any:

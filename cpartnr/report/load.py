@@ -170,17 +170,14 @@ def events_path(run_dir: Path | str, condition: str, episode_id: str) -> Path:
 
 def _read_with_events_module(path: Path) -> list[dict[str, Any]] | None:
     try:
-        from cpartnr.sim import events as events_module
+        from cpartnr.sim.events import EventLog
     except ImportError:
         return None
-    reader = getattr(events_module, "read_jsonl", None)
-    if reader is None:
-        return None
     try:
-        return [event.model_dump(mode="json") for event in reader(path)]
-    except Exception:
-        # A log written by another version of the engine: fall back to the raw lines,
-        # which the report reads defensively anyway.
+        return [event.model_dump(mode="json") for event in EventLog.read_jsonl(path)]
+    except InputFileError:
+        # A log from another version of the engine: fall back to the raw lines, which the
+        # timeline reads defensively anyway.
         return None
 
 
@@ -204,7 +201,9 @@ def _read_raw(path: Path) -> list[dict[str, Any]]:
 def read_events(path: Path | str) -> list[dict[str, Any]]:
     """The events of one event log as dicts with a ``kind`` (lines without one are skipped).
 
-    Uses :func:`cpartnr.sim.events.read_jsonl` when the engine provides it.
+    Validated with :meth:`cpartnr.sim.events.EventLog.read_jsonl`; a log that does not
+    validate (written by another engine version) is read line by line instead, keeping
+    every JSON object that has a ``kind``.
     """
     p = Path(path)
     if not p.is_file():

@@ -143,16 +143,17 @@ def _timelines(df: pd.DataFrame, run_dir: Path, episode: str) -> list[Timeline]:
     ]
 
 
-def _timeline_section(
-    df: pd.DataFrame, run_dir: Path, out: Path, episode: str | None
-) -> Section | None:
+def _resolve_timelines(
+    df: pd.DataFrame, run_dir: Path, episode: str | None
+) -> tuple[str, list[Timeline]] | None:
     chosen = episode if episode is not None else choose_episode(df, run_dir)
     if chosen is None:
         return None
-    tls = _timelines(df, run_dir, chosen)
-    how = (
-        "chosen with --episode" if episode is not None else "the logged episode with most messages"
-    )
+    return chosen, _timelines(df, run_dir, chosen)
+
+
+def _timeline_section(chosen: str, tls: list[Timeline], out: Path, asked: bool) -> Section:
+    how = "chosen with --episode" if asked else "the logged episode with most messages"
     fig = figures.save(
         figures.timeline_chart(tls),
         "timeline",
@@ -236,20 +237,24 @@ def build_report(
     df = load_results(root)
     if df.empty:
         raise InputFileError(results_path(root), "", "holds no result lines")
+    # Every input is read before anything is written, so a bad one fails fast.
+    config = load_run_config(root)
+    timelines = _resolve_timelines(df, root, episode)
+    paper_table = load_paper_table() if paper else None
+    other = load_results(vs) if vs is not None else None
     out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
     out.mkdir(parents=True, exist_ok=True)
-    sections = [overview_section(df, load_run_config(root), str(root))]
+    sections = [overview_section(df, config, str(root))]
     analysis, t1 = _analysis_sections(df, out, seed)
     sections.extend(analysis)
-    timeline = _timeline_section(df, root, out, episode)
-    if timeline is not None:
-        sections.append(timeline)
-    if paper:
-        dirs = directions(t1, load_paper_table())
+    if timelines is not None:
+        sections.append(_timeline_section(*timelines, out, asked=episode is not None))
+    if paper_table is not None:
+        dirs = directions(t1, paper_table)
         _write_csv(dirs, out, "paper_directions")
-        sections.append(paper_section(t1, load_paper_table(), dirs))
-    if vs is not None:
-        cmp = compare_runs(df, load_results(vs), seed=seed)
+        sections.append(paper_section(t1, paper_table, dirs))
+    if vs is not None and other is not None:
+        cmp = compare_runs(df, other, seed=seed)
         _write_csv(cmp, out, "comparison")
         sections.append(comparison_section(cmp, str(root), str(vs)))
     sections.append(method_section(seed, N_RESAMPLES))

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass
-from itertools import product
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -110,9 +109,10 @@ def bootstrap_mean_ci(
     arr = _as_float_array(values)
     if arr.size == 0:
         return Interval(math.nan, math.nan, math.nan)
-    estimate = float(arr.mean())
     if np.all(arr == arr[0]):
-        return Interval(estimate, estimate, estimate)
+        point = float(arr[0])
+        return Interval(point, point, point)
+    estimate = float(arr.mean())
     means = _resampled_means(arr, n_resamples, np.random.default_rng(seed))
     tail = (1.0 - confidence) / 2.0 * 100.0
     low, high = np.percentile(means, [tail, 100.0 - tail])
@@ -146,9 +146,16 @@ def mcnemar_exact(a: ArrayLike, b: ArrayLike) -> McNemar:
 
 
 def _exact_sign_flip(d: NDArray[np.float64], observed: float, tol: float) -> float:
-    signs = np.array(list(product((1.0, -1.0), repeat=d.size)), dtype=np.float64)
-    stats = np.abs(signs @ d)
-    return float(np.count_nonzero(stats >= observed - tol) / signs.shape[0])
+    m = d.size
+    hits = 0
+    rows = max(1, _CHUNK_CELLS // m)
+    bits = np.arange(m, dtype=np.int64)
+    for start in range(0, 2**m, rows):
+        # Row k of the block is the sign pattern whose bits are the binary digits of k.
+        codes = np.arange(start, min(2**m, start + rows), dtype=np.int64)
+        signs = ((codes[:, None] >> bits) & 1) * 2 - 1
+        hits += int(np.count_nonzero(np.abs(signs @ d) >= observed - tol))
+    return float(hits / 2**m)
 
 
 def _monte_carlo_sign_flip(

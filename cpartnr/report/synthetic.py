@@ -208,7 +208,18 @@ def synthetic_events(i: int, condition: str, text: str = "I have the cup") -> li
                 "reason": "out_of_range",
             },
         ]
-    events.append({"kind": "episode_ended", "step": 150 + i, "success": succeeds(i, condition)})
+    events.append({"kind": "agent_done", "step": 150 + i, "agent": "agent_0", "reason": "done"})
+    ok = succeeds(i, condition)
+    events.append(
+        {
+            "kind": "episode_ended",
+            "step": 150 + i,
+            "success": ok,
+            "percent_complete": 1.0 if ok else 0.5,
+            "sim_steps": 150 + i,
+            "truncated": False,
+        }
+    )
     return events
 
 

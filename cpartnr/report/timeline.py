@@ -53,6 +53,15 @@ class MessageMark:
 
 
 @dataclass
+class Mark:
+    """A point event on an agent's lane: it went Done, or a message woke it."""
+
+    agent: str
+    step: int
+    kind: str
+
+
+@dataclass
 class Timeline:
     """Everything the timeline figure and the message table need for one episode."""
 
@@ -62,6 +71,7 @@ class Timeline:
     bars: list[ActionBar]
     messages: list[MessageMark]
     end_step: int
+    marks: list[Mark] = field(default_factory=list)
 
 
 def _int(value: Any, default: int = 0) -> int:
@@ -141,6 +151,15 @@ def _agents_of(events: list[dict[str, Any]]) -> list[str]:
     return base + sorted(seen - set(base))
 
 
+def _marks(events: list[dict[str, Any]]) -> list[Mark]:
+    kinds = {"agent_done": "done", "agent_woken": "woken"}
+    return [
+        Mark(_agent(ev), _step(ev), kinds[str(ev["kind"])])
+        for ev in events
+        if ev.get("kind") in kinds
+    ]
+
+
 def build_timeline(events: list[dict[str, Any]], episode_id: str, condition: str) -> Timeline:
     """The timeline of one episode under one condition, from its events in log order."""
     agents = _agents_of(events)
@@ -148,4 +167,5 @@ def build_timeline(events: list[dict[str, Any]], episode_id: str, condition: str
     messages = _messages(events, agents)
     ends = [b.end for b in bars] + [m.step for m in messages]
     ends += [_step(ev) for ev in events if ev.get("kind") == "episode_ended"]
-    return Timeline(episode_id, condition, agents, bars, messages, max(ends, default=0))
+    end = max(ends, default=0)
+    return Timeline(episode_id, condition, agents, bars, messages, end, _marks(events))
