@@ -14,6 +14,18 @@ it closes as soon as one has.
 
 A *constraint* invalidates propositions when the result is computed, from what was
 recorded over the episode (:class:`Records`). An invalidated proposition counts 0 units.
+
+- ``TemporalConstraint``: for each edge ``(a, b)``, ``b`` counts only if the step of its
+  last recorded unit (its first satisfaction, when complete) is strictly greater than the
+  first satisfaction step of every ancestor of ``b``; an ancestor never satisfied also
+  invalidates it.
+- ``TerminalSatisfactionConstraint``: the listed propositions must hold (all units) at
+  the final update.
+- ``SameArgConstraint``: the value of the named argument shared by the most listed
+  propositions (over every value each was satisfied with; ties: the smallest) is kept;
+  the propositions without it are invalidated.
+- ``DifferentArgConstraint``: a maximum matching of the listed propositions to pairwise
+  different values; the unmatched ones (higher indices first) are invalidated.
 """
 
 from __future__ import annotations

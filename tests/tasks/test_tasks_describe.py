@@ -123,8 +123,8 @@ def test_describe_dependency(relation: str, mode: str, depends_on: list[int], te
     dep = Dependency(
         proposition_indices=[2],
         depends_on=depends_on,
-        relation_type=relation,  # type: ignore[arg-type]
-        dependency_mode=mode,  # type: ignore[arg-type]
+        relation_type=relation,
+        dependency_mode=mode,
     )
     assert describe_dependency(dep) == text
 

@@ -118,16 +118,14 @@ def test_is_on_top_and_is_inside_read_the_relation() -> None:
 
 def test_is_in_room_and_a_held_object_is_in_no_room() -> None:
     s = initial()
-    prop = {
-        "function": "is_in_room",
-        "args": {"object_handles": ["cup_0"], "room_ids": ["kitchen_1"]},
-    }
+    args: dict[str, Any] = {"object_handles": ["cup_0"], "room_ids": ["kitchen_1"]}
+    prop = {"function": "is_in_room", "args": args}
     assert check(prop, s)
     s.pick("cup_0", R)
     assert not check(prop, s)
     s.place("cup_0", "floor_living_room_1", "on")
     assert not check(prop, s)
-    prop["args"]["room_ids"] = ["bedroom_1", "living_room_1"]
+    args["room_ids"] = ["bedroom_1", "living_room_1"]
     assert check(prop, s)
 
 
