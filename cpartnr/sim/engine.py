@@ -50,6 +50,11 @@ Probe = Callable[[str, Runtime, str], None]
 ProcGen = Generator[simpy.Event, Any, None]
 
 
+def _fire(event: simpy.Event) -> None:
+    if not event.triggered:
+        event.succeed()
+
+
 class _IdleAgent:
     """The policy of an agent nobody plays: Done from the start, Done again if woken."""
 
@@ -323,7 +328,12 @@ class _Run:
             slot.wake.succeed()
         interrupt = self.rt.interrupts.get(slot.agent_id)
         if interrupt is not None and not interrupt.triggered:
-            interrupt.succeed()
+            started = slot.record.start_step if slot.record is not None else 0
+            if self.rt.now > started:
+                interrupt.succeed()
+            else:
+                # An action takes at least one step, even when a message cuts it short.
+                self.env.timeout(1).callbacks.append(lambda _e: _fire(interrupt))
 
     # --- the driver -------------------------------------------------------------------
 

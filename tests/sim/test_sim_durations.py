@@ -1,4 +1,4 @@
-"""Durations and limits: walks, in-place skills, Explore, the 600/2,400/1,000 caps, the step limit."""
+"""Durations and limits: walks, in-place skills, Explore, the 600/2,400/1,000 caps, step limit."""
 
 from __future__ import annotations
 
@@ -80,8 +80,17 @@ def test_navigate_durations_through_doors(play, target, metres):
 
 def test_in_place_durations(play, episode_with, tiny_episodes):
     ep = episode_with(tiny_episodes["tiny_move"], robot=(1.0, 1.5), human=(3.0, 1.0))
-    robot = ["Pick[cup_0]", "SendMessageTool[hi]", "Navigate[cabinet_2]", "Open[cabinet_2]", "Close[cabinet_2]",
-             "Place[cup_0, on, cabinet_2, None, None]", "Wait[]", "Pick[lamp_3]", "Done[]"]  # fmt: skip
+    robot = [
+        "Pick[cup_0]",
+        "SendMessageTool[hi]",
+        "Navigate[cabinet_2]",
+        "Open[cabinet_2]",
+        "Close[cabinet_2]",
+        "Place[cup_0, on, cabinet_2, None, None]",
+        "Wait[]",
+        "Pick[lamp_3]",
+        "Done[]",
+    ]
     human = ["Navigate[cup_0]", "Wait[]", "Navigate[bed_7]", "PowerOn[lamp_3]", "PowerOff[lamp_3]"]
     out = play(robot, human, episode=ep)
     spans = [_span(out, i) for i in range(len(robot))]
@@ -169,8 +178,13 @@ def test_explore_is_cut_at_2400(play, corridor):
 def test_rearrange_is_cut_at_1000(play, corridor):
     scene, episode = corridor(6, robot=(45.0, 2.0))
     # 44 m to the cup (538 steps) + Pick (2) + 40 m back to table_4 (490 steps) > 1,000.
-    out = play(["Rearrange[cup_0, on, table_4, None, None]"], episode=episode, scene=scene, robot_sees_human=True,
-               full_observability=True)  # fmt: skip
+    out = play(
+        ["Rearrange[cup_0, on, table_4, None, None]"],
+        episode=episode,
+        scene=scene,
+        robot_sees_human=True,
+        full_observability=True,
+    )
     assert out.actions[0].result == FAIL + T.REARRANGE_TIMEOUT
     assert _span(out) == 1000
     assert out.final_state.holder["cup_0"] == "agent_0"

@@ -337,7 +337,8 @@ def test_name_not_in_own_graph(play, results_of):
     out = play(["Navigate[lamp_3]", "Pick[apple_4]", "Navigate[garage_9]"])
     assert results_of(out, "agent_0")[:3] == [
         FAIL
-        + f"Node with name {n} not present in the graph. Use the appropriate tool to get a valid name."
+        + f"Node with name {n} not present in the graph. "
+        + "Use the appropriate tool to get a valid name."
         for n in ("lamp_3", "apple_4", "garage_9")
     ]
 

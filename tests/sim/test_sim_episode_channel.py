@@ -1,0 +1,244 @@
+"""The message channel inside an episode: delivery at the send instant, inboxes, wake-ups."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from cpartnr.agents.base import HUMAN, ROBOT
+from cpartnr.sim import skills_base as T
+from cpartnr.sim.channel import WAKE_UP_TEXT
+from cpartnr.sim.config import CONDITIONS
+from cpartnr.sim.runtime import TURN_STEPS, SceneGeometry, walk_steps
+from cpartnr.sim.tools import tool_names
+
+
+def _human_obs(out) -> list[str]:
+    return [a.observation for a in out.actions if a.agent == HUMAN]
+
+
+def test_a_message_reaches_a_walking_partner_exactly_when_the_rule_holds(
+    play, tiny_scene, tiny_geometry: SceneGeometry
+):
+    # The human walks from the living room to the counter in the kitchen while the robot,
+    # standing still in the kitchen, sends one message per step.
+    path = tiny_geometry.path((12.0, 3.0), tiny_geometry.furniture_point["counter_0"])
+    steps = walk_steps(path.length)
+    out = play(
+        [f"SendMessageTool[m{i}]" for i in range(steps + 3)],
+        ["Navigate[counter_0]"],
+        condition="binary",
+    )
+    robot = (2.0, 2.5)
+    for message in out.messages:
+        walked = min(max((message.step - TURN_STEPS) / 12, 0.0), path.length)
+        point, room = path.point_at(walked), path.room_at(walked)
+        if message.step >= steps:
+            point, room = path.points[-1], path.rooms[-1]
+        near = round(math.hypot(point[0] - robot[0], point[1] - robot[1]), 2) <= 7.0
+        expected = room == "kitchen_1" or near
+        assert (message.delivered_to == [HUMAN]) == expected, message
+        assert message.feedback == ("Message delivered." if expected else "Message failed.")
+    delivered = [m for m in out.messages if m.delivered_to]
+    failed = [m for m in out.messages if not m.delivered_to]
+    assert delivered and failed  # the walk crosses the 7 m line
+    assert out.metrics.messages_attempted == len(out.messages) == out.metrics.dialogue_length
+    assert out.metrics.messages_delivered == len(delivered)
+    assert out.metrics.failed_by_reason == {"out_of_range": len(failed)}
+
+
+@pytest.mark.parametrize(("metric", "delivered"), [("euclidean", True), ("geodesic", False)])
+def test_geodesic_range(play, episode_with, tiny_episodes, metric, delivered):
+    # Kitchen (5.5, 1) and bedroom (5.5, 6.5): 5.5 m apart, 7.64 m of walking via the door (3, 5).
+    ep = episode_with(tiny_episodes["tiny_move"], robot=(5.5, 1.0), human=(5.5, 6.5))
+    out = play(
+        ["SendMessageTool[hi]"], ["Wait[]"], episode=ep, range_metric=metric, condition="causal"
+    )
+    assert bool(out.messages[0].delivered_to) is delivered
+
+
+def test_same_room_delivers_at_any_distance(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], robot=(9.2, 0.2), human=(14.8, 4.8))
+    out = play(["SendMessageTool[hi]"], ["Wait[]"], episode=ep, range=0.0, condition="causal")
+    assert out.messages[0].delivered_to == [HUMAN]
+    out = play(["SendMessageTool[hi]"], ["Wait[]"], range=0.0, condition="causal")
+    assert (
+        out.messages[0].feedback
+        == "Message failed (partner not in the same room or beyond 0.0m range)."
+    )
+
+
+def test_inbox_order_and_no_early_reading(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(
+        ["SendMessageTool[one]", "SendMessageTool[two]", "SendMessageTool[three]"],
+        ["Wait[]", "Wait[]"],
+        episode=ep,
+    )
+    waits = [a for a in out.actions if a.agent == HUMAN]
+    # Nothing interrupts the running Wait; the messages come with its end, in order.
+    assert waits[0].end_step == 600
+    assert waits[0].observation == "\n".join(
+        [
+            "Successful execution!",
+            'Message from Agent_0: "one"',
+            'Message from Agent_0: "two"',
+            'Message from Agent_0: "three"',
+        ]
+    )
+    assert waits[1].observation == "Successful execution!"
+
+
+def test_messages_come_after_the_result_line(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(
+        ["SendMessageTool[take the cup]"], ["Navigate[counter_0]", "Pick[cup_0]"], episode=ep
+    )
+    first = next(a for a in out.actions if a.agent == HUMAN)
+    assert first.observation == 'Successful execution!\nMessage from Agent_0: "take the cup"'
+
+
+def test_wake_up_on(play):
+    # The human is Done from step 0; the robot walks into the living room and calls it.
+    out = play(
+        ["Navigate[table_5]", "SendMessageTool[come help]", "Done[]"],
+        ["Done[]", "Navigate[sofa_6]"],
+        condition="traceable",
+    )
+    done, walk = [a for a in out.actions if a.agent == HUMAN][:2]
+    assert done.action == "Done[]" and done.end_step == 130
+    assert done.observation == f'{WAKE_UP_TEXT}\nMessage from Agent_0: "come help"'
+    assert walk.start_step == 130
+    assert out.metrics.wake_ups == 1
+    assert out.messages[0].feedback == "Message delivered."
+    assert out.metrics.planning_cycles == {ROBOT: 3, HUMAN: 3}
+
+
+def test_wake_up_off(play):
+    out = play(
+        ["Navigate[table_5]", "SendMessageTool[come help]", "Done[]"],
+        ["Done[]", "Navigate[sofa_6]"],
+        condition="traceable",
+        wake_up=False,
+    )
+    assert [a.action for a in out.actions if a.agent == HUMAN] == ["Done[]"]
+    assert out.messages[0].delivered_to == []
+    assert out.messages[0].feedback == "Message failed (partner is done). Partner is done."
+    assert out.metrics.failed_by_reason == {"partner_done": 1}
+    assert out.metrics.wake_ups == 0
+
+
+def test_an_agent_without_a_script_can_be_woken(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(["SendMessageTool[hello]"], None, episode=ep)
+    assert out.metrics.wake_ups == 1
+    assert out.metrics.planning_cycles == {ROBOT: 2, HUMAN: 1}
+
+
+def test_a_cycle_exhausted_agent_is_not_woken(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(
+        ["Wait[]", "SendMessageTool[hello]"],
+        ["Pick[counter_0]"] * 5,
+        episode=ep,
+        max_planning_cycles=3,
+        condition="causal",
+    )
+    assert out.messages[0].feedback == "Message failed (partner is done)."
+    assert out.metrics.wake_ups == 0
+
+
+def test_no_message_condition_has_no_tool(play):
+    assert "SendMessageTool" not in tool_names(ROBOT, "no_message")
+    assert "SendMessageTool" in tool_names(HUMAN, "opaque")
+    out = play(["SendMessageTool[hi]"], ["SendMessageTool[hi]"], condition="no_message")
+    assert [a.result for a in out.actions][:2] == [
+        T.FAILURE_PREFIX + 'Tool "SendMessageTool" not found'
+    ] * 2
+    assert out.metrics.messages_attempted == 0 and out.messages == []
+
+
+def test_empty_message(play):
+    out = play(["SendMessageTool[   ]"], condition="traceable")
+    assert out.actions[0].result == "Unexpected failure! - Message send failed: empty message field"
+    assert out.metrics.failed_by_reason == {"empty": 1}
+    assert out.actions[0].end_step == 1
+
+
+@pytest.mark.parametrize("condition", [c for c in CONDITIONS if c != "no_message"])
+def test_opaque_feedback_hides_delivery(play, episode_with, tiny_episodes, condition):
+    near = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    far = play(["SendMessageTool[x]"], ["Wait[]"], condition=condition).messages[0]
+    close = play(["SendMessageTool[x]"], ["Wait[]"], episode=near, condition=condition).messages[0]
+    assert close.delivered_to == [HUMAN] and far.delivered_to == []
+    assert (close.feedback == far.feedback) is (condition == "opaque")
+
+
+def test_interrupt_on_message_ends_wait(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(["Wait[]", "Wait[]", "SendMessageTool[now]"], ["Wait[]", "Wait[]"], episode=ep)
+    assert [a.end_step for a in out.actions if a.agent == HUMAN][:2] == [600, 1200]
+    out = play(
+        ["Navigate[counter_0]", "SendMessageTool[now]"],
+        ["Wait[]", "Explore[bedroom_1]"],
+        episode=ep,
+        interrupt_on_message=True,
+    )
+    wait = next(a for a in out.actions if a.agent == HUMAN)
+    assert wait.end_step == 32 and wait.result == T.SUCCESS
+    assert wait.observation.endswith('Message from Agent_0: "now"')
+
+
+def test_interrupt_on_message_ends_explore(play, episode_with, tiny_episodes):
+    # The human explores the bedroom (147 steps); the robot calls at step 40.
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    robot = ["Pick[counter_0]"] * 40 + ["SendMessageTool[stop]"]
+    out = play(robot, ["Explore[bedroom_1]", "Done[]"], episode=ep, range=math.inf)
+    assert next(a for a in out.actions if a.agent == HUMAN).end_step == 147
+    out = play(
+        robot,
+        ["Explore[bedroom_1]", "Done[]"],
+        episode=ep,
+        interrupt_on_message=True,
+        range=math.inf,
+    )
+    explore = next(a for a in out.actions if a.agent == HUMAN)
+    assert explore.end_step == 40 and explore.result == T.SUCCESS
+    assert explore.observation.endswith('Message from Agent_0: "stop"')
+
+
+def test_latency_delays_delivery(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(
+        ["SendMessageTool[late]"],
+        ["Pick[counter_0]", "Pick[counter_0]", "Pick[counter_0]", "Pick[counter_0]"],
+        episode=ep,
+        latency=2,
+    )
+    obs = _human_obs(out)
+    assert 'Message from Agent_0: "late"' not in obs[0]
+    assert obs[1].endswith(
+        'Message from Agent_0: "late"'
+    )  # delivered at step 2, read at step 2's end
+    assert [e.step for e in out.events if e.kind == "message_delivered"] == [2]
+
+
+def test_loss_probability_one_loses_everything(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(
+        ["SendMessageTool[a]", "SendMessageTool[b]"],
+        ["Wait[]"],
+        episode=ep,
+        loss_probability=1.0,
+        condition="causal",
+    )
+    assert out.metrics.failed_by_reason == {"lost": 2}
+    assert _human_obs(out)[0] == "Successful execution!"
+
+
+def test_max_chars_cuts_the_text(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = play(["SendMessageTool[abcdefgh]"], ["Wait[]"], episode=ep, max_chars=3)
+    assert out.messages[0].text == "abc"
+    assert _human_obs(out)[0].endswith('Message from Agent_0: "abc"')
