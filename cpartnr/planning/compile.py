@@ -1,0 +1,354 @@
+"""A scene and an episode compiled into planning problems, one per stage.
+
+The problem is kept small: its items are the objects the evaluation names (plus, when
+something must be filled, every fillable object, as a possible source to pour from); its
+furniture is where those items stand, the goal receptacles, the furniture of goal rooms,
+every floor when a floor is a goal, and the faucets when water is needed. Navigation is
+a complete graph between these locations and the agents' start points, weighted by the
+simulator's walking time; a walk longer than the simulator's 600-step limit is split
+into shorter hops through other furniture (:class:`NavTable`).
+
+The initial state of every stage is read off a :class:`WorldState` (the true state the
+evaluator reads), so stage ``k + 1`` starts exactly where stage ``k`` left the world.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from cpartnr.planning.domain import DomainModel
+from cpartnr.planning.formula import And as FAnd
+from cpartnr.planning.formula import Atom, Formula, Not, is_literal_conjunction
+from cpartnr.planning.goals import GoalContext, GoalError, GoalSpec, stages_of
+from cpartnr.planning.steps import NAVIGATE_LIMIT, walk_steps
+from cpartnr.scene.geometry import Geometry, Point
+from cpartnr.scene.models import Scene
+from cpartnr.sim.skills_base import FAUCET_TYPES
+from cpartnr.tasks.models import Episode, NextTo, StateProp
+from cpartnr.tasks.propositions import compile_proposition
+from cpartnr.tasks.state import WorldState
+
+HUMAN = "agent_1"
+AGENTS = ("agent_0", "agent_1")
+STATE_FACTS = {
+    "is_clean": ("clean", "dirty"),
+    "is_filled": ("filled", "empty"),
+    "is_powered_on": ("powered-on", "powered-off"),
+}
+"""Afforded state -> the predicates for its true and false values."""
+GOAL_ACTION_PREFIX = "reach-goal-"
+"""Names of the solver's goal actions (dropped from plans)."""
+AFFORD = {"is_clean": "cleanable", "is_filled": "fillable", "is_powered_on": "powerable"}
+
+
+def start_name(agent_id: str) -> str:
+    """The location name of an agent's start point."""
+    return f"start_{agent_id}"
+
+
+@dataclass(frozen=True)
+class NavTable:
+    """Walking times between the problem's locations, and the legs of long walks.
+
+    ``cost[(a, b)]`` is the number of steps from location ``a`` to furniture ``b``;
+    ``hops[(a, b)]`` the Navigate targets and steps of that walk (one leg if direct).
+    """
+
+    cost: dict[tuple[str, str], int]
+    hops: dict[tuple[str, str], tuple[tuple[str, int], ...]]
+
+    def legs(self, a: str, b: str) -> tuple[tuple[str, int], ...]:
+        """The (target, steps) of each Navigate of the walk from ``a`` to ``b``."""
+        if a == b:
+            return ((b, walk_steps(0.0)),)
+        return self.hops[(a, b)]
+
+
+@dataclass(frozen=True)
+class CompiledTask:
+    """An episode ready for planning: its objects, locations, walks and goals."""
+
+    scene: Scene
+    episode: Episode
+    items: tuple[str, ...]
+    furniture: tuple[str, ...]
+    nav: NavTable
+    spec: GoalSpec
+
+    @property
+    def locations(self) -> tuple[str, ...]:
+        """Every location: the agents' start points, then the furniture."""
+        return tuple(start_name(a) for a in AGENTS) + self.furniture
+
+
+def compile_task(scene: Scene, episode: Episode, geometry: Geometry | None = None) -> CompiledTask:
+    """Choose the problem's items and furniture, measure the walks, build the goal spec.
+
+    Raises:
+        GoalError: if the evaluation cannot be turned into goals.
+    """
+    geo = geometry or Geometry(scene)
+    items = _relevant_items(episode)
+    furniture = _relevant_furniture(scene, episode, items)
+    by_id = scene.furniture_by_id
+    room_furniture: dict[str, list[str]] = {}
+    for f in furniture:
+        room_furniture.setdefault(by_id[f].room, []).append(f)
+    ctx = GoalContext(
+        items=frozenset(items),
+        furniture=frozenset(furniture),
+        room_furniture={r: tuple(fs) for r, fs in room_furniture.items()},
+        floors=tuple(f for f in furniture if by_id[f].is_floor),
+    )
+    evaluation = episode.evaluation
+    spec = GoalSpec(
+        evaluation=evaluation,
+        compiled=tuple(compile_proposition(p) for p in evaluation.propositions),
+        stage_of=stages_of(evaluation),
+        ctx=ctx,
+    )
+    nav = _nav_table(scene, episode, geo, furniture)
+    return CompiledTask(scene, episode, items, furniture, nav, spec)
+
+
+def _relevant_items(episode: Episode) -> tuple[str, ...]:
+    names: dict[str, None] = {}
+    fill = False
+    for prop in episode.evaluation.propositions:
+        if isinstance(prop, NextTo):
+            names.update(dict.fromkeys(prop.args.entity_handles_a + prop.args.entity_handles_b))
+        else:
+            names.update(dict.fromkeys(prop.args.object_handles))
+        fill = fill or (isinstance(prop, StateProp) and prop.function == "is_filled")
+    if fill:
+        names.update(dict.fromkeys(o.id for o in episode.objects if "is_filled" in o.states))
+    known = episode.object_by_id
+    return tuple(n for n in names if n in known)
+
+
+def _relevant_furniture(scene: Scene, episode: Episode, items: Iterable[str]) -> tuple[str, ...]:
+    by_id = scene.furniture_by_id
+    wanted: dict[str, None] = {}
+    water = False
+    for oid in items:
+        wanted[episode.object_by_id[oid].furniture] = None
+    for prop in episode.evaluation.propositions:
+        if prop.function in ("is_on_top", "is_inside"):
+            wanted.update(dict.fromkeys(prop.args.receptacle_handles))
+        elif prop.function == "is_in_room":
+            for room in prop.args.room_ids:
+                wanted.update(dict.fromkeys(scene.furniture_of_room.get(room, ())))
+        elif prop.function == "is_on_floor":
+            wanted.update(dict.fromkeys(f.id for f in scene.all_furniture if f.is_floor))
+        water = water or prop.function in ("is_clean", "is_filled")
+    if water:
+        wanted.update(dict.fromkeys(f.id for f in scene.all_furniture if f.has_faucet))
+    return tuple(f for f in wanted if f in by_id)
+
+
+# --- walking --------------------------------------------------------------------------
+
+
+def _nav_table(
+    scene: Scene, episode: Episode, geo: Geometry, furniture: tuple[str, ...]
+) -> NavTable:
+    points: dict[str, tuple[Point, str]] = {f.id: ((f.x, f.y), f.room) for f in scene.all_furniture}
+    for agent_id, start in episode.agents.items():
+        point = (start.x, start.y)
+        points[start_name(agent_id)] = (point, geo.room_of(point))
+
+    def steps(a: str, b: str) -> int:
+        (pa, ra), (pb, rb) = points[a], points[b]
+        return walk_steps(geo.path_length(pa, pb, ra, rb))
+
+    cost: dict[tuple[str, str], int] = {}
+    hops: dict[tuple[str, str], tuple[tuple[str, int], ...]] = {}
+    sources = [start_name(a) for a in AGENTS] + list(furniture)
+    for a in sources:
+        for b in furniture:
+            if a == b:
+                continue
+            direct = steps(a, b)
+            chain = ((b, direct),) if direct <= NAVIGATE_LIMIT else _split_walk(a, b, steps, scene)
+            hops[(a, b)] = chain
+            cost[(a, b)] = sum(s for _, s in chain)
+    return NavTable(cost, hops)
+
+
+def _split_walk(
+    source: str, goal: str, steps: Callable[[str, str], int], scene: Scene
+) -> tuple[tuple[str, int], ...]:
+    """The quickest chain of walks of at most 600 steps each, through any furniture.
+
+    Raises:
+        GoalError: if no such chain exists (a house too large to cross in 600-step walks).
+    """
+    nodes = [f.id for f in scene.all_furniture]
+    best: dict[str, int] = {source: 0}
+    prev: dict[str, str] = {}
+    queue = [(0, source)]
+    while queue:
+        d, node = heapq.heappop(queue)
+        if node == goal:
+            chain = [goal]
+            while prev.get(chain[-1], source) != source:
+                chain.append(prev[chain[-1]])
+            chain.reverse()
+            legs = zip([source, *chain[:-1]], chain, strict=True)
+            return tuple((b, steps(a, b)) for a, b in legs)
+        if d > best.get(node, d):
+            continue
+        for nxt in nodes:
+            w = steps(node, nxt) if nxt != node else NAVIGATE_LIMIT + 1
+            if w <= NAVIGATE_LIMIT and d + w < best.get(nxt, 1 << 60):
+                best[nxt], prev[nxt] = d + w, node
+                heapq.heappush(queue, (d + w, nxt))
+    raise GoalError(f"no chain of walks of at most {NAVIGATE_LIMIT} steps from {source} to {goal}")
+
+
+# --- the initial state of a stage ------------------------------------------------------
+
+
+def state_facts(task: CompiledTask, world: WorldState, positions: dict[str, str]) -> list[Atom]:
+    """The true atoms of a stage's initial state.
+
+    Args:
+        task: the compiled episode.
+        world: the true state where the stage starts.
+        positions: each agent's location (a start point or a furniture).
+    """
+    facts: list[Atom] = []
+    held = {h: o for o, h in world.holder.items() if h is not None}
+    for agent_id in AGENTS:
+        facts.append(Atom("at", (agent_id, positions[agent_id])))
+        obj = held.get(agent_id)
+        facts.append(Atom("holding", (agent_id, obj)) if obj else Atom("hand-empty", (agent_id,)))
+    facts.append(Atom("state-skills", (HUMAN,)))
+    facts += _furniture_facts(task, world)
+    for oid in task.items:
+        facts += _item_facts(task, world, oid)
+    items = set(task.items)
+    for pair in sorted(tuple(sorted(p)) for p in world.next_to):
+        a, b = pair
+        if a in items and b in items and world.are_next_to(a, b):
+            facts += [Atom("next-to", (a, b)), Atom("next-to", (b, a))]
+    return facts
+
+
+def _furniture_facts(task: CompiledTask, world: WorldState) -> list[Atom]:
+    out: list[Atom] = []
+    by_id = task.scene.furniture_by_id
+    for fid in task.furniture:
+        f = by_id[fid]
+        for relation, pred in (("on", "supports-on"), ("within", "supports-within")):
+            if relation in f.supports:
+                out.append(Atom(pred, (fid,)))
+        if f.has_faucet:
+            out.append(Atom("has-faucet", (fid,)))
+        closed = f.articulated and not world.is_open.get(fid, False)
+        out.append(Atom("closed" if closed else "accessible", (fid,)))
+        if f.articulated:
+            out.append(Atom("articulated", (fid,)))
+    return out
+
+
+def _item_facts(task: CompiledTask, world: WorldState, oid: str) -> list[Atom]:
+    out: list[Atom] = []
+    place = world.furniture.get(oid)
+    if place is not None:
+        out.append(Atom("inside" if world.relation[oid] == "within" else "on", (oid, place)))
+    spec = task.episode.object_by_id[oid]
+    for key, value in world.states.get(oid, {}).items():
+        yes, no = STATE_FACTS[key]
+        out.append(Atom(AFFORD[key], (oid,)))
+        out.append(Atom(yes if value else no, (oid,)))
+        if key == "is_clean" and spec.type not in FAUCET_TYPES:
+            out.append(Atom("dry-cleanable", (oid,)))
+    return out
+
+
+# --- the unified-planning problem ------------------------------------------------------
+
+
+def build_problem(
+    domain: DomainModel,
+    task: CompiledTask,
+    facts: list[Atom],
+    goals: list[Formula],
+    name: str = "stage",
+    goal_actions: bool = False,
+) -> Any:
+    """The unified-planning problem of one stage: objects, initial state, goals, walks.
+
+    With ``goal_actions``, each goal conjunct that is not a plain conjunction of literals
+    gets a zero-cost action ``reach-goal-<k>`` that has it as precondition and sets an
+    atom ``goal-<k>`` which every domain action clears, so all of them are checked on the
+    final state. This keeps Fast Downward's translator from turning a disjunctive goal
+    into axioms (which LM-cut cannot handle) and lets each conjunct stay its own small
+    disjunction (one goal action per conjunct, not the product of all of them).
+    """
+    import unified_planning.shortcuts as up
+
+    complex_goals = [g for g in goals if goal_actions and not is_literal_conjunction(g)]
+    flags = tuple(up.Fluent(f"goal-{k}") for k in range(len(complex_goals)))
+    problem = domain.new_problem(name, flags)
+    types = domain.types
+    objects = _objects(task, types)
+    for obj in objects.values():
+        problem.add_object(obj)
+    fluents = domain.fluents
+    for fact in facts:
+        problem.set_initial_value(fluents[fact.predicate](*(objects[a] for a in fact.args)), True)
+    nav_cost = fluents["nav-cost"]
+    for (a, b), steps in task.nav.cost.items():
+        problem.set_initial_value(nav_cost(objects[a], objects[b]), up.Int(steps))
+    for b in task.furniture:
+        # Walking to where one stands is a turn on the spot (never useful, but defined).
+        problem.set_initial_value(nav_cost(objects[b], objects[b]), up.Int(walk_steps(0.0)))
+    for goal in goals:
+        if goal not in complex_goals:
+            problem.add_goal(to_fnode(goal, fluents, objects))
+    metric = problem.quality_metrics[0]
+    costs = dict(metric.costs)
+    for k, (goal, flag) in enumerate(zip(complex_goals, flags, strict=True)):
+        action = up.InstantaneousAction(f"{GOAL_ACTION_PREFIX}{k}")
+        action.add_precondition(to_fnode(goal, fluents, objects))
+        action.add_effect(flag, True)
+        problem.add_action(action)
+        costs[action] = up.Int(0)
+        problem.add_goal(flag)
+    if complex_goals:
+        problem.clear_quality_metrics()
+        problem.add_quality_metric(up.MinimizeActionCosts(costs))
+    return problem
+
+
+def _objects(task: CompiledTask, types: dict[str, Any]) -> dict[str, Any]:
+    from unified_planning.model import Object
+
+    out: dict[str, Any] = {}
+    for agent_id in AGENTS:
+        out[agent_id] = Object(agent_id, types["agent"])
+        out[start_name(agent_id)] = Object(start_name(agent_id), types["start"])
+    for fid in task.furniture:
+        out[fid] = Object(fid, types["furniture"])
+    for oid in task.items:
+        out[oid] = Object(oid, types["item"])
+    return out
+
+
+def to_fnode(f: Formula, fluents: dict[str, Any], objects: dict[str, Any]) -> Any:
+    """A formula as a unified-planning boolean expression."""
+    import unified_planning.shortcuts as up
+
+    if isinstance(f, Atom):
+        return fluents[f.predicate](*(objects[a] for a in f.args))
+    if isinstance(f, Not):
+        return up.Not(to_fnode(f.arg, fluents, objects))
+    parts = [to_fnode(p, fluents, objects) for p in f.args]
+    if isinstance(f, FAnd):
+        return up.And(*parts) if parts else up.TRUE()
+    return up.Or(*parts) if parts else up.FALSE()
