@@ -74,6 +74,10 @@ def save(fig: Any, name: str, caption: str, out_dir: Path) -> Figure:
     return Figure(name, caption, png, [f"figures/{name}.png", f"figures/{name}.svg"])
 
 
+def _short(text: str, width: int = 40) -> str:
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
 def _err(low: float, est: float, high: float) -> tuple[float, float]:
     if any(math.isnan(v) for v in (low, est, high)):
         return (0.0, 0.0)
@@ -107,9 +111,19 @@ def figure3_chart(data: pd.DataFrame) -> Any:
             ax.axhline(0, color="black", linewidth=0.8)
             ax.set_xticks(range(len(CATEGORIES)), [c.replace("_", "-") for c in CATEGORIES])
             ax.set_ylabel("Δ success rate vs no_message")
-            ax.set_title(f"{agents}: change in success per task category (95% CI)")
-            ax.legend(ncol=len(modes) or 1, fontsize=8, loc="best")
+            ax.set_title(f"{_short(agents)}: change in success per task category (95% CI)")
+            if modes:
+                ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     return fig
+
+
+def _plain_log_axis(ax: Any) -> None:
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
@@ -130,10 +144,10 @@ def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
                 for patch, cond in zip(box["boxes"], conds, strict=True):
                     patch.set_facecolor(COLORS.get(cond, "#cccccc"))
                     patch.set_alpha(0.6)
-                ax.set_yscale("log")
+                _plain_log_axis(ax)
             ax.axhline(1.0, color="black", linewidth=0.8, linestyle="--")
             ax.set_ylabel("sim steps / oracle makespan")
-            ax.set_title(f"{agents}: oracle gap per episode (1 = as fast as the oracle)")
+            ax.set_title(f"{_short(agents)}: oracle gap per episode (1 = as fast as the oracle)")
     return fig
 
 
@@ -153,9 +167,9 @@ def dialogue_chart(dist: pd.DataFrame, bins: list[str]) -> Any:
             ax.set_xticks(range(len(bins)), bins)
             ax.set_xlabel("utterances in the episode (SendMessageTool calls)")
             ax.set_ylabel("share of episodes")
-            ax.set_title(f"{agents}: dialogue length distribution")
+            ax.set_title(f"{_short(agents)}: dialogue length distribution")
             if len(sub):
-                ax.legend(fontsize=8)
+                ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     return fig
 
 
@@ -165,7 +179,12 @@ def _draw_lanes(ax: Any, tl: Timeline) -> None:
         y = lane.get(bar.agent, len(lane))
         width = max(bar.end - bar.start, 0.5)
         ax.broken_barh(
-            [(bar.start, width)], (y - 0.3, 0.6), facecolors=LANE_COLORS[bar.success], alpha=0.85
+            [(bar.start, width)],
+            (y - 0.3, 0.6),
+            facecolors=LANE_COLORS[bar.success],
+            edgecolors="white",
+            linewidth=0.6,
+            alpha=0.85,
         )
         if width > tl.end_step / 25:
             ax.text(bar.start + width / 2, y, bar.tool, ha="center", va="center", fontsize=7)

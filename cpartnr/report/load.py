@@ -218,3 +218,11 @@ def logged_conditions(run_dir: Path | str, episode_id: str) -> list[str]:
     if not root.is_dir():
         return []
     return sorted(d.name for d in root.iterdir() if (d / f"{episode_id}.jsonl").is_file())
+
+
+def logged_episodes(run_dir: Path | str) -> set[str]:
+    """Every episode id that has an event log under some condition."""
+    root = Path(run_dir) / EVENTS_DIR
+    if not root.is_dir():
+        return set()
+    return {p.stem for d in root.iterdir() if d.is_dir() for p in d.glob("*.jsonl")}

@@ -23,6 +23,7 @@ from cpartnr.report.load import (
     load_results,
     load_run_config,
     logged_conditions,
+    logged_episodes,
     read_events,
     results_path,
 )
@@ -112,20 +113,13 @@ def _write_csv(frame: pd.DataFrame, out: Path, name: str) -> None:
 
 
 def choose_episode(df: pd.DataFrame, run_dir: Path) -> str | None:
-    """The episode to draw when none is asked for: most messages among those with a log."""
-    rows = df[(df["status"] == "ok") & (df["agents"] != ORACLE)]
+    """The episode to draw when none is asked for: the logged one with the most messages."""
+    logged = logged_episodes(run_dir)
+    rows = df[(df["status"] == "ok") & (df["agents"] != ORACLE) & df["episode_id"].isin(logged)]
+    if rows.empty:
+        return None
     ranked = rows.sort_values(["messages_attempted", "episode_id"], ascending=[False, True])
-    seen: set[str] = set()
-    for episode_id, cond in zip(ranked["episode_id"], ranked["condition"], strict=True):
-        if episode_id in seen:
-            continue
-        if events_path(run_dir, cond, episode_id).is_file():
-            return str(episode_id)
-        seen.add(episode_id)
-        if len(seen) > 200:
-            # A run that saved no logs: stop looking instead of probing thousands of files.
-            break
-    return None
+    return str(ranked["episode_id"].iloc[0])
 
 
 def _timelines(df: pd.DataFrame, run_dir: Path, episode: str) -> list[Timeline]:

@@ -119,27 +119,31 @@ def _recipients(ev: dict[str, Any], agents: list[str]) -> list[str]:
 
 def _messages(events: list[dict[str, Any]], agents: list[str]) -> list[MessageMark]:
     marks: list[MessageMark] = []
-    pending: dict[str, list[Arrow]] = {}
+    waiting: dict[tuple[str, str], list[Arrow]] = {}
     for ev in events:
-        kind = ev.get("kind")
-        if kind == "message_sent":
-            delivered_to = {str(r) for r in ev.get("delivered_to") or []}
-            step, reason = _step(ev), str(ev.get("reason") or "")
-            arrows = [
-                Arrow(r, r in delivered_to, step, "" if r in delivered_to else reason)
-                for r in _recipients(ev, agents)
-            ]
-            for arrow in arrows:
-                if arrow.delivered:
-                    pending.setdefault(arrow.recipient, []).append(arrow)
-            text, feedback = str(ev.get("text", "")), str(ev.get("feedback", "") or "")
-            marks.append(MessageMark(_agent(ev), step, text, feedback, arrows))
-        elif kind == "message_delivered":
-            # With latency the message arrives later than it was sent: move the arrow's head.
-            recipient = str(ev.get("recipient") or ev.get("to") or ev.get("agent") or "")
-            queue = pending.get(recipient)
-            if queue:
-                queue.pop(0).end = _step(ev)
+        if ev.get("kind") != "message_sent":
+            continue
+        delivered_to = {str(r) for r in ev.get("delivered_to") or []}
+        step, reason, sender = _step(ev), str(ev.get("reason") or ""), _agent(ev)
+        arrows = [
+            Arrow(r, r in delivered_to, step, "" if r in delivered_to else reason)
+            for r in _recipients(ev, agents)
+        ]
+        for arrow in arrows:
+            if arrow.delivered:
+                waiting.setdefault((sender, arrow.recipient), []).append(arrow)
+        text, feedback = str(ev.get("text", "")), str(ev.get("feedback", "") or "")
+        marks.append(MessageMark(sender, step, text, feedback, arrows))
+    # The k-th delivery from a sender to a recipient is its k-th delivered message (the
+    # channel keeps order); the engine may log a delivery before or after the send.
+    for ev in events:
+        if ev.get("kind") != "message_delivered":
+            continue
+        recipient = str(ev.get("recipient") or ev.get("to") or "")
+        queue = waiting.get((str(ev.get("sender") or ""), recipient))
+        if queue:
+            arrow = queue.pop(0)
+            arrow.end = max(arrow.end, _step(ev))
     return marks
 
 
