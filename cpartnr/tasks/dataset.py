@@ -276,11 +276,16 @@ def oracle_check() -> Callable[[Scene, Episode], str | None]:
     Raises:
         CpartnrError: if the oracle (``cpartnr.planning.solve_episode``) is not available.
     """
-    try:
-        module = importlib.import_module("cpartnr.planning")
-    except ImportError:
-        module = None
-    solve = getattr(module, "solve_episode", None)
+    module, solve = None, None
+    # The package is expected to export it; its solve module is where it is defined.
+    for name in ("cpartnr.planning", "cpartnr.planning.solve"):
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        solve = getattr(module, "solve_episode", None)
+        if solve is not None:
+            break
     if solve is None:
         raise CpartnrError(
             "--solvable needs the PDDL oracle (cpartnr.planning.solve_episode),"

@@ -54,14 +54,7 @@ class Draft:
         self, otype: str, allowed: Callable[[Furniture], bool] = lambda f: True
     ) -> list[tuple[Furniture, Relation]]:
         """Where an object of ``otype`` may stand in this house, in file order."""
-        kind = OBJECTS[otype]
-        return [
-            (f, rel)
-            for f in self.scene.all_furniture
-            if self.index.room_type_of(f) in kind.rooms and allowed(f)
-            for ftype, rel in kind.homes
-            if f.type == ftype
-        ]
+        return [(f, rel) for f, rel in self.index.homes(otype) if allowed(f)]
 
     def pick_type(self, state: str | None = None, exclude: Iterable[str] = ()) -> str:
         """A random object type with a home in this house, unused so far."""

@@ -72,24 +72,30 @@ def _state_goal(
     return State(obj, function)
 
 
-def _on_homes(d: Draft, otype: str, ftypes: set[str]) -> list[tuple[Furniture, Relation]]:
-    return [(f, r) for f, r in d.homes(otype) if r == "on" and f.type in ftypes]
+def _on_homes(d: Draft, otype: str, other: str) -> list[tuple[Furniture, Relation]]:
+    """Homes of ``otype`` with ``on`` where an ``other`` object plausibly stands too."""
+    kind = OBJECTS[other]
+    ftypes = {ft for ft, rel in kind.homes if rel == "on" and ft != "floor"}
+    return [
+        (f, r)
+        for f, r in d.homes(otype)
+        if r == "on" and f.type in ftypes and d.index.room_type_of(f) in kind.rooms
+    ]
 
 
 def _next_to(d: Draft) -> NextTo:
     a_type = d.pick_type()
     b_type = d.pick_type(exclude=[a_type])
-    a_on = {ft for ft, rel in OBJECTS[a_type].homes if rel == "on" and ft != "floor"}
     shape = d.rng.random()
     if shape < 0.75 and shape >= 0.4:  # both move to one furniture
         target = d.furniture_target([a_type, b_type], relation="on")
         return NextTo(d.place(a_type, target), d.place(b_type, target), target, both=True)
-    b = d.place(b_type, at=d.choose(_on_homes(d, b_type, a_on)))
+    b = d.place(b_type, at=d.choose(_on_homes(d, b_type, a_type)))
     if shape >= 0.4:  # a joins b wherever b is
         a = d.place(a_type, allowed=lambda f: f.id != b.furniture.id)
         return NextTo(a, b)
     # "put a on <b's furniture> next to b": b stays, a joins it there
-    rt = d.rng.choice([None, d.index.room_type_of(b.furniture)])
+    rt = None if d.rng.random() < 0.25 else d.index.room_type_of(b.furniture)
     members = d.index.furniture_set(b.furniture.type, rt)
     target = Target("furniture", "on", b.furniture.type, rt, tuple(f.id for f in members))
     return NextTo(d.place(a_type, target), b, target)

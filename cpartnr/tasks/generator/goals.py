@@ -21,6 +21,7 @@ from functools import cached_property
 from typing import Any, Literal
 
 from cpartnr.scene.models import Furniture, Relation, Scene
+from cpartnr.tasks.generator.catalogue import OBJECTS
 
 JSON = dict[str, Any]
 PLACEMENT_FUNCTIONS = frozenset(
@@ -35,6 +36,8 @@ class SceneIndex:
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
         self.room_type = {r.id: r.type for r in scene.rooms}
+        self._sets: dict[tuple[str, str | None], tuple[Furniture, ...]] = {}
+        self._homes: dict[str, list[tuple[Furniture, Relation]]] = {}
 
     @cached_property
     def rooms_of_type(self) -> dict[str, tuple[str, ...]]:
@@ -46,11 +49,27 @@ class SceneIndex:
 
     def furniture_set(self, ftype: str, room_type: str | None) -> tuple[Furniture, ...]:
         """Every furniture of ``ftype`` (floors included), in rooms of ``room_type`` if given."""
-        return tuple(
-            f
-            for f in self.scene.all_furniture
-            if f.type == ftype and (room_type is None or self.room_type[f.room] == room_type)
-        )
+        key = (ftype, room_type)
+        if key not in self._sets:
+            self._sets[key] = tuple(
+                f
+                for f in self.scene.all_furniture
+                if f.type == ftype and (room_type is None or self.room_type[f.room] == room_type)
+            )
+        return self._sets[key]
+
+    def homes(self, otype: str) -> list[tuple[Furniture, Relation]]:
+        """Where an object of ``otype`` plausibly stands in this house, in file order."""
+        if otype not in self._homes:
+            kind = OBJECTS[otype]
+            self._homes[otype] = [
+                (f, rel)
+                for f in self.scene.all_furniture
+                if self.room_type[f.room] in kind.rooms
+                for ftype, rel in kind.homes
+                if f.type == ftype
+            ]
+        return self._homes[otype]
 
     def room_type_of(self, furniture: Furniture) -> str:
         """The type of the room a furniture stands in."""

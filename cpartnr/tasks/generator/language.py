@@ -269,6 +269,8 @@ class Renderer:
                     f"{verb} {a} and {b} on {where}, {beside} each other",
                 ]
             )
+        if b != f"the {noun(goal.b.type)}":  # b's own location words would run into the target's
+            return f"{verb} {a} on {where}, {beside} {b}"
         return self.rng.choice(
             [f"{verb} {a} on {where} {beside} {b}", f"{verb} {a} {beside} {b} on {where}"]
         )
