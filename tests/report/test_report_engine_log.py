@@ -12,6 +12,7 @@ from cpartnr.report.timeline import build_timeline
 from cpartnr.scene.models import load_scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode
+from cpartnr.sim.outcome import EpisodeOutcome
 from cpartnr.tasks.models import load_episodes
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -26,7 +27,7 @@ ROBOT = [
 HUMAN = ["SendMessageTool[where are you?]", "Navigate[sink_1]", "Done[]"]
 
 
-def _play(latency: int) -> object:
+def _play(latency: int) -> EpisodeOutcome:
     scene = load_scene(DATA / "tiny_scene.json")
     episode = next(
         e for e in load_episodes(DATA / "tiny_episodes.jsonl") if e.episode_id == "tiny_move"
@@ -44,10 +45,10 @@ def test_engine_log_gives_the_engine_actions_and_messages(tmp_path: Path) -> Non
     )
     path = events_path(run, "causal", "tiny_move")
     path.parent.mkdir(parents=True)
-    outcome.events.write_jsonl(path)  # type: ignore[attr-defined]
+    outcome.events.write_jsonl(path)
 
     tl = build_timeline(read_events(path), "tiny_move", "causal")
-    actions = outcome.actions  # type: ignore[attr-defined]
+    actions = outcome.actions
     engine = sorted(
         (a.agent, a.action, a.start_step, a.end_step) for a in actions if a.action != "Done[]"
     )
@@ -62,14 +63,14 @@ def test_engine_log_gives_the_engine_actions_and_messages(tmp_path: Path) -> Non
         (m.sender, m.step, m.text, [a.recipient for a in m.arrows if a.delivered])
         for m in tl.messages
     ]
-    engine_msgs = [(m.sender, m.step, m.text, m.delivered_to) for m in outcome.messages]  # type: ignore[attr-defined]
+    engine_msgs = [(m.sender, m.step, m.text, m.delivered_to) for m in outcome.messages]
     assert sent == engine_msgs
     delivered = [a for m in tl.messages for a in m.arrows if a.delivered]
     lost = [a for m in tl.messages for a in m.arrows if not a.delivered]
     assert len(delivered) == 1 and len(lost) == 1 and lost[0].reason == "out_of_range"
     robot_msg = next(m for m in tl.messages if m.sender == "agent_0")
     assert delivered[0].end == robot_msg.step + 4  # the latency moves the arrow's head
-    assert tl.end_step == outcome.metrics.sim_steps  # type: ignore[attr-defined]
+    assert tl.end_step == outcome.metrics.sim_steps
 
     html = build_report(run, episode="tiny_move", paper=False).read_text()
     assert "the cup is &lt;here&gt; &amp; clean" in html

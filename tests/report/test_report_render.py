@@ -230,3 +230,26 @@ def test_cli_writes_the_report_and_maps_errors(tmp_path: Path) -> None:
     )
     assert bad.returncode == 2
     assert bad.stderr.strip() == f"error: {tmp_path / 'missing'}: no such run directory"
+
+
+@pytest.mark.parametrize(
+    ("conditions", "oracle", "present", "absent"),
+    [
+        ((), True, ["table1", "paper"], ["fig-figure3", "fig-oracle_gap"]),
+        (("no_message",), True, ["fig-oracle_gap"], ["fig-figure3", "fig-dialogue_length"]),
+        (("opaque",), False, ["fig-dialogue_length"], ["fig-figure3", "fig-oracle_gap"]),
+    ],
+)
+def test_partial_runs_still_give_a_report(
+    tmp_path: Path,
+    conditions: tuple[str, ...],
+    oracle: bool,
+    present: list[str],
+    absent: list[str],
+) -> None:
+    run = write_synthetic_run(tmp_path / "r", n_episodes=5, conditions=conditions, oracle=oracle)
+    html = build_report(run).read_text()
+    for anchor in present:
+        assert f'id="{anchor}"' in html
+    for anchor in absent:
+        assert f'id="{anchor}"' not in html
