@@ -325,6 +325,8 @@ class _Run:
         if self.log is not None:
             self.log.message_delivered(self.rt.now, slot.agent_id, sender, text)
         if slot.wake is not None and not slot.wake.triggered and self.config.wake_up:
+            # Awake from this instant: a partner going Done now must not end the episode.
+            slot.done = False
             slot.wake.succeed()
         interrupt = self.rt.interrupts.get(slot.agent_id)
         if interrupt is not None and not interrupt.triggered:

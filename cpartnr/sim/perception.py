@@ -33,11 +33,19 @@ def _listeners(rt: Runtime, agent_id: str) -> tuple[WorldGraph, ...]:
 
 def visible_objects(rt: Runtime, agent_id: str, point: Point, room: str) -> dict[str, Sighting]:
     """Every object the agent sees from ``point`` in ``room`` now, with where it is."""
+    return _visible(rt, agent_id, point, room, _view(rt, point, room))
+
+
+def _view(rt: Runtime, point: Point, room: str) -> frozenset[str]:
+    return rt.geo.furniture_in_view(point, room, rt.config.view_radius)
+
+
+def _visible(
+    rt: Runtime, agent_id: str, point: Point, room: str, view: frozenset[str]
+) -> dict[str, Sighting]:
     now = rt.env.now
-    radius = rt.config.view_radius
     st = rt.state
-    fpoint = rt.geo.furniture_point
-    froom = rt.geo.furniture_room
+    is_open = st.is_open
     seen: dict[str, Sighting] = {}
     for obj, furniture in st.furniture.items():
         if furniture is None:
@@ -46,10 +54,10 @@ def visible_objects(rt: Runtime, agent_id: str, point: Point, room: str) -> dict
             if holder == agent_id or _sees_agent(rt, holder, point, room, now):
                 seen[obj] = (None, None, holder)
             continue
-        if froom[furniture] != room or distance(point, fpoint[furniture]) > radius:
+        if furniture not in view:
             continue
         relation = st.relation[obj]
-        if relation == "within" and st.is_open.get(furniture) is False:
+        if relation == "within" and is_open.get(furniture) is False:
             continue
         seen[obj] = (furniture, relation, None)
     return seen
@@ -63,40 +71,45 @@ def _sees_agent(rt: Runtime, other: str, point: Point, room: str, now: float) ->
 
 
 def _should_see(
-    rt: Runtime, looker: str, belief: ObjectBelief, point: Point, room: str, now: float
+    rt: Runtime, looker: str, belief: ObjectBelief, point: Point, room: str, view: frozenset[str]
 ) -> bool:
     """Whether a believed object would be in view if the belief were true."""
-    if belief.furniture is not None:
-        furniture = belief.furniture
-        if rt.geo.furniture_room[furniture] != room:
-            return False
-        if distance(point, rt.geo.furniture_point[furniture]) > rt.config.view_radius:
+    furniture = belief.furniture
+    if furniture is not None:
+        if furniture not in view:
             return False
         return not (belief.relation == "within" and rt.state.is_open.get(furniture) is False)
-    if belief.held_by is None:
+    holder = belief.held_by
+    if holder is None:
         return False
-    return belief.held_by == looker or _sees_agent(rt, belief.held_by, point, room, now)
+    return holder == looker or _sees_agent(rt, holder, point, room, rt.env.now)
 
 
 def _apply(
-    rt: Runtime, graph: WorldGraph, looker: str, point: Point, room: str, seen: dict[str, Sighting]
+    rt: Runtime,
+    graph: WorldGraph,
+    looker: str,
+    point: Point,
+    room: str,
+    seen: dict[str, Sighting],
+    view: frozenset[str],
 ) -> None:
-    now = rt.env.now
-    step = int(now)
+    step = rt.now
+    objects = graph.objects
     for obj, (furniture, relation, holder) in seen.items():
-        belief = graph.objects.get(obj)
+        belief = objects.get(obj)
         if belief is None:
-            graph.objects[obj] = ObjectBelief(
+            objects[obj] = ObjectBelief(
                 rt.object_type[obj], furniture, relation, holder, False, {}, step
             )
             continue
         belief.furniture, belief.relation, belief.held_by = furniture, relation, holder
         belief.unknown = False
         belief.last_seen = step
-    for obj, belief in graph.objects.items():
-        if obj in seen or belief.unknown:
+    for obj, belief in objects.items():
+        if belief.unknown or obj in seen:
             continue
-        if _should_see(rt, looker, belief, point, room, now):
+        if _should_see(rt, looker, belief, point, room, view):
             belief.furniture = belief.relation = belief.held_by = None
             belief.unknown = True
 
@@ -105,10 +118,10 @@ def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | Non
     """The agent looks around from ``point`` in ``room`` (default: where it stands now)."""
     if point is None or room is None:
         point, room = rt.position(agent_id), rt.room(agent_id)
-    seen = visible_objects(rt, agent_id, point, room)
+    view = _view(rt, point, room)
+    seen = _visible(rt, agent_id, point, room, view)
     for graph in _listeners(rt, agent_id):
-        _apply(rt, graph, agent_id, point, room, seen)
-    rt.ever_seen[agent_id].update(seen)
+        _apply(rt, graph, agent_id, point, room, seen, view)
     rt.notify("look", agent_id)
 
 
@@ -125,10 +138,9 @@ def record_state(rt: Runtime, agent_id: str, obj: str, state: str, value: bool) 
 def reveal_all(rt: Runtime) -> None:
     """Full observability (the oracle's view): every graph starts with every object."""
     st = rt.state
-    for agent_id, graph in rt.graphs.items():
+    for graph in rt.graphs.values():
         for obj, otype in rt.object_type.items():
             graph.objects[obj] = ObjectBelief(
                 otype, st.furniture[obj], st.relation[obj], st.holder[obj], False,
                 dict(st.states[obj]), 0,
             )  # fmt: skip
-        rt.ever_seen[agent_id].update(rt.object_type)

@@ -58,6 +58,7 @@ class SceneGeometry(Geometry):
         self.furniture_room: dict[str, str] = {f.id: f.room for f in scene.all_furniture}
         self.room_centre: dict[str, Point] = {r.id: r.centre for r in scene.rooms}
         self._paths: dict[tuple[Point, str, Point, str], WalkPath] = {}
+        self._views: dict[tuple[Point, str, float], frozenset[str]] = {}
 
     def path(
         self, a: Point, b: Point, a_room: str | None = None, b_room: str | None = None
@@ -73,6 +74,24 @@ class SceneGeometry(Geometry):
                 self._paths.clear()
             found = super().path(a, b, ra, rb)
             self._paths[key] = found
+        return found
+
+    def furniture_in_view(self, point: Point, room: str, radius: float) -> frozenset[str]:
+        """The furniture of ``room`` within ``radius`` of ``point``.
+
+        Memoised: agents look from the same few points (furniture, doors) again and again.
+        """
+        key = (point, room, radius)
+        found = self._views.get(key)
+        if found is None:
+            if len(self._views) >= _PATH_CACHE_LIMIT:
+                self._views.clear()
+            found = frozenset(
+                f
+                for f in self.scene.furniture_of_room[room]
+                if distance(point, self.furniture_point[f]) <= radius
+            )
+            self._views[key] = found
         return found
 
 
@@ -172,7 +191,6 @@ class Runtime:
     on_change: ChangeHook = field(default=lambda actor, objects: None)
     interrupts: dict[str, simpy.Event | None] = field(default_factory=dict)
     probe: Callable[[str, Runtime, str], None] | None = None
-    ever_seen: dict[str, set[str]] = field(default_factory=dict)
 
     @classmethod
     def create(
@@ -201,7 +219,6 @@ class Runtime:
             graphs=graphs,
             held={agent_id: None for agent_id in bodies},
             object_type={o.id: o.type for o in episode.objects},
-            ever_seen={agent_id: set() for agent_id in bodies},
         )
 
     @property
