@@ -4,8 +4,26 @@ Each agent is a SimPy process. When its action ends it looks around, builds its
 observation (result text, then the messages of its inbox) and puts a decision request on
 the driver's list. The driver runs the clock until some request is pending, collects every
 request of that instant, and awaits ``agent.act(observation)`` in agent-id order (ties go
-to agent_0), so an LLM agent's call is awaited while other episodes run on. A call costs
-no sim time. The episode ends when both agents are Done or at the step limit.
+to agent_0, whose action also starts first), so an LLM agent's call is awaited while other
+episodes run on. A call costs no sim time. The episode ends when both agents are Done or
+at the step limit.
+
+Choices where semantics.md leaves room (documented here, tested in ``tests/sim``):
+
+- Preconditions are checked when an action starts; a failed check costs one step. An
+  in-place skill's effect happens at its start, then the agent is busy for its duration.
+- ``Done[]`` takes no time; its :class:`ActionRecord` ends at the step a message wakes the
+  agent (then its ``observation`` is the wake-up text), else at its start.
+- A parse error's observation is the parser's text (no ``Unexpected failure!`` prefix);
+  ``SendMessageTool`` answers with the feedback text; an empty message fails with
+  ``Unexpected failure! - Message send failed: empty message field``.
+- An agent without a policy (``agents`` lacks its id) is Done from step 0, after one look;
+  a message can wake it and it then answers ``Done[]``. An agent that used its planning
+  cycles is Done for good: messages to it fail as ``partner_done``.
+- Messages still in flight (``latency``) when both agents are Done are lost; a message
+  that interrupts a Wait or Explore (``interrupt_on_message``) ends it with success, but
+  never before the action's first step.
+- Actions still running at the step limit are not listed in ``actions``.
 
 ``run_episode`` is the one entry point; ``play_episode`` is its synchronous twin.
 """
@@ -167,25 +185,9 @@ class _Run:
             request = self.env.event()
             self.pending.append((slot, obs, request))
             action: Action = yield request
-            record = ActionRecord(slot.agent_id, action.text, self.rt.now)
-            self.actions.append(record)
-            slot.record = record
-            if self.log is not None:
-                steps = planned_steps(self.rt, slot.agent_id, action, slot.tools)
-                self.log.action_started(record.start_step, slot.agent_id, record.action, steps)
-            if (
-                action.error is None
-                and action.tool == DONE_TOOL
-                and not self._bad_call(slot, action)
-            ):
-                record.result, record.success, record.ended = SUCCESS, True, True
-                record.end_step = record.start_step
-                if self.log is not None:
-                    self.log.action_ended(
-                        record.start_step, slot.agent_id, record.action, SUCCESS, True
-                    )
-                yield from self._done(slot, "script_end" if action.raw == "" else "done")
-                record.end_step = self.rt.now
+            record = self._start(slot, action)
+            if self._is_done(slot, action):
+                yield from self._done_action(slot, action, record)
                 result, last, success, woken = channel.WAKE_UP_TEXT, action, True, True
                 continue
             outcome = yield from self._act(slot, action)
@@ -197,8 +199,29 @@ class _Run:
                 )
             result, last, success, woken = outcome.text, action, outcome.success, False
 
-    def _bad_call(self, slot: _Slot, action: Action) -> bool:
-        return check_call(self.rt, slot.agent_id, action, slot.tools) is not None
+    def _start(self, slot: _Slot, action: Action) -> ActionRecord:
+        record = ActionRecord(slot.agent_id, action.text, self.rt.now)
+        self.actions.append(record)
+        slot.record = record
+        if self.log is not None:
+            steps = planned_steps(self.rt, slot.agent_id, action, slot.tools)
+            self.log.action_started(record.start_step, slot.agent_id, record.action, steps)
+        return record
+
+    def _is_done(self, slot: _Slot, action: Action) -> bool:
+        if action.error is not None or action.tool != DONE_TOOL:
+            return False
+        return check_call(self.rt, slot.agent_id, action, slot.tools) is None
+
+    def _done_action(self, slot: _Slot, action: Action, record: ActionRecord) -> ProcGen:
+        """``Done[]`` takes no time; its record ends when a message wakes the agent."""
+        record.result, record.success, record.ended = SUCCESS, True, True
+        record.end_step = record.start_step
+        if self.log is not None:
+            self.log.action_ended(record.start_step, slot.agent_id, record.action, SUCCESS, True)
+        # A script that runs out answers Done with an empty raw text.
+        yield from self._done(slot, "script_end" if action.raw == "" else "done")
+        record.end_step = self.rt.now
 
     def _observe(
         self, slot: _Slot, result: str, last: Action | None, success: bool | None, woken: bool
