@@ -177,3 +177,17 @@ def test_metrics_of_a_helped_task(play, episode_with, tiny_episodes):
     assert out.metrics.percent_complete == 1.0
     events = [(e.index, e.actor) for e in out.events if e.kind == "proposition_satisfied"]
     assert events == [(0, HUMAN), (1, HUMAN)]
+
+
+def test_action_started_carries_the_planned_duration(play):
+    robot = [
+        "Explore[kitchen_1]",
+        "Rearrange[cup_0, on, table_5, None, None]",
+        "Pick[table_5]",
+        "Wait[]",
+    ]
+    out = play(robot, ["SendMessageTool[hi]", "Done[]"])
+    started = [e for e in out.events if e.kind == "action_started"]
+    ended = {(a.agent, a.start_step): a.end_step - a.start_step for a in out.actions}
+    for event in started:
+        assert event.duration == ended[(event.agent, event.step)], event
