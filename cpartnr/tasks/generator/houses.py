@@ -56,7 +56,12 @@ def room_types(rng: random.Random, n_rooms: int) -> list[str]:
     """The room types of a house of ``n_rooms`` rooms (always a kitchen, bathroom, ...)."""
     if not MIN_ROOMS <= n_rooms <= MAX_ROOMS:
         raise ValueError(f"a house has {MIN_ROOMS} to {MAX_ROOMS} rooms, not {n_rooms}")
-    extras = rng.sample(EXTRA_ROOMS, n_rooms - len(BASE_ROOMS))
+    pool = list(EXTRA_ROOMS)
+    extras = []
+    # Most houses with a spare room have a dining room; the other extras are drawn evenly.
+    if rng.random() < 0.8:
+        extras.append(pool.pop(pool.index("dining_room")))
+    extras += rng.sample(pool, n_rooms - len(BASE_ROOMS) - len(extras))
     return [*BASE_ROOMS, *extras]
 
 
