@@ -81,6 +81,11 @@ def reference_options(obj: Obj, objects: Sequence[Obj], index: SceneIndex) -> li
     return out
 
 
+def _a(word: str) -> str:
+    """The word with its indefinite article."""
+    return ("an " if word[0] in "aeiou" else "a ") + word
+
+
 def _room(room_type: str) -> str:
     return ROOM_NOUNS[room_type]
 
@@ -123,21 +128,21 @@ class Renderer:
                 [
                     f"{det} {_room(room_type)} {f}",
                     f"{det} {f} in "
-                    + (f"the {_room(room_type)}" if one_room else f"a {_room(room_type)}"),
+                    + (f"the {_room(room_type)}" if one_room else _a(_room(room_type))),
                 ]
             )
         if room_type is None:
             return (
-                f"the {f}"
-                if n == 1
-                else self.rng.choice([f"a {f}", f"one of the {fs}", f"any {f}"])
+                f"the {f}" if n == 1 else self.rng.choice([_a(f), f"one of the {fs}", f"any {f}"])
             )
         room = _room(room_type)
         if n == 1:
             shapes = [f"the {room} {f}"] + ([f"the {f} in the {room}"] if one_room else [])
             return self.rng.choice(shapes)
-        where = f"the {room}" if one_room else f"a {room}"
-        return self.rng.choice([f"a {f} in {where}", f"one of the {room} {fs}", f"any {room} {f}"])
+        where = f"the {room}" if one_room else _a(room)
+        return self.rng.choice(
+            [f"{_a(f)} in {where}", f"one of the {room} {fs}", f"any {room} {f}"]
+        )
 
     def _floor_set(self, room_type: str | None, n: int, one_room: bool, same: bool) -> str:
         if room_type is None:
@@ -155,7 +160,7 @@ class Renderer:
         """A room set: "the kitchen", "a bedroom", "one of the bathrooms"."""
         if len(self.index.rooms_of_type[room_type]) == 1:
             return f"the {_room(room_type)}"
-        return self.rng.choice([f"a {_room(room_type)}", f"one of the {_rooms(room_type)}"])
+        return self.rng.choice([_a(_room(room_type)), f"one of the {_rooms(room_type)}"])
 
     def obj(self, o: Obj, moved: bool = False) -> str:
         """The object's reference; the same reference at every mention of the object.
