@@ -118,6 +118,11 @@ def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | Non
     """The agent looks around from ``point`` in ``room`` (default: where it stands now)."""
     if point is None or room is None:
         point, room = rt.position(agent_id), rt.room(agent_id)
+    key = (rt.env.now, point, room, rt.version)
+    if rt.last_look.get(agent_id) == key:
+        # Explore's last stop and the decision after it look from one place at one instant.
+        return
+    rt.last_look[agent_id] = key
     view = _view(rt, point, room)
     seen = _visible(rt, agent_id, point, room, view)
     for graph in _listeners(rt, agent_id):

@@ -176,6 +176,9 @@ class Runtime:
             ``state`` (the engine's evaluator update).
         interrupts: per agent, an event a delivered message triggers (interrupt_on_message).
         probe: an optional observer called on every change and look (tests use it).
+        version: counts the changes of ``state`` (a look repeated at the same instant,
+            place and version sees nothing new and is skipped).
+        last_look: per agent, (instant, point, room, version) of its last look.
     """
 
     env: simpy.Environment
@@ -191,6 +194,8 @@ class Runtime:
     on_change: ChangeHook = field(default=lambda actor, objects: None)
     interrupts: dict[str, simpy.Event | None] = field(default_factory=dict)
     probe: Callable[[str, Runtime, str], None] | None = None
+    version: int = 0
+    last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
 
     @classmethod
     def create(
@@ -266,6 +271,7 @@ class Runtime:
 
     def changed(self, actor: str, objects: tuple[str, ...]) -> None:
         """Report a change of the true state: ``objects`` moved or changed (evaluator, probe)."""
+        self.version += 1
         if objects:
             self.on_change(actor, objects)
         if self.probe is not None:
