@@ -1,9 +1,502 @@
-"""`cpartnr run` (placeholder until its issue lands)."""
+"""`cpartnr run` and `cpartnr ablate`: sweeps of episodes x conditions into a run directory.
 
-from __future__ import annotations
+``run`` plays one condition; ``ablate`` plays all five on the same episodes, adds the
+oracle's row when the oracle is installed, prints the Table-1-shaped summary and builds
+the report. Both take the same options: the episode selection, the agents (scripted, LLM
+or a mix), every channel and simulator option of semantics.md, and the LLM settings.
+Only typer is imported here; everything else is imported when a command runs.
+"""
+
+import functools
+import importlib
+import inspect
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
 
 import typer
 
+SWEEP_KINDS = ("scripted", "llm")
+"""Agent kinds that can play a sweep (the others need per-episode inputs)."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The options ``run`` and ``ablate`` share (see ``cpartnr run --help``)."""
+
+    agents: str
+    robot: str | None
+    human: str | None
+    split: str
+    limit: int | None
+    episodes: str | None
+    categories: str | None
+    seed: int
+    out: Path | None
+    workers: int | None
+    resume: bool
+    save_events: bool | None
+    range_m: float | None
+    range_metric: str | None
+    wake_up: bool | None
+    view_radius: float | None
+    robot_sees_human: bool | None
+    place_checks_open: bool | None
+    interrupt_on_message: bool | None
+    loss_probability: float | None
+    latency: int | None
+    max_chars: int | None
+    feedback_preset: str | None
+    step_limit: int | None
+    max_planning_cycles: int | None
+    list_states: bool | None
+    llm: list[str] | None
+    model: str | None
+    action_mode: str | None
+    temperature: float | None
+    max_tokens: int | None
+    cache: Path | None
+    max_in_flight: int | None
+    prompts: Path | None
+    llm_timeout: float | None
+    llm_retries: int | None
+
+
+def _opt(default: Any, *names: str, help: str, **kw: Any) -> Any:
+    return typer.Option(default, *names, help=help, **kw)
+
+
+_SIM = "Simulator"
+_LLM = "LLM agents"
+_SHARED: dict[str, tuple[Any, Any]] = {
+    "agents": (str, _opt("scripted", "--agents", help="Kind of both agents: scripted or llm.")),
+    "robot": (str | None, _opt(None, "--robot", help="Kind of the robot (agent_0), for mixes.")),
+    "human": (str | None, _opt(None, "--human", help="Kind of the human (agent_1), for mixes.")),
+    "split": (str, _opt("val", "--split", help="A split under tasks/ (val) or a dataset folder.")),
+    "limit": (int | None, _opt(None, "--limit", min=1, help="Only the first N selected episodes.")),
+    "episodes": (str | None, _opt(None, "--episodes", help="Comma-separated episode ids.")),
+    "categories": (
+        str | None,
+        _opt(None, "--categories", help="Comma-separated categories (any of): spatial, ..."),
+    ),
+    "seed": (int, _opt(0, "--seed", help="The episodes' seed (message loss draws).")),
+    "out": (Path | None, _opt(None, "--out", help="Run directory (default runs/<cmd>-<time>).")),
+    "workers": (
+        int | None,
+        _opt(None, "--workers", min=1, help="Worker processes (default: the number of cores)."),
+    ),
+    "resume": (bool, _opt(False, "--resume", help="Run only what results.jsonl lacks.")),
+    "save_events": (
+        bool | None,
+        _opt(
+            None,
+            "--save-events/--no-save-events",
+            help="Write episodes/<condition>/<id>.jsonl (default: on for LLM agents only).",
+        ),
+    ),
+    "range_m": (
+        float | None,
+        _opt(
+            None,
+            "--range",
+            help="Delivery range in metres; inf, or 0 for same room only [7.0].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "range_metric": (
+        str | None,
+        _opt(
+            None,
+            "--range-metric",
+            help="euclidean (walls do not block) or geodesic.",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "wake_up": (
+        bool | None,
+        _opt(
+            None,
+            "--wake-up/--no-wake-up",
+            help="A message wakes a Done agent [on].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "view_radius": (
+        float | None,
+        _opt(
+            None,
+            "--view-radius",
+            help="How far an agent sees, in metres [4.0].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "robot_sees_human": (
+        bool | None,
+        _opt(
+            None,
+            "--robot-sees-human/--no-robot-sees-human",
+            help="The robot's graph gets what the human sees and does [on].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "place_checks_open": (
+        bool | None,
+        _opt(
+            None,
+            "--place-checks-open/--no-place-checks-open",
+            help="Placing within a closed furniture fails [on].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "interrupt_on_message": (
+        bool | None,
+        _opt(
+            None,
+            "--interrupt-on-message/--no-interrupt-on-message",
+            help="A message cuts Wait and Explore short [off].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "loss_probability": (
+        float | None,
+        _opt(
+            None,
+            "--loss-probability",
+            help="Chance a deliverable message is lost [0].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "latency": (
+        int | None,
+        _opt(
+            None,
+            "--latency",
+            help="Steps between a send and its delivery [0].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "max_chars": (
+        int | None,
+        _opt(
+            None,
+            "--max-chars",
+            help="Longer messages are cut to this length [none].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "feedback_preset": (
+        str | None,
+        _opt(
+            None,
+            "--feedback-preset",
+            help="Feedback wording: paper or original.",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "step_limit": (
+        int | None,
+        _opt(
+            None,
+            "--step-limit",
+            help="Steps before an episode is cut [20000].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "max_planning_cycles": (
+        int | None,
+        _opt(
+            None,
+            "--max-planning-cycles",
+            help="Cycles before an agent is made Done [50].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "list_states": (
+        bool | None,
+        _opt(
+            None,
+            "--list-states/--no-list-states",
+            help="List object states in world texts [off].",
+            rich_help_panel=_SIM,
+        ),
+    ),
+    "llm": (
+        list[str] | None,
+        _opt(
+            None,
+            "--llm",
+            help="'local' (embedded server) or a server URL; repeat for several.",
+            rich_help_panel=_LLM,
+        ),
+    ),
+    "model": (
+        str | None,
+        _opt(None, "--model", help="Model name sent to the server.", rich_help_panel=_LLM),
+    ),
+    "action_mode": (
+        str | None,
+        _opt(None, "--action-mode", help="react or constrained.", rich_help_panel=_LLM),
+    ),
+    "temperature": (
+        float | None,
+        _opt(None, "--temperature", help="Sampling temperature [0].", rich_help_panel=_LLM),
+    ),
+    "max_tokens": (
+        int | None,
+        _opt(None, "--max-tokens", help="Completion budget per call.", rich_help_panel=_LLM),
+    ),
+    "cache": (
+        Path | None,
+        _opt(None, "--cache", help="SQLite response cache file.", rich_help_panel=_LLM),
+    ),
+    "max_in_flight": (
+        int | None,
+        _opt(
+            None,
+            "--max-in-flight",
+            help="Requests (and episodes) in flight at once.",
+            rich_help_panel=_LLM,
+        ),
+    ),
+    "prompts": (
+        Path | None,
+        _opt(None, "--prompts", help="A folder of prompt templates.", rich_help_panel=_LLM),
+    ),
+    "llm_timeout": (
+        float | None,
+        _opt(None, "--llm-timeout", help="Timeout of one request, s.", rich_help_panel=_LLM),
+    ),
+    "llm_retries": (
+        int | None,
+        _opt(None, "--llm-retries", help="Retries after a failed request.", rich_help_panel=_LLM),
+    ),
+}
+assert set(_SHARED) == {f.name for f in fields(RunOptions)}
+
+
+def shared_options(func: Callable[..., None]) -> Callable[..., None]:
+    """Give a command the shared options; it receives them as ``opts: RunOptions``."""
+    sig = inspect.signature(func)
+    own = [p for name, p in sig.parameters.items() if name != "opts"]
+    extra = [
+        inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=opt, annotation=tp)
+        for name, (tp, opt) in _SHARED.items()
+    ]
+
+    @functools.wraps(func)
+    def wrapper(**kwargs: Any) -> None:
+        shared = {name: kwargs.pop(name) for name in _SHARED}
+        func(opts=RunOptions(**shared), **kwargs)
+
+    params = own + extra
+    wrapper.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {p.name: p.annotation for p in params}
+    return wrapper
+
+
+def run_command(
+    condition: str = typer.Option(
+        "opaque", "--condition", help="no_message, opaque, binary, causal or traceable."
+    ),
+    opts: RunOptions | None = None,
+) -> None:
+    """Play episodes under one condition into a run directory."""
+    from cpartnr.sim.config import CONDITIONS
+
+    assert opts is not None
+    if condition not in CONDITIONS:
+        raise _error(
+            f"--condition: unknown condition {condition!r}; use one of {', '.join(CONDITIONS)}"
+        )
+    _execute("run", (condition,), opts, oracle=False, report=False)
+
+
+def ablate_command(
+    oracle: bool = typer.Option(True, "--oracle/--no-oracle", help="Add the oracle's row."),
+    report: bool = typer.Option(True, "--report/--no-report", help="Build the report at the end."),
+    opts: RunOptions | None = None,
+) -> None:
+    """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
+    from cpartnr.sim.config import CONDITIONS
+
+    assert opts is not None
+    _execute("ablate", CONDITIONS, opts, oracle=oracle, report=report)
+
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app."""
+    """Add ``run`` and ``ablate`` to the app."""
+    app.command("run")(shared_options(run_command))
+    app.command("ablate")(shared_options(ablate_command))
+
+
+def _error(message: str) -> Exception:
+    from cpartnr.errors import CpartnrError
+
+    return CpartnrError(message)
+
+
+def _execute(
+    command: str, conditions: tuple[str, ...], opts: RunOptions, *, oracle: bool, report: bool
+) -> None:
+    from rich.console import Console
+
+    from cpartnr.runner.progress import RichProgress
+    from cpartnr.runner.sweep import sweep
+
+    request = _request(opts, conditions)
+    out = opts.out or Path("runs") / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}"
+    console = Console()
+    outcome = sweep(
+        request, out, resume=opts.resume, command=sys.argv, progress=RichProgress(command)
+    )
+    stats = outcome.stats
+    console.print(
+        f"{stats.ran} episodes run ({stats.skipped} already done) in {stats.wall_s:.2f} s "
+        f"({stats.rate:,.0f} episodes/s, {request.workers} workers); {stats.errors} errors"
+    )
+    if oracle:
+        console.print(_run_oracle(outcome.path, request.split, outcome.episodes))
+    _print_summary(outcome.path, console)
+    console.print(f"results: {outcome.path / 'results.jsonl'}")
+    if report:
+        console.print(_build_report(outcome.path))
+
+
+def _request(opts: RunOptions, conditions: tuple[str, ...]) -> Any:
+    from cpartnr.runner.episode import AgentSpec
+    from cpartnr.runner.sweep import SweepRequest, default_workers
+
+    robot, human = opts.robot or opts.agents, opts.human or opts.agents
+    for flag, kind in (("--robot", robot), ("--human", human)):
+        if kind not in SWEEP_KINDS:
+            name = "--agents" if kind == opts.agents else flag
+            raise _error(
+                f"{name}: kind {kind!r} cannot play a sweep; use one of {', '.join(SWEEP_KINDS)}"
+            )
+    uses_llm = "llm" in (robot, human)
+    return SweepRequest(
+        split=opts.split,
+        conditions=conditions,
+        robot=AgentSpec(robot),
+        human=AgentSpec(human),
+        sim=_sim_config(opts),
+        limit=opts.limit,
+        episode_ids=_split_list(opts.episodes),
+        categories=_split_list(opts.categories),
+        save_events=uses_llm if opts.save_events is None else opts.save_events,
+        workers=opts.workers or default_workers(),
+        llm=_llm_options(opts) if uses_llm else None,
+    )
+
+
+def _split_list(text: str | None) -> tuple[str, ...]:
+    return tuple(p.strip() for p in (text or "").split(",") if p.strip())
+
+
+_SIM_FLAGS = {
+    "range": "range_m",
+    "range_metric": "range_metric",
+    "wake_up": "wake_up",
+    "view_radius": "view_radius",
+    "robot_sees_human": "robot_sees_human",
+    "place_checks_open": "place_checks_open",
+    "interrupt_on_message": "interrupt_on_message",
+    "loss_probability": "loss_probability",
+    "latency": "latency",
+    "max_chars": "max_chars",
+    "feedback_preset": "feedback_preset",
+    "step_limit": "step_limit",
+    "max_planning_cycles": "max_planning_cycles",
+    "list_states": "list_states",
+}
+
+
+def _sim_config(opts: RunOptions) -> Any:
+    from cpartnr.sim.config import SimConfig
+
+    given: dict[str, Any] = {"seed": opts.seed}
+    for field, attr in _SIM_FLAGS.items():
+        value = getattr(opts, attr)
+        if value is not None:
+            given[field] = value
+    return _validated(SimConfig, given, {f: f"--{f.replace('_', '-')}" for f in _SIM_FLAGS})
+
+
+def _validated(model: Any, given: dict[str, Any], flags: dict[str, str]) -> Any:
+    from pydantic import ValidationError
+
+    try:
+        return model(**given)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        field = str(err["loc"][0]) if err["loc"] else ""
+        raise _error(f"{flags.get(field, field)}: {err['msg']}") from None
+
+
+def _llm_options(opts: RunOptions) -> Any:
+    try:
+        options_module = importlib.import_module("cpartnr.llm.options")
+    except ImportError as exc:
+        raise _error(f"LLM agents are not available in this installation ({exc})") from None
+    given: dict[str, Any] = {}
+    targets = opts.llm or []
+    if "local" in targets:
+        given["local"] = True
+    urls = [t for t in targets if t != "local"]
+    if urls:
+        given["urls"] = urls
+    pairs = {
+        "model": opts.model,
+        "action_mode": opts.action_mode,
+        "temperature": opts.temperature,
+        "max_tokens": opts.max_tokens,
+        "cache_path": opts.cache,
+        "max_in_flight": opts.max_in_flight,
+        "prompts_dir": opts.prompts,
+        "timeout_s": opts.llm_timeout,
+        "max_retries": opts.llm_retries,
+        "seed": opts.seed,
+    }
+    given.update({k: v for k, v in pairs.items() if v is not None})
+    flags = {
+        "urls": "--llm", "local": "--llm", "model": "--model", "action_mode": "--action-mode",
+        "temperature": "--temperature", "max_tokens": "--max-tokens", "cache_path": "--cache",
+        "max_in_flight": "--max-in-flight", "prompts_dir": "--prompts",
+        "timeout_s": "--llm-timeout", "max_retries": "--llm-retries", "seed": "--seed",
+    }  # fmt: skip
+    return _validated(options_module.LLMOptions, given, flags)
+
+
+def _print_summary(path: Path, console: Any) -> None:
+    from cpartnr.runner.rundir import RESULTS_FILE, read_results
+    from cpartnr.runner.summary import render
+
+    records = [record for record, _ in read_results(path / RESULTS_FILE)[0]]
+    render(records, console, title=f"{path.name}: Table 1 shape")
+
+
+def _run_oracle(path: Path, split: str, episodes: list[Any]) -> str:
+    """Add the oracle's lines for these episodes to the run directory, if the oracle exists."""
+    try:
+        module = importlib.import_module("cpartnr.planning.rundir")
+    except ImportError:
+        return "oracle: not installed here; no oracle row"
+    run = getattr(module, "oracle_into_run", None)
+    if run is None:
+        return "oracle: cpartnr.planning has no oracle_into_run yet; no oracle row"
+    run(path, split, [e.episode_id for e in episodes])
+    return "oracle: rows added"
+
+
+def _build_report(path: Path) -> str:
+    try:
+        module = importlib.import_module("cpartnr.report")
+    except ImportError:
+        return "report: not installed here"
+    build = getattr(module, "build_report", None)
+    if build is None:
+        return "report: cpartnr.report has no build_report"
+    return f"report: {build(path)}"

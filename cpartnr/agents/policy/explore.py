@@ -1,0 +1,120 @@
+"""Where an agent believes it stands, and which room or container to search next.
+
+An agent knows the house (rooms, furniture, doors) from the start, so it can measure
+walking distances; it does not know its exact position, only the room it stands in and
+the end points of its own successful moves. Rooms are explored nearest first and never
+twice; when every room is explored, closed containers are opened, nearest first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from cpartnr.scene.geometry import Geometry, Point
+from cpartnr.scene.models import Scene
+from cpartnr.scene.worldgraph import WorldGraph
+
+
+@dataclass
+class Explorer:
+    """One agent's position estimate and its search memory for one episode."""
+
+    scene: Scene
+    geometry: Geometry
+    here: Point = (0.0, 0.0)
+    here_room: str = ""
+    explored: set[str] = field(default_factory=set)
+    opened: set[str] = field(default_factory=set)
+    _dist: dict[tuple[object, str], float] = field(default_factory=dict)
+
+    def point_of(self, name: str, world: WorldGraph) -> tuple[Point, str] | None:
+        """The point and room of a room, a furniture, or an object (its believed furniture)."""
+        scene = self.scene
+        if name in scene.room_by_id:
+            return scene.room_by_id[name].centre, name
+        if name in scene.furniture_by_id:
+            f = scene.furniture_by_id[name]
+            return (f.x, f.y), f.room
+        belief = world.objects.get(name)
+        if belief is not None and belief.furniture is not None:
+            return self.point_of(belief.furniture, world)
+        return None
+
+    def set_room(self, room: str) -> None:
+        """The agent sees which room it is in; a different room resets the estimate."""
+        if room and room != self.here_room:
+            self.here_room = room
+            self.here = self.scene.room_by_id[room].centre
+
+    def moved_to(self, name: str, world: WorldGraph) -> None:
+        """A successful move ended at ``name`` (a room, furniture or object)."""
+        found = self.point_of(name, world)
+        if found is not None:
+            self.here, self.here_room = found
+
+    def distance_to(self, name: str, world: WorldGraph) -> float:
+        """Walking distance from here to ``name`` (cached per episode; inf if unknown)."""
+        found = self.point_of(name, world)
+        if found is None:
+            return float("inf")
+        key = (self.here, name)
+        cached = self._dist.get(key)
+        if cached is None:
+            cached = self._length(self.here, self.here_room, *found)
+            self._dist[key] = cached
+        return cached
+
+    def _length(self, a: Point, a_room: str, b: Point, b_room: str) -> float:
+        # ``path`` rather than ``path_length``: the engine's scene geometry memoises paths
+        # across all episodes of a scene, so most lookups are free.
+        return self.geometry.path(a, b, a_room, b_room).length
+
+    def nearest(self, names: list[str], world: WorldGraph) -> str | None:
+        """The nearest of ``names`` (ties keep list order), None if the list is empty."""
+        best: tuple[float, int, str] | None = None
+        for k, name in enumerate(names):
+            cand = (self.distance_to(name, world), k, name)
+            if best is None or cand < best:
+                best = cand
+        return None if best is None else best[2]
+
+    def nearest_from(self, origin: str | None, names: list[str], world: WorldGraph) -> str | None:
+        """The one of ``names`` nearest to ``origin`` (a furniture or room; None: from here)."""
+        start = None if origin is None else self.point_of(origin, world)
+        if start is None:
+            return self.nearest(names, world)
+        best: tuple[float, int, str] | None = None
+        for k, name in enumerate(names):
+            found = self.point_of(name, world)
+            if found is None:
+                continue
+            key = (origin, name)
+            d = self._dist.get(key)
+            if d is None:
+                d = self._length(start[0], start[1], found[0], found[1])
+                self._dist[key] = d
+            if best is None or (d, k, name) < best:
+                best = (d, k, name)
+        return None if best is None else best[2]
+
+    def next_room(self, world: WorldGraph) -> str | None:
+        """The nearest room not yet explored (None when all are)."""
+        rooms = [r.id for r in self.scene.rooms if r.id not in self.explored]
+        return self.nearest(rooms, world)
+
+    def next_container(self, world: WorldGraph) -> str | None:
+        """The nearest closed-looking container (articulated, takes ``within``) not yet opened."""
+        cands = [
+            f.id
+            for f in self.scene.furniture
+            if f.articulated and "within" in f.supports and f.id not in self.opened
+        ]
+        return self.nearest(cands, world)
+
+    def room_centre_guess(self) -> str:
+        """The most central room: a fair guess of where an unseen partner is."""
+        rooms = self.scene.rooms
+        best = min(
+            rooms, key=lambda r: sum(self._length(r.centre, r.id, o.centre, o.id) for o in rooms)
+        )
+        return best.id

@@ -1,0 +1,232 @@
+"""One episode end to end: agents and engine in, one ``results.jsonl`` record out.
+
+:func:`run_one` plays an episode with the engine and turns its metrics (semantics.md,
+"Metrics of one episode") into a :class:`~cpartnr.runner.records.ResultRecord`.
+:class:`EpisodeRunner` does that for a whole sweep in one process: it holds the dataset,
+one shared geometry per scene and one config per condition, and makes fresh agents for
+every episode.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cpartnr.agents.base import HUMAN, ROBOT, Agent
+from cpartnr.runner.records import LLMCounts, MessageCounts, PlanningCycles, ResultRecord
+from cpartnr.scene.geometry import Geometry
+from cpartnr.scene.models import Scene
+from cpartnr.sim.config import SimConfig
+from cpartnr.sim.events import EventLog
+from cpartnr.tasks.models import Episode
+
+AgentFactory = Callable[[], dict[str, Agent]]
+"""Makes a fresh pair of agents (``agent_0``, ``agent_1``) for one episode."""
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """An agent kind of the registry and its options (picklable for scripted kinds)."""
+
+    kind: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+
+def agents_label(robot: str, human: str) -> str:
+    """The results' ``agents`` field: one kind, or ``robot+human`` for a mix."""
+    return robot if robot == human else f"{robot}+{human}"
+
+
+def registry_factory(
+    robot: AgentSpec,
+    human: AgentSpec,
+    per_kind: Mapping[str, Mapping[str, Any]] | None = None,
+) -> AgentFactory:
+    """A factory that makes both agents from the registry.
+
+    ``per_kind`` adds options to every agent of a kind (the LLM client for ``llm``).
+    """
+    from cpartnr.agents import registry
+
+    extra = per_kind or {}
+
+    def make() -> dict[str, Agent]:
+        return {
+            agent_id: registry.make(
+                spec.kind, agent_id, **{**extra.get(spec.kind, {}), **spec.options}
+            )
+            for agent_id, spec in ((ROBOT, robot), (HUMAN, human))
+        }
+
+    return make
+
+
+async def run_one(
+    scene: Scene,
+    episode: Episode,
+    agents: Mapping[str, Agent],
+    config: SimConfig,
+    *,
+    run_id: str,
+    label: str | None = None,
+    geometry: Geometry | None = None,
+    record_events: bool = False,
+) -> tuple[ResultRecord, EventLog | None]:
+    """Play one episode and return its result record (and its event log if recorded).
+
+    Args:
+        scene: the house.
+        episode: the task.
+        agents: ``agent_0`` and ``agent_1``.
+        config: the episode's options (its ``condition`` is the record's).
+        run_id: the run directory's id.
+        label: the ``agents`` field (default: from the agents' kinds, robot first).
+        geometry: the scene's shared geometry.
+        record_events: keep and return the typed event log.
+    """
+    from cpartnr.sim.engine import run_episode
+
+    started = time.perf_counter()
+    outcome = await run_episode(
+        scene, episode, agents, config, geometry=geometry, record_events=record_events
+    )
+    wall = time.perf_counter() - started
+    m = outcome.metrics
+    usage = [a.usage() for a in agents.values()]
+    record = ResultRecord(
+        run_id=run_id,
+        episode_id=episode.episode_id,
+        scene_id=episode.scene_id,
+        condition=config.condition,
+        agents=label or agents_label(agents[ROBOT].kind, agents[HUMAN].kind),
+        categories=list(episode.categories),
+        status="ok" if outcome.error is None else "error",
+        error=outcome.error,
+        success=m.success,
+        percent_complete=m.percent_complete,
+        sim_steps=m.sim_steps,
+        truncated=m.truncated,
+        planning_cycles=PlanningCycles(
+            agent_0=m.planning_cycles.get(ROBOT, 0), agent_1=m.planning_cycles.get(HUMAN, 0)
+        ),
+        messages=MessageCounts(
+            attempted=m.messages_attempted,
+            delivered=m.messages_delivered,
+            failed=m.messages_failed,
+            failed_by_reason=dict(sorted(m.failed_by_reason.items())),
+        ),
+        dialogue_length=m.dialogue_length,
+        wake_ups=m.wake_ups,
+        robot_share=m.robot_share,
+        wall_s=round(wall, 6),
+        llm=LLMCounts(
+            calls=sum(u.calls for u in usage),
+            prompt_tokens=sum(u.prompt_tokens for u in usage),
+            completion_tokens=sum(u.completion_tokens for u in usage),
+            cache_hits=sum(u.cache_hits for u in usage),
+            parse_errors=sum(u.parse_errors for u in usage),
+        ),
+    )
+    return record, (outcome.events if record_events else None)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of a sweep: an episode under a condition."""
+
+    episode_id: str
+    condition: str
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A finished task as the sweep driver needs it: the line to write, and its headline."""
+
+    key: tuple[str, str, str]
+    line: str
+    success: bool
+    ok: bool
+
+
+class EpisodeRunner:
+    """Runs the tasks of one sweep in one process (scenes, geometries, configs cached).
+
+    Args:
+        scenes: the dataset's scenes by id.
+        episodes: its episodes by id.
+        base: the sweep's options (``condition`` is set per task).
+        make_agents: a fresh agent pair per episode.
+        run_id: the run's id (in every record).
+        label: the records' ``agents`` field (None: from the agents' kinds).
+        events_dir: where to write ``<condition>/<episode_id>.jsonl`` (None: no logs).
+    """
+
+    def __init__(
+        self,
+        scenes: Mapping[str, Scene],
+        episodes: Mapping[str, Episode],
+        base: SimConfig,
+        make_agents: AgentFactory,
+        run_id: str,
+        label: str | None = None,
+        events_dir: Path | None = None,
+    ) -> None:
+        self.scenes = scenes
+        self.episodes = episodes
+        self.base = base
+        self.make_agents = make_agents
+        self.run_id = run_id
+        self.label = label
+        self.events_dir = events_dir
+        self._geometry: dict[str, Geometry] = {}
+        self._configs: dict[str, SimConfig] = {}
+
+    def geometry(self, scene: Scene) -> Geometry:
+        """The scene's shared geometry (paths are memoised across its episodes)."""
+        found = self._geometry.get(scene.scene_id)
+        if found is None:
+            from cpartnr.sim.runtime import SceneGeometry
+
+            found = SceneGeometry(scene)
+            self._geometry[scene.scene_id] = found
+        return found
+
+    def config(self, condition: str) -> SimConfig:
+        """The sweep's options with this condition."""
+        found = self._configs.get(condition)
+        if found is None:
+            found = self.base.model_copy(update={"condition": condition})
+            self._configs[condition] = found
+        return found
+
+    async def run(self, task: Task) -> Finished:
+        """Play one task; write its event log if asked; return its line."""
+        episode = self.episodes[task.episode_id]
+        scene = self.scenes[episode.scene_id]
+        record, events = await run_one(
+            scene,
+            episode,
+            self.make_agents(),
+            self.config(task.condition),
+            run_id=self.run_id,
+            label=self.label,
+            geometry=self.geometry(scene),
+            record_events=self.events_dir is not None,
+        )
+        if events is not None and self.events_dir is not None:
+            write_events(self.events_dir, task, events)
+        return Finished(record.key, record.model_dump_json(), record.success, record.status == "ok")
+
+
+def write_events(events_dir: Path, task: Task, events: EventLog) -> Path:
+    """Write an episode's event log atomically (a kill leaves no half file)."""
+    folder = events_dir / task.condition
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{task.episode_id}.jsonl"
+    tmp = path.with_suffix(".jsonl.tmp")
+    events.write_jsonl(tmp)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,280 @@
+"""The run directory (schemas.md, "A run directory"): run.json, results.jsonl, event logs.
+
+``results.jsonl`` gets one line per finished episode and condition, written, flushed and
+fsynced as each finishes, so a ``kill -9`` loses at most the episodes in flight. On
+``--resume`` the existing lines are read back: a truncated last line (the kill came in
+the middle of a write) is dropped, lines with ``status: error`` are dropped so that those
+episodes run again, and the rest are skipped by their key (episode, condition, agents).
+A resume whose configuration differs from ``run.json`` is refused.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import os
+import platform
+import re
+import subprocess
+from collections.abc import Iterable, Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
+from cpartnr.runner.records import ResultRecord
+
+RUN_FILE = "run.json"
+RESULTS_FILE = "results.jsonl"
+EVENTS_DIR = "episodes"
+_PACKAGES = ("cpartnr", "pydantic", "simpy", "networkx", "typer", "rich", "httpx")
+_SECRET = re.compile(r"(key|token|secret|password|passwd)", re.IGNORECASE)
+_USERINFO = re.compile(r"(https?://)[^/@\s]+@")
+
+Key = tuple[str, str, str]
+
+
+def jsonable(value: Any) -> Any:
+    """A config value as plain JSON (infinite floats become the string ``"inf"``)."""
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def redact_argv(argv: Sequence[str]) -> list[str]:
+    """The command line with anything that looks like a secret replaced by ``***``."""
+    out: list[str] = []
+    hide_next = False
+    for arg in argv:
+        if hide_next:
+            out.append("***")
+            hide_next = False
+            continue
+        if arg.startswith("--") and _SECRET.search(arg):
+            if "=" in arg:
+                out.append(arg.split("=", 1)[0] + "=***")
+            else:
+                out.append(arg)
+                hide_next = True
+            continue
+        out.append(_USERINFO.sub(r"\1***@", arg))
+    return out
+
+
+def versions() -> dict[str, str]:
+    """Python and the versions of the packages that shape a run."""
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def git_commit() -> str | None:
+    """The commit of the source checkout cpartnr runs from (None outside a git checkout)."""
+    here = Path(__file__).resolve().parent
+    try:
+        done = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() or None if done.returncode == 0 else None
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            found = _first_difference(
+                old.get(key), new.get(key), f"{where}.{key}" if where else key
+            )
+            if found is not None:
+                return found
+        return None
+    if old != new:
+        return f"{where or 'config'}: {json.dumps(old)} then, {json.dumps(new)} now"
+    return None
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
+class RunDir:
+    """An open run directory: finished keys, and an append-only results file.
+
+    Use :meth:`open`; then :meth:`append` one JSON line per finished task and
+    :meth:`close` at the end (also a context manager).
+    """
+
+    def __init__(self, path: Path, run_id: str, records: list[ResultRecord]) -> None:
+        self.path = path
+        self.run_id = run_id
+        self.records = records
+        self._fh = (path / RESULTS_FILE).open("a", encoding="utf-8", newline="\n")
+
+    @property
+    def results_path(self) -> Path:
+        """``results.jsonl``."""
+        return self.path / RESULTS_FILE
+
+    @property
+    def events_dir(self) -> Path:
+        """``episodes/``: one folder per condition."""
+        return self.path / EVENTS_DIR
+
+    @classmethod
+    def open(
+        cls,
+        path: Path | str,
+        config: Mapping[str, Any],
+        *,
+        resume: bool,
+        dataset_checksum: str,
+        command: Sequence[str] = (),
+    ) -> RunDir:
+        """Create a run directory, or reopen one to resume it.
+
+        Raises:
+            CpartnrError: the directory already holds a run and ``resume`` is off.
+            ConfigMismatchError: ``resume`` with a configuration other than run.json's.
+            InputFileError: run.json or a results line (other than a cut last one) is broken.
+        """
+        root = Path(path)
+        run_file = root / RUN_FILE
+        wanted = jsonable(dict(config))
+        if run_file.exists():
+            if not resume:
+                raise CpartnrError(
+                    f"{root} already holds a run; "
+                    "pass --resume to finish it or choose another --out"
+                )
+            meta = _read_run_json(run_file)
+            diff = _first_difference(
+                {"config": meta.get("config"), "dataset_checksum": meta.get("dataset_checksum")},
+                {"config": wanted, "dataset_checksum": dataset_checksum},
+            )
+            if diff is not None:
+                raise ConfigMismatchError(
+                    f"{root} was made with a different configuration ({diff}); "
+                    "resume with the same options or choose another --out"
+                )
+            meta.setdefault("resumed", []).append({"at": _now(), "command": redact_argv(command)})
+            _write_atomic(run_file, json.dumps(meta, indent=2) + "\n")
+            return cls(root, str(meta.get("run_id", root.name)), load_results(root / RESULTS_FILE))
+        if (root / RESULTS_FILE).exists():
+            raise CpartnrError(
+                f"{root} has a {RESULTS_FILE} but no {RUN_FILE}; choose another --out"
+            )
+        root.mkdir(parents=True, exist_ok=True)
+        meta = {
+            "run_id": root.name,
+            "config": wanted,
+            "dataset_checksum": dataset_checksum,
+            "versions": versions(),
+            "git_commit": git_commit(),
+            "started_at": _now(),
+            "command": redact_argv(command),
+        }
+        _write_atomic(run_file, json.dumps(meta, indent=2) + "\n")
+        return cls(root, root.name, [])
+
+    def finished(self) -> set[Key]:
+        """Keys (episode, condition, agents) that already have an ``ok`` line."""
+        return {r.key for r in self.records if r.status == "ok"}
+
+    def append(self, line: str) -> None:
+        """Append one record line: written, flushed and fsynced before returning."""
+        self._fh.write(line.rstrip("\n") + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        """Close the results file."""
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self) -> RunDir:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _read_run_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputFileError(
+            path, "", f"cannot be read as JSON ({exc.__class__.__name__})"
+        ) from None
+    if not isinstance(data, dict):
+        raise InputFileError(path, "", "is not a JSON object")
+    return data
+
+
+def read_results(path: Path) -> tuple[list[tuple[ResultRecord, bytes]], bool]:
+    """Parse results.jsonl: (record, its line) pairs, and whether the last line was cut off.
+
+    Raises:
+        InputFileError: a complete line that is not a valid record.
+    """
+    if not path.exists():
+        return [], False
+    lines = path.read_bytes().split(b"\n")
+    cut = lines[-1] != b""
+    records: list[tuple[ResultRecord, bytes]] = []
+    for number, raw in enumerate(lines[:-1], start=1):
+        if not raw.strip():
+            continue
+        try:
+            records.append((ResultRecord.model_validate_json(raw), raw))
+        except ValidationError as exc:
+            reason = exc.errors(include_url=False)[0]["msg"]
+            raise InputFileError(path, f"line {number}", reason) from None
+    return records, cut
+
+
+def load_results(path: Path) -> list[ResultRecord]:
+    """Read results.jsonl for a resume, and repair it in place if needed.
+
+    A cut last line is dropped; ``error`` lines are dropped (their episodes run again);
+    of two lines with one key the first is kept. The file is rewritten atomically only
+    when something was dropped.
+    """
+    records, cut = read_results(path)
+    kept: list[tuple[ResultRecord, bytes]] = []
+    seen: set[Key] = set()
+    for record, raw in records:
+        if record.status != "ok" or record.key in seen:
+            continue
+        seen.add(record.key)
+        kept.append((record, raw))
+    if cut or len(kept) != len(records):
+        _write_atomic(path, "".join(raw.decode("utf-8") + "\n" for _, raw in kept))
+    return [record for record, _ in kept]
+
+
+def pending(keys: Iterable[Key], finished: set[Key]) -> list[Key]:
+    """The keys still to run, in their order."""
+    return [k for k in keys if k not in finished]

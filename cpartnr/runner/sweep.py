@@ -1,0 +1,275 @@
+"""A sweep: episodes x conditions x one pair of agent kinds, into a run directory.
+
+:func:`sweep` is the whole thing: load and select the episodes, open (or resume) the run
+directory, plan the tasks still missing, pick an executor, and drive it, appending each
+result line as it arrives. The driver is async: LLM agents keep many episodes in flight in
+one process; scripted agents are CPU-bound and spread over worker processes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+from cpartnr.errors import CpartnrError, UnknownNameError
+from cpartnr.runner.episode import (
+    AgentSpec,
+    EpisodeRunner,
+    Finished,
+    Task,
+    agents_label,
+    registry_factory,
+)
+from cpartnr.runner.executor import AsyncExecutor, Executor, InlineExecutor, ProcessExecutor
+from cpartnr.runner.rundir import RunDir, jsonable
+from cpartnr.sim.config import SimConfig
+from cpartnr.tasks.models import CATEGORIES, Episode
+
+if TYPE_CHECKING:
+    from cpartnr.tasks.dataset import Dataset
+
+
+class Progress(Protocol):
+    """What a sweep reports while it runs (the CLI shows a rich bar)."""
+
+    def begin(self, total: int, done: int) -> None:
+        """The sweep has ``total`` tasks, ``done`` of them finished before (resume)."""
+
+    def advance(self, finished: Finished) -> None:
+        """One more task finished."""
+
+    def end(self) -> None:
+        """The sweep is over."""
+
+
+class NullProgress:
+    """Reports nothing."""
+
+    def begin(self, total: int, done: int) -> None:
+        """Nothing."""
+
+    def advance(self, finished: Finished) -> None:
+        """Nothing."""
+
+    def end(self) -> None:
+        """Nothing."""
+
+
+@dataclass(frozen=True)
+class SweepRequest:
+    """Everything a sweep is asked to do; its :meth:`config` goes to run.json.
+
+    ``workers`` and ``save_events`` are not part of the configuration: they change how
+    fast a run goes and what it keeps, not its results.
+    """
+
+    split: str
+    conditions: tuple[str, ...]
+    robot: AgentSpec
+    human: AgentSpec
+    sim: SimConfig = field(default_factory=SimConfig)
+    limit: int | None = None
+    episode_ids: tuple[str, ...] = ()
+    categories: tuple[str, ...] = ()
+    save_events: bool = False
+    workers: int = 1
+    llm: Any = None
+    """The run's LLMOptions when an agent is an LLM agent."""
+
+    @property
+    def uses_llm(self) -> bool:
+        """Whether an LLM agent plays."""
+        return "llm" in (self.robot.kind, self.human.kind)
+
+    def kind_label(self, spec: AgentSpec) -> str:
+        """How results name one agent kind (``llm:<model>`` for LLM agents)."""
+        if spec.kind == "llm":
+            model = getattr(self.llm, "model", None) or "unknown"
+            return f"llm:{model}"
+        return spec.kind
+
+    @property
+    def label(self) -> str:
+        """The results' ``agents`` field."""
+        return agents_label(self.kind_label(self.robot), self.kind_label(self.human))
+
+    def config(self) -> dict[str, Any]:
+        """The configuration that run.json records and a resume must repeat."""
+        llm = None if self.llm is None else self.llm.model_dump(mode="json")
+        config: dict[str, Any] = jsonable(
+            {
+                "split": self.split,
+                "selection": {
+                    "limit": self.limit,
+                    "episodes": list(self.episode_ids),
+                    "categories": list(self.categories),
+                },
+                "conditions": list(self.conditions),
+                "agents": {
+                    "label": self.label,
+                    "robot": {"kind": self.robot.kind, "options": dict(self.robot.options)},
+                    "human": {"kind": self.human.kind, "options": dict(self.human.options)},
+                },
+                "sim": self.sim.model_dump(exclude={"condition"}),
+                "llm": llm,
+            }
+        )
+        return config
+
+
+@dataclass
+class SweepStats:
+    """What one sweep call did."""
+
+    total: int
+    skipped: int
+    ran: int = 0
+    successes: int = 0
+    errors: int = 0
+    wall_s: float = 0.0
+
+    @property
+    def rate(self) -> float:
+        """Episodes per second of wall time."""
+        return self.ran / self.wall_s if self.wall_s > 0 else 0.0
+
+
+def select_episodes(
+    episodes: Sequence[Episode],
+    limit: int | None = None,
+    episode_ids: Sequence[str] = (),
+    categories: Sequence[str] = (),
+) -> list[Episode]:
+    """The episodes a sweep covers: by id, then by category (any of), then the first ``limit``.
+
+    Raises:
+        UnknownNameError: an episode id or a category that does not exist.
+        CpartnrError: nothing is left to run.
+    """
+    chosen = list(episodes)
+    if episode_ids:
+        by_id = {e.episode_id: e for e in chosen}
+        missing = [i for i in episode_ids if i not in by_id]
+        if missing:
+            raise UnknownNameError(f"no episode {missing[0]!r} in the dataset")
+        chosen = [by_id[i] for i in dict.fromkeys(episode_ids)]
+    if categories:
+        bad = [c for c in categories if c not in CATEGORIES]
+        if bad:
+            raise UnknownNameError(
+                f"unknown category {bad[0]!r}; known categories: {', '.join(CATEGORIES)}"
+            )
+        chosen = [e for e in chosen if set(e.categories) & set(categories)]
+    if limit is not None:
+        chosen = chosen[:limit]
+    if not chosen:
+        raise CpartnrError("the selection (--episodes, --categories, --limit) leaves no episode")
+    return chosen
+
+
+def plan_tasks(episodes: Sequence[Episode], conditions: Sequence[str]) -> list[Task]:
+    """Every (episode, condition), episode-major so conditions stay paired as it goes."""
+    return [Task(e.episode_id, c) for e in episodes for c in conditions]
+
+
+def default_workers() -> int:
+    """The number of cores."""
+    return os.cpu_count() or 1
+
+
+def make_executor(
+    request: SweepRequest,
+    episodes: Sequence[Episode],
+    dataset: Dataset,
+    run_id: str,
+    events_dir: Path | None,
+    tasks: int,
+) -> Executor:
+    """The executor for this sweep: async for LLM agents, processes for scripted ones."""
+    scenes = dataset.scenes
+    by_id = {e.episode_id: e for e in episodes}
+    label = request.label
+
+    def runner(**llm_shared: Any) -> EpisodeRunner:
+        make = registry_factory(request.robot, request.human, {"llm": llm_shared})
+        return EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
+
+    if request.uses_llm:
+        llm = request.llm
+        from cpartnr.llm.options import open_llm
+
+        return AsyncExecutor(
+            lambda client: runner(client=client, options=llm),
+            llm.max_in_flight,
+            context=lambda: open_llm(llm),
+        )
+    if request.workers <= 1 or tasks < 2 * request.workers:
+        return InlineExecutor(runner)
+    return ProcessExecutor(runner, request.workers)
+
+
+async def drive(
+    executor: Executor, tasks: Sequence[Task], rundir: RunDir, progress: Progress, stats: SweepStats
+) -> SweepStats:
+    """Run the tasks, appending each result line to the run directory as it arrives."""
+    started = time.perf_counter()
+    progress.begin(stats.total, stats.skipped)
+    try:
+        async for finished in executor.results(tasks):
+            rundir.append(finished.line)
+            stats.ran += 1
+            stats.successes += int(finished.success)
+            stats.errors += int(not finished.ok)
+            progress.advance(finished)
+    finally:
+        stats.wall_s = time.perf_counter() - started
+        progress.end()
+    return stats
+
+
+@dataclass
+class SweepOutcome:
+    """A finished sweep call: where it wrote, and what it did."""
+
+    path: Path
+    stats: SweepStats
+    episodes: list[Episode]
+
+
+def sweep(
+    request: SweepRequest,
+    out: Path | str,
+    *,
+    resume: bool = False,
+    command: Sequence[str] = (),
+    progress: Progress | None = None,
+) -> SweepOutcome:
+    """Run a sweep into ``out`` (or finish it, with ``resume``)."""
+    from cpartnr.tasks.dataset import dataset_checksum, load_dataset
+
+    dataset = load_dataset(request.split)
+    episodes = select_episodes(
+        dataset.episodes, request.limit, request.episode_ids, request.categories
+    )
+    checksum = dataset_checksum(request.split)
+    with RunDir.open(
+        out, request.config(), resume=resume, dataset_checksum=checksum, command=command
+    ) as rundir:
+        finished = rundir.finished()
+        planned = plan_tasks(episodes, request.conditions)
+        label = request.label
+        todo = [t for t in planned if (t.episode_id, t.condition, label) not in finished]
+        stats = SweepStats(total=len(planned), skipped=len(planned) - len(todo))
+        events = rundir.events_dir if request.save_events else None
+        executor = make_executor(request, episodes, dataset, rundir.run_id, events, len(todo))
+        executor.start()
+        try:
+            asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
+        finally:
+            executor.close()
+    return SweepOutcome(rundir.path, stats, episodes)
