@@ -2,7 +2,7 @@
 
 A *combo* is the set of PARTNR categories an episode must have (``()`` for
 constraint-free). Each family below builds the goal steps of one kind of task in a
-:class:`Draft`; :func:`build_episode` then adds distractors, names every object, puts
+:class:`Draft`; :func:`draw_episode` then adds distractors, names every object, puts
 the agents in two different rooms and compiles the evaluation from the same goals the
 instruction was rendered from.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import random
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 from cpartnr.scene.models import Furniture, Relation, Scene
 from cpartnr.tasks.generator.catalogue import OBJECTS
@@ -48,6 +48,8 @@ STATE_GOALS: tuple[StateFunction, ...] = (
 )
 """State goals, cleaning twice as often as the others."""
 POWER: tuple[StateFunction, ...] = ("is_powered_on", "is_powered_off")
+TOGETHER: tuple[Literal["same_arg", "same_receptacle"], ...] = ("same_arg", "same_receptacle")
+"""How "on the same table" is evaluated: a SameArgConstraint, or is_same_receptacle."""
 
 # --- building blocks ------------------------------------------------------------------
 
@@ -87,7 +89,7 @@ def _next_to(d: Draft) -> NextTo:
     a_type = d.pick_type()
     b_type = d.pick_type(exclude=[a_type])
     shape = d.rng.random()
-    if shape < 0.75 and shape >= 0.4:  # both move to one furniture
+    if 0.4 <= shape < 0.75:  # both move to one furniture
         target = d.furniture_target([a_type, b_type], relation="on")
         return NextTo(d.place(a_type, target), d.place(b_type, target), target, both=True)
     b = d.place(b_type, at=d.choose(_on_homes(d, b_type, a_type)))
@@ -113,9 +115,9 @@ def _together(d: Draft) -> MoveTogether:
     a_type = d.pick_type()
     b_type = d.pick_type(exclude=[a_type])
     target = d.furniture_target([a_type, b_type], min_members=2)
-    style = d.rng.choice(["same_arg", "same_receptacle"])
+    style = d.rng.choice(TOGETHER)
     pair = (d.place(a_type, target), d.place(b_type, target))
-    return MoveTogether(pair, target, style)  # type: ignore[arg-type]
+    return MoveTogether(pair, target, style)
 
 
 def _many(d: Draft, k: int) -> Move:
