@@ -11,6 +11,8 @@
 ; (accessible ?f) holds for every furniture that is not closed. A recorded next-to pair
 ; ends when either object is picked, so (next-to ?a ?b) holds exactly while both stay on
 ; one furniture (the reference of a next-to placement is on or inside that furniture).
+; Next-to placements are only made for the pairs some goal asks about, (next-to-goal ?o ?r):
+; no other pair is ever read, and grounding every pair would dominate the translation.
 ; A state skill needs the object within reach: held, or on the furniture the agent is at.
 ; Objects whose type needs water to be cleaned are (cleanable ?o) only; the others are
 ; also (dry-cleanable ?o).
@@ -30,6 +32,7 @@
     (on ?o - item ?f - furniture)
     (inside ?o - item ?f - furniture)
     (next-to ?o - item ?p - item)
+    (next-to-goal ?o - item ?p - item)
     (supports-on ?f - furniture)
     (supports-within ?f - furniture)
     (articulated ?f - furniture)
@@ -88,7 +91,7 @@
 
   (:action place-next-to
     :parameters (?a - agent ?o - item ?f - furniture ?r - item)
-    :precondition (and (at ?a ?f) (holding ?a ?o) (supports-on ?f)
+    :precondition (and (at ?a ?f) (holding ?a ?o) (supports-on ?f) (next-to-goal ?o ?r)
                        (or (on ?r ?f) (inside ?r ?f)))
     :effect (and (on ?o ?f) (hand-empty ?a) (not (holding ?a ?o))
                  (next-to ?o ?r) (next-to ?r ?o)
@@ -97,7 +100,7 @@
   (:action place-within-next-to
     :parameters (?a - agent ?o - item ?f - furniture ?r - item)
     :precondition (and (at ?a ?f) (holding ?a ?o) (supports-within ?f) (accessible ?f)
-                       (or (on ?r ?f) (inside ?r ?f)))
+                       (next-to-goal ?o ?r) (or (on ?r ?f) (inside ?r ?f)))
     :effect (and (inside ?o ?f) (hand-empty ?a) (not (holding ?a ?o))
                  (next-to ?o ?r) (next-to ?r ?o)
                  (increase (total-cost) 2)))

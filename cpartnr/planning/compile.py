@@ -24,8 +24,8 @@ from cpartnr.planning.formula import And as FAnd
 from cpartnr.planning.formula import Atom, Formula, Not, is_literal_conjunction
 from cpartnr.planning.goals import GoalContext, GoalError, GoalSpec, stages_of
 from cpartnr.planning.steps import NAVIGATE_LIMIT, walk_steps
-from cpartnr.scene.geometry import Geometry, Point
-from cpartnr.scene.models import Scene
+from cpartnr.scene.geometry import Geometry, Point, distance
+from cpartnr.scene.models import Scene, floor_id
 from cpartnr.sim.skills_base import FAUCET_TYPES
 from cpartnr.tasks.models import Episode, NextTo, StateProp
 from cpartnr.tasks.propositions import compile_proposition
@@ -77,6 +77,19 @@ class CompiledTask:
     furniture: tuple[str, ...]
     nav: NavTable
     spec: GoalSpec
+
+    @property
+    def next_to_goals(self) -> tuple[tuple[str, str], ...]:
+        """The (a, b) pairs of the problem's items that some is_next_to names."""
+        items = set(self.items)
+        pairs: dict[tuple[str, str], None] = {}
+        for prop in self.episode.evaluation.propositions:
+            if isinstance(prop, NextTo):
+                for a in prop.args.entity_handles_a:
+                    for b in prop.args.entity_handles_b:
+                        if a in items and b in items and a != b:
+                            pairs[(a, b)] = None
+        return tuple(pairs)
 
     @property
     def locations(self) -> tuple[str, ...]:
@@ -132,7 +145,7 @@ def _relevant_items(episode: Episode) -> tuple[str, ...]:
 def _relevant_furniture(scene: Scene, episode: Episode, items: Iterable[str]) -> tuple[str, ...]:
     by_id = scene.furniture_by_id
     wanted: dict[str, None] = {}
-    water = False
+    water = floor = False
     for oid in items:
         wanted[episode.object_by_id[oid].furniture] = None
     for prop in episode.evaluation.propositions:
@@ -140,13 +153,43 @@ def _relevant_furniture(scene: Scene, episode: Episode, items: Iterable[str]) ->
             wanted.update(dict.fromkeys(prop.args.receptacle_handles))
         elif prop.function == "is_in_room":
             for room in prop.args.room_ids:
-                wanted.update(dict.fromkeys(scene.furniture_of_room.get(room, ())))
-        elif prop.function == "is_on_floor":
-            wanted.update(dict.fromkeys(f.id for f in scene.all_furniture if f.is_floor))
+                wanted.update(dict.fromkeys(_room_spots(scene, room)))
+        floor = floor or prop.function == "is_on_floor"
         water = water or prop.function in ("is_clean", "is_filled")
     if water:
         wanted.update(dict.fromkeys(f.id for f in scene.all_furniture if f.has_faucet))
+    if floor:
+        # Any floor will do; the ones worth walking to are in rooms the plan visits anyway.
+        rooms = [by_id[f].room for f in wanted if f in by_id]
+        rooms += [_room_of(scene, (p.x, p.y)) for p in episode.agents.values()]
+        wanted.update(dict.fromkeys(floor_id(r) for r in rooms if r))
     return tuple(f for f in wanted if f in by_id)
+
+
+def _room_of(scene: Scene, point: Point) -> str:
+    for room in scene.rooms:
+        if room.contains(*point):
+            return room.id
+    return ""
+
+
+def _room_spots(scene: Scene, room: str) -> list[str]:
+    """Where to put an object that must be in ``room``.
+
+    Its floor, and by each of its doors the nearest furniture to put things on (a walk
+    into the room is shortest there); the rest of the room's furniture is left out.
+    """
+    if room not in scene.room_by_id:
+        return []
+    spots = [floor_id(room)]
+    by_id = scene.furniture_by_id
+    candidates = [f for f in scene.furniture_of_room[room] if "on" in by_id[f].supports]
+    for door in scene.doors:
+        if room in door.rooms and candidates:
+            spots.append(
+                min(candidates, key=lambda f: distance((by_id[f].x, by_id[f].y), (door.x, door.y)))
+            )
+    return list(dict.fromkeys(spots))
 
 
 # --- walking --------------------------------------------------------------------------
@@ -231,6 +274,8 @@ def state_facts(task: CompiledTask, world: WorldState, positions: dict[str, str]
     for oid in task.items:
         facts += _item_facts(task, world, oid)
     items = set(task.items)
+    for a, b in task.next_to_goals:
+        facts += [Atom("next-to-goal", (a, b)), Atom("next-to-goal", (b, a))]
     for pair in sorted(tuple(sorted(p)) for p in world.next_to):
         a, b = pair
         if a in items and b in items and world.are_next_to(a, b):

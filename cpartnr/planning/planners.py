@@ -12,10 +12,16 @@ when the status is ``SOLVED``.
 
 from __future__ import annotations
 
+import contextlib
+import importlib.resources
+import io
+import subprocess
+import tempfile
 import time
 import warnings
 from dataclasses import dataclass
 from enum import StrEnum
+from pathlib import Path
 from typing import Any, Literal
 
 from cpartnr.errors import UnknownNameError
@@ -23,8 +29,15 @@ from cpartnr.planning.compile import GOAL_ACTION_PREFIX
 from cpartnr.planning.steps import PlanStep
 
 PLANNERS = ("fast-downward", "pyperplan")
-SEARCHES = {"lama-first": None, "lmcut": "astar(lmcut())"}
-"""Search name -> Fast Downward search config (None: the alias of the same name)."""
+SEARCHES = {
+    "lama-first": (
+        "let(hlm,eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),"
+        "pref=false),cost_type=one),let(hff,eval_modify_costs(ff(),cost_type=one),"
+        "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"
+    ),
+    "lmcut": "astar(lmcut())",
+}
+"""Search name -> Fast Downward search configuration (``lama-first`` is the driver's alias)."""
 
 
 class PlanStatus(StrEnum):
@@ -108,17 +121,78 @@ def _reason(exc: Exception) -> str:
 
 
 def _fast_downward(problem: Any, settings: PlannerSettings, timeout: float) -> tuple[Any, Any]:
-    import unified_planning.shortcuts as up
+    """Translate in this process, then run Fast Downward's search binary in a private folder.
 
-    config = SEARCHES[settings.search]
-    params: dict[str, str] = {"fast_downward_search_time_limit": f"{max(int(timeout), 1)}s"}
-    if config is None:
-        params["fast_downward_alias"] = settings.search
-    else:
-        params["fast_downward_search_config"] = config
-    with up.OneshotPlanner(name="fast-downward", params=params) as planner:
-        result = planner.solve(problem, timeout=timeout + 5.0)
-    return result.status, result.plan
+    The translator is Fast Downward's own Python package, called in-process: it saves two
+    interpreter start-ups per solve (the driver's and the translator's), most of a small
+    task's solve time. The search runs in a temporary folder, so two solves at once never
+    share a file.
+    """
+    from unified_planning.engines import PlanGenerationResultStatus as S
+    from unified_planning.io import PDDLWriter
+
+    writer = PDDLWriter(problem)
+    with tempfile.TemporaryDirectory(prefix="cpartnr-fd-") as tmp:
+        folder = Path(tmp)
+        (folder / "domain.pddl").write_text(writer.get_domain(), encoding="utf-8")
+        (folder / "problem.pddl").write_text(writer.get_problem(), encoding="utf-8")
+        _translate(folder)
+        cmd = [str(_search_binary()), "--search", SEARCHES[settings.search]]
+        cmd += ["--internal-plan-file", "plan"]
+        try:
+            with (folder / "output.sas").open(encoding="utf-8") as sas:
+                proc = subprocess.run(
+                    cmd, cwd=folder, stdin=sas, capture_output=True, text=True, timeout=timeout
+                )
+        except subprocess.TimeoutExpired:
+            return S.TIMEOUT, None
+        plan_file = folder / "plan"
+        if proc.returncode in (0, 1, 2, 3) and plan_file.exists():
+            return S.SOLVED_SATISFICING, _read_plan(plan_file.read_text(), writer)
+    return _exit_status(proc.returncode), None
+
+
+def _translate(folder: Path) -> None:
+    """Fast Downward's translator on ``folder``'s PDDL files, writing ``output.sas`` there."""
+    from fast_downward.translate import main, options
+
+    args = [str(folder / "domain.pddl"), str(folder / "problem.pddl")]
+    options.set_options([*args, "--sas-file", str(folder / "output.sas")])
+    with contextlib.redirect_stdout(io.StringIO()):
+        main.main()
+
+
+def _search_binary() -> Path:
+    root = Path(str(importlib.resources.files("up_fast_downward")))
+    return root / "downward" / "builds" / "release" / "bin" / "downward"
+
+
+def _exit_status(code: int) -> Any:
+    """Fast Downward's exit codes (fast-downward.org/ExitCodes) as a planner status."""
+    from unified_planning.engines import PlanGenerationResultStatus as S
+
+    if code in (10, 11, 12):
+        return S.UNSOLVABLE_PROVEN
+    if code in (21, 23):
+        return S.TIMEOUT
+    if code in (20, 22, 24):
+        return S.MEMOUT
+    return S.INTERNAL_ERROR
+
+
+def _read_plan(text: str, writer: Any) -> Any:
+    """The plan file's ``(action arg ...)`` lines as a unified-planning plan."""
+    from unified_planning.plans import ActionInstance, SequentialPlan
+
+    actions = []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line.startswith("("):
+            continue
+        name, *args = line.strip("()").split()
+        action = writer.get_item_named(name)
+        actions.append(ActionInstance(action, tuple(writer.get_item_named(a) for a in args)))
+    return SequentialPlan(actions)
 
 
 def _pyperplan(problem: Any, timeout: float) -> tuple[Any, Any]:
