@@ -20,7 +20,7 @@ from cpartnr.tasks.evaluation import evaluate_states
 from cpartnr.tasks.generator.catalogue import FURNITURE, OBJECTS, ROOMS, noun, plural
 from cpartnr.tasks.generator.goals import Obj, SceneIndex
 from cpartnr.tasks.generator.houses import MAX_ROOMS, MIN_ROOMS, generate_house
-from cpartnr.tasks.generator.language import ORDER_WORDS, reference_options
+from cpartnr.tasks.generator.language import ORDER_WORDS, Ref, reference_options
 from cpartnr.tasks.generator.split import (
     COMBO_WEIGHTS,
     GeneratedSplit,
@@ -262,6 +262,37 @@ def test_language_varies() -> None:
 def _obj(scene: Scene, otype: str, furniture: str) -> Obj:
     f: Furniture = scene.furniture_by_id[furniture]
     return Obj(otype, f, "on")
+
+
+def _matching(ref: Ref, obj: Obj, objects: list[Obj], index: SceneIndex) -> list[Obj]:
+    """What a listener would pick for the words of ``ref``: every object that fits them."""
+    out = []
+    for o in objects:
+        if o.type != obj.type:
+            continue
+        if ref.kind == "room" and index.room_type_of(o.furniture) != ref.room_type:
+            continue
+        if ref.kind == "furniture":
+            named = index.furniture_set(obj.furniture.type, ref.room_type)
+            if o.furniture not in named or o.relation != obj.relation:
+                continue
+        out.append(o)
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_every_offered_reference_fits_exactly_one_object(data: st.DataObject) -> None:
+    scene = small_split().scenes[data.draw(st.integers(0, 2))]
+    index = SceneIndex(scene)
+    types = data.draw(st.lists(st.sampled_from(["cup", "book", "lamp"]), min_size=1, max_size=8))
+    objects = []
+    for t in types:
+        f, rel = data.draw(st.sampled_from(index.homes(t)))
+        objects.append(Obj(t, f, rel))
+    for obj in objects:
+        for ref in reference_options(obj, objects, index):
+            assert _matching(ref, obj, objects, index) == [obj]
 
 
 def test_a_reference_names_one_object_only() -> None:
