@@ -101,7 +101,7 @@ async def run_one(
         episode_id=episode.episode_id,
         scene_id=episode.scene_id,
         condition=config.condition,
-        agents=label or agents_label(agents[ROBOT].kind, agents[HUMAN].kind),
+        agents=label or _label_of(agents),
         categories=list(episode.categories),
         status="ok" if outcome.error is None else "error",
         error=outcome.error,
@@ -131,6 +131,15 @@ async def run_one(
         ),
     )
     return record, (outcome.events if record_events else None)
+
+
+def _label_of(agents: Mapping[str, Agent]) -> str:
+    """The label from the agents' kinds; an agent nobody plays takes its partner's kind."""
+    robot, human = agents.get(ROBOT), agents.get(HUMAN)
+    kinds = [a.kind for a in (robot, human) if a is not None]
+    if not kinds:
+        return "idle"
+    return agents_label(kinds[0], kinds[-1])
 
 
 @dataclass(frozen=True)

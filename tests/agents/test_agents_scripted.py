@@ -1,0 +1,334 @@
+"""The scripted agents: subgoals from evaluations, messages, feedback reactions, episodes."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from cpartnr.agents.actions import MESSAGE_TOOL
+from cpartnr.agents.base import HUMAN, ROBOT
+from cpartnr.agents.policy.comm import (
+    CommPolicy,
+    Feedback,
+    claim_text,
+    location_text,
+    missing_text,
+    parse_feedback,
+    parse_notes,
+    placed_text,
+    request_text,
+    split_message_line,
+    state_text,
+)
+from cpartnr.agents.policy.goals import compile_goals
+from cpartnr.agents.registry import make
+from cpartnr.agents.script import ScriptAgent
+from cpartnr.agents.scripted import HUMAN_SEARCH_ROOMS, ScriptedAgent, make_scripted
+from cpartnr.errors import CpartnrError
+from cpartnr.scene.models import Scene, load_scene
+from cpartnr.sim.config import CONDITIONS, SimConfig
+from cpartnr.sim.engine import EpisodeOutcome, play_episode
+from cpartnr.tasks.models import Episode, Evaluation, load_episodes
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+PACKAGE = Path(__file__).resolve().parents[2] / "cpartnr"
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return load_scene(DATA / "tiny_scene.json")
+
+
+@pytest.fixture(scope="module")
+def episodes() -> dict[str, Episode]:
+    return {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
+
+
+def play(scene: Scene, episode: Episode, condition: str, human: object = None) -> EpisodeOutcome:
+    agents = {ROBOT: make_scripted(ROBOT), HUMAN: human or make_scripted(HUMAN)}
+    return play_episode(scene, episode, agents, SimConfig(condition=condition))  # type: ignore[arg-type]
+
+
+def actions_of(outcome: EpisodeOutcome, agent: str) -> list[str]:
+    return [a.action for a in outcome.actions if a.agent == agent]
+
+
+def evaluation(props: list[dict[str, object]], constraints: list[dict[str, object]]) -> Evaluation:
+    return Evaluation.model_validate({"propositions": props, "constraints": constraints})
+
+
+ON = "is_on_top"
+
+
+def on_top(obj: str, *recs: str) -> dict[str, object]:
+    return {"function": ON, "args": {"object_handles": [obj], "receptacle_handles": list(recs)}}
+
+
+# --- subgoals ---------------------------------------------------------------------------
+
+
+def test_temporal_order_is_respected_and_ties_keep_index_order(scene: Scene) -> None:
+    ev = evaluation(
+        [on_top("cup_0", "table_5"), on_top("book_2", "shelf_4"), on_top("vase_5", "bed_7")],
+        [{"type": "TemporalConstraint", "args": {"dag_edges": [[2, 0], [2, 1]]}}],
+    )
+    goals = compile_goals(ev, scene)
+    assert goals.order == (2, 0, 1)
+    assert goals.goals[0].after == (2,) and goals.goals[1].after == (2,)
+    assert goals.has_successors(2) and not goals.has_successors(0)
+
+
+def test_next_to_is_folded_into_the_placement_after_the_reference(scene: Scene) -> None:
+    ev = evaluation(
+        [
+            on_top("cup_0", "table_5"),
+            on_top("book_2", "table_5"),
+            {
+                "function": "is_next_to",
+                "args": {"entity_handles_a": ["cup_0"], "entity_handles_b": ["book_2"]},
+            },
+        ],
+        [],
+    )
+    goals = compile_goals(ev, scene)
+    assert goals.goals[0].refs_of("cup_0") == ("book_2",)
+    assert goals.goals[1].refs_of("book_2") == ()
+    # book first (the reference), then the cup beside it, then the next-to itself
+    assert goals.order == (1, 0, 2)
+
+
+def test_same_and_different_arg_constraints_fix_receptacles(scene: Scene) -> None:
+    same = evaluation(
+        [on_top("cup_0", "sofa_6", "table_5"), on_top("book_2", "table_5", "sofa_6")],
+        [
+            {
+                "type": "SameArgConstraint",
+                "args": {"proposition_indices": [0, 1], "arg_names": ["receptacle_handles"]},
+            }
+        ],
+    )
+    goals = compile_goals(same, scene)
+    assert goals.goals[0].targets == goals.goals[1].targets == ("sofa_6",)
+    different = evaluation(
+        [on_top("cup_0", "sofa_6", "table_5"), on_top("book_2", "sofa_6", "table_5")],
+        [
+            {
+                "type": "DifferentArgConstraint",
+                "args": {"proposition_indices": [0, 1], "arg_names": ["receptacle_handles"]},
+            }
+        ],
+    )
+    goals = compile_goals(different, scene)
+    assert goals.goals[0].targets == ("sofa_6",) and goals.goals[1].targets == ("table_5",)
+
+
+def test_state_subgoals_name_the_human_skill(scene: Scene) -> None:
+    ev = evaluation(
+        [
+            {"function": f, "args": {"object_handles": ["lamp_3"]}}
+            for f in ("is_clean", "is_filled", "is_powered_on", "is_powered_off", "is_dirty")
+        ],
+        [],
+    )
+    skills = [g.skill for g in compile_goals(ev, scene).goals]
+    assert skills == ["Clean", "Fill", "PowerOn", "PowerOff", None]
+    assert all(g.human_only for g in compile_goals(ev, scene).goals)
+
+
+# --- messages and feedback --------------------------------------------------------------
+
+
+def test_every_sentence_parses_back() -> None:
+    text = " ".join(
+        [
+            claim_text("cup_0"),
+            placed_text("cup_0", "on", "table_5", "book_2"),
+            placed_text("plate_1", "within", "cabinet_2", None),
+            state_text("PowerOn", "lamp_3"),
+            request_text("Clean", "cup_0", "counter_0"),
+            missing_text("vase_5"),
+            "I am finished.",
+            location_text("hallway_1"),
+        ]
+    )
+    notes = parse_notes(text)
+    assert [n.kind for n in notes] == [
+        "claim", "placed", "placed", "state", "request", "missing", "finished", "location",
+    ]  # fmt: skip
+    assert notes[1].ref == "book_2" and notes[2].relation == "within"
+    assert notes[3].skill == "PowerOn" and notes[4].furniture == "counter_0"
+    assert notes[7].room == "hallway_1"
+
+
+def test_message_lines_split_into_sender_and_text() -> None:
+    assert split_message_line('Message from Agent_0: "I am taking cup_0."') == (
+        "agent_0",
+        "I am taking cup_0.",
+    )
+    assert split_message_line("Successful execution!") is None
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("Message sent. Delivery status unknown.", Feedback(None)),
+        ("Message delivered.", Feedback(True)),
+        ("Message failed.", Feedback(False)),
+        ("Message failed (partner not in the same room or beyond 7.0m range).", Feedback(False)),
+        ("Message failed (partner is done).", Feedback(False, partner_done=True)),
+        (
+            "Message failed (partner not in the same room or beyond 7.0m range). "
+            "Partner is in 'hallway_1', approximately 8.3m away.",
+            Feedback(False, partner_room="hallway_1"),
+        ),
+        ("Message sent done, but it's unclear if the other agent received it.", Feedback(None)),
+        ("Successfully sent message: Agent 1", Feedback(True)),
+        (
+            "Message send failed (not in the same room or within 7.0 meters) "
+            "[Agent 1 in hallway_1 Distance: 8.31m]",
+            Feedback(False, partner_room="hallway_1"),
+        ),
+    ],
+)
+def test_feedback_of_both_presets_is_read(text: str, expected: Feedback) -> None:
+    assert parse_feedback(text) == expected
+
+
+def test_reaction_per_mode_and_retry_budget() -> None:
+    policy = CommPolicy(binary_retries=2, causal_retries=1, traceable_retries=1)
+    failed = Feedback(False)
+    traced = Feedback(False, partner_room="hallway_1")
+    assert policy.reaction("opaque", Feedback(None), 0) == "none"
+    assert policy.reaction("binary", failed, 0) == "wait"
+    assert policy.reaction("binary", failed, 2) == "none"
+    assert policy.reaction("causal", failed, 0) == "walk_last_seen"
+    assert policy.reaction("causal", Feedback(False, partner_done=True), 0) == "none"
+    assert policy.reaction("traceable", traced, 0) == "walk_room"
+    assert policy.reaction("traceable", traced, 1) == "none"
+    assert policy.reaction("binary", Feedback(True), 0) == "none"
+
+
+# --- the factory ------------------------------------------------------------------------
+
+
+def test_factory_takes_comm_fields_and_rejects_unknown_options() -> None:
+    agent = make("scripted", ROBOT, binary_retries=5, seed=3)
+    assert isinstance(agent, ScriptedAgent) and agent.comm.binary_retries == 5
+    assert agent.search_rooms is None
+    assert make_scripted(HUMAN).search_rooms == HUMAN_SEARCH_ROOMS
+    with pytest.raises(CpartnrError, match="unknown scripted agent option"):
+        make_scripted(ROBOT, speed=3)
+
+
+def test_policy_never_imports_the_simulator_or_the_true_state() -> None:
+    files = [
+        PACKAGE / "agents" / "scripted.py",
+        *sorted((PACKAGE / "agents" / "policy").glob("*.py")),
+    ]
+    for file in files:
+        tree = ast.parse(file.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                module = node.module or ""
+                assert not module.startswith("cpartnr.sim"), (file, module)
+                assert module != "cpartnr.tasks.state", (file, module)
+
+
+# --- whole episodes ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("condition", CONDITIONS)
+def test_every_tiny_episode_succeeds_in_every_condition(
+    scene: Scene, episodes: dict[str, Episode], condition: str
+) -> None:
+    for episode in episodes.values():
+        outcome = play(scene, episode, condition)
+        assert outcome.metrics.success, (episode.episode_id, condition)
+        assert not outcome.metrics.truncated
+
+
+def test_the_same_episode_gives_the_same_actions(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    for condition in ("no_message", "traceable"):
+        first = play(scene, episodes["tiny_temporal"], condition)
+        second = play(scene, episodes["tiny_temporal"], condition)
+        assert [a.to_dict() for a in first.actions] == [a.to_dict() for a in second.actions]
+
+
+def test_robot_leaves_the_cleaning_to_the_human(scene: Scene, episodes: dict[str, Episode]) -> None:
+    outcome = play(scene, episodes["tiny_clean"], "opaque")
+    robot = actions_of(outcome, ROBOT)
+    assert not any(a.startswith(("Clean", "Fill", "PowerOn")) for a in robot)
+    assert any(a.startswith("Clean[cup_0]") for a in actions_of(outcome, HUMAN))
+    assert outcome.metrics.robot_share == 0.0
+
+
+def test_without_a_channel_the_human_checks_the_goal_before_it_stops(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    outcome = play(scene, episodes["tiny_move"], "no_message")
+    assert not any(a.startswith(MESSAGE_TOOL) for a in actions_of(outcome, ROBOT))
+    # The robot moved the cup; the human saw it on the table with its own eyes before Done.
+    seen = outcome.world_graphs[HUMAN].objects["cup_0"]
+    assert seen.furniture == "table_5"
+    assert actions_of(outcome, HUMAN)[-1] == "Done[]"
+
+
+def test_a_delivered_finish_lets_the_human_stop_without_looking(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    silent = play(scene, episodes["tiny_move"], "no_message")
+    told = play(scene, episodes["tiny_move"], "causal")
+    assert told.metrics.planning_cycles[HUMAN] < silent.metrics.planning_cycles[HUMAN]
+
+
+# --- each feedback mode changes what the robot does when the partner is out of range -----
+
+
+def robot_after_failed_request(scene: Scene, episode: Episode, condition: str) -> list[str]:
+    """The robot's actions when its first message cannot reach a human who stays put.
+
+    In tiny_clean the robot starts in the kitchen, sees the dirty cup and asks the human,
+    who waits in the living room 10 m away (out of range); the human never moves.
+    """
+    human = ScriptAgent(HUMAN, ["Wait[]"] * 6)
+    outcome = play(scene, episode, condition, human=human)
+    return actions_of(outcome, ROBOT)
+
+
+def test_opaque_carries_on(scene: Scene, episodes: dict[str, Episode]) -> None:
+    robot = robot_after_failed_request(scene, episodes["tiny_clean"], "opaque")
+    assert robot[0].startswith(MESSAGE_TOOL) and robot[1:] == ["Done[]"]
+
+
+def test_binary_waits_and_retries(scene: Scene, episodes: dict[str, Episode]) -> None:
+    robot = robot_after_failed_request(scene, episodes["tiny_clean"], "binary")
+    send = robot[0]
+    retries = CommPolicy().binary_retries
+    assert robot == [send] + ["Wait[]", send] * retries + ["Done[]"]
+
+
+def test_causal_walks_to_where_the_partner_may_be_and_retries(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    robot = robot_after_failed_request(scene, episodes["tiny_clean"], "causal")
+    send = robot[0]
+    # Never heard of the human: the most central room (the hallway) is the best guess,
+    # and from there the living room is within range.
+    assert robot == [send, "Navigate[hallway_1]", send, "Done[]"]
+
+
+def test_traceable_walks_to_the_reported_room_and_retries(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    robot = robot_after_failed_request(scene, episodes["tiny_clean"], "traceable")
+    send = robot[0]
+    assert robot == [send, "Navigate[living_room_1]", send, "Done[]"]
+
+
+def test_no_message_sends_nothing(scene: Scene, episodes: dict[str, Episode]) -> None:
+    robot = robot_after_failed_request(scene, episodes["tiny_clean"], "no_message")
+    assert robot == ["Done[]"]

@@ -1,0 +1,149 @@
+"""One episode end to end: the record's metrics on handmade episodes with known answers."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from cpartnr.agents.actions import Action
+from cpartnr.agents.base import HUMAN, ROBOT, Agent, AgentUsage, EpisodeView, Observation
+from cpartnr.agents.script import ScriptAgent
+from cpartnr.errors import InfrastructureError
+from cpartnr.runner.episode import (
+    AgentSpec,
+    EpisodeRunner,
+    Task,
+    agents_label,
+    registry_factory,
+    run_one,
+)
+from cpartnr.runner.records import ResultRecord
+from cpartnr.scene.models import Scene, load_scene
+from cpartnr.sim.config import SimConfig
+from cpartnr.sim.events import EventLog
+from cpartnr.tasks.models import Episode, load_episodes
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+REARRANGE = "Rearrange[cup_0, on, table_5, None, None]"
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return load_scene(DATA / "tiny_scene.json")
+
+
+@pytest.fixture(scope="module")
+def episodes() -> dict[str, Episode]:
+    return {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
+
+
+def one(
+    scene: Scene, episode: Episode, agents: dict[str, Agent], **config: Any
+) -> tuple[ResultRecord, EventLog | None]:
+    return asyncio.run(
+        run_one(scene, episode, agents, SimConfig(**config), run_id="r", record_events=True)
+    )
+
+
+def test_known_answer_move_with_a_lost_message(scene: Scene, episodes: dict[str, Episode]) -> None:
+    # Robot: message at step 0 (1 step), then Rearrange: 1.80 m to counter_0 (32 steps),
+    # Pick 2, 11.22 m through both doors to table_5 (145 steps), Place 2 -> ends at 182.
+    # The human Waits 600 steps in the living room, 10 m away: the message is out of range.
+    agents: dict[str, Agent] = {
+        ROBOT: ScriptAgent(ROBOT, ["SendMessageTool[hello]", REARRANGE]),
+        HUMAN: ScriptAgent(HUMAN, ["Wait[]"]),
+    }
+    record, events = one(scene, episodes["tiny_move"], agents, condition="causal")
+    assert record.status == "ok" and record.error is None
+    assert (record.episode_id, record.scene_id, record.condition) == (
+        "tiny_move",
+        "tiny_house",
+        "causal",
+    )
+    assert record.agents == "script" and record.categories == ["constraint_free"]
+    assert record.success and record.percent_complete == 1.0 and not record.truncated
+    assert record.sim_steps == 600  # both Done: the human after its 600-step Wait
+    assert (record.planning_cycles.agent_0, record.planning_cycles.agent_1) == (3, 2)
+    assert record.messages.attempted == 1 and record.messages.delivered == 0
+    assert record.messages.failed == 1 and record.messages.failed_by_reason == {"out_of_range": 1}
+    assert record.dialogue_length == 1 and record.wake_ups == 0
+    assert record.robot_share == 1.0
+    assert record.llm.calls == 0 and record.wall_s > 0
+    assert isinstance(events, EventLog) and len(events) > 0
+
+
+def test_known_answer_truncated_at_the_step_limit(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    agents: dict[str, Agent] = {ROBOT: ScriptAgent(ROBOT, [REARRANGE])}
+    record, _ = one(scene, episodes["tiny_move"], agents, condition="opaque", step_limit=100)
+    assert record.truncated and not record.success
+    assert record.sim_steps == 100 and record.percent_complete == 0.0
+
+
+def test_known_answer_delivered_message_wakes_the_done_partner(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    # The human walks to the hallway centre (7.5, 2.5) and is Done there; the robot waits
+    # 600 steps in the kitchen at (2, 2.5), then speaks: 5.5 m, in range, so the message is
+    # delivered and wakes the human (whose script has ended: it is Done again at once).
+    agents: dict[str, Agent] = {
+        ROBOT: ScriptAgent(ROBOT, ["Wait[]", "SendMessageTool[done?]"]),
+        HUMAN: ScriptAgent(HUMAN, ["Navigate[hallway_1]"]),
+    }
+    record, _ = one(scene, episodes["tiny_move"], agents, condition="binary")
+    assert record.messages.delivered == 1 and record.messages.failed == 0
+    assert record.wake_ups == 1
+    assert not record.success and record.robot_share is None
+
+
+class _Broken:
+    """An agent whose model server is gone."""
+
+    kind = "llm:test"
+
+    def reset(self, view: EpisodeView) -> None:
+        pass
+
+    async def act(self, observation: Observation) -> Action:
+        raise InfrastructureError("server unreachable")
+
+    def usage(self) -> AgentUsage:
+        return AgentUsage(calls=2, prompt_tokens=30, completion_tokens=5, cache_hits=1)
+
+
+def test_infrastructure_failure_is_an_error_not_a_task_failure(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    agents: dict[str, Agent] = {ROBOT: _Broken(), HUMAN: _Broken()}
+    record, _ = one(scene, episodes["tiny_move"], agents, condition="opaque")
+    assert record.status == "error" and "server unreachable" in (record.error or "")
+    assert record.agents == "llm:test"
+    assert (record.llm.calls, record.llm.prompt_tokens, record.llm.cache_hits) == (4, 60, 2)
+
+
+def test_labels_name_mixes_robot_first() -> None:
+    assert agents_label("scripted", "scripted") == "scripted"
+    assert agents_label("llm:m", "scripted") == "llm:m+scripted"
+
+
+def test_runner_writes_event_logs_and_reuses_configs(
+    scene: Scene, episodes: dict[str, Episode], tmp_path: Path
+) -> None:
+    make = registry_factory(AgentSpec("scripted"), AgentSpec("scripted"))
+    runner = EpisodeRunner(
+        {"tiny_house": scene}, episodes, SimConfig(), make, "r", "scripted", events_dir=tmp_path
+    )
+    finished = asyncio.run(runner.run(Task("tiny_next_to", "traceable")))
+    assert (
+        finished.ok
+        and finished.success
+        and finished.key == ("tiny_next_to", "traceable", "scripted")
+    )
+    log = EventLog.read_jsonl(tmp_path / "traceable" / "tiny_next_to.jsonl")
+    assert len(log) > 0
+    assert runner.config("traceable") is runner.config("traceable")
+    assert runner.config("binary").condition == "binary"
