@@ -349,6 +349,8 @@ def _execute(
     request = _request(opts, conditions)
     out = opts.out or Path("runs") / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}"
     console = Console()
+    if not console.is_terminal:
+        console = Console(width=max(console.width, 120))  # a log file gets the whole table
     outcome = sweep(
         request, out, resume=opts.resume, command=sys.argv, progress=RichProgress(command)
     )
@@ -358,7 +360,7 @@ def _execute(
         f"({stats.rate:,.0f} episodes/s, {request.workers} workers); {stats.errors} errors"
     )
     if oracle:
-        console.print(_run_oracle(outcome.path, request.split, outcome.episodes))
+        console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))
     _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
     if report:
@@ -478,16 +480,26 @@ def _print_summary(path: Path, console: Any) -> None:
     render(records, console, title=f"{path.name}: Table 1 shape")
 
 
-def _run_oracle(path: Path, split: str, episodes: list[Any]) -> str:
-    """Add the oracle's lines for these episodes to the run directory, if the oracle exists."""
+def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> str:
+    """Add the oracle's lines for these episodes to the run directory, if the oracle exists.
+
+    The oracle caches its plans by episode checksum, so a second ablation costs little.
+    """
     try:
-        module = importlib.import_module("cpartnr.planning.rundir")
-    except ImportError:
+        importlib.import_module("cpartnr.planning")
+        command = importlib.import_module("cpartnr.cli.oracle").oracle
+    except (ImportError, AttributeError):
         return "oracle: not installed here; no oracle row"
-    run = getattr(module, "oracle_into_run", None)
-    if run is None:
-        return "oracle: cpartnr.planning has no oracle_into_run yet; no oracle row"
-    run(path, split, [e.episode_id for e in episodes])
+    try:
+        command(
+            dataset=split, scene=None, episodes=None,
+            episode_id=[e.episode_id for e in episodes], planner="fast-downward",
+            search="lama-first", time_limit=60.0, workers=workers, out=path,
+            cache=Path(".cache/oracle"), no_cache=False, replay=True, as_json=False,
+        )  # fmt: skip
+    except typer.Exit as exc:
+        if exc.exit_code:
+            return "oracle: some episodes were not solved or not replayed (see above)"
     return "oracle: rows added"
 
 
