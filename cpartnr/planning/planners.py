@@ -154,7 +154,7 @@ def _fast_downward(problem: Any, settings: PlannerSettings, timeout: float) -> t
 
 def _translate(folder: Path) -> None:
     """Fast Downward's translator on ``folder``'s PDDL files, writing ``output.sas`` there."""
-    from fast_downward.translate import main, options
+    from fast_downward.translate import main, options  # type: ignore[import-untyped]
 
     args = [str(folder / "domain.pddl"), str(folder / "problem.pddl")]
     options.set_options([*args, "--sas-file", str(folder / "output.sas")])
