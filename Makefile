@@ -11,7 +11,7 @@ export CMAKE_BUILD_PARALLEL_LEVEL ?= 2
 
 run: install
 	$(CPARTNR) tasks verify tasks/val
-	$(CPARTNR) ablate --split val --out runs/ablation --resume
+	$(CPARTNR) ablate --agents scripted --split val --out runs/ablation --resume
 
 test: install browser lint typecheck pytest
 

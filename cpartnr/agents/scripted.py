@@ -25,6 +25,7 @@ from typing import Any
 from cpartnr.agents.actions import Action
 from cpartnr.agents.base import ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.policy.comm import CommPolicy
+from cpartnr.agents.policy.goals import GoalCache
 from cpartnr.agents.policy.human import HumanPolicy
 from cpartnr.agents.policy.plan import Planner
 from cpartnr.agents.policy.robot import RobotPolicy
@@ -46,8 +47,10 @@ class ScriptedAgent:
         comm: CommPolicy,
         use_rearrange: bool = True,
         search_rooms: int | None = None,
+        goal_cache: GoalCache | None = None,
     ) -> None:
         self.agent_id = agent_id
+        self.goal_cache = goal_cache
         self.comm = comm
         self.use_rearrange = use_rearrange
         self.search_rooms = search_rooms
@@ -59,7 +62,9 @@ class ScriptedAgent:
         # The robot sees what the human sees and does, so its beliefs stay fresh; the human's
         # go stale when the robot moves things, so it looks before it carries.
         look_first = not view.is_robot
-        self._policy = role(view, self.comm, self.use_rearrange, self.search_rooms, look_first)
+        self._policy = role(
+            view, self.comm, self.use_rearrange, self.search_rooms, look_first, self.goal_cache
+        )
 
     async def act(self, observation: Observation) -> Action:
         """One planning cycle: a policy call, no waiting."""
@@ -80,7 +85,8 @@ def make_scripted(agent_id: str, **options: Any) -> ScriptedAgent:
         **options: ``comm`` (a :class:`CommPolicy`), or any of its fields by name
             (e.g. ``binary_retries=3``); ``use_rearrange`` (default True);
             ``search_rooms``: how many rooms the agent explores before it leaves unfound
-            objects to its partner (robot: all, human: :data:`HUMAN_SEARCH_ROOMS`); ``seed`` is
+            objects to its partner (robot: all, human: :data:`HUMAN_SEARCH_ROOMS`);
+            ``goal_cache``: a :class:`GoalCache` shared by the agents of one process; ``seed`` is
             accepted for symmetry with other kinds and unused (the policy draws nothing).
 
     Raises:
@@ -90,6 +96,7 @@ def make_scripted(agent_id: str, **options: Any) -> ScriptedAgent:
     use_rearrange = bool(options.pop("use_rearrange", True))
     default_budget = None if agent_id == ROBOT else HUMAN_SEARCH_ROOMS
     search_rooms = options.pop("search_rooms", default_budget)
+    goal_cache = options.pop("goal_cache", None)
     options.pop("seed", None)
     fields = {k: options.pop(k) for k in list(options) if k in _COMM_FIELDS}
     if options:
@@ -98,4 +105,4 @@ def make_scripted(agent_id: str, **options: Any) -> ScriptedAgent:
         comm = CommPolicy(**fields)
     elif fields:
         comm = dataclasses.replace(comm, **fields)
-    return ScriptedAgent(agent_id, comm, use_rearrange, search_rooms)
+    return ScriptedAgent(agent_id, comm, use_rearrange, search_rooms, goal_cache)

@@ -355,9 +355,14 @@ def _execute(
         request, out, resume=opts.resume, command=sys.argv, progress=RichProgress(command)
     )
     stats = outcome.stats
+    how = (
+        f"up to {request.llm.max_in_flight} in flight"
+        if request.uses_llm
+        else f"{request.workers} workers"
+    )
     console.print(
         f"{stats.ran} episodes run ({stats.skipped} already done) in {stats.wall_s:.2f} s "
-        f"({stats.rate:,.0f} episodes/s, {request.workers} workers); {stats.errors} errors"
+        f"({stats.rate:,.1f} episodes/s, {how}); {stats.errors} errors"
     )
     if oracle:
         console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))

@@ -196,7 +196,11 @@ def make_executor(
     label = request.label
 
     def runner(**llm_shared: Any) -> EpisodeRunner:
-        make = registry_factory(request.robot, request.human, {"llm": llm_shared})
+        from cpartnr.agents.policy.goals import GoalCache
+
+        # Built in each worker: one cache of compiled subgoals per process.
+        shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
+        make = registry_factory(request.robot, request.human, shared)
         return EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
 
     if request.uses_llm:

@@ -24,7 +24,7 @@ from cpartnr.agents.policy.comm import (
     state_text,
 )
 from cpartnr.agents.policy.explore import Explorer
-from cpartnr.agents.policy.goals import STATE_OF_SKILL, Subgoal, compile_goals, holds
+from cpartnr.agents.policy.goals import STATE_OF_SKILL, GoalCache, Subgoal, holds
 from cpartnr.agents.policy.memory import Hint, Memory
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
 
@@ -52,6 +52,7 @@ class Core:
         use_rearrange: bool = True,
         search_rooms: int | None = None,
         look_first: bool = False,
+        goal_cache: GoalCache | None = None,
     ) -> None:
         self.view = view
         self.scene = view.scene
@@ -59,7 +60,8 @@ class Core:
         self.use_rearrange = use_rearrange
         self.search_rooms = search_rooms
         self.look_first = look_first
-        self.goalset = compile_goals(view.evaluation, view.scene)
+        cache = goal_cache or GoalCache(size=1)
+        self.goalset = cache.get(view.evaluation, view.scene)
         self.explorer = Explorer(view.scene, view.geometry)
         self.mem = Memory()
         self.tools = frozenset(view.tools)

@@ -141,6 +141,30 @@ class GoalSet:
         return bool(self.successors.get(index))
 
 
+class GoalCache:
+    """Compiled subgoals of the last few evaluations, shared by agents of one process.
+
+    Both agents of an episode, in every condition, compile the same evaluation; sharing
+    the result saves that work. An entry is used only for the very same evaluation object.
+    """
+
+    def __init__(self, size: int = 16) -> None:
+        self.size = size
+        self._entries: dict[int, tuple[Evaluation, Scene, GoalSet]] = {}
+
+    def get(self, evaluation: Evaluation, scene: Scene) -> GoalSet:
+        """The evaluation's subgoals, compiled once."""
+        key = id(evaluation)
+        found = self._entries.get(key)
+        if found is not None and found[0] is evaluation and found[1] is scene:
+            return found[2]
+        goals = compile_goals(evaluation, scene)
+        if len(self._entries) >= self.size:
+            del self._entries[next(iter(self._entries))]
+        self._entries[key] = (evaluation, scene, goals)
+        return goals
+
+
 def compile_goals(evaluation: Evaluation, scene: Scene) -> GoalSet:
     """Turn an evaluation into ordered subgoals (deterministic: ties break by index)."""
     args = _resolved_args(evaluation)
