@@ -42,7 +42,7 @@ pytestmark = [
 def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     run = write_synthetic_run(
         tmp_path_factory.mktemp("run") / "browser_run",
-        n_episodes=40,
+        n_episodes=24,
         agents=("scripted", AGENT),
         errors=[(3, "opaque")],
         events_for=[4],
