@@ -403,7 +403,7 @@ def _split_list(text: str | None) -> tuple[str, ...]:
     return tuple(p.strip() for p in (text or "").split(",") if p.strip())
 
 
-_SIM_FLAGS = {
+_SIM_FIELDS = {
     "range": "range_m",
     "range_metric": "range_metric",
     "wake_up": "wake_up",
@@ -419,43 +419,20 @@ _SIM_FLAGS = {
     "max_planning_cycles": "max_planning_cycles",
     "list_states": "list_states",
 }
+"""SimConfig field -> the RunOptions attribute that holds its flag's value."""
 
 
 def _sim_config(opts: RunOptions) -> Any:
-    from cpartnr.sim.config import SimConfig
+    from cpartnr.runner.options import sim_config
 
-    given: dict[str, Any] = {"seed": opts.seed}
-    for field, attr in _SIM_FLAGS.items():
-        value = getattr(opts, attr)
-        if value is not None:
-            given[field] = value
-    return _validated(SimConfig, given, {f: f"--{f.replace('_', '-')}" for f in _SIM_FLAGS})
-
-
-def _validated(model: Any, given: dict[str, Any], flags: dict[str, str]) -> Any:
-    from pydantic import ValidationError
-
-    try:
-        return model(**given)
-    except ValidationError as exc:
-        err = exc.errors(include_url=False)[0]
-        field = str(err["loc"][0]) if err["loc"] else ""
-        raise _error(f"{flags.get(field, field)}: {err['msg']}") from None
+    values = {field: getattr(opts, attr) for field, attr in _SIM_FIELDS.items()}
+    return sim_config({"seed": opts.seed, **values})
 
 
 def _llm_options(opts: RunOptions) -> Any:
-    try:
-        options_module = importlib.import_module("cpartnr.llm.options")
-    except ImportError as exc:
-        raise _error(f"LLM agents are not available in this installation ({exc})") from None
-    given: dict[str, Any] = {}
-    targets = opts.llm or []
-    if "local" in targets:
-        given["local"] = True
-    urls = [t for t in targets if t != "local"]
-    if urls:
-        given["urls"] = urls
-    pairs = {
+    from cpartnr.runner.options import llm_options
+
+    values = {
         "model": opts.model,
         "action_mode": opts.action_mode,
         "temperature": opts.temperature,
@@ -467,14 +444,7 @@ def _llm_options(opts: RunOptions) -> Any:
         "max_retries": opts.llm_retries,
         "seed": opts.seed,
     }
-    given.update({k: v for k, v in pairs.items() if v is not None})
-    flags = {
-        "urls": "--llm", "local": "--llm", "model": "--model", "action_mode": "--action-mode",
-        "temperature": "--temperature", "max_tokens": "--max-tokens", "cache_path": "--cache",
-        "max_in_flight": "--max-in-flight", "prompts_dir": "--prompts",
-        "timeout_s": "--llm-timeout", "max_retries": "--llm-retries", "seed": "--seed",
-    }  # fmt: skip
-    return _validated(options_module.LLMOptions, given, flags)
+    return llm_options(opts.llm or [], values)
 
 
 def _print_summary(path: Path, console: Any) -> None:
