@@ -147,22 +147,27 @@ def _worker(make_runner: RunnerFactory, inbox: Any, outbox: Any) -> None:
 
 
 class ProcessExecutor:
-    """Spreads tasks over ``workers`` processes (fork where available).
+    """Spreads tasks over ``workers`` forked processes.
 
-    With fork, the runner factory (and the dataset it closes over) is inherited, not
-    pickled. Tasks go out in chunks so that a worker's overhead per task stays small;
-    results come back as each chunk finishes.
+    The runner factory (and the dataset it closes over) is inherited by fork, not
+    pickled; where fork does not exist (:meth:`available` is False) sweeps run inline.
+    Tasks go out in chunks so that a worker's overhead per task stays small; results come
+    back as each chunk finishes.
     """
 
     def __init__(self, make_runner: RunnerFactory, workers: int, chunk: int = 0) -> None:
         self._make_runner = make_runner
         self.workers = max(1, workers)
         self._chunk = chunk
-        methods = mp.get_all_start_methods()
-        self._ctx: Any = mp.get_context("fork" if "fork" in methods else "spawn")
+        self._ctx: Any = mp.get_context("fork")
         self._inbox: Any = None
         self._outbox: Any = None
         self._procs: list[Any] = []
+
+    @staticmethod
+    def available() -> bool:
+        """Whether this platform can fork worker processes."""
+        return "fork" in mp.get_all_start_methods()
 
     def start(self) -> None:
         """Fork the workers."""

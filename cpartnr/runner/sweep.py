@@ -212,7 +212,7 @@ def make_executor(
             llm.max_in_flight,
             context=lambda: open_llm(llm),
         )
-    if request.workers <= 1 or tasks < 2 * request.workers:
+    if request.workers <= 1 or tasks < 2 * request.workers or not ProcessExecutor.available():
         return InlineExecutor(runner)
     return ProcessExecutor(runner, request.workers)
 

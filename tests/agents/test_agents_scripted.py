@@ -6,6 +6,8 @@ import ast
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cpartnr.agents.actions import MESSAGE_TOOL
 from cpartnr.agents.base import HUMAN, ROBOT
@@ -332,3 +334,31 @@ def test_traceable_walks_to_the_reported_room_and_retries(
 def test_no_message_sends_nothing(scene: Scene, episodes: dict[str, Episode]) -> None:
     robot = robot_after_failed_request(scene, episodes["tiny_clean"], "no_message")
     assert robot == ["Done[]"]
+
+
+# --- properties of the message grammar ---------------------------------------------------
+
+NAMES = st.from_regex(r"[a-z][a-z0-9_]{0,12}_[0-9]{1,2}", fullmatch=True)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    obj=NAMES, furniture=NAMES, ref=st.none() | NAMES, relation=st.sampled_from(["on", "within"])
+)
+def test_placements_round_trip(obj: str, furniture: str, ref: str | None, relation: str) -> None:
+    (note,) = parse_notes(placed_text(obj, relation, furniture, ref))
+    assert (note.kind, note.obj, note.furniture, note.relation) == (
+        "placed",
+        obj,
+        furniture,
+        relation,
+    )
+    assert note.ref == (ref or "")
+
+
+@settings(max_examples=300, deadline=None)
+@given(text=st.text(max_size=300))
+def test_any_text_parses_without_raising(text: str) -> None:
+    parse_notes(text)
+    parse_feedback(text)
+    split_message_line(text)

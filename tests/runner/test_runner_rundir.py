@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.runner.records import ResultRecord
@@ -107,3 +109,19 @@ def test_secrets_never_reach_the_command_line_record() -> None:
     assert redact_argv(argv) == [
         "cpartnr", "ablate", "--api-key", "***", "--token=***", "--llm", "https://***@h/v1",
     ]  # fmt: skip
+
+
+@settings(max_examples=60, deadline=None)
+@given(cut=st.integers(min_value=0, max_value=10_000))
+def test_a_kill_at_any_byte_leaves_a_clean_prefix(
+    tmp_path_factory: pytest.TempPathFactory, cut: int
+) -> None:
+    path = tmp_path_factory.mktemp("cut") / RESULTS_FILE
+    lines = [line(f"e{k}") + "\n" for k in range(8)]
+    data = "".join(lines).encode()
+    path.write_bytes(data[: cut % (len(data) + 1)])
+    records = load_results(path)
+    kept = [r.episode_id for r in records]
+    assert kept == [f"e{k}" for k in range(len(kept))]  # a prefix, nothing invented
+    text = path.read_text()
+    assert text == "".join(lines[: len(kept)])  # repaired to whole lines only
