@@ -13,7 +13,7 @@ import platform
 import statistics
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
@@ -66,11 +66,11 @@ def summarize(
     bench: str,
     name: str,
     unit: str,
-    samples: list[float],
+    samples: Sequence[float],
     target: Target | None = None,
-    **details: float | int | str,
+    details: Mapping[str, float | int | str] | None = None,
 ) -> Figure:
-    """A figure from repeated samples."""
+    """A figure from repeated samples (``details``: what else it is worth knowing)."""
     if not samples:
         raise ValueError(f"{bench}/{name}: no samples")
     return Figure(
@@ -82,8 +82,19 @@ def summarize(
         max(samples),
         len(samples),
         target,
-        dict(details),
+        dict(details or {}),
     )
+
+
+def percentile(values: Sequence[float], q: float) -> float:
+    """The ``q``-th percentile (0-100) of ``values``, by linear interpolation."""
+    if not values:
+        raise ValueError("percentile of no values")
+    ordered = sorted(values)
+    rank = (len(ordered) - 1) * q / 100.0
+    low = int(rank)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (rank - low)
 
 
 def repeat(fn: Callable[[], float], repeats: int, warmup: int = 1) -> list[float]:
