@@ -102,7 +102,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--range",
-            help="Delivery range in metres; inf, or 0 for same room only [7.0].",
+            help="Delivery range in metres; inf, or 0 for same room only (default: 7.0).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -120,7 +120,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--wake-up/--no-wake-up",
-            help="A message wakes a Done agent [on].",
+            help="A message wakes a Done agent (default: on).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -129,7 +129,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--view-radius",
-            help="How far an agent sees, in metres [4.0].",
+            help="How far an agent sees, in metres (default: 4.0).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -138,7 +138,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--robot-sees-human/--no-robot-sees-human",
-            help="The robot's graph gets what the human sees and does [on].",
+            help="The robot's graph gets what the human sees and does (default: on).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -147,7 +147,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--place-checks-open/--no-place-checks-open",
-            help="Placing within a closed furniture fails [on].",
+            help="Placing within a closed furniture fails (default: on).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -156,7 +156,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--interrupt-on-message/--no-interrupt-on-message",
-            help="A message cuts Wait and Explore short [off].",
+            help="A message cuts Wait and Explore short (default: off).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -165,7 +165,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--loss-probability",
-            help="Chance a deliverable message is lost [0].",
+            help="Chance a deliverable message is lost (default: 0).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -174,7 +174,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--latency",
-            help="Steps between a send and its delivery [0].",
+            help="Steps between a send and its delivery (default: 0).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -183,7 +183,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--max-chars",
-            help="Longer messages are cut to this length [none].",
+            help="Longer messages are cut to this length (default: none).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -201,7 +201,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--step-limit",
-            help="Steps before an episode is cut [20000].",
+            help="Steps before an episode is cut (default: 20000).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -210,7 +210,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--max-planning-cycles",
-            help="Cycles before an agent is made Done [50].",
+            help="Cycles before an agent is made Done (default: 50).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -219,7 +219,7 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         _opt(
             None,
             "--list-states/--no-list-states",
-            help="List object states in world texts [off].",
+            help="List object states in world texts (default: off).",
             rich_help_panel=_SIM,
         ),
     ),
@@ -242,7 +242,9 @@ _SHARED: dict[str, tuple[Any, Any]] = {
     ),
     "temperature": (
         float | None,
-        _opt(None, "--temperature", help="Sampling temperature [0].", rich_help_panel=_LLM),
+        _opt(
+            None, "--temperature", help="Sampling temperature (default: 0).", rich_help_panel=_LLM
+        ),
     ),
     "max_tokens": (
         int | None,
