@@ -13,7 +13,7 @@ decision is asked for and answered.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 from cpartnr.agents.actions import Action
@@ -41,12 +41,17 @@ class Workload:
     configs: dict[str, SimConfig]
 
     @classmethod
-    def load(cls, split: str = "val") -> Workload:
-        """Load a split (``val`` by default) and prepare its per-scene geometry."""
-        dataset = load_dataset(split)
-        geometries = {sid: SceneGeometry(scene) for sid, scene in dataset.scenes.items()}
+    def of(cls, scenes: dict[str, Scene], episodes: Sequence[Episode]) -> Workload:
+        """A workload over given scenes and episodes (one geometry per scene)."""
+        geometries = {sid: SceneGeometry(scene) for sid, scene in scenes.items()}
         configs: dict[str, SimConfig] = {c: SimConfig(condition=c) for c in CONDITIONS}
-        return cls(dict(dataset.scenes), list(dataset.episodes), geometries, configs)
+        return cls(dict(scenes), list(episodes), geometries, configs)
+
+    @classmethod
+    def load(cls, split: str = "val") -> Workload:
+        """Load a split (``val`` by default)."""
+        dataset = load_dataset(split)
+        return cls.of(dataset.scenes, dataset.episodes)
 
     def jobs(self, n: int) -> list[Job]:
         """The first ``n`` (episode, condition) pairs: each episode in the five conditions."""
@@ -144,23 +149,24 @@ class DecisionClock:
     """
 
     samples_ns: list[int] = field(default_factory=list)
+    now: Callable[[], int] = time.perf_counter_ns
     _mark: int = 0
 
     def start(self) -> None:
         """An episode begins."""
-        self._mark = time.perf_counter_ns()
+        self._mark = self.now()
 
     def asked(self) -> None:
         """The engine asks an agent to act."""
-        self.samples_ns.append(time.perf_counter_ns() - self._mark)
+        self.samples_ns.append(self.now() - self._mark)
 
     def answered(self) -> None:
         """The agent has answered."""
-        self._mark = time.perf_counter_ns()
+        self._mark = self.now()
 
     def stop(self) -> None:
         """The episode has ended."""
-        tail = time.perf_counter_ns() - self._mark
+        tail = self.now() - self._mark
         if self.samples_ns:
             self.samples_ns[-1] += tail
 
