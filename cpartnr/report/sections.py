@@ -122,6 +122,21 @@ def table1_rows(t1: pd.DataFrame) -> list[list[str]]:
     return rows
 
 
+def _oracle_note(t1: pd.DataFrame) -> list[Block]:
+    row = t1[t1["agents"] == ORACLE]
+    if row.empty:
+        return []
+    r = row.iloc[0]
+    return [
+        Para(
+            "Oracle row: the PDDL oracle's success (a plan found and replayed successfully) "
+            f"and, as sim steps, the mean makespan of its plans over the {int(r['n_solved'])} "
+            f"episodes it solved; replayed in the simulator they took {num(r['replay_sim_steps'])} "
+            "sim steps on average."
+        )
+    ]
+
+
 def table1_section(t1: pd.DataFrame, df: pd.DataFrame) -> Section:
     """Table 1 with its footnotes."""
     pairs = t1.loc[t1["condition"] != BASELINE, "n_pairs"].dropna() if "n_pairs" in t1 else []
@@ -140,10 +155,7 @@ def table1_section(t1: pd.DataFrame, df: pd.DataFrame) -> Section:
             "length: mean ± sd of utterances over the episodes that communicated."
         ),
         Para(paired_note),
-        Para(
-            "Oracle row: the PDDL oracle's success (a plan found and executed) and, as sim "
-            "steps, its mean makespan over the episodes it solved."
-        ),
+        *_oracle_note(t1),
         Para(error_note(df)),
     ]
     table = Table(TABLE1_HEADERS, table1_rows(t1), "Table 1 of this run.", "tables/table1.csv")

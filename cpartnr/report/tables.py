@@ -133,6 +133,8 @@ def _oracle_row(df: pd.DataFrame, seed: int) -> dict[str, Any] | None:
         "n_error": int((orc["status"] == "error").sum()),
         "sim_steps": float(solved["makespan_steps"].mean()) if len(solved) else math.nan,
         **_interval_cols("success_rate", _rate(ok["success"], seed, ORACLE, "success")),
+        "n_solved": len(solved),
+        "replay_sim_steps": float(ok["sim_steps"].mean()) if len(ok) else math.nan,
     }
 
 
@@ -149,7 +151,9 @@ def table1(df: pd.DataFrame, *, seed: int = 0) -> pd.DataFrame:
     Columns: ``agents, condition, n, n_error, sim_steps, success_rate(_low/_high),
     completion_rate(_low/_high), planning_cycles_robot/_human, comm_rate(_low/_high),
     dialogue_length_mean/_sd, n_pairs, success_p, completion_p, sim_steps_p``. The oracle
-    row has ``sim_steps`` = its mean makespan over solved episodes and its success rate.
+    row has ``sim_steps`` = its mean makespan over the ``n_solved`` episodes it solved, its
+    success rate, and ``replay_sim_steps``: the mean sim steps of its plans replayed in the
+    simulator.
     """
     import pandas as pd
 

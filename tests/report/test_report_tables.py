@@ -80,6 +80,9 @@ def test_table1_oracle_row(t1: pd.DataFrame) -> None:
     assert oracle["n"] == 40 and oracle["success_rate"] == 0.9
     solved = [i for i in range(N) if i % 10 != 9]
     assert oracle["sim_steps"] == pytest.approx(sum(600 + 20 * i for i in solved) / len(solved))
+    assert oracle["n_solved"] == 36
+    # The replay's sim steps count every episode (an unsolved one replays nothing: 0 steps).
+    assert oracle["replay_sim_steps"] == pytest.approx(sum(600 + 20 * i for i in solved) / N)
 
 
 def test_table1_is_deterministic(df: pd.DataFrame) -> None:
