@@ -325,6 +325,7 @@ def build_problem(
     goals: list[Formula],
     name: str = "stage",
     goal_actions: bool = False,
+    with_costs: bool = True,
 ) -> Any:
     """The unified-planning problem of one stage: objects, initial state, goals, walks.
 
@@ -334,12 +335,13 @@ def build_problem(
     final state. This keeps Fast Downward's translator from turning a disjunctive goal
     into axioms (which LM-cut cannot handle) and lets each conjunct stay its own small
     disjunction (one goal action per conjunct, not the product of all of them).
+    ``with_costs=False`` leaves out the walking times and the metric (for pyperplan).
     """
     import unified_planning.shortcuts as up
 
     complex_goals = [g for g in goals if goal_actions and not is_literal_conjunction(g)]
     flags = tuple(up.Fluent(f"goal-{k}") for k in range(len(complex_goals)))
-    problem = domain.new_problem(name, flags)
+    problem = domain.new_problem(name, flags, with_costs)
     types = domain.types
     objects = _objects(task, types)
     for obj in objects.values():
@@ -347,28 +349,35 @@ def build_problem(
     fluents = domain.fluents
     for fact in facts:
         problem.set_initial_value(fluents[fact.predicate](*(objects[a] for a in fact.args)), True)
-    nav_cost = fluents["nav-cost"]
-    for (a, b), steps in task.nav.cost.items():
-        problem.set_initial_value(nav_cost(objects[a], objects[b]), up.Int(steps))
-    for b in task.furniture:
-        # Walking to where one stands is a turn on the spot (never useful, but defined).
-        problem.set_initial_value(nav_cost(objects[b], objects[b]), up.Int(walk_steps(0.0)))
+    if with_costs:
+        _set_walks(problem, task, fluents["nav-cost"], objects)
     for goal in goals:
         if goal not in complex_goals:
             problem.add_goal(to_fnode(goal, fluents, objects))
-    metric = problem.quality_metrics[0]
-    costs = dict(metric.costs)
+    added = []
     for k, (goal, flag) in enumerate(zip(complex_goals, flags, strict=True)):
         action = up.InstantaneousAction(f"{GOAL_ACTION_PREFIX}{k}")
         action.add_precondition(to_fnode(goal, fluents, objects))
         action.add_effect(flag, True)
         problem.add_action(action)
-        costs[action] = up.Int(0)
         problem.add_goal(flag)
-    if complex_goals:
+        added.append(action)
+    if added and with_costs:
+        costs = dict(problem.quality_metrics[0].costs)
+        costs.update({action: up.Int(0) for action in added})
         problem.clear_quality_metrics()
         problem.add_quality_metric(up.MinimizeActionCosts(costs))
     return problem
+
+
+def _set_walks(problem: Any, task: CompiledTask, nav_cost: Any, objects: dict[str, Any]) -> None:
+    from unified_planning.shortcuts import Int
+
+    for (a, b), steps in task.nav.cost.items():
+        problem.set_initial_value(nav_cost(objects[a], objects[b]), Int(steps))
+    for b in task.furniture:
+        # Walking to where one stands is a turn on the spot (never useful, but defined).
+        problem.set_initial_value(nav_cost(objects[b], objects[b]), Int(walk_steps(0.0)))
 
 
 def _objects(task: CompiledTask, types: dict[str, Any]) -> dict[str, Any]:

@@ -10,6 +10,7 @@ file costs about a second the first time in a process (the reader builds its gra
 from __future__ import annotations
 
 import hashlib
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -56,7 +57,10 @@ class DomainModel:
         self.path = path or domain_path()
         self.text = self.path.read_text(encoding="utf-8")
         self.checksum = hashlib.sha256(self.text.encode()).hexdigest()
-        base = PDDLReader().parse_problem_string(self.text, _METRIC_PROBLEM)
+        with warnings.catch_warnings():
+            # The reader uses pyparsing names that newer pyparsing calls deprecated.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            base = PDDLReader().parse_problem_string(self.text, _METRIC_PROBLEM)
         self.types: dict[str, Any] = {t.name: t for t in base.user_types}
         self.actions: tuple[Any, ...] = tuple(base.actions)
         self.fluents: dict[str, Any] = {}
@@ -82,14 +86,18 @@ class DomainModel:
             for a in self.actions
         }
 
-    def new_problem(self, name: str, goal_fluents: tuple[Any, ...] = ()) -> Any:
+    def new_problem(
+        self, name: str, goal_fluents: tuple[Any, ...] = (), with_costs: bool = True
+    ) -> Any:
         """An empty problem with the domain's fluents, actions and cost metric.
 
         Args:
             name: the problem's name.
             goal_fluents: extra boolean fluents that every domain action makes false (the
-                solver's goal atoms: see :mod:`cpartnr.planning.solve`); the actions are
-                then copies, so the model itself never changes.
+                solver's goal atoms: see :func:`~cpartnr.planning.compile.build_problem`);
+                the actions are then copies, so the model itself never changes.
+            with_costs: False leaves out ``nav-cost`` and the metric (for planners that
+                know no action costs).
         """
         from unified_planning.model import Problem
         from unified_planning.model.metrics import MinimizeActionCosts
@@ -97,8 +105,10 @@ class DomainModel:
 
         problem = Problem(name)
         for fluent in self.fluents.values():
-            default = False if fluent.type.is_bool_type() else None
-            problem.add_fluent(fluent, default_initial_value=default)
+            if fluent.type.is_bool_type():
+                problem.add_fluent(fluent, default_initial_value=False)
+            elif with_costs:
+                problem.add_fluent(fluent)
         for fluent in goal_fluents:
             problem.add_fluent(fluent, default_initial_value=False)
         actions = self.actions
@@ -108,6 +118,8 @@ class DomainModel:
                 for fluent in goal_fluents:
                     action.add_effect(fluent, False)
         problem.add_actions(actions)
+        if not with_costs:
+            return problem
         nav_cost = self.fluents["nav-cost"]
         costs = {}
         for action in actions:

@@ -204,10 +204,8 @@ def _pyperplan(problem: Any, timeout: float) -> tuple[Any, Any]:
         CompilationKind.DISJUNCTIVE_CONDITIONS_REMOVING,
         CompilationKind.NEGATIVE_CONDITIONS_REMOVING,
     )
-    plain = problem.clone()
-    plain.clear_quality_metrics()
     results = []
-    current = plain
+    current = problem
     for kind in kinds:
         with up.Compiler(problem_kind=current.kind, compilation_kind=kind) as compiler:
             res = compiler.compile(current, kind)

@@ -27,6 +27,7 @@ from cpartnr.planning.compile import (
     state_facts,
 )
 from cpartnr.planning.domain import DomainModel, load_domain
+from cpartnr.planning.formula import Atom, Formula
 from cpartnr.planning.goals import GoalError
 from cpartnr.planning.planners import PlannerSettings, PlanStatus, run_planner
 from cpartnr.planning.steps import PlanStep
@@ -54,6 +55,7 @@ class OracleResult:
         solve_s: wall time of compiling, planning and checking (of the original solve
             when the result comes from the cache).
         stages: how many stages the episode was planned in.
+        stage_sizes: how many plan steps each stage took, in order.
         planner: planner and search, e.g. ``fast-downward/lama-first``.
         reason: why it is not solved ("" when solved).
         cached: whether the result was read from the cache.
@@ -65,6 +67,7 @@ class OracleResult:
     cost_steps: int | None = None
     solve_s: float = 0.0
     stages: int = 0
+    stage_sizes: tuple[int, ...] = ()
     planner: str = ""
     reason: str = ""
     cached: bool = False
@@ -83,6 +86,7 @@ class OracleResult:
             "cost_steps": self.cost_steps,
             "solve_s": self.solve_s,
             "stages": self.stages,
+            "stage_sizes": list(self.stage_sizes),
             "planner": self.planner,
             "reason": self.reason,
         }
@@ -97,6 +101,7 @@ class OracleResult:
             cost_steps=data["cost_steps"],
             solve_s=float(data["solve_s"]),
             stages=int(data["stages"]),
+            stage_sizes=tuple(int(n) for n in data["stage_sizes"]),
             planner=str(data["planner"]),
             reason=str(data["reason"]),
             cached=cached,
@@ -157,8 +162,11 @@ def _solve(
         plan = tuple(run.plan) if run and status == PlanStatus.SOLVED else ()
         cost = run.cost if run and status == PlanStatus.SOLVED else None
         stages = run.task.spec.stage_count if run else 0
+        sizes = tuple(run.sizes) if run and status == PlanStatus.SOLVED else ()
         elapsed = time.perf_counter() - start
-        return OracleResult(episode.episode_id, status, plan, cost, elapsed, stages, name, reason)
+        return OracleResult(
+            episode.episode_id, status, plan, cost, elapsed, stages, sizes, name, reason
+        )
 
     try:
         task = compile_task(scene, episode, geometry)
@@ -172,9 +180,11 @@ def _solve(
     for stage in range(task.spec.stage_count):
         goals = task.spec.stage_goal(stage, run.recorded())
         if not goals:
+            run.sizes.append(0)
             continue
         facts = state_facts(task, run.world, run.positions)
-        problem = build_problem(model, task, facts, goals, f"stage-{stage}", goal_actions=True)
+        costs = settings.planner != "pyperplan"
+        problem = build_problem(model, task, facts, goals, f"stage-{stage}", True, costs)
         remaining = settings.time_limit - (time.perf_counter() - start)
         outcome = run_planner(problem, settings, remaining)
         if outcome.status != PlanStatus.SOLVED:
@@ -186,6 +196,36 @@ def _solve(
         reason = f"the plan does not satisfy propositions {missing} (checked by the evaluator)"
         return done(PlanStatus.ERROR, reason, run)
     return done(PlanStatus.SOLVED, "", run)
+
+
+@dataclass(frozen=True)
+class StageProblem:
+    """One stage of a solved plan: where it started, what it had to reach, what it did."""
+
+    stage: int
+    facts: tuple[Atom, ...]
+    goals: tuple[Formula, ...]
+    steps: tuple[PlanStep, ...]
+
+
+def stage_problems(scene: Scene, episode: Episode, result: OracleResult) -> list[StageProblem]:
+    """Rebuild the stage problems a solved result went through (for checks and export).
+
+    Each stage starts from the world the previous stage's steps left, exactly as when
+    it was solved.
+    """
+    task = compile_task(scene, episode)
+    run = _StagedRun(task, WorldState.initial(scene, episode))
+    out: list[StageProblem] = []
+    start = 0
+    for stage, size in enumerate(result.stage_sizes):
+        steps = result.plan[start : start + size]
+        start += size
+        goals = task.spec.stage_goal(stage, run.recorded())
+        facts = state_facts(task, run.world, run.positions)
+        out.append(StageProblem(stage, tuple(facts), tuple(goals), tuple(steps)))
+        run.extend(steps)
+    return out
 
 
 def _temporal_children_holding(scene: Scene, episode: Episode) -> list[int]:
@@ -210,6 +250,7 @@ class _StagedRun:
     plan: list[PlanStep] = field(default_factory=list)
     positions: dict[str, str] = field(default_factory=dict)
     snapshots: list[Snapshot] = field(default_factory=list)
+    sizes: list[int] = field(default_factory=list)
     cost: int = 0
 
     def __post_init__(self) -> None:
@@ -225,6 +266,7 @@ class _StagedRun:
                 self.snapshots.append((self.cost, self.world.copy(), step.agent))
             self.cost += step.duration(self.task.nav)
             self.plan.append(step)
+        self.sizes.append(len(steps))
 
     def recorded(self) -> dict[int, dict[str, frozenset[str]]]:
         """Values each Same/DifferentArg-constrained proposition was satisfied with so far."""
