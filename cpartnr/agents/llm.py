@@ -135,7 +135,9 @@ class LLMAgent:
         if self.options.endpoint == "chat":
             messages = tuple(self.prompts.chat(self._opening, self._turns, budget))
         else:
-            prompt = self.prompts.completion(self._opening, self._turns, budget)
+            prompt = self.prompts.completion(
+                self._opening, self._turns, budget, self.options.action_mode
+            )
         if self.options.action_mode == "react":
             return LLMRequest(messages, prompt, sample_index=self.sample_index), ""
         message_choice = self.prompts.strings["message_choice"]

@@ -21,7 +21,8 @@ def register(app: typer.Typer) -> None:
     @llm.command()
     def serve(
         port: int = typer.Option(0, "--port", help="port on 127.0.0.1 (0: a free one)"),
-        n_ctx: int = typer.Option(8192, "--n-ctx", help="context size in tokens"),
+        n_ctx: int = typer.Option(4096, "--n-ctx", help="context size in tokens"),
+        threads: int = typer.Option(1, "--threads", min=1, help="llama.cpp threads"),
         model: str = typer.Option(
             "smollm2-135m-instruct", "--model", help="the model name the server answers to"
         ),
@@ -32,7 +33,7 @@ def register(app: typer.Typer) -> None:
         from cpartnr.llm.server import LocalServer
 
         async def main() -> int:
-            server = LocalServer(port=port or None, model_alias=model, n_ctx=n_ctx)
+            server = LocalServer(port=port or None, model_alias=model, n_ctx=n_ctx, threads=threads)
             async with server:
                 typer.echo(f"serving {model} at {server.url} (Ctrl-C stops it)")
                 return await server.wait()

@@ -21,8 +21,9 @@ if TYPE_CHECKING:
 LOCAL_MODEL = "smollm2-135m-instruct"
 """The name the embedded server gives SmolLM2-135M-Instruct (its ``--model_alias``)."""
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
-LOCAL_N_CTX = 8192
-"""SmolLM2's trained context; the embedded server is started with it."""
+LOCAL_N_CTX = 4096
+"""The embedded server's context in tokens (SmolLM2 was trained on 8192; half keeps each
+saved prompt state small, and ``prompt_budget`` shortens the history to fit)."""
 
 
 class LLMOptions(BaseModel):

@@ -36,7 +36,7 @@ TEXT_FILES = (
     "completion_turn",
 )
 TABLE_FILE = "llm.toml"
-_REQUIRED_TEXTS = ("constrained_parse_error", "history_omitted", "message_choice")
+_REQUIRED_TEXTS = ("constrained_parse_error", "history_omitted", "message_choice", "react_cue")
 
 
 @dataclass(frozen=True)
@@ -158,8 +158,13 @@ class PromptSet:
             messages.append({"role": "user", "content": self.observation(turn, index >= worlds)})
         return messages
 
-    def completion(self, opening: str, turns: Sequence[Turn], budget: int | None = None) -> str:
-        """The raw prompt of one call (completions endpoint), shortened like :meth:`chat`."""
+    def completion(
+        self, opening: str, turns: Sequence[Turn], budget: int | None = None, mode: str = "react"
+    ) -> str:
+        """The raw prompt of one call (completions endpoint), shortened like :meth:`chat`.
+
+        In ``react`` mode it ends with the ``react_cue`` (``Thought:``) the model continues.
+        """
         kept, worlds, dropped = _fit(self, opening, turns, budget)
         task = opening if not dropped else f"{opening}\n\n{self._omitted(dropped)}"
         history = "".join(
@@ -170,7 +175,10 @@ class PromptSet:
             )
             for index, turn in enumerate(kept)
         )
-        return self.fill("completion", system=self.texts["system"], task=task, history=history)
+        cue = self.strings["react_cue"] if mode == "react" else ""
+        return self.fill(
+            "completion", system=self.texts["system"], task=task, history=history, cue=cue
+        ).rstrip()
 
     def _omitted(self, count: int) -> str:
         return Template(self.strings["history_omitted"]).safe_substitute(count=str(count))

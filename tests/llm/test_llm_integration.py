@@ -1,0 +1,100 @@
+"""The real embedded server (SmolLM2-135M via llama.cpp): episodes end to end, then a replay.
+
+Two episodes x two conditions x two action modes with real completions and a small cycle
+budget (the robot is the LLM agent and the human is absent, which halves the calls on two
+shared cores); then the same again from the cache alone (the client points at a closed
+port, so any miss would fail) must give byte-identical episodes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from cpartnr.agents.base import ROBOT
+from cpartnr.agents.llm import LLMAgent, make_llm_agent
+from cpartnr.io import load_json_model
+from cpartnr.llm.client import LLMClient
+from cpartnr.llm.options import LLMOptions, open_llm
+from cpartnr.llm.server import free_port
+from cpartnr.scene.models import Scene
+from cpartnr.sim.config import SimConfig
+from cpartnr.sim.engine import run_episode
+from cpartnr.tasks.models import load_episodes
+
+pytestmark = pytest.mark.integration
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+EPISODES = ("tiny_move", "tiny_inside")
+CONDITIONS = ("no_message", "causal")
+MODES = ("react", "constrained")
+CYCLES = 2
+
+
+async def play_all(client: LLMClient, options: LLMOptions) -> dict[str, Any]:
+    """Every episode x condition x mode; what each produced, as plain data."""
+    scene = load_json_model(Scene, DATA / "tiny_scene.json")
+    episodes = {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
+    out: dict[str, Any] = {}
+    for mode in MODES:
+        opts = options.model_copy(update={"action_mode": mode})
+        for condition in CONDITIONS:
+            for episode_id in EPISODES:
+                agents = {ROBOT: make_llm_agent(ROBOT, client=client, options=opts)}
+                config = SimConfig(condition=condition, max_planning_cycles=CYCLES)
+                outcome = await run_episode(scene, episodes[episode_id], agents, config)
+                out[f"{mode}/{condition}/{episode_id}"] = summary(outcome, agents)
+    return out
+
+
+def summary(outcome: Any, agents: dict[str, LLMAgent]) -> dict[str, Any]:
+    calls = [c for agent in agents.values() for c in agent.drain_calls()]
+    usage = [agent.usage() for agent in agents.values()]
+    return {
+        "error": outcome.error,
+        "play": outcome.to_dict(),
+        "events": outcome.events.to_jsonl(),
+        # A replay logs the stored latency, so the record is the same but for ``cached``.
+        "calls": [{k: v for k, v in vars(c).items() if k != "cached"} for c in calls],
+        "cached": [c.cached for c in calls],
+        "parse_errors": sum(u.parse_errors for u in usage),
+        "tokens": sum(u.prompt_tokens + u.completion_tokens for u in usage),
+    }
+
+
+def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -> None:
+    options = LLMOptions(
+        local=True, max_tokens=48, cache_path=tmp_path / "cache.sqlite", max_retries=1
+    )
+
+    async def live() -> dict[str, Any]:
+        async with open_llm(options) as client:
+            return await play_all(client, options)
+
+    async def replay() -> dict[str, Any]:
+        dead = options.model_copy(
+            update={"local": False, "urls": [f"http://127.0.0.1:{free_port()}"], "max_retries": 0}
+        )
+        async with LLMClient(dead) as client:
+            return await play_all(client, dead)
+
+    first = asyncio.run(live())
+    second = asyncio.run(replay())
+    assert len(first) == len(EPISODES) * len(CONDITIONS) * len(MODES)
+    for key, run in first.items():
+        assert run["error"] is None, key
+        assert run["calls"], key
+        cycles = run["play"]["metrics"]["planning_cycles"]
+        assert len(run["calls"]) == cycles[ROBOT] and 1 <= cycles[ROBOT] <= CYCLES
+        assert all(c["output"] is not None for c in run["calls"])
+        assert run["tokens"] > 0
+        assert not any(run["cached"]), key
+    for key, run in second.items():
+        assert all(run["cached"]), key
+        strip = {k: v for k, v in run.items() if k != "cached"}
+        live_run = {k: v for k, v in first[key].items() if k != "cached"}
+        assert json.dumps(strip, sort_keys=True) == json.dumps(live_run, sort_keys=True), key
