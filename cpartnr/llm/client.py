@@ -289,6 +289,8 @@ async def open_client(options: LLMOptions) -> AsyncIterator[LLMClient]:
     from cpartnr.llm.server import LocalServer
 
     async with LocalServer(model_alias=options.model, seed=options.seed) as server:
-        local = options.model_copy(update={"urls": [server.url]})
+        # The server answers one request at a time: the others wait here, where no HTTP
+        # timeout runs, rather than in its queue.
+        local = options.model_copy(update={"urls": [server.url], "max_in_flight": 1})
         async with LLMClient(local) as client:
             yield client

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from contextlib import AbstractAsyncContextManager
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 if TYPE_CHECKING:
     from cpartnr.llm.client import LLMClient
@@ -21,6 +21,9 @@ if TYPE_CHECKING:
 LOCAL_MODEL = "smollm2-135m-instruct"
 """The name the embedded server gives SmolLM2-135M-Instruct (its ``--model_alias``)."""
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
+LOCAL_IN_FLIGHT = 4
+"""Episodes in flight by default with the embedded server: it answers one request at a time,
+and its prompt cache holds the recent prompts of only a few episodes' agents."""
 LOCAL_N_CTX = 4096
 """The embedded server's context in tokens (SmolLM2 was trained on 8192; half keeps each
 saved prompt state small, and ``prompt_budget`` shortens the history to fit)."""
@@ -41,7 +44,9 @@ class LLMOptions(BaseModel):
         max_tokens: the completion budget of one call.
         timeout_s: the timeout of one HTTP request.
         max_retries: retries after the first attempt before the call fails with LLMError.
-        max_in_flight: requests in flight at once over the whole client.
+        max_in_flight: requests in flight at once over the whole client (the runner also
+            takes it as the number of episodes in flight); ``LOCAL_IN_FLIGHT`` by default
+            with ``local``.
         cache_path: the SQLite response cache (None: no cache).
         prompts_dir: a folder of prompt templates replacing the packaged ones.
         endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
@@ -76,6 +81,13 @@ class LLMOptions(BaseModel):
     context_chars: int | None = Field(default=None, ge=1000)
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _local_defaults(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("local") and data.get("max_in_flight") is None:
+            data = {**data, "max_in_flight": LOCAL_IN_FLIGHT}
+        return data
 
     @field_validator("urls")
     @classmethod
