@@ -10,7 +10,8 @@ Every function takes its seed explicitly, so a report is the same every time it 
 - :func:`mcnemar_exact`: the exact McNemar test of paired 0/1 outcomes (a two-sided binomial
   test on the discordant pairs), computed with integers.
 - :func:`paired_permutation_test`: the sign-flip test of paired differences, exact over all
-  sign patterns when few differences are non-zero, Monte Carlo otherwise.
+  sign patterns when few differences are non-zero, Monte Carlo otherwise (drawing, for
+  repeated values, how many of each get a plus sign from one binomial).
 """
 
 from __future__ import annotations
@@ -158,6 +159,21 @@ def _exact_sign_flip(d: NDArray[np.float64], observed: float, tol: float) -> flo
     return float(hits / 2**m)
 
 
+def _random_sign_sums(
+    d: NDArray[np.float64], n: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    uniques, counts = np.unique(d, return_counts=True)
+    if uniques.size * 4 <= d.size:
+        # c equal differences with random signs sum to v * (2 * Binomial(c, 1/2) - c):
+        # the same distribution as flipping each one, at a cost independent of c.
+        heads = rng.binomial(counts, 0.5, size=(n, uniques.size))
+        sums: NDArray[np.float64] = (2 * heads - counts) @ uniques
+        return sums
+    signs = rng.integers(0, 2, size=(n, d.size), dtype=np.int8) * 2 - 1
+    flipped: NDArray[np.float64] = signs @ d
+    return flipped
+
+
 def _monte_carlo_sign_flip(
     d: NDArray[np.float64], observed: float, tol: float, n_resamples: int, seed: int
 ) -> float:
@@ -165,9 +181,8 @@ def _monte_carlo_sign_flip(
     hits = 0
     rows = max(1, _CHUNK_CELLS // d.size)
     for start in range(0, n_resamples, rows):
-        block = min(rows, n_resamples - start)
-        signs = rng.integers(0, 2, size=(block, d.size), dtype=np.int8) * 2 - 1
-        hits += int(np.count_nonzero(np.abs(signs @ d) >= observed - tol))
+        sums = _random_sign_sums(d, min(rows, n_resamples - start), rng)
+        hits += int(np.count_nonzero(np.abs(sums) >= observed - tol))
     # The observed labelling counts as one of the resamples, so p is never 0.
     return (hits + 1) / (n_resamples + 1)
 

@@ -134,3 +134,11 @@ def test_derive_seed_depends_on_the_key_only() -> None:
     assert derive_seed(0, "a", "b") == derive_seed(0, "a", "b")
     assert derive_seed(0, "a", "b") != derive_seed(0, "ab")
     assert derive_seed(0, "a") != derive_seed(1, "a")
+
+
+def test_permutation_monte_carlo_of_repeated_values_matches_the_sign_test() -> None:
+    # 30 differences of +1 and 20 of -1: the sign-flip test is then the exact sign test.
+    x = np.array([1.0] * 30 + [0.0] * 20 + [0.5] * 10)
+    y = np.array([0.0] * 30 + [1.0] * 20 + [0.5] * 10)
+    mc = paired_permutation_test(x, y, seed=0)
+    assert mc == pytest.approx(binomial_two_sided_half(20, 50), abs=0.012)
