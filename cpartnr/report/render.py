@@ -243,6 +243,12 @@ def build_report(
     sections.extend(analysis)
     if timelines is not None:
         sections.append(_timeline_section(*timelines, out, asked=episode is not None))
+    else:
+        note = (
+            "This run saved no event logs: run it with --save-events to draw an episode "
+            "(cpartnr report RUN_DIR --episode ID)."
+        )
+        sections.append(timeline_section([], None, note))
     if paper_table is not None:
         dirs = directions(t1, paper_table)
         _write_csv(dirs, out, "paper_directions")

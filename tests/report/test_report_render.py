@@ -120,7 +120,8 @@ def test_without_logs_or_oracle_the_sections_say_so(tmp_path: Path) -> None:
     out = build_report(run, tmp_path / "out", paper=False)
     html = out.read_text()
     assert out == tmp_path / "out" / "report.html"
-    assert 'id="timeline"' not in html and 'id="paper"' not in html
+    assert 'id="fig-timeline"' not in html and 'id="paper"' not in html
+    assert "This run saved no event logs" in html
     assert "No oracle results in this run" in html
 
 
