@@ -49,7 +49,8 @@ def result_key(
     """The cache key of one solve."""
     payload = {
         "scene": scene.model_dump(mode="json"),
-        "episode": episode.model_dump(mode="json"),
+        # The instruction is words for agents; the oracle reads the evaluation.
+        "episode": episode.model_dump(mode="json", exclude={"instruction"}),
         "domain": hashlib.sha256(domain_text.encode()).hexdigest(),
         "settings": settings,
         "code": code_checksum(),

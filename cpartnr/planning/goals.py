@@ -87,6 +87,9 @@ def unit(
         return disj(Atom(rel, (handle, f)) for f in places for rel in ("on", "inside"))
     if target not in ctx.furniture:
         return FALSE
+    if kind == "floor":
+        # The evaluator asks only for the furniture (a floor supports nothing but on).
+        return disj(Atom(rel, (handle, target)) for rel in ("on", "inside"))
     return Atom("inside" if kind == "within" else "on", (handle, target))
 
 

@@ -1,0 +1,61 @@
+"""The oracle's disk cache: a miss, then a hit; keys follow what changes the answer."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cpartnr.planning import DomainModel, PlanStatus, solve_episode
+from cpartnr.planning.cache import ResultCache, result_key
+from cpartnr.scene.models import Scene
+from cpartnr.tasks.models import Episode
+
+
+def test_a_miss_then_a_hit_with_the_same_result(
+    tmp_path: Path, tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    episode = catalogue["cat_temporal"]
+    first = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path)
+    files = list(tmp_path.glob("*.json"))
+    assert not first.cached and len(files) == 1
+    assert json.loads(files[0].read_text())["status"] == "solved"  # plain JSON, never pickle
+    second = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path)
+    assert second.cached
+    assert (second.plan, second.cost_steps, second.stage_sizes) == (
+        first.plan,
+        first.cost_steps,
+        first.stage_sizes,
+    )
+    other = solve_episode(tiny_scene, episode, search="lmcut", domain=domain, cache_dir=tmp_path)
+    assert not other.cached and len(list(tmp_path.glob("*.json"))) == 2
+
+
+def test_keys_follow_what_changes_the_answer(
+    tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    episode = catalogue["cat_move"]
+    settings = {"planner": "fast-downward", "search": "lama-first", "time_limit": 60.0}
+    key = result_key(tiny_scene, episode, domain.text, settings)
+    reworded = episode.model_copy(update={"instruction": "Bring the cup over to the table."})
+    assert result_key(tiny_scene, reworded, domain.text, settings) == key
+    moved = Episode.model_validate(
+        {
+            **episode.model_dump(),
+            "agents": {"agent_0": {"x": 1.0, "y": 1.0}, "agent_1": {"x": 12.0, "y": 3.0}},
+        }
+    )
+    assert result_key(tiny_scene, moved, domain.text, settings) != key
+    assert result_key(tiny_scene, episode, domain.text + "\n", settings) != key
+    assert result_key(tiny_scene, episode, domain.text, {**settings, "search": "lmcut"}) != key
+
+
+def test_unreadable_entries_are_misses_and_timeouts_are_not_stored(
+    tmp_path: Path, tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    cache = ResultCache(tmp_path)
+    cache.path("broken").write_text("{not json", encoding="utf-8")
+    assert cache.get("broken") is None and cache.get("absent") is None
+    episode = catalogue["cat_move"]
+    late = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path, time_limit=1e-9)
+    assert late.status == PlanStatus.TIMEOUT and late.plan == ()
+    assert [p.name for p in tmp_path.glob("*.json")] == ["broken.json"]

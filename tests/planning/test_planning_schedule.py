@@ -1,0 +1,144 @@
+"""The two-agent schedule and the OracleAgents that play it."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+
+from cpartnr.agents.oracle import OracleAgent, replay_schedule
+from cpartnr.planning import (
+    DomainModel,
+    PlanStep,
+    Schedule,
+    build_schedule,
+    compile_task,
+    solve_episode,
+)
+from cpartnr.scene.models import Scene
+from cpartnr.tasks.models import Episode
+
+
+def _check_invariants(schedule: Schedule, cost: int) -> None:
+    ends = {a.index: a.end for a in schedule.actions}
+    for agent in ("agent_0", "agent_1"):
+        mine = schedule.of(agent)
+        assert [a.index for a in mine] == sorted(a.index for a in mine)
+        for prev, nxt in itertools.pairwise(mine):
+            assert nxt.start >= prev.end
+    for action in schedule.actions:
+        assert action.end - action.start == sum(s for _, s in action.calls)
+        assert all(action.start >= ends[j] for j in action.after)
+        assert all(schedule.actions[j].agent != action.agent for j in action.after)
+    assert schedule.makespan == max((a.end for a in schedule.actions), default=0)
+    assert schedule.makespan <= cost
+
+
+def test_schedules_keep_each_agents_order_and_wait_for_dependencies(
+    tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    for episode in catalogue.values():
+        result = solve_episode(tiny_scene, episode, domain=domain)
+        if result.cost_steps is not None:
+            schedule = build_schedule(compile_task(tiny_scene, episode), result.plan)
+            _check_invariants(schedule, result.cost_steps)
+            assert schedule.parallel
+
+
+def _step(text: str) -> PlanStep:
+    name, *args = text.split()
+    return PlanStep(name, tuple(args))
+
+
+HANDOVER = [
+    "navigate agent_0 start_agent_0 counter_0",
+    "pick agent_0 cup_0 counter_0",
+    "navigate agent_0 counter_0 table_5",
+    "place-on agent_0 cup_0 table_5",
+    "navigate agent_1 start_agent_1 table_5",
+    "pick agent_1 cup_0 table_5",
+    "navigate agent_1 table_5 sink_1",
+    "clean-held-at-faucet agent_1 cup_0 sink_1",
+    "place-on agent_1 cup_0 sink_1",
+]
+HANDOVER_EPISODE = {
+    "episode_id": "handover",
+    "scene_id": "tiny_house",
+    "instruction": "Put the cup on the table or in the sink, and wash it.",
+    "objects": [{"id": "cup_0", "type": "cup", "on": "counter_0", "states": {"is_clean": False}}],
+    "agents": {"agent_0": {"x": 2.0, "y": 2.5}, "agent_1": {"x": 12.0, "y": 3.0}},
+    "evaluation": {
+        "propositions": [
+            {"function": "is_clean", "args": {"object_handles": ["cup_0"]}},
+            {
+                "function": "is_on_top",
+                "args": {"object_handles": ["cup_0"], "receptacle_handles": ["table_5", "sink_1"]},
+            },
+        ]
+    },
+}
+
+
+def test_independent_work_runs_in_parallel_and_a_handover_waits(tiny_scene: Scene) -> None:
+    episode = Episode.model_validate(HANDOVER_EPISODE)
+    plan = [_step(t) for t in HANDOVER]
+    schedule = build_schedule(compile_task(tiny_scene, episode), plan)
+    walk_to_table = schedule.actions[4]
+    assert walk_to_table.start == 0  # the human walks while the robot fetches the cup
+    pick = schedule.actions[5]
+    assert 3 in pick.after and pick.start == schedule.actions[3].end
+    total = sum(a.end - a.start for a in schedule.actions)
+    assert schedule.makespan < total
+    outcome, failures = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
+    assert failures == [] and outcome.metrics.success
+    waits = [a for a in outcome.actions if a.agent == "agent_1" and a.action == "Wait[]"]
+    assert waits, "the human must wait for the robot's Place before its Pick"
+    assert outcome.metrics.sim_steps >= schedule.makespan
+    # The robot's Place first satisfies is_on_top, the human's Clean is_clean.
+    assert outcome.metrics.robot_share == 0.5 == schedule.robot_share
+
+
+def test_a_temporal_child_starts_after_its_parent_ends(
+    tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    episode = catalogue["cat_temporal"]
+    result = solve_episode(tiny_scene, episode, domain=domain)
+    schedule = build_schedule(compile_task(tiny_scene, episode), result.plan)
+    place = next(a for a in schedule.actions if a.step.name == "place-on")
+    power = next(a for a in schedule.actions if a.step.name.startswith("power-on"))
+    assert power.start >= place.end
+
+
+def test_an_action_the_simulator_refuses_is_reported_and_the_agent_stops(
+    tiny_scene: Scene, catalogue: dict[str, Episode]
+) -> None:
+    episode = catalogue["cat_move"]
+    plan = [
+        _step("navigate agent_0 start_agent_0 counter_0"),
+        _step("pick agent_0 book_2 counter_0"),  # the book is on the table
+        _step("navigate agent_0 counter_0 table_5"),
+    ]
+    schedule = build_schedule(compile_task(tiny_scene, episode), plan)
+    outcome, failures = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
+    assert not outcome.metrics.success
+    assert failures == [
+        (
+            "agent_0",
+            "Pick[book_2]",
+            "Unexpected failure! - Failed to pick! Not close enough to the object.",
+        )
+    ]
+    assert [a.action for a in outcome.actions if a.agent == "agent_0"][-1] == "Done[]"
+
+
+def test_oracle_agents_reset_for_a_second_replay(
+    tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    episode = catalogue["cat_next_to"]
+    result = solve_episode(tiny_scene, episode, domain=domain)
+    schedule = build_schedule(compile_task(tiny_scene, episode), result.plan)
+    first, _ = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
+    second, _ = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
+    assert first.metrics.success and second.metrics.success
+    assert [a.action for a in first.actions] == [a.action for a in second.actions]
+    agent = OracleAgent("agent_1", schedule)
+    assert agent.kind == "oracle" and agent.usage().calls == 0
