@@ -362,3 +362,39 @@ def test_any_text_parses_without_raising(text: str) -> None:
     parse_notes(text)
     parse_feedback(text)
     split_message_line(text)
+
+
+def test_a_detour_does_not_lose_a_planned_exploration(
+    scene: Scene, episodes: dict[str, Episode]
+) -> None:
+    from cpartnr.agents.actions import Action
+    from cpartnr.agents.base import EpisodeView, Observation
+    from cpartnr.agents.policy.robot import RobotPolicy
+    from cpartnr.scene.geometry import Geometry
+    from cpartnr.scene.worldgraph import WorldGraph
+
+    episode = episodes["tiny_move"]
+    view = EpisodeView(
+        episode.episode_id, ROBOT, episode.instruction, episode.evaluation,
+        ("Explore", "Navigate", MESSAGE_TOOL, "Wait", "Done"), "causal", scene, Geometry(scene),
+    )  # fmt: skip
+    policy = RobotPolicy(view, CommPolicy())
+    world = WorldGraph.from_scene(scene, ROBOT)
+
+    def obs(last: Action | None, result: str) -> Observation:
+        return Observation(ROBOT, 0, result, (), result, world, last, True, False, "kitchen_1")
+
+    # The cup is unseen, so the plan is to explore the kitchen; it waits behind a message
+    # that then fails. The causal detour replaces the plan: the kitchen must still count
+    # as unexplored, and be explored once the message is through.
+    policy.outbox.append("I am finished.")
+    send = policy.decide(obs(None, ""))
+    assert send.tool == MESSAGE_TOOL and list(policy.queue) == [Action.call("Explore", "kitchen_1")]
+    failed = "Message failed (partner not in the same room or beyond 7.0m range)."
+    detour = policy.decide(obs(send, failed))
+    assert detour.tool == "Navigate"
+    assert "kitchen_1" not in policy.explorer.explored
+    resend = policy.decide(obs(detour, "Successful execution!"))
+    assert resend == send
+    explore = policy.decide(obs(resend, "Message delivered."))
+    assert explore.tool == "Explore" and explore.args[0] in policy.explorer.explored

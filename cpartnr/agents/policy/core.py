@@ -104,7 +104,16 @@ class Core:
         if self.outbox and self.channel:
             return self._send_outbox()
         self.outbox.clear()
-        return self.queue.popleft() if self.queue else DONE
+        action = self.queue.popleft() if self.queue else DONE
+        self._on_issue(action)
+        return action
+
+    def _on_issue(self, action: Action) -> None:
+        """What issuing an action settles: a room is explored, a container opened, once."""
+        if action.tool == "Explore":
+            self.explorer.explored.add(action.args[0])
+        elif action.tool == "Open":
+            self.explorer.opened.add(action.args[0])
 
     def belief(self, obj: str) -> ObjectBelief | None:
         """This agent's belief about an object (world graph, overlaid by partner messages)."""
@@ -154,6 +163,8 @@ class Core:
             mem.blocked.add(self.current)
         if tool in ("Navigate", "Explore"):
             self.explorer.moved_to(args[0], self.world)
+            if args[0] == mem.watch_target:
+                mem.watching = args[0]
         elif tool in ("Place", "Rearrange"):
             obj, _, furniture, _, ref = args
             self.explorer.moved_to(furniture, self.world)

@@ -62,6 +62,8 @@ class Memory:
     partner_room: str | None = None
     idle_waits: int = 0
     watching: str | None = None
+    """Where the agent stands watching for a partner's placement."""
+    watch_target: str | None = None
     finished_sent: bool = False
 
     def belief(self, world: WorldGraph, obj: str) -> ObjectBelief | None:

@@ -281,13 +281,13 @@ class Planner(Core):
         explorer = self.explorer
         budget = self.search_rooms
         if budget is None or len(explorer.explored) < budget:
+            # Marked explored / opened when issued (see Core.decide), not here: a detour
+            # may drop this plan before it runs.
             room = explorer.next_room(self.world)
             if room is not None:
-                explorer.explored.add(room)
                 return [call("Explore", room)]
             container = explorer.next_container(self.world)
             if container is not None:
-                explorer.opened.add(container)
                 return [call("Navigate", container), call("Open", container)]
         # Nothing left to search (or the budget is spent): the partner may still find them.
         self.mem.left.update(g.index for g in wanted)
@@ -321,7 +321,7 @@ class Planner(Core):
                 return self._plan(again=False)
         watch = self._watch_target(pending)
         if watch is not None and watch != mem.watching:
-            mem.watching = watch
+            mem.watch_target = watch  # watching once the walk there has succeeded
             return [call("Navigate", watch)]
         return [WAIT]
 
