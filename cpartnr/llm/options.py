@@ -24,6 +24,10 @@ DEFAULT_URL = "http://127.0.0.1:8000/v1"
 LOCAL_IN_FLIGHT = 4
 """Episodes in flight by default with the embedded server: it answers one request at a time,
 and its prompt cache holds the recent prompts of only a few episodes' agents."""
+LOCAL_MAX_TOKENS = 64
+"""The completion budget by default with the embedded server: enough for a thought and an
+action (a constrained answer takes about 40 tokens); a small model that rambles is cut
+early instead of writing 256 tokens of nothing on every call."""
 LOCAL_N_CTX = 4096
 """The embedded server's context in tokens (SmolLM2 was trained on 8192; half keeps each
 saved prompt state small, and ``prompt_budget`` shortens the history to fit)."""
@@ -41,7 +45,8 @@ class LLMOptions(BaseModel):
         action_mode: ``react`` (free text) or ``constrained`` (JSON schema whose action
             is an enum of the calls well-formed now).
         temperature: sampling temperature (0 is greedy).
-        max_tokens: the completion budget of one call.
+        max_tokens: the completion budget of one call (``LOCAL_MAX_TOKENS`` by default
+            with ``local``).
         timeout_s: the timeout of one HTTP request.
         max_retries: retries after the first attempt before the call fails with LLMError.
         max_in_flight: requests in flight at once over the whole client (the runner also
@@ -85,9 +90,10 @@ class LLMOptions(BaseModel):
     @model_validator(mode="before")
     @classmethod
     def _local_defaults(cls, data: Any) -> Any:
-        if isinstance(data, dict) and data.get("local") and data.get("max_in_flight") is None:
-            data = {**data, "max_in_flight": LOCAL_IN_FLIGHT}
-        return data
+        if not isinstance(data, dict) or not data.get("local"):
+            return data
+        defaults = {"max_in_flight": LOCAL_IN_FLIGHT, "max_tokens": LOCAL_MAX_TOKENS}
+        return {**data, **{k: v for k, v in defaults.items() if data.get(k) is None}}
 
     @field_validator("urls")
     @classmethod
