@@ -117,7 +117,8 @@ def _episodes(
         missing = [i for i in ids if i not in known]
         if missing:
             raise UnknownNameError(f"no episode {missing[0]!r} among the given episodes")
-        pairs = [(s, e) for s, e in pairs if e.episode_id in set(ids)]
+        wanted = set(ids)
+        pairs = [(s, e) for s, e in pairs if e.episode_id in wanted]
     return pairs, checksum
 
 

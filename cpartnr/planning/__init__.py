@@ -4,6 +4,25 @@
 :class:`PlanStatus`); :func:`build_schedule` turns its plan into a two-agent
 :class:`Schedule` whose makespan is the bound on ``sim_steps``; the OracleAgent
 (:mod:`cpartnr.agents.oracle`) plays that schedule in the simulator.
+
+How the evaluation becomes PDDL (details in :mod:`cpartnr.planning.goals`):
+
+- "Any of" handle lists and ``number`` become a *disjunctive goal* over the groundings,
+  so the planner picks the cheapest; ``is_same_*`` shares one target; Same- and
+  DifferentArgConstraints are disjunctions over shared / distinct values.
+- Temporal DAGs (and dependencies) are planned *in stages*: stage ``k`` starts where
+  stage ``k - 1`` left the world, and its goal must hold at its end. Propositions under a
+  TerminalSatisfactionConstraint stay in every later stage's goal. A proposition must
+  hold at the end of its own stage (a little stronger than PARTNR's "was ever satisfied").
+- The plan is one sequence for both agents minimizing their summed steps; the schedule
+  then runs the two agents in parallel wherever no resource is shared.
+- Every plan is checked by the real evaluator on the states it leads to before it is
+  returned; the simulator replay then confirms it.
+
+The bound is that of these choices: ``lama-first`` (the default) ignores costs while it
+searches, and stage-by-stage plans, like the problem's small set of places (the goal's
+furniture, by each goal room's doors, floors of rooms the plan visits), are not a global
+optimum. ``search="lmcut"`` is optimal per stage, but slow on episodes with many objects.
 """
 
 from cpartnr.planning.compile import CompiledTask, compile_task

@@ -158,8 +158,11 @@ def _translate(folder: Path) -> None:
 
     args = [str(folder / "domain.pddl"), str(folder / "problem.pddl")]
     options.set_options([*args, "--sas-file", str(folder / "output.sas")])
-    with contextlib.redirect_stdout(io.StringIO()):
-        main.main()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            main.main()
+    except SystemExit as exc:  # the translator gives up by exiting; that is not ours to do
+        raise RuntimeError(f"the translator exited with code {exc.code}") from None
 
 
 def _search_binary() -> Path:
