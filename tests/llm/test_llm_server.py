@@ -1,0 +1,56 @@
+"""The embedded server's process handling (without loading the model)."""
+
+from __future__ import annotations
+
+import socket
+import sys
+
+import pytest
+
+from cpartnr.errors import LLMError
+from cpartnr.llm.options import LOCAL_IN_FLIGHT, LOCAL_MAX_TOKENS, LOCAL_MODEL, LLMOptions
+from cpartnr.llm.server import HOST, LocalServer, free_port, local_model_path, server_command
+
+
+def test_the_model_file_comes_from_the_installed_package() -> None:
+    path = local_model_path()
+    assert path.name == "SmolLM2-135M-Instruct.Q4_1.gguf"
+    assert path.stat().st_size > 90_000_000
+
+
+def test_the_command_serves_on_loopback_with_the_prompt_cache() -> None:
+    command = server_command(8123, seed=5, threads=2)
+    assert command[:3] == [sys.executable, "-m", "cpartnr.llm.server"]
+    flags = dict(zip(command[4::2], command[5::2], strict=True))
+    assert flags["--host"] == HOST == "127.0.0.1" and flags["--port"] == "8123"
+    assert flags["--model_alias"] == LOCAL_MODEL and flags["--seed"] == "5"
+    assert flags["--cache"] == "True" and flags["--n_threads"] == "2"
+
+
+def test_a_free_port_can_be_bound() -> None:
+    with socket.socket() as sock:
+        sock.bind((HOST, free_port()))
+
+
+async def test_a_server_that_exits_at_once_is_an_llm_error_with_its_log() -> None:
+    server = LocalServer(port=free_port())
+    server.command = [sys.executable, "-c", "import sys; print('no model here'); sys.exit(3)"]
+    with pytest.raises(LLMError, match="exited: no model here"):
+        await server.start()
+    await server.stop()
+
+
+async def test_a_server_that_never_answers_times_out_and_is_stopped() -> None:
+    server = LocalServer(port=free_port(), startup_timeout_s=0.5)
+    server.command = [sys.executable, "-c", "import time; time.sleep(60)"]
+    with pytest.raises(LLMError, match="no answer in"):
+        await server.start()
+    assert server._proc is None
+
+
+def test_local_options_default_to_few_requests_and_short_answers() -> None:
+    local = LLMOptions(local=True)
+    assert (local.max_in_flight, local.max_tokens) == (LOCAL_IN_FLIGHT, LOCAL_MAX_TOKENS)
+    assert local.prompt_budget is not None and LLMOptions().prompt_budget is None
+    chosen = LLMOptions(local=True, max_in_flight=9, max_tokens=10)
+    assert (chosen.max_in_flight, chosen.max_tokens) == (9, 10)
