@@ -125,7 +125,7 @@ class LLMAgent:
         action = self._parse(response.text, message_choice)
         self._account(response, action)
         self._record(observation.step, request, response, action)
-        self._pending = _history_text(response.text, self.options.action_mode)
+        self._pending = self._history_text(response.text)
         return action
 
     def _request(self, view: EpisodeView, observation: Observation) -> tuple[LLMRequest, str]:
@@ -190,6 +190,19 @@ class LLMAgent:
             )
         )
 
+    def _history_text(self, output: str) -> str:
+        """The output as later prompts show it.
+
+        ReAct text is cut at the stop token; on the completions endpoint the ``Thought:``
+        cue the raw prompt ended with is put back in front.
+        """
+        if self.options.action_mode != "react":
+            return output.strip()
+        text = output.split(STOP_TOKEN, 1)[0].strip()
+        if self.options.endpoint == "completions":
+            text = f"{self.prompts.strings['react_cue']} {text}"
+        return text
+
     def usage(self) -> AgentUsage:
         """Calls, tokens, cache hits, parse errors and LLM wall time of this episode."""
         return self._usage
@@ -198,13 +211,6 @@ class LLMAgent:
         """The calls made since the last drain (the last ``act``'s one), oldest first."""
         calls, self._calls = self._calls, []
         return calls
-
-
-def _history_text(output: str, mode: str) -> str:
-    """The agent's output as later prompts show it (ReAct: up to the stop token)."""
-    if mode == "react":
-        return output.split(STOP_TOKEN, 1)[0].strip()
-    return output.strip()
 
 
 def make_llm_agent(

@@ -161,7 +161,7 @@ async def test_the_completions_endpoint_sends_one_growing_prompt() -> None:
     assert action.tool == "Navigate" and action.thought == "go"
     first, second = server.bodies[0]["prompt"], server.bodies[1]["prompt"]
     assert first.endswith("Thought:") and second.startswith(first[: -len("Thought:")].rstrip())
-    assert "go\nNavigate[hallway_1]\nAssigned!\n\nSuccessful execution!" in second
+    assert "\nThought: go\nNavigate[hallway_1]\nAssigned!\n\nSuccessful execution!" in second
 
 
 async def test_a_server_that_never_answers_raises_llm_error_from_act() -> None:
