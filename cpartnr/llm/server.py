@@ -29,6 +29,10 @@ from cpartnr.errors import CpartnrError, LLMError
 from cpartnr.llm.options import LOCAL_MODEL, LOCAL_N_CTX
 
 MODEL_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
+CACHE_BYTES = 1 << 30
+"""The prompt cache's budget. llama-cpp-python counts only the KV part of a saved state
+(its logits copy, about 100 MB more each, is not counted), so the server's memory is
+about three times this; 1 GiB still holds the latest prompt of 4 episodes' 8 agents."""
 HOST = "127.0.0.1"
 
 
@@ -96,6 +100,8 @@ def server_command(
         str(threads),
         "--cache",
         "True",
+        "--cache_size",
+        str(CACHE_BYTES),
         "--verbose",
         "False",
     ]
