@@ -122,6 +122,7 @@ class LLMClient:
         self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
         self._sleep = sleep or asyncio.sleep
         self._turn = 0
+        self._inflight: dict[str, asyncio.Future[CachedResponse]] = {}
 
     async def __aenter__(self) -> LLMClient:
         return self
@@ -178,22 +179,59 @@ class LLMClient:
     async def complete(self, request: LLMRequest) -> LLMResponse:
         """Answer one request, from the cache or the servers.
 
+        With a cache, a request identical to one in flight waits for that one's answer
+        instead of asking again (episodes of several conditions often send the same
+        prompt at the same time); it counts as a cache hit.
+
         Raises:
             LLMError: the retry limit was spent, or a server refused the request (4xx).
         """
         started = time.perf_counter()
         self.totals.requests += 1
-        key = self.key(request) if self.cache is not None else ""
-        hit = self.cache.get(key) if self.cache is not None else None
+        if self.cache is None:
+            answer, attempts = await self._generate(request)
+            return _response(answer, time.perf_counter() - started, cached=False, attempts=attempts)
+        key = self.key(request)
+        hit = await self._stored(self.cache, key)
         if hit is not None:
             self.totals.cache_hits += 1
             return _response(hit, time.perf_counter() - started, cached=True, attempts=0)
-        answer, attempts = await self._post(self.body(request))
-        if self.cache is not None:
+        future: asyncio.Future[CachedResponse] = asyncio.get_running_loop().create_future()
+        self._inflight[key] = future
+        try:
+            answer, attempts = await self._generate(request)
             answer = self.cache.put(key, self.options.model, answer)
+        except asyncio.CancelledError:
+            future.cancel()
+            raise
+        except BaseException as exc:
+            future.set_exception(exc)
+            future.exception()  # marked as retrieved: only the waiters re-raise it
+            raise
+        finally:
+            del self._inflight[key]
+        future.set_result(answer)
+        return _response(answer, time.perf_counter() - started, cached=False, attempts=attempts)
+
+    async def _stored(self, cache: ResponseCache, key: str) -> CachedResponse | None:
+        """The cached answer, waiting for an identical request in flight if there is one."""
+        while True:
+            hit = cache.get(key)
+            pending = self._inflight.get(key)
+            if hit is not None or pending is None:
+                return hit
+            try:
+                return await asyncio.shield(pending)
+            except asyncio.CancelledError:
+                if not pending.cancelled():
+                    raise
+                # The request's owner was cancelled, not this caller: ask again.
+
+    async def _generate(self, request: LLMRequest) -> tuple[CachedResponse, int]:
+        answer, attempts = await self._post(self.body(request))
         self.totals.prompt_tokens += answer.prompt_tokens
         self.totals.completion_tokens += answer.completion_tokens
-        return _response(answer, time.perf_counter() - started, cached=False, attempts=attempts)
+        return answer, attempts
 
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""

@@ -351,3 +351,62 @@ def test_the_cache_file_is_made_on_first_use(tmp_path: Path) -> None:
     path = tmp_path / "deep" / "c.sqlite"
     ResponseCache(path).close()
     assert path.exists()
+
+
+async def test_identical_requests_in_flight_share_one_call(tmp_path: Path) -> None:
+    seen: list[httpx.Request] = []
+
+    async def slow(request: httpx.Request) -> httpx.Response:
+        seen.append(request)
+        await asyncio.sleep(0.05)
+        return httpx.Response(200, json=completion())
+
+    options = LLMOptions(model="m", cache_path=tmp_path / "c.sqlite")
+    async with LLMClient(options, transport=httpx.MockTransport(slow)) as client:
+        answers = await asyncio.gather(*(client.complete(CHAT) for _ in range(4)))
+        other = await client.complete(LLMRequest(messages=CHAT.messages, sample_index=2))
+    assert len(seen) == 2 and not other.cached
+    assert [a.cached for a in answers] == [False, True, True, True]
+    assert len({a.text for a in answers}) == 1 and client.totals.cache_hits == 3
+
+
+async def test_without_a_cache_identical_requests_each_call() -> None:
+    handler, seen = scripted(ok)
+    async with client_for(handler) as client:
+        await asyncio.gather(client.complete(CHAT), client.complete(CHAT))
+    assert len(seen) == 2
+
+
+async def test_a_shared_failure_reaches_every_waiter_once(tmp_path: Path) -> None:
+    seen: list[httpx.Request] = []
+
+    async def busy(request: httpx.Request) -> httpx.Response:
+        seen.append(request)
+        await asyncio.sleep(0.02)
+        return httpx.Response(503)
+
+    options = LLMOptions(model="m", cache_path=tmp_path / "c.sqlite", max_retries=1)
+    async with LLMClient(options, transport=httpx.MockTransport(busy), sleep=Sleeps()) as client:
+        results = await asyncio.gather(
+            client.complete(CHAT), client.complete(CHAT), return_exceptions=True
+        )
+    assert all(isinstance(r, LLMError) for r in results) and len(seen) == 2
+
+
+async def test_a_waiter_asks_again_when_the_owner_is_cancelled(tmp_path: Path) -> None:
+    calls = {"n": 0}
+
+    async def handler(request: httpx.Request) -> httpx.Response:
+        calls["n"] += 1
+        await asyncio.sleep(0.05 if calls["n"] == 1 else 0.0)
+        return httpx.Response(200, json=completion(f"Thought: {calls['n']}\nWait[]"))
+
+    options = LLMOptions(model="m", cache_path=tmp_path / "c.sqlite")
+    async with LLMClient(options, transport=httpx.MockTransport(handler)) as client:
+        owner = asyncio.create_task(client.complete(CHAT))
+        await asyncio.sleep(0.01)
+        waiter = asyncio.create_task(client.complete(CHAT))
+        await asyncio.sleep(0.01)
+        owner.cancel()
+        answer = await waiter
+    assert owner.cancelled() and answer.text == "Thought: 2\nWait[]" and not answer.cached
