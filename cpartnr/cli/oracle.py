@@ -51,7 +51,9 @@ def oracle(
     episodes: Path | None = typer.Option(None, help="An episodes file (with --scene)."),
     episode_id: list[str] = typer.Option([], help="Only these episodes (repeatable)."),
     planner: str = typer.Option("fast-downward", help="fast-downward or pyperplan."),
-    search: str = typer.Option("lama-first", help="lama-first, or lmcut (optimal per stage)."),
+    search: str = typer.Option(
+        "lama-first", help="lama-first, wastar (cost-aware), or lmcut (optimal per stage)."
+    ),
     time_limit: float = typer.Option(60.0, help="Seconds per episode, all stages together."),
     workers: int = typer.Option(1, help="Worker processes."),
     out: Path | None = typer.Option(None, help="Run directory to add oracle results to."),

@@ -1,7 +1,7 @@
 """The planners behind the oracle, through unified-planning, quiet and time-limited.
 
-- ``fast-downward`` (default): Fast Downward's ``lama-first`` (satisficing), or with
-  ``search="lmcut"`` an optimal A* search with the LM-cut heuristic.
+- ``fast-downward`` (default): Fast Downward's ``lama-first`` (satisficing), ``wastar``
+  (weighted A* on the real costs), or ``lmcut`` (optimal A* with the LM-cut heuristic).
 - ``pyperplan``: the pure-Python fallback. It knows neither action costs, negative or
   disjunctive conditions nor quantified effects, so the problem is first compiled with
   unified-planning's removers and its plans are shortest in actions, not in steps.
@@ -35,9 +35,23 @@ SEARCHES = {
         "pref=false),cost_type=one),let(hff,eval_modify_costs(ff(),cost_type=one),"
         "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"
     ),
+    "wastar": (
+        "let(hff,eval_modify_costs(ff(),cost_type=plusone),eager_wastar([hff],preferred=[hff],w=2))"
+    ),
     "lmcut": "astar(lmcut())",
 }
-"""Search name -> Fast Downward search configuration (``lama-first`` is the driver's alias)."""
+WASTAR_CAP = 10.0
+CHAINS: dict[str, tuple[tuple[str, float | None], ...]] = {
+    "wastar": (("wastar", WASTAR_CAP), ("lama-first", None)),
+}
+"""Searches that hand over to another when they give up: (search, seconds cap or None)."""
+"""Search name -> Fast Downward search configuration.
+
+``lama-first`` is the driver's alias of that name: greedy, and blind to action costs.
+``wastar`` is weighted A* (w = 2) on the FF heuristic with the real costs: its plans are
+much cheaper, but on a few episodes it wanders, so after 10 s it hands over to
+``lama-first``. ``lmcut`` is A* with LM-cut: optimal, but slow on episodes with many
+objects."""
 
 
 class PlanStatus(StrEnum):
@@ -54,7 +68,7 @@ class PlannerSettings:
     """Which planner and search, and the time limit of one episode (all stages)."""
 
     planner: Literal["fast-downward", "pyperplan"] = "fast-downward"
-    search: Literal["lama-first", "lmcut"] = "lama-first"
+    search: Literal["lama-first", "wastar", "lmcut"] = "lama-first"
     time_limit: float = 60.0
 
     def __post_init__(self) -> None:
@@ -126,29 +140,48 @@ def _fast_downward(problem: Any, settings: PlannerSettings, timeout: float) -> t
     The translator is Fast Downward's own Python package, called in-process: it saves two
     interpreter start-ups per solve (the driver's and the translator's), most of a small
     task's solve time. The search runs in a temporary folder, so two solves at once never
-    share a file.
+    share a file. A search that gives up (time cap, error) hands over to the next one of
+    its chain (:data:`CHAINS`).
     """
     from unified_planning.engines import PlanGenerationResultStatus as S
     from unified_planning.io import PDDLWriter
 
     writer = PDDLWriter(problem)
+    deadline = time.perf_counter() + timeout
+    status: Any = S.INTERNAL_ERROR
     with tempfile.TemporaryDirectory(prefix="cpartnr-fd-") as tmp:
         folder = Path(tmp)
         (folder / "domain.pddl").write_text(writer.get_domain(), encoding="utf-8")
         (folder / "problem.pddl").write_text(writer.get_problem(), encoding="utf-8")
         _translate(folder)
-        cmd = [str(_search_binary()), "--search", SEARCHES[settings.search]]
-        cmd += ["--internal-plan-file", "plan"]
-        try:
-            with (folder / "output.sas").open(encoding="utf-8") as sas:
-                proc = subprocess.run(
-                    cmd, cwd=folder, stdin=sas, capture_output=True, text=True, timeout=timeout
-                )
-        except subprocess.TimeoutExpired:
-            return S.TIMEOUT, None
-        plan_file = folder / "plan"
-        if proc.returncode in (0, 1, 2, 3) and plan_file.exists():
-            return S.SOLVED_SATISFICING, _read_plan(plan_file.read_text(), writer)
+        for search, cap in CHAINS.get(settings.search, ((settings.search, None),)):
+            left = deadline - time.perf_counter()
+            status, plan_text = _search(folder, SEARCHES[search], min(left, cap or left))
+            if plan_text is not None:
+                return S.SOLVED_SATISFICING, _read_plan(plan_text, writer)
+            if status == S.UNSOLVABLE_PROVEN:
+                break
+    return status, None
+
+
+def _search(folder: Path, config: str, timeout: float) -> tuple[Any, str | None]:
+    """One run of the search binary on ``folder/output.sas``: (status, plan text or None)."""
+    from unified_planning.engines import PlanGenerationResultStatus as S
+
+    if timeout <= 0:
+        return S.TIMEOUT, None
+    plan_file = folder / "plan"
+    plan_file.unlink(missing_ok=True)
+    cmd = [str(_search_binary()), "--search", config, "--internal-plan-file", "plan"]
+    try:
+        with (folder / "output.sas").open(encoding="utf-8") as sas:
+            proc = subprocess.run(
+                cmd, cwd=folder, stdin=sas, capture_output=True, text=True, timeout=timeout
+            )
+    except subprocess.TimeoutExpired:
+        return S.TIMEOUT, None
+    if proc.returncode in (0, 1, 2, 3) and plan_file.exists():
+        return S.SOLVED_SATISFICING, plan_file.read_text()
     return _exit_status(proc.returncode), None
 
 

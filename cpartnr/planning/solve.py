@@ -125,7 +125,8 @@ def solve_episode(
         scene: the house.
         episode: the task (its scene must be ``scene``).
         planner: ``fast-downward`` or ``pyperplan``.
-        search: ``lama-first`` (satisficing) or ``lmcut`` (optimal per stage; Fast Downward).
+        search: ``lama-first`` (satisficing, blind to costs), ``wastar`` (weighted A* on
+            the costs) or ``lmcut`` (optimal per stage); Fast Downward only.
         time_limit: seconds for all stages together.
         cache_dir: a folder for cached results (None: no cache).
         domain: the domain model (default: ``domains/cpartnr.pddl``, read once per process).

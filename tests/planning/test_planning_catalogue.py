@@ -100,14 +100,19 @@ def test_optimal_search_finds_the_known_cost(
     assert schedule.makespan <= result.cost_steps
 
 
+@pytest.mark.parametrize("search", ["lama-first", "wastar"])
 @pytest.mark.parametrize("episode_id", SOLVABLE)
-def test_default_search_plans_are_valid_and_succeed_in_the_simulator(
-    episode_id: str, tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+def test_satisficing_plans_are_valid_and_succeed_in_the_simulator(
+    episode_id: str,
+    search: str,
+    tiny_scene: Scene,
+    catalogue: dict[str, Episode],
+    domain: DomainModel,
 ) -> None:
     episode = catalogue[episode_id]
-    result = solve_episode(tiny_scene, episode, domain=domain)
+    result = solve_episode(tiny_scene, episode, search=search, domain=domain)
     assert result.status == PlanStatus.SOLVED, result.reason
-    assert result.planner == "fast-downward/lama-first"
+    assert result.planner == f"fast-downward/{search}"
     assert _validate(domain, tiny_scene, episode, result) == result.cost_steps
     outcome, schedule = _replay(tiny_scene, episode, result)
     assert outcome.metrics.success and outcome.metrics.percent_complete == 1.0
@@ -147,3 +152,21 @@ def test_pyperplan_fallback_solves_and_its_plans_succeed(
         assert result.cost_steps >= KNOWN_OPTIMAL[episode_id]
         outcome, _ = _replay(tiny_scene, episode, result)
         assert outcome.metrics.success
+
+
+def test_the_cost_aware_search_beats_lama_first_and_hands_over_when_capped(
+    tiny_scene: Scene,
+    catalogue: dict[str, Episode],
+    domain: DomainModel,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from cpartnr.planning import planners
+
+    episode = catalogue["cat_move"]
+    lama = solve_episode(tiny_scene, episode, domain=domain)
+    wastar = solve_episode(tiny_scene, episode, search="wastar", domain=domain)
+    # lama-first is blind to costs: it sends the human, 114 steps more.
+    assert (lama.cost_steps, wastar.cost_steps) == (295, KNOWN_OPTIMAL["cat_move"])
+    monkeypatch.setitem(planners.CHAINS, "wastar", (("wastar", 1e-9), ("lama-first", None)))
+    handed_over = solve_episode(tiny_scene, episode, search="wastar", domain=domain)
+    assert handed_over.status == PlanStatus.SOLVED and handed_over.plan == lama.plan

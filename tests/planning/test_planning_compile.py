@@ -67,7 +67,7 @@ def test_a_walk_past_600_steps_is_split_and_the_replay_succeeds(domain: DomainMo
 
 
 def test_the_places_of_a_problem(tiny_scene: Scene) -> None:
-    objects = [
+    objects: list[dict[str, Any]] = [
         {"id": "cup_0", "type": "cup", "on": "counter_0", "states": {"is_clean": False}},
         {"id": "book_1", "type": "book", "on": "sofa_6", "states": {"is_clean": False}},
         {"id": "vase_2", "type": "vase", "on": "bed_7"},
