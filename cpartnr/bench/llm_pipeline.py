@@ -127,7 +127,8 @@ def run(quick: bool) -> list[Figure]:
     workload = Workload.load()
     prompts = PromptSet.load()
     figures: list[Figure] = []
-    with StubProcess(plan.delay_ms) as stub:
+    # The stub stops by itself after an hour: far beyond a healthy run, short for an orphan.
+    with StubProcess(plan.delay_ms, lifetime_s=3600.0) as stub:
         _measure(workload, stub, min(plan.concurrency[-1], 8), plan, prompts)  # warm-up
         for c in plan.concurrency:
             samples = [_measure(workload, stub, c, plan, prompts) for _ in range(plan.repeats)]

@@ -2,7 +2,7 @@
 
 Each repeat is a fresh interpreter (``python -m cpartnr.bench.memory --episodes N --mark
 M``) that runs the scripted ablation in that one process (one worker, so every episode
-lives in the process measured) and reports its peak RSS (``ru_maxrss``) when the M-th
+lives in the process measured) and reports its peak RSS (``VmHWM``) when the M-th
 result has been written and when the last has. An "episode" is one episode under one
 condition, as in ``results.jsonl``: 5,000 are the whole val split in the five conditions.
 The figure is the growth of the peak from the mark to the end.
@@ -27,9 +27,22 @@ SIZES = {True: (10, 50, 1), False: (500, 5000, 3)}
 
 
 def peak_rss_mib() -> float:
-    """This process's peak resident set size so far, in MiB (Linux: ru_maxrss is KiB)."""
+    """This process's peak resident set size so far, in MiB.
+
+    On Linux this is ``VmHWM`` of ``/proc/self/status``: the high-water mark of this
+    process's own address space. ``ru_maxrss`` is not used there because the kernel
+    carries it over from the parent across fork and exec, so a child started by a big
+    benchmark process would report its parent's peak.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return kib / 1024.0 if sys.platform != "darwin" else kib / 2**20
+    return kib / 2**20 if sys.platform == "darwin" else kib / 1024.0
 
 
 class MarkProgress:

@@ -32,10 +32,11 @@ def register(app: typer.Typer) -> None:
 
         def show(name: str, figures: list[Figure]) -> None:
             table = Table(title=f"bench {name}", title_justify="left")
-            for col in ("figure", "median", "min", "max", "unit", "target", "ratio"):
-                table.add_column(
-                    col, justify="right" if col not in ("figure", "target") else "left"
-                )
+            table.add_column("figure", no_wrap=True)
+            for col in ("median", "min", "max", "unit"):
+                table.add_column(col, justify="right", no_wrap=True)
+            table.add_column("target")
+            table.add_column("ratio", justify="right", no_wrap=True)
             for f in figures:
                 ratio = "" if f.ratio is None else f"{f.ratio:.2f}"
                 if f.target is not None:
