@@ -291,35 +291,35 @@ class GoalSpec:
 
     def stage_goal(self, stage: int, recorded: Recorded) -> list[Formula]:
         """The conjuncts of stage ``stage``'s end-state goal (each may be a disjunction)."""
-        props = self.evaluation.propositions
         terminal = terminal_indices(self.evaluation)
-        goals: list[Formula] = []
-        constrained: set[int] = set()
-        for con in self.evaluation.constraints:
-            if isinstance(con, SameArgConstraint | DifferentArgConstraint):
-                idx = con.args.proposition_indices
-                if max(self.stage_of[i] for i in idx) != stage:
-                    continue
-                members = [
-                    Member(
-                        self.compiled[i],
-                        props[i].function,
-                        con.args.arg_for(pos),
-                        None
-                        if self.stage_of[i] == stage
-                        else _recorded(recorded, i, con.args.arg_for(pos)),
-                    )
-                    for pos, i in enumerate(idx)
-                ]
-                combine = same_arg if isinstance(con, SameArgConstraint) else different_arg
-                goals.append(combine(members, self.ctx))
-                constrained |= {i for i in idx if self.stage_of[i] == stage}
-        for i in range(len(props)):
+        goals, constrained = self._constraint_goals(stage, recorded)
+        for i in range(len(self.compiled)):
             own = self.stage_of[i] == stage and i not in constrained
             if own or (i in terminal and self.stage_of[i] < stage):
                 goals.append(self.holds(i))
         goals += self._dependency_goals(stage)
         return [g for g in goals if g != TRUE]
+
+    def _constraint_goals(self, stage: int, recorded: Recorded) -> tuple[list[Formula], set[int]]:
+        """The Same/DifferentArg goals whose latest member is of this stage, and its members."""
+        props = self.evaluation.propositions
+        goals: list[Formula] = []
+        constrained: set[int] = set()
+        for con in self.evaluation.constraints:
+            if not isinstance(con, SameArgConstraint | DifferentArgConstraint):
+                continue
+            idx = con.args.proposition_indices
+            if max(self.stage_of[i] for i in idx) != stage:
+                continue
+            members = []
+            for pos, i in enumerate(idx):
+                arg = con.args.arg_for(pos)
+                past = None if self.stage_of[i] == stage else _recorded(recorded, i, arg)
+                members.append(Member(self.compiled[i], props[i].function, arg, past))
+            combine = same_arg if isinstance(con, SameArgConstraint) else different_arg
+            goals.append(combine(members, self.ctx))
+            constrained |= {i for i in idx if self.stage_of[i] == stage}
+        return goals, constrained
 
     def _dependency_goals(self, stage: int) -> list[Formula]:
         out: list[Formula] = []

@@ -184,3 +184,37 @@ def test_stages_follow_the_longest_path_of_the_dag() -> None:
     cycle = [{"proposition_indices": [0], "depends_on": [1], "relation_type": "after_unsatisfied"}]
     with pytest.raises(GoalError):
         stages_of(_evaluation([[0, 1]], cycle))
+
+
+def test_a_same_arg_constraint_across_stages_uses_the_recorded_value(tiny_scene: Scene) -> None:
+    import asyncio
+
+    from cpartnr.agents.oracle import replay_schedule
+    from cpartnr.planning import PlanStatus, build_schedule, solve_episode
+
+    places = ["shelf_4", "sofa_6"]
+    props = [
+        {"function": "is_on_top", "args": {"object_handles": [o], "receptacle_handles": places}}
+        for o in ("cup_0", "book_1")
+    ]
+    constraints = [
+        {"type": "TemporalConstraint", "args": {"dag_edges": [[0, 1]]}},
+        {
+            "type": "SameArgConstraint",
+            "args": {"proposition_indices": [0, 1], "arg_names": ["receptacle_handles"]},
+        },
+        {"type": "TerminalSatisfactionConstraint", "args": {"proposition_indices": [0, 1]}},
+    ]
+    episode = _episode(props, constraints)
+    task = compile_task(tiny_scene, episode)
+    assert task.spec.stage_goal(0, {}) == [task.spec.holds(0)]
+    (goal, *_) = task.spec.stage_goal(1, {0: {"receptacle_handles": frozenset({"sofa_6"})}})
+    assert goal == Atom("on", ("book_1", "sofa_6"))
+    result = solve_episode(tiny_scene, episode)
+    assert result.status == PlanStatus.SOLVED and result.stages == 2, result.reason
+    outcome, failures = asyncio.run(
+        replay_schedule(tiny_scene, episode, build_schedule(task, result.plan))
+    )
+    assert failures == [] and outcome.metrics.success
+    final = outcome.final_state
+    assert final.furniture["cup_0"] == final.furniture["book_1"] in places
