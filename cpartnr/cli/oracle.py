@@ -7,6 +7,10 @@ played by two OracleAgents with full observability. ``--json`` prints one JSON o
 per episode; otherwise a summary table. ``--out RUN_DIR`` appends ``agents: "oracle"``
 lines to the run directory's results.jsonl. The exit code is 1 when some episode is
 not solved or its replay does not succeed.
+
+``makespan_steps`` is the schedule's length, the oracle's bound on ``sim_steps``; the
+replay's ``sim_steps`` can be longer, because an agent that waits for the other issues
+``Wait[]``, which lasts 600 steps (results.jsonl's ``sim_steps`` is the replay's).
 """
 
 from __future__ import annotations
