@@ -34,8 +34,8 @@ STATE_SKILLS = ("Clean", "Fill", "PowerOn", "PowerOff")
 
 
 def call(tool: str, *args: str) -> Action:
-    """A well-formed tool call."""
-    return Action.call(tool, *args)
+    """A well-formed tool call (what ``Action.call`` builds, made once)."""
+    return Action(tool=tool, args=args, raw=f"{tool}[{', '.join(args)}]")
 
 
 class Core:

@@ -25,7 +25,7 @@ class Explorer:
     here_room: str = ""
     explored: set[str] = field(default_factory=set)
     opened: set[str] = field(default_factory=set)
-    _dist: dict[tuple[object, str], float] = field(default_factory=dict)
+    _dist: dict[tuple[Point, str, Point, str], float] = field(default_factory=dict)
 
     def point_of(self, name: str, world: WorldGraph) -> tuple[Point, str] | None:
         """The point and room of a room, a furniture, or an object (its believed furniture)."""
@@ -57,17 +57,18 @@ class Explorer:
         found = self.point_of(name, world)
         if found is None:
             return float("inf")
-        key = (self.here, name)
-        cached = self._dist.get(key)
-        if cached is None:
-            cached = self._length(self.here, self.here_room, *found)
-            self._dist[key] = cached
-        return cached
+        return self._length(self.here, self.here_room, *found)
 
     def _length(self, a: Point, a_room: str, b: Point, b_room: str) -> float:
-        # ``path`` rather than ``path_length``: the engine's scene geometry memoises paths
-        # across all episodes of a scene, so most lookups are free.
-        return self.geometry.path(a, b, a_room, b_room).length
+        # Keyed by points, not names: an object's point changes when it is moved.
+        key = (a, a_room, b, b_room)
+        cached = self._dist.get(key)
+        if cached is None:
+            # ``path`` rather than ``path_length``: the engine's scene geometry memoises
+            # paths across all episodes of a scene.
+            cached = self.geometry.path(a, b, a_room, b_room).length
+            self._dist[key] = cached
+        return cached
 
     def nearest(self, names: list[str], world: WorldGraph) -> str | None:
         """The nearest of ``names`` (ties keep list order), None if the list is empty."""
@@ -88,11 +89,7 @@ class Explorer:
             found = self.point_of(name, world)
             if found is None:
                 continue
-            key = (origin, name)
-            d = self._dist.get(key)
-            if d is None:
-                d = self._length(start[0], start[1], found[0], found[1])
-                self._dist[key] = d
+            d = self._length(start[0], start[1], found[0], found[1])
             if best is None or (d, k, name) < best:
                 best = (d, k, name)
         return None if best is None else best[2]

@@ -69,6 +69,8 @@ class Memory:
     def belief(self, world: WorldGraph, obj: str) -> ObjectBelief | None:
         """The object's believed place: the graph, unless a newer message says otherwise."""
         seen = world.objects.get(obj)
+        if not self.hints and not self.hint_states:
+            return seen  # the common case: nothing heard, the graph is the belief
         hint = self.hints.get(obj)
         if hint is not None:
             now = None if seen is None else seen.furniture

@@ -275,8 +275,7 @@ class Planner(Core):
 
     def _search(self) -> list[Action]:
         """Explore the nearest unexplored room, then open containers, for unlocated objects."""
-        wanted = [g for g in self.goalset.ordered() if self._unlocated(g)]
-        if not wanted:
+        if not any(self._unlocated(g) for g in self.goalset.ordered()):
             return []
         explorer = self.explorer
         budget = self.search_rooms
@@ -290,7 +289,7 @@ class Planner(Core):
             if container is not None:
                 return [call("Navigate", container), call("Open", container)]
         # Nothing left to search (or the budget is spent): the partner may still find them.
-        self.mem.left.update(g.index for g in wanted)
+        self.mem.left.update(g.index for g in self.goalset.ordered() if self._unlocated(g))
         return []
 
     def _unlocated(self, goal: Subgoal) -> bool:
