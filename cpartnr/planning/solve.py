@@ -185,7 +185,10 @@ def _solve(
             continue
         facts = state_facts(task, run.world, run.positions)
         costs = settings.planner != "pyperplan"
-        problem = build_problem(model, task, facts, goals, f"stage-{stage}", True, costs)
+        try:
+            problem = build_problem(model, task, facts, goals, f"stage-{stage}", True, costs)
+        except Exception as exc:  # unified-planning refused a name or an expression
+            return done(PlanStatus.ERROR, f"stage {stage}: cannot build the problem: {exc}", run)
         remaining = settings.time_limit - (time.perf_counter() - start)
         outcome = run_planner(problem, settings, remaining)
         if outcome.status != PlanStatus.SOLVED:
