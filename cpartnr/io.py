@@ -63,15 +63,21 @@ def validate(model: type[M], data: object, path: Path | str, prefix: str = "") -
         raise InputFileError(path, full, reason) from None
 
 
-def read_json(path: Path | str) -> object:
-    """Parse a JSON file, or raise :class:`InputFileError` saying where it is broken."""
+def read_text(path: Path | str) -> str:
+    """A UTF-8 text file's contents, or :class:`InputFileError` saying why it cannot be read."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        return p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputFileError(p, "", "no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputFileError(p, "", f"cannot be read ({exc.__class__.__name__})") from None
+
+
+def read_json(path: Path | str) -> object:
+    """Parse a JSON file, or raise :class:`InputFileError` saying where it is broken."""
+    p = Path(path)
+    text = read_text(p)
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -83,8 +89,8 @@ def load_json_model(model: type[M], path: Path | str) -> M:
     return validate(model, read_json(path), path)
 
 
-def iter_jsonl_models(model: type[M], path: Path | str) -> Iterator[M]:
-    """Read a JSONL file line by line as validated models (blank lines are skipped)."""
+def iter_json_lines(path: Path | str) -> Iterator[tuple[int, object]]:
+    """Parse a JSONL file line by line: (line number, value); blank lines are skipped."""
     p = Path(path)
     try:
         fh = p.open(encoding="utf-8")
@@ -95,7 +101,12 @@ def iter_jsonl_models(model: type[M], path: Path | str) -> Iterator[M]:
             if not line.strip():
                 continue
             try:
-                data = json.loads(line)
+                yield lineno, json.loads(line)
             except json.JSONDecodeError as exc:
                 raise InputFileError(p, f"line {lineno}", f"not valid JSON ({exc.msg})") from None
-            yield validate(model, data, p, prefix=f"line {lineno}")
+
+
+def iter_jsonl_models(model: type[M], path: Path | str) -> Iterator[M]:
+    """Read a JSONL file line by line as validated models (blank lines are skipped)."""
+    for lineno, data in iter_json_lines(path):
+        yield validate(model, data, path, prefix=f"line {lineno}")

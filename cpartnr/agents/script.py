@@ -14,6 +14,7 @@ from pathlib import Path
 from cpartnr.agents.actions import Action, parse_call
 from cpartnr.agents.base import AgentUsage, EpisodeView, Observation
 from cpartnr.errors import InputFileError
+from cpartnr.io import read_text
 
 
 def script_lines(text: str) -> list[str]:
@@ -30,12 +31,7 @@ def load_script(path: Path | str) -> list[str]:
             (``line N``: no ``Tool[...]`` brackets).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError(p, "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(p, "", f"cannot be read ({exc.__class__.__name__})") from None
+    text = read_text(p)
     out: list[str] = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()

@@ -7,7 +7,6 @@ re-runs anything: the run directory is the only input.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -182,20 +181,13 @@ def _read_with_events_module(path: Path) -> list[dict[str, Any]] | None:
 
 
 def _read_raw(path: Path) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = []
-    with path.open(encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, start=1):
-            if not line.strip():
-                continue
-            try:
-                data = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise InputFileError(
-                    path, f"line {lineno}", f"not valid JSON ({exc.msg})"
-                ) from None
-            if isinstance(data, dict) and isinstance(data.get("kind"), str):
-                out.append(data)
-    return out
+    from cpartnr.io import iter_json_lines
+
+    return [
+        data
+        for _, data in iter_json_lines(path)
+        if isinstance(data, dict) and isinstance(data.get("kind"), str)
+    ]
 
 
 def read_events(path: Path | str) -> list[dict[str, Any]]:

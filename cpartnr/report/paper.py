@@ -154,41 +154,28 @@ def agreement(dirs: pd.DataFrame) -> pd.DataFrame:
     return counts[["same", "opposite", "tie"]].reset_index()
 
 
-def _paper_rows(paper: pd.DataFrame) -> list[list[str]]:
+def _table_row(label: str, r: pd.Series) -> list[str]:
     from cpartnr.report.doc import mean_sd, num
 
     return [
-        [
-            f"{r['model']} (paper)",
-            str(r["condition"]),
-            num(r["sim_steps"]),
-            num(r["success_rate"], 3),
-            num(r["completion_rate"], 3),
-            f"R{num(r['planning_cycles_robot'])} / H{num(r['planning_cycles_human'])}",
-            num(r["comm_rate"], 3),
-            mean_sd(r["dialogue_length_mean"], r["dialogue_length_sd"]),
-        ]
-        for _, r in paper.iterrows()
+        label,
+        str(r["condition"]),
+        num(r["sim_steps"]),
+        num(r["success_rate"], 3),
+        num(r["completion_rate"], 3),
+        f"R{num(r['planning_cycles_robot'])} / H{num(r['planning_cycles_human'])}",
+        num(r["comm_rate"], 3),
+        mean_sd(r["dialogue_length_mean"], r["dialogue_length_sd"]),
     ]
+
+
+def _paper_rows(paper: pd.DataFrame) -> list[list[str]]:
+    return [_table_row(f"{r['model']} (paper)", r) for _, r in paper.iterrows()]
 
 
 def _run_rows(run_table: pd.DataFrame) -> list[list[str]]:
-    from cpartnr.report.doc import mean_sd, num
-
     runs = run_table[run_table["agents"] != ORACLE]
-    return [
-        [
-            f"{r['agents']} (this run)",
-            str(r["condition"]),
-            num(r["sim_steps"]),
-            num(r["success_rate"], 3),
-            num(r["completion_rate"], 3),
-            f"R{num(r['planning_cycles_robot'])} / H{num(r['planning_cycles_human'])}",
-            num(r["comm_rate"], 3),
-            mean_sd(r["dialogue_length_mean"], r["dialogue_length_sd"]),
-        ]
-        for _, r in runs.iterrows()
-    ]
+    return [_table_row(f"{r['agents']} (this run)", r) for _, r in runs.iterrows()]
 
 
 def _direction_rows(dirs: pd.DataFrame) -> list[list[str]]:
