@@ -7,6 +7,7 @@ agent's call is awaited while many episodes are in flight; a scripted agent retu
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -96,6 +97,39 @@ class AgentUsage:
     parse_errors: int = 0
     llm_wall_s: float = 0.0
     extra: dict[str, float] = field(default_factory=dict)
+
+
+class CallRecord(Protocol):
+    """One model call an agent made, as the engine logs it (see :class:`LogsCalls`)."""
+
+    @property
+    def prompt(self) -> str | list[dict[str, str]]:
+        """The chat messages or the raw prompt."""
+
+    @property
+    def output(self) -> str:
+        """The completion text."""
+
+    @property
+    def prompt_tokens(self) -> int:
+        """Prompt tokens as the server counted them."""
+
+    @property
+    def completion_tokens(self) -> int:
+        """Completion tokens as the server counted them."""
+
+    @property
+    def latency_s(self) -> float:
+        """The generation's wall time (the stored one on a cache hit)."""
+
+
+@runtime_checkable
+class LogsCalls(Protocol):
+    """An agent whose decisions call a model: the engine drains the calls after each act."""
+
+    def drain_calls(self) -> Sequence[CallRecord]:
+        """The calls made since the last drain, oldest first."""
+        ...
 
 
 @runtime_checkable

@@ -39,7 +39,7 @@ from typing import Any
 import simpy
 
 from cpartnr.agents.actions import Action
-from cpartnr.agents.base import Agent, AgentUsage, EpisodeView, Observation
+from cpartnr.agents.base import Agent, AgentUsage, EpisodeView, LogsCalls, Observation
 from cpartnr.errors import InfrastructureError
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
@@ -382,7 +382,21 @@ class _Run:
                 except InfrastructureError as exc:
                     self.error = f"{slot.agent_id}: {exc}"
                     return
+                self._log_calls(slot)
                 request.succeed(action)
+
+    def _log_calls(self, slot: _Slot) -> None:
+        """Move an LLM agent's calls of this decision into the event log."""
+        if not isinstance(slot.agent, LogsCalls):
+            return
+        calls = slot.agent.drain_calls()  # drained even when not logging: no build-up
+        if self.log is None:
+            return
+        for call in calls:
+            self.log.llm_call(
+                self.rt.now, slot.agent_id, call.prompt, call.output,
+                call.prompt_tokens, call.completion_tokens, call.latency_s,
+            )  # fmt: skip
 
     def outcome(self) -> EpisodeOutcome:
         """Close the episode and gather its metrics."""

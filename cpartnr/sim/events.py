@@ -119,7 +119,11 @@ class PropositionSatisfied(_EventBase):
 
 
 class LLMCall(_EventBase):
-    """One LLM call of an agent: prompt, output, tokens, wall time, cache hit."""
+    """One LLM call of an agent: prompt, output, tokens and the generation's wall time.
+
+    Whether the cache answered is not logged (a replay from the cache must give the same
+    bytes); the run's results count cache hits instead.
+    """
 
     kind: Literal["llm_call"] = "llm_call"
     step: int
@@ -129,7 +133,6 @@ class LLMCall(_EventBase):
     prompt_tokens: int
     completion_tokens: int
     latency_s: float
-    cached: bool
 
 
 class EpisodeEnded(_EventBase):
@@ -254,7 +257,6 @@ class EventLog:
         prompt_tokens: int,
         completion_tokens: int,
         latency_s: float,
-        cached: bool,
     ) -> None:
         """Record :class:`LLMCall`."""
         self._record(
@@ -266,7 +268,6 @@ class EventLog:
             prompt_tokens,
             completion_tokens,
             latency_s,
-            cached,
         )
 
     def episode_ended(

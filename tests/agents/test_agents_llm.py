@@ -232,3 +232,20 @@ async def test_the_replanning_threshold_stops_an_llm_agent() -> None:
         agents = {ROBOT: make_llm_agent(ROBOT, client=client, options=options)}
         outcome = await run_episode(scene(), episode(), agents, SimConfig(max_planning_cycles=4))
     assert outcome.metrics.planning_cycles[ROBOT] == 4 == agents[ROBOT].usage().calls
+
+
+async def test_every_call_is_in_the_event_log_with_prompt_output_and_tokens() -> None:
+    server = Server(planned)
+    options = LLMOptions(model="m")
+    async with LLMClient(options, transport=httpx.MockTransport(server)) as client:
+        agents = {a: make_llm_agent(a, client=client, options=options) for a in (ROBOT, HUMAN)}
+        outcome = await run_episode(scene(), episode(), agents, SimConfig(condition="causal"))
+    calls = [e for e in outcome.events if e.kind == "llm_call"]
+    cycles = outcome.metrics.planning_cycles
+    assert len(calls) == cycles[ROBOT] + cycles[HUMAN]
+    robot = [e for e in calls if e.agent == ROBOT]
+    assert [e.output.splitlines()[-1] for e in robot] == ROBOT_PLAN
+    assert all(e.prompt_tokens > 0 and isinstance(e.prompt, list) for e in calls)
+    started = [e.step for e in outcome.events if e.kind == "action_started" and e.agent == ROBOT]
+    assert [e.step for e in robot] == started  # each call is logged at its decision's step
+    assert '"cached"' not in outcome.events.to_jsonl()

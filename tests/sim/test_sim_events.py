@@ -35,8 +35,8 @@ def recorded_log() -> EventLog:
     log = EventLog()
     log.action_started(0, "agent_0", "Navigate[kitchen_1]", 88)
     log.observation(0, "agent_1", 'Successful execution!\nMessage from Agent_0: "ünïcode"')
-    log.llm_call(0, "agent_0", PROMPT, "Thought: go\nNavigate[kitchen_1]", 120, 9, 0.25, False)
-    log.llm_call(1, "agent_1", "plain prompt", "Wait[]", 3, 2, 0.0, True)
+    log.llm_call(0, "agent_0", PROMPT, "Thought: go\nNavigate[kitchen_1]", 120, 9, 0.25)
+    log.llm_call(1, "agent_1", "plain prompt", "Wait[]", 3, 2, 0.0)
     log.message_sent(1, "agent_0", "hi", "Message delivered.", ["agent_1"], "delivered")
     log.message_delivered(1, "agent_1", "agent_0", "hi")
     log.message_sent(2, "agent_1", "far", "Message failed.", [], "out_of_range")
@@ -66,7 +66,6 @@ def built_log() -> EventLog:
             prompt_tokens=120,
             completion_tokens=9,
             latency_s=0.25,
-            cached=False,
         ),
         LLMCall(
             step=1,
@@ -76,7 +75,6 @@ def built_log() -> EventLog:
             prompt_tokens=3,
             completion_tokens=2,
             latency_s=0.0,
-            cached=True,
         ),
         MessageSent(
             step=1,
@@ -220,7 +218,7 @@ def test_any_text_survives_the_round_trip(
 ) -> None:
     log = EventLog()
     log.message_sent(step, "agent_0", text, feedback, ["agent_1"], "delivered")
-    log.llm_call(step, "agent_1", [{"role": "user", "content": text}], text, 1, 2, latency, False)
+    log.llm_call(step, "agent_1", [{"role": "user", "content": text}], text, 1, 2, latency)
     log.observation(step, "agent_1", text)
     adapter = event_adapter()
     back = [adapter.validate_json(line) for line in log.to_jsonl().split("\n")[:-1]]
