@@ -63,6 +63,8 @@ class RunOptions:
     prompts: Path | None
     llm_timeout: float | None
     llm_retries: int | None
+    endpoint: str | None
+    schema_format: str | None
 
 
 def _opt(default: Any, *names: str, help: str, **kw: Any) -> Any:
@@ -275,6 +277,25 @@ _SHARED: dict[str, tuple[Any, Any]] = {
         int | None,
         _opt(None, "--llm-retries", help="Retries after a failed request.", rich_help_panel=_LLM),
     ),
+    "endpoint": (
+        str | None,
+        _opt(
+            None,
+            "--endpoint",
+            help="chat (/v1/chat/completions) or completions (raw prompt).",
+            rich_help_panel=_LLM,
+        ),
+    ),
+    "schema_format": (
+        str | None,
+        _opt(
+            None,
+            "--schema-format",
+            help="How constrained mode sends its schema: json_object (llama.cpp) or "
+            "json_schema (vLLM, OpenAI).",
+            rich_help_panel=_LLM,
+        ),
+    ),
 }
 assert set(_SHARED) == {f.name for f in fields(RunOptions)}
 
@@ -444,6 +465,8 @@ def _llm_options(opts: RunOptions) -> Any:
         "prompts_dir": opts.prompts,
         "timeout_s": opts.llm_timeout,
         "max_retries": opts.llm_retries,
+        "endpoint": opts.endpoint,
+        "schema_format": opts.schema_format,
         "seed": opts.seed,
     }
     return llm_options(opts.llm or [], values)

@@ -29,6 +29,8 @@ LLM_FLAGS = {
     "prompts_dir": "--prompts",
     "timeout_s": "--llm-timeout",
     "max_retries": "--llm-retries",
+    "endpoint": "--endpoint",
+    "schema_format": "--schema-format",
     "seed": "--seed",
 }
 """LLMOptions field -> the flag that sets it."""
