@@ -1,7 +1,9 @@
 """The run directory (schemas.md, "A run directory"): run.json, results.jsonl, event logs.
 
-``results.jsonl`` gets one line per finished episode and condition, written, flushed and
-fsynced as each finishes, so a ``kill -9`` loses at most the episodes in flight. On
+``results.jsonl`` gets one line per finished episode and condition, written and flushed
+to the operating system as each finishes, so a ``kill -9`` loses at most the episodes in
+flight. It is fsynced at most once a second and on close: a power loss may cost the last
+second's lines, never a line half written (resume drops a truncated last line). On
 ``--resume`` the existing lines are read back: a truncated last line (the kill came in
 the middle of a write) is dropped, lines with ``status: error`` are dropped so that those
 episodes run again, and the rest are skipped by their key (episode, condition, agents).
@@ -17,6 +19,7 @@ import os
 import platform
 import re
 import subprocess
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -31,6 +34,8 @@ RUN_FILE = "run.json"
 RESULTS_FILE = "results.jsonl"
 EVENTS_DIR = "episodes"
 _PACKAGES = ("cpartnr", "pydantic", "simpy", "networkx", "typer", "rich", "httpx")
+FSYNC_INTERVAL_S = 1.0
+"""How often results.jsonl is synced to disk (every line is flushed at once)."""
 _SECRET = re.compile(r"(key|token|secret|password|passwd)", re.IGNORECASE)
 _USERINFO = re.compile(r"(https?://)[^/@\s]+@")
 
@@ -132,6 +137,7 @@ class RunDir:
         self.run_id = run_id
         self.records = records
         self._fh = (path / RESULTS_FILE).open("a", encoding="utf-8", newline="\n")
+        self._synced = time.monotonic()
 
     @property
     def results_path(self) -> Path:
@@ -204,14 +210,23 @@ class RunDir:
         return {r.key for r in self.records if r.status == "ok"}
 
     def append(self, line: str) -> None:
-        """Append one record line: written, flushed and fsynced before returning."""
+        """Append one record line, flushed before returning (a process kill keeps it).
+
+        An fsync per line cost about 4 ms here, more than an episode; syncing once a
+        second bounds what a power loss can take.
+        """
         self._fh.write(line.rstrip("\n") + "\n")
         self._fh.flush()
-        os.fsync(self._fh.fileno())
+        now = time.monotonic()
+        if now - self._synced >= FSYNC_INTERVAL_S:
+            os.fsync(self._fh.fileno())
+            self._synced = now
 
     def close(self) -> None:
-        """Close the results file."""
+        """Sync and close the results file."""
         if not self._fh.closed:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
             self._fh.close()
 
     def __enter__(self) -> RunDir:
