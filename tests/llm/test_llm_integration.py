@@ -52,15 +52,16 @@ async def play_all(client: LLMClient, options: LLMOptions) -> dict[str, Any]:
 
 
 def summary(outcome: Any, agents: dict[str, LLMAgent]) -> dict[str, Any]:
-    calls = [c for agent in agents.values() for c in agent.drain_calls()]
+    # The engine drains every call into the event log (a replay logs the stored latency).
+    calls = [e.model_dump(mode="json") for e in outcome.events if e.kind == "llm_call"]
     usage = [agent.usage() for agent in agents.values()]
     return {
         "error": outcome.error,
         "play": outcome.to_dict(),
         "events": outcome.events.to_jsonl(),
-        # A replay logs the stored latency, so the record is the same but for ``cached``.
-        "calls": [{k: v for k, v in vars(c).items() if k != "cached"} for c in calls],
-        "cached": [c.cached for c in calls],
+        "calls": calls,
+        "cached": [u.cache_hits for u in usage],
+        "calls_made": [u.calls for u in usage],
         "parse_errors": sum(u.parse_errors for u in usage),
         "tokens": sum(u.prompt_tokens + u.completion_tokens for u in usage),
     }
@@ -94,7 +95,7 @@ def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -
         assert run["tokens"] > 0
         assert not any(run["cached"]), key
     for key, run in second.items():
-        assert all(run["cached"]), key
+        assert run["cached"] == run["calls_made"], key  # every call answered by the cache
         strip = {k: v for k, v in run.items() if k != "cached"}
         live_run = {k: v for k, v in first[key].items() if k != "cached"}
         assert json.dumps(strip, sort_keys=True) == json.dumps(live_run, sort_keys=True), key
