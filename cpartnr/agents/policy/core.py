@@ -9,6 +9,7 @@ reads the true state of the episode.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections import deque
 
 from cpartnr.agents.actions import MESSAGE_TOOL, Action
@@ -38,7 +39,7 @@ def call(tool: str, *args: str) -> Action:
     return Action(tool=tool, args=args, raw=f"{tool}[{', '.join(args)}]")
 
 
-class Core:
+class Core(ABC):
     """One scripted agent's episode: memory, observation intake, messages, failures.
 
     Subclasses supply ``_plan`` (what to do when no plan is under way) and the role
@@ -79,16 +80,17 @@ class Core:
 
     # --- hooks --------------------------------------------------------------------------
 
+    @abstractmethod
     def can_do(self, goal: Subgoal) -> bool:
         """Whether this role works on the subgoal itself."""
-        raise NotImplementedError
 
+    @abstractmethod
     def trusts_finished(self, goal: Subgoal) -> bool:
         """Whether the partner's "I am finished" makes this agent believe the subgoal done."""
-        raise NotImplementedError
 
+    @abstractmethod
     def _plan(self) -> list[Action]:
-        raise NotImplementedError
+        """The role's next actions for the current beliefs."""
 
     # --- the decision -------------------------------------------------------------------
 
