@@ -29,6 +29,8 @@ from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
 
 ChatMessage = dict[str, str]
+POOL_SIZE = 16
+"""Connections of one pool; the client opens enough pools for max_in_flight requests."""
 
 
 @dataclass(frozen=True)
@@ -115,9 +117,20 @@ class LLMClient:
             cache = ResponseCache(options.cache_path)
         self.cache = cache
         self.totals = ClientTotals()
-        self._http = httpx.AsyncClient(
-            transport=transport, timeout=httpx.Timeout(options.timeout_s), headers=_headers(options)
-        )
+        # Small connection pools, each used by at most POOL_SIZE requests at once: one big
+        # pool costs O(connections x queued requests) per request in httpcore, and httpx's
+        # default keeps only 20 connections alive (the others reconnect every call).
+        shards = max(1, -(-options.max_in_flight // POOL_SIZE))
+        self._pools = [
+            httpx.AsyncClient(
+                transport=transport,
+                timeout=httpx.Timeout(options.timeout_s),
+                headers=_headers(options),
+                limits=httpx.Limits(max_connections=POOL_SIZE, max_keepalive_connections=POOL_SIZE),
+            )
+            for _ in range(shards)
+        ]
+        self._busy = [0] * shards
         self._limit = asyncio.Semaphore(options.max_in_flight)
         self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
         self._sleep = sleep or asyncio.sleep
@@ -137,7 +150,8 @@ class LLMClient:
 
     async def aclose(self) -> None:
         """Close the connections and the cache file."""
-        await self._http.aclose()
+        for pool in self._pools:
+            await pool.aclose()
         if self.cache is not None:
             self.cache.close()
 
@@ -233,6 +247,15 @@ class LLMClient:
         self.totals.completion_tokens += answer.completion_tokens
         return answer, attempts
 
+    async def _send(self, url: str, body: dict[str, Any]) -> httpx.Response:
+        """POST through the least busy connection pool (ties: the first)."""
+        shard = min(range(len(self._pools)), key=self._busy.__getitem__)
+        self._busy[shard] += 1
+        try:
+            return await self._pools[shard].post(url, json=body)
+        finally:
+            self._busy[shard] -= 1
+
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""
         tries = self.options.max_retries + 1
@@ -243,7 +266,7 @@ class LLMClient:
             try:
                 async with self._limit:
                     t0 = time.perf_counter()
-                    reply = await self._http.post(url, json=body)
+                    reply = await self._send(url, body)
                     latency = time.perf_counter() - t0
             except httpx.RequestError as exc:
                 fault = f"{type(exc).__name__} from {url}: {exc}".rstrip(": ")
