@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from cpartnr.tasks.models import (
+    AnyProposition,
     Constraint,
     Dependency,
     Evaluation,
@@ -19,12 +20,9 @@ from cpartnr.tasks.models import (
     OnFloor,
     OnTop,
     SameArgConstraint,
-    StateProp,
     TemporalConstraint,
     TerminalSatisfactionConstraint,
 )
-
-AnyProposition = OnTop | Inside | InRoom | OnFloor | NextTo | StateProp
 
 _STATE_WORDS = {
     "is_clean": "clean",

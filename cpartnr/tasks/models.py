@@ -160,14 +160,10 @@ class StateProp(_Strict):
     args: _StateArgs
 
 
-Proposition = Annotated[
-    OnTop | Inside | InRoom | OnFloor | NextTo | StateProp, Field(discriminator="function")
-]
+AnyProposition = OnTop | Inside | InRoom | OnFloor | NextTo | StateProp
+"""Any proposition model (for type hints); files use the discriminated :data:`Proposition`."""
 
-
-def proposition_number(prop: OnTop | Inside | InRoom | OnFloor | NextTo | StateProp) -> int:
-    """How many units a proposition counts for in percent_complete."""
-    return prop.args.number
+Proposition = Annotated[AnyProposition, Field(discriminator="function")]
 
 
 # --- dependencies and constraints -----------------------------------------------------

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from cpartnr.tasks.models import (
     STATE_FUNCTIONS,
+    AnyProposition,
     InRoom,
     Inside,
     NextTo,
@@ -27,8 +28,6 @@ from cpartnr.tasks.models import (
     StateProp,
 )
 from cpartnr.tasks.state import WorldState
-
-AnyProposition = OnTop | Inside | InRoom | OnFloor | NextTo | StateProp
 
 HANDLE_ARGS = {
     "is_on_top": ("object_handles", "receptacle_handles"),
