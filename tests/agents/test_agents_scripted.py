@@ -29,23 +29,22 @@ from cpartnr.agents.registry import make
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.agents.scripted import HUMAN_SEARCH_ROOMS, ScriptedAgent, make_scripted
 from cpartnr.errors import CpartnrError
-from cpartnr.scene.models import Scene, load_scene
+from cpartnr.scene.models import Scene
 from cpartnr.sim.config import CONDITIONS, SimConfig
 from cpartnr.sim.engine import EpisodeOutcome, play_episode
-from cpartnr.tasks.models import Episode, Evaluation, load_episodes
+from cpartnr.tasks.models import Episode, Evaluation
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 PACKAGE = Path(__file__).resolve().parents[2] / "cpartnr"
 
 
-@pytest.fixture(scope="module")
-def scene() -> Scene:
-    return load_scene(DATA / "tiny_scene.json")
+@pytest.fixture
+def scene(tiny_scene: Scene) -> Scene:
+    return tiny_scene
 
 
-@pytest.fixture(scope="module")
-def episodes() -> dict[str, Episode]:
-    return {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
+@pytest.fixture
+def episodes(tiny_episodes: dict[str, Episode]) -> dict[str, Episode]:
+    return tiny_episodes
 
 
 def play(scene: Scene, episode: Episode, condition: str, human: object = None) -> EpisodeOutcome:

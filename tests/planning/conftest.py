@@ -7,16 +7,9 @@ from pathlib import Path
 import pytest
 
 from cpartnr.planning import DomainModel, load_domain
-from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.models import Episode, load_episodes
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 HERE = Path(__file__).resolve().parent / "data"
-
-
-@pytest.fixture(scope="session")
-def tiny_scene() -> Scene:
-    return load_scene(DATA / "tiny_scene.json")
 
 
 @pytest.fixture(scope="session")

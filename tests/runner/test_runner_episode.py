@@ -21,23 +21,22 @@ from cpartnr.runner.episode import (
     run_one,
 )
 from cpartnr.runner.records import ResultRecord
-from cpartnr.scene.models import Scene, load_scene
+from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.events import EventLog
-from cpartnr.tasks.models import Episode, load_episodes
+from cpartnr.tasks.models import Episode
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 REARRANGE = "Rearrange[cup_0, on, table_5, None, None]"
 
 
-@pytest.fixture(scope="module")
-def scene() -> Scene:
-    return load_scene(DATA / "tiny_scene.json")
+@pytest.fixture
+def scene(tiny_scene: Scene) -> Scene:
+    return tiny_scene
 
 
-@pytest.fixture(scope="module")
-def episodes() -> dict[str, Episode]:
-    return {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
+@pytest.fixture
+def episodes(tiny_episodes: dict[str, Episode]) -> dict[str, Episode]:
+    return tiny_episodes
 
 
 def one(

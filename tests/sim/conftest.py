@@ -3,32 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 from cpartnr.agents.base import Agent
 from cpartnr.agents.script import ScriptAgent
-from cpartnr.scene.models import Scene, load_scene
+from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import EpisodeOutcome, play_episode
 from cpartnr.sim.runtime import SceneGeometry
-from cpartnr.tasks.models import Episode, load_episodes
-
-DATA = Path(__file__).resolve().parents[1] / "data"
+from cpartnr.tasks.models import Episode
 
 Play = Callable[..., EpisodeOutcome]
-
-
-@pytest.fixture(scope="session")
-def tiny_scene() -> Scene:
-    return load_scene(DATA / "tiny_scene.json")
-
-
-@pytest.fixture(scope="session")
-def tiny_episodes() -> dict[str, Episode]:
-    return {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
 
 
 @pytest.fixture(scope="session")

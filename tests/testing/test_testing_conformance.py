@@ -3,25 +3,20 @@
 from __future__ import annotations
 
 import random
-from pathlib import Path
 
 import pytest
 
 from cpartnr.agents.actions import Action
 from cpartnr.agents.base import AgentUsage, EpisodeView, Observation
 from cpartnr.agents.registry import kinds, make
-from cpartnr.scene.models import Scene, load_scene
-from cpartnr.tasks.models import Episode, load_episodes
+from cpartnr.scene.models import Scene
+from cpartnr.tasks.models import Episode
 from cpartnr.testing import ConformanceError, check_agent, check_task
 
-DATA = Path(__file__).parents[1] / "data"
 
-
-@pytest.fixture(scope="module")
-def cases() -> list[tuple[Scene, Episode]]:
-    scene = load_scene(DATA / "tiny_scene.json")
-    episodes = {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
-    return [(scene, episodes["tiny_move"]), (scene, episodes["tiny_clean"])]
+@pytest.fixture
+def cases(tiny_scene: Scene, tiny_episodes: dict[str, Episode]) -> list[tuple[Scene, Episode]]:
+    return [(tiny_scene, tiny_episodes["tiny_move"]), (tiny_scene, tiny_episodes["tiny_clean"])]
 
 
 def _script(agent_id: str, scene: Scene, episode: Episode):  # type: ignore[no-untyped-def]
