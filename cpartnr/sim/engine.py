@@ -34,7 +34,7 @@ import asyncio
 import random
 from collections.abc import Callable, Generator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import simpy
 
@@ -97,6 +97,8 @@ class _Slot:
     agent_id: str
     agent: Agent
     tools: frozenset[str]
+    logs_calls: bool = False
+    """Whether the agent hands over its model calls (checked once: a Protocol check is slow)."""
     done: bool = False
     exhausted: bool = False
     wake: simpy.Event | None = None
@@ -139,7 +141,8 @@ class _Run:
         for agent_id in sorted(episode.agents):
             played = agents.get(agent_id)
             tools = frozenset(tool_names(agent_id, config.condition))
-            slot = _Slot(agent_id, played if played is not None else _IdleAgent(), tools)
+            agent = played if played is not None else _IdleAgent()
+            slot = _Slot(agent_id, agent, tools, logs_calls=isinstance(agent, LogsCalls))
             self.slots[agent_id] = slot
             if played is not None:
                 played.reset(self._view(scene, geo, episode, agent_id))
@@ -387,9 +390,9 @@ class _Run:
 
     def _log_calls(self, slot: _Slot) -> None:
         """Move an LLM agent's calls of this decision into the event log."""
-        if not isinstance(slot.agent, LogsCalls):
+        if not slot.logs_calls:
             return
-        calls = slot.agent.drain_calls()  # drained even when not logging: no build-up
+        calls = cast(LogsCalls, slot.agent).drain_calls()  # drained even when not logging
         if self.log is None:
             return
         for call in calls:
