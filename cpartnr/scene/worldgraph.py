@@ -55,13 +55,6 @@ class WorldGraph:
             name in self.furniture_room or name in self.furniture_of_room or (name in self.objects)
         )
 
-    def room_of_object(self, obj: str) -> str | None:
-        """The room the agent believes the object is in (None if held or unknown)."""
-        belief = self.objects.get(obj)
-        if belief is None or belief.furniture is None:
-            return None
-        return self.furniture_room[belief.furniture]
-
     def to_text(self, list_states: bool = False) -> str:
         """The world description in the original's layout."""
         lines = ["Furniture:"]

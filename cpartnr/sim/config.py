@@ -5,7 +5,6 @@ The original's behaviour is the default; every option beyond it is off by defaul
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -50,8 +49,3 @@ class SimConfig(BaseModel):
     def has_channel(self) -> bool:
         """Whether SendMessageTool exists in this condition."""
         return self.condition != "no_message"
-
-    @property
-    def range_text(self) -> str:
-        """The range as the feedback texts print it (``7.0m``; ``inf`` never prints ``inf m``)."""
-        return "any distance" if math.isinf(self.range) else f"{self.range:.1f}m"

@@ -65,11 +65,6 @@ class WorldState:
             next_to=set(self.next_to),
         )
 
-    def room_of_object(self, obj: str) -> str | None:
-        """The room of the object's furniture; None while it is held."""
-        f = self.furniture.get(obj)
-        return None if f is None else self.furniture_room[f]
-
     def are_next_to(self, a: str, b: str) -> bool:
         """The symbolic next-to relation: recorded, and both still on the same furniture."""
         if frozenset((a, b)) not in self.next_to:

@@ -24,7 +24,6 @@ from cpartnr.sim.channel import (
     message_line,
     rounded_distance,
 )
-from cpartnr.sim.config import SimConfig
 
 PRESETS = ("paper", "original")
 ROOMS = ("kitchen_1", "hallway_1", "bedroom_1", "living_room_1")
@@ -255,12 +254,6 @@ def test_range_is_printed_as_configured_and_never_as_inf(preset: str) -> None:
         for mode in MODES:
             text = feedback_text(mode, reason_delivery, range_m=math.inf, preset=preset)
             assert "inf" not in text
-
-
-def test_paper_range_text_agrees_with_sim_config() -> None:
-    far = send(distance_m=9.0)
-    config = SimConfig()
-    assert config.range_text in feedback_text("causal", far, range_m=config.range)
 
 
 @pytest.mark.parametrize("preset", PRESETS)
