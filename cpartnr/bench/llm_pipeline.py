@@ -29,6 +29,7 @@ from cpartnr.bench.workload import Job, Workload, decisions
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.prompt import PromptSet
+from cpartnr.runner.heap import frozen_heap
 from cpartnr.sim.engine import run_episode
 
 TARGET_C, TARGET_L_MS = 64, 200.0
@@ -128,7 +129,8 @@ def run(quick: bool) -> list[Figure]:
     prompts = PromptSet.load()
     figures: list[Figure] = []
     # The stub stops by itself after an hour: far beyond a healthy run, short for an orphan.
-    with StubProcess(plan.delay_ms, lifetime_s=3600.0) as stub:
+    # The loaded split is frozen out of the collector's passes, as a sweep does.
+    with StubProcess(plan.delay_ms, lifetime_s=3600.0) as stub, frozen_heap():
         _measure(workload, stub, min(plan.concurrency[-1], 8), plan, prompts)  # warm-up
         for c in plan.concurrency:
             samples = [_measure(workload, stub, c, plan, prompts) for _ in range(plan.repeats)]

@@ -26,6 +26,7 @@ from cpartnr.runner.episode import (
     registry_factory,
 )
 from cpartnr.runner.executor import AsyncExecutor, Executor, InlineExecutor, ProcessExecutor
+from cpartnr.runner.heap import frozen_heap
 from cpartnr.runner.rundir import RunDir, jsonable
 from cpartnr.sim.config import SimConfig
 from cpartnr.tasks.models import CATEGORIES, Episode
@@ -271,9 +272,10 @@ def sweep(
         stats = SweepStats(total=len(planned), skipped=len(planned) - len(todo))
         events = rundir.events_dir if request.save_events else None
         executor = make_executor(request, episodes, dataset, rundir.run_id, events, len(todo))
-        executor.start()
-        try:
-            asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
-        finally:
-            executor.close()
+        with frozen_heap():
+            executor.start()
+            try:
+                asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
+            finally:
+                executor.close()
     return SweepOutcome(rundir.path, stats, episodes)
