@@ -5,14 +5,18 @@ flight, shares them round-robin over the base URLs, retries transient faults wit
 exponential backoff and jitter (:mod:`cpartnr.llm.retry`), answers from the response
 cache when it can (:mod:`cpartnr.llm.cache`), and raises
 :class:`~cpartnr.errors.LLMError` when the retry limit is spent. The API key is read
-from the environment into a request header and goes nowhere else.
+from the environment into a request header and goes nowhere else. Requests go through
+the lean keep-alive transport of :mod:`cpartnr.llm.transport` (httpx's own when a proxy
+from the environment applies).
 """
 
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import os
+import ssl
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
@@ -27,6 +31,7 @@ from cpartnr.errors import LLMError
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
+from cpartnr.llm.transport import StreamTransport, needs_default_transport
 
 ChatMessage = dict[str, str]
 POOL_SIZE = 16
@@ -117,20 +122,29 @@ class LLMClient:
             cache = ResponseCache(options.cache_path)
         self.cache = cache
         self.totals = ClientTotals()
-        # Small connection pools, each used by at most POOL_SIZE requests at once: one big
-        # pool costs O(connections x queued requests) per request in httpcore, and httpx's
-        # default keeps only 20 connections alive (the others reconnect every call).
-        shards = max(1, -(-options.max_in_flight // POOL_SIZE))
+        transports: list[httpx.AsyncBaseTransport | None]
+        if transport is None and not needs_default_transport(options.urls):
+            # One lean pool for every request in flight (cpartnr.llm.transport).
+            lean = StreamTransport(
+                ssl_context=_tls_context(), max_connections=options.max_in_flight
+            )
+            transports = [lean]
+        else:
+            # httpx's own transport, in small pools each used by at most POOL_SIZE requests
+            # at once: one big httpcore pool costs O(connections x queued requests) per
+            # request, and by default keeps only 20 connections alive.
+            transports = [transport] * max(1, -(-options.max_in_flight // POOL_SIZE))
         self._pools = [
             httpx.AsyncClient(
-                transport=transport,
+                transport=pool_transport,
                 timeout=httpx.Timeout(options.timeout_s),
                 headers=_headers(options),
+                verify=_tls_context(),
                 limits=httpx.Limits(max_connections=POOL_SIZE, max_keepalive_connections=POOL_SIZE),
             )
-            for _ in range(shards)
+            for pool_transport in transports
         ]
-        self._busy = [0] * shards
+        self._busy = [0] * len(self._pools)
         self._limit = asyncio.Semaphore(options.max_in_flight)
         self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
         self._sleep = sleep or asyncio.sleep
@@ -295,6 +309,16 @@ class LLMClient:
             base += "/v1"
         path = "/chat/completions" if self.options.endpoint == "chat" else "/completions"
         return base + path
+
+
+@functools.cache
+def _tls_context() -> ssl.SSLContext:
+    """The default TLS context of httpx, built once per process and shared by every pool.
+
+    Building it loads the CA bundle (about 25 ms); one per pool made a 64-wide client
+    spend a tenth of a second before its first request.
+    """
+    return httpx.create_ssl_context()
 
 
 def _headers(options: LLMOptions) -> dict[str, str]:
