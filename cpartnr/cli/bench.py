@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from cpartnr.cli import output
+
 
 def register(app: typer.Typer) -> None:
     """Add ``bench`` to the app."""
@@ -21,13 +23,12 @@ def register(app: typer.Typer) -> None:
         json_path: Path = typer.Option(Path("bench.json"), "--json", help="where to write figures"),
     ) -> None:
         """Run the performance benchmarks; print each figure and its ratio to the target."""
-        from rich.console import Console
         from rich.table import Table
 
         from cpartnr.bench.core import Figure
         from cpartnr.bench.suite import resolve, run_benchmarks, write
 
-        console = Console()
+        console = output.console()
         selected = resolve(list(names or []))
 
         def show(name: str, figures: list[Figure]) -> None:

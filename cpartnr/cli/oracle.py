@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
+from cpartnr.cli import output
+
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
     from cpartnr.tasks.models import Episode
@@ -321,11 +323,10 @@ def record_of(row: dict[str, Any], run_id: str) -> Any:
 def _summary(rows: list[dict[str, Any]], wall: float, workers: int) -> None:
     from collections import Counter
 
-    from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
 
-    console = Console()
+    console = output.console()
     statuses = Counter(r["status"] for r in rows)
     solve = [r["solve_s"] for r in rows if not r["cached"]]
     spans = [r["makespan_steps"] for r in rows if r["makespan_steps"] is not None]

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
+from cpartnr.cli import output
+
 if TYPE_CHECKING:
     from cpartnr.sim.outcome import EpisodeOutcome
     from cpartnr.tasks.models import Episode
@@ -47,11 +49,10 @@ def _config(options: dict[str, Any]) -> Any:
 
 
 def _print_tables(outcome: EpisodeOutcome) -> None:
-    from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
 
-    console = Console()
+    console = output.console()
     actions = Table(title=f"{outcome.episode_id} ({outcome.condition})")
     for column in ("agent", "action", "start", "end", "observation"):
         actions.add_column(column)

@@ -19,6 +19,8 @@ from typing import Any
 
 import typer
 
+from cpartnr.cli import output
+
 SWEEP_KINDS = ("scripted", "llm")
 """Agent kinds that can play a sweep (the others need per-episode inputs)."""
 
@@ -364,16 +366,13 @@ def _error(message: str) -> Exception:
 def _execute(
     command: str, conditions: tuple[str, ...], opts: RunOptions, *, oracle: bool, report: bool
 ) -> None:
-    from rich.console import Console
 
     from cpartnr.runner.progress import RichProgress
     from cpartnr.runner.sweep import sweep
 
     request = _request(opts, conditions)
     out = opts.out or Path("runs") / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}"
-    console = Console()
-    if not console.is_terminal:
-        console = Console(width=max(console.width, 120))  # a log file gets the whole table
+    console = output.console()
     outcome = sweep(
         request, out, resume=opts.resume, command=sys.argv, progress=RichProgress(command)
     )
