@@ -85,6 +85,16 @@ async def echo(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, body:
     return True
 
 
+def slow_echo(delay_s: float) -> Reply:
+    """Echo after a delay."""
+
+    async def slow(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
+        await asyncio.sleep(delay_s)
+        return await echo(r, w, body)
+
+    return slow
+
+
 def _transport(max_connections: int = 4, keepalive_expiry: float = 5.0) -> StreamTransport:
     return StreamTransport(
         ssl_context=_tls_context(),
@@ -216,11 +226,7 @@ async def test_an_expired_idle_connection_is_replaced(serve: Serve) -> None:
 
 
 async def test_requests_beyond_max_connections_wait_their_turn(serve: Serve) -> None:
-    async def slow(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
-        await asyncio.sleep(0.05)
-        return await echo(r, w, body)
-
-    server = await serve(slow)
+    server = await serve(slow_echo(0.05))
     transport = _transport(max_connections=3)
     async with httpx.AsyncClient(transport=transport) as client:
         replies = await asyncio.gather(
@@ -231,11 +237,7 @@ async def test_requests_beyond_max_connections_wait_their_turn(serve: Serve) -> 
 
 
 async def test_a_full_pool_past_its_timeout_is_a_pool_timeout(serve: Serve) -> None:
-    async def slow(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
-        await asyncio.sleep(0.5)
-        return await echo(r, w, body)
-
-    server = await serve(slow)
+    server = await serve(slow_echo(0.5))
     timeout = httpx.Timeout(5.0, pool=0.05)
     async with httpx.AsyncClient(transport=_transport(max_connections=1), timeout=timeout) as c:
         first = asyncio.ensure_future(c.post(server.url, content=b"1"))
@@ -246,11 +248,7 @@ async def test_a_full_pool_past_its_timeout_is_a_pool_timeout(serve: Serve) -> N
 
 
 async def test_a_cancelled_request_closes_its_connection(serve: Serve) -> None:
-    async def slow(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
-        await asyncio.sleep(0.3)
-        return await echo(r, w, body)
-
-    server = await serve(slow)
+    server = await serve(slow_echo(0.3))
     transport = _transport(max_connections=1)
     async with httpx.AsyncClient(transport=transport) as client:
         pending = asyncio.ensure_future(client.post(server.url, content=b"gone"))
