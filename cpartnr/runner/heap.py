@@ -10,8 +10,8 @@ collections from writing to the parent's pages (the use the ``gc`` docs describe
 And since a full collection waits until the survivors grow by a quarter of the
 long-lived objects, which frozen ones no longer count, the garbage cycles of finished
 episodes go back sooner: over a 5,000-episode sweep the peak RSS grew 8.4% instead of
-11.8% (``cpartnr bench memory``). On exit the objects are handed back to the collector, so a process that runs several
-sweeps (a test session) keeps no garbage frozen.
+11.8% (``cpartnr bench memory``). On exit the objects are handed back to the collector,
+so a process that runs several sweeps (a test session) keeps no garbage frozen.
 """
 
 from __future__ import annotations
