@@ -366,7 +366,6 @@ def _error(message: str) -> Exception:
 def _execute(
     command: str, conditions: tuple[str, ...], opts: RunOptions, *, oracle: bool, report: bool
 ) -> None:
-
     from cpartnr.runner.progress import RichProgress
     from cpartnr.runner.sweep import sweep
 

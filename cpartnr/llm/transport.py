@@ -123,7 +123,7 @@ class StreamTransport(httpx.AsyncBaseTransport):
         for conn in conns:
             conn.close()
         for conn in conns:
-            with contextlib.suppress(OSError, ssl.SSLError):
+            with contextlib.suppress(OSError):
                 await conn.writer.wait_closed()
 
     def _idle_connection(self, origin: Origin) -> _Connection | None:
@@ -147,7 +147,7 @@ class StreamTransport(httpx.AsyncBaseTransport):
         except TimeoutError:
             message = f"connecting to {host}:{port} timed out"
             raise httpx.ConnectTimeout(message, request=request) from None
-        except (OSError, ssl.SSLError) as exc:
+        except OSError as exc:  # ssl.SSLError included
             raise httpx.ConnectError(str(exc) or type(exc).__name__, request=request) from exc
         self.opened += 1
         return _Connection(origin, reader, writer)
