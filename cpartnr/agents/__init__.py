@@ -1,16 +1,5 @@
-"""Agents: the protocol, the action syntax and the registered kinds."""
+"""Agent kinds: scripted policies, action scripts, the oracle plan executor, the LLM agent.
 
-from cpartnr.agents.actions import Action, parse_call, parse_react
-from cpartnr.agents.base import AGENT_IDS, HUMAN, ROBOT, Agent, EpisodeView, Observation
-
-__all__ = [
-    "AGENT_IDS",
-    "HUMAN",
-    "ROBOT",
-    "Action",
-    "Agent",
-    "EpisodeView",
-    "Observation",
-    "parse_call",
-    "parse_react",
-]
+Each kind speaks the contract of :mod:`cpartnr.protocol`; :mod:`cpartnr.agents.registry`
+looks kinds up by name.
+"""

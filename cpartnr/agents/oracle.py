@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from cpartnr.agents.actions import Action, parse_call
-from cpartnr.agents.base import AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action, parse_call
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 
 if TYPE_CHECKING:
     from cpartnr.planning.schedule import Schedule

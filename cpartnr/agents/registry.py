@@ -2,7 +2,7 @@
 
 A kind is registered as ``"module:attr"``; the module is imported only when an agent of
 that kind is made, so ``cpartnr --help`` stays fast. A factory is called as
-``factory(agent_id, **options)`` and returns an :class:`~cpartnr.agents.base.Agent`.
+``factory(agent_id, **options)`` and returns an :class:`~cpartnr.protocol.agent.Agent`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
-from cpartnr.agents.base import Agent
+from cpartnr.protocol.agent import Agent
 from cpartnr.errors import UnknownNameError
 
 _REGISTRY: dict[str, str] = {}
@@ -53,4 +53,4 @@ def make(name: str, agent_id: str, **options: Any) -> Agent:
 register("script", "cpartnr.agents.script:ScriptAgent")
 register("scripted", "cpartnr.agents.scripted:make_scripted")
 register("oracle", "cpartnr.agents.oracle:OracleAgent")
-register("llm", "cpartnr.agents.llm:make_llm_agent")
+register("llm", "cpartnr.agents.llm.agent:make_llm_agent")

@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from cpartnr.agents.actions import Action, parse_call
-from cpartnr.agents.base import AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action, parse_call
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 from cpartnr.errors import InputFileError
 from cpartnr.io import read_text
 

@@ -22,8 +22,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import ROBOT, AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.policy.comm import CommPolicy
 from cpartnr.agents.policy.goals import GoalCache
 from cpartnr.agents.policy.human import HumanPolicy

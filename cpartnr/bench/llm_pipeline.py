@@ -2,7 +2,7 @@
 
 The stub (:mod:`cpartnr.bench.stub_server`, its own process on 127.0.0.1) answers every
 completion after L ms with ``Wait[]``. C val episodes run at once in one event loop, both
-agents of each an :class:`~cpartnr.agents.llm.LLMAgent` on one shared
+agents of each an :class:`~cpartnr.agents.llm.agent.LLMAgent` on one shared
 :class:`~cpartnr.llm.client.LLMClient` (no cache, ``max_in_flight`` = C), through the real
 prompt rendering, HTTP client and engine. The engine's driver awaits the agents of one
 episode one after the other, so an episode has at most one call in flight: C episodes in
@@ -21,14 +21,14 @@ import statistics
 import time
 from dataclasses import dataclass
 
-from cpartnr.agents.base import AGENT_IDS, Agent
-from cpartnr.agents.llm import LLMAgent
+from cpartnr.protocol.agent import AGENT_IDS, Agent
+from cpartnr.agents.llm.agent import LLMAgent
 from cpartnr.bench.core import Figure, Target, summarize
 from cpartnr.bench.stub_server import StubProcess
 from cpartnr.bench.workload import Job, Workload, decisions
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
-from cpartnr.llm.prompt import PromptSet
+from cpartnr.agents.llm.prompt import PromptSet
 from cpartnr.runner.heap import frozen_heap
 from cpartnr.sim.engine import run_episode
 

@@ -4,7 +4,7 @@ A :class:`Workload` loads the val split once and builds one shared
 :class:`~cpartnr.sim.runtime.SceneGeometry` per scene and one validated
 :class:`~cpartnr.sim.config.SimConfig` per condition, as a sweep does. The decision
 benchmark needs agents that answer at once, so :func:`record` plays episodes with the
-scripted pair and keeps every :class:`~cpartnr.agents.actions.Action` they returned;
+scripted pair and keeps every :class:`~cpartnr.protocol.actions.Action` they returned;
 :class:`ReplayAgent` then answers with those same actions (the engine is deterministic,
 so the replay walks the same trajectory) while a :class:`DecisionClock` notes when each
 decision is asked for and answered.
@@ -16,8 +16,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import AGENT_IDS, Agent, AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import AGENT_IDS, Agent, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.registry import make
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import CONDITIONS, Condition, SimConfig

@@ -26,7 +26,6 @@ from typing import Any
 
 import httpx
 
-from cpartnr.agents.actions import STOP_TOKEN
 from cpartnr.errors import LLMError
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
@@ -46,14 +45,14 @@ class LLMRequest:
         messages: the chat, ``{"role": ..., "content": ...}`` each (chat endpoint).
         prompt: the raw prompt (completions endpoint).
         response_format: sent as is (constrained decoding), or None.
-        stop: stop strings (none in constrained mode: they could cut the JSON).
+        stop: stop strings (the ReAct agent sends its ``Assigned!``; none by default).
         sample_index: which sample of this prompt (part of the cache key and the seed).
     """
 
     messages: tuple[ChatMessage, ...] = ()
     prompt: str | None = None
     response_format: dict[str, Any] | None = None
-    stop: tuple[str, ...] = (STOP_TOKEN,)
+    stop: tuple[str, ...] = ()
     sample_index: int = 0
 
 
@@ -365,8 +364,12 @@ def _snippet(text: str, limit: int = 200) -> str:
 
 
 @asynccontextmanager
-async def open_client(options: LLMOptions) -> AsyncIterator[LLMClient]:
-    """The shared client; with ``options.local``, the embedded server behind it."""
+async def open_llm(options: LLMOptions) -> AsyncIterator[LLMClient]:
+    """The shared client of a run, as an async context manager.
+
+    With ``options.local`` it starts the embedded server first, waits until it answers,
+    and stops it on exit. Use as ``async with open_llm(options) as client: ...``.
+    """
     if not options.local:
         async with LLMClient(options) as client:
             yield client
@@ -379,3 +382,4 @@ async def open_client(options: LLMOptions) -> AsyncIterator[LLMClient]:
         local = options.model_copy(update={"urls": [server.url], "max_in_flight": 1})
         async with LLMClient(local) as client:
             yield client
+

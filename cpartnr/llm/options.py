@@ -1,25 +1,21 @@
 """The options of the LLM side of a run: which server, which model, how to ask it.
 
 One :class:`LLMOptions` is validated per run and shared by every LLM agent of the run;
-:func:`open_llm` turns it into the one :class:`~cpartnr.llm.client.LLMClient` they share
-(and, for ``local``, the embedded server behind it). The API key is never an option: only
+:func:`cpartnr.llm.client.open_llm` turns it into the one client they share (and, for
+``local``, the embedded server behind it). The API key is never an option: only
 the *name* of the environment variable that holds it is, so no key reaches a run
 directory, a log or a cache key.
 """
 
 from __future__ import annotations
 
-from contextlib import AbstractAsyncContextManager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-if TYPE_CHECKING:
-    from cpartnr.llm.client import LLMClient
+from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
-LOCAL_MODEL = "smollm2-135m-instruct"
-"""The name the embedded server gives SmolLM2-135M-Instruct (its ``--model_alias``)."""
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
 LOCAL_IN_FLIGHT = 4
 """Episodes in flight by default with the embedded server: it answers one request at a time,
@@ -28,9 +24,6 @@ LOCAL_MAX_TOKENS = 64
 """The completion budget by default with the embedded server: enough for a thought and an
 action (a constrained answer takes about 40 tokens); a small model that rambles is cut
 early instead of writing 256 tokens of nothing on every call."""
-LOCAL_N_CTX = 4096
-"""The embedded server's context in tokens (SmolLM2 was trained on 8192; half keeps each
-saved prompt state small, and ``prompt_budget`` shortens the history to fit)."""
 
 
 class LLMOptions(BaseModel):
@@ -115,13 +108,3 @@ class LLMOptions(BaseModel):
             return (LOCAL_N_CTX - self.max_tokens - 256) * 3
         return None
 
-
-def open_llm(options: LLMOptions) -> AbstractAsyncContextManager[LLMClient]:
-    """The shared client of a run, as an async context manager.
-
-    With ``options.local`` it starts the embedded server first, waits until it answers,
-    and stops it on exit. Use as ``async with open_llm(options) as client: ...``.
-    """
-    from cpartnr.llm.client import open_client
-
-    return open_client(options)

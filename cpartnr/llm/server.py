@@ -26,7 +26,7 @@ from typing import IO
 import httpx
 
 from cpartnr.errors import CpartnrError, LLMError
-from cpartnr.llm.options import LOCAL_MODEL, LOCAL_N_CTX
+from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
 MODEL_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
 CACHE_BYTES = 1 << 30

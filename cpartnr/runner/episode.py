@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cpartnr.agents.base import HUMAN, ROBOT, Agent
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
 from cpartnr.runner.records import LLMCounts, MessageCounts, PlanningCycles, ResultRecord
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene

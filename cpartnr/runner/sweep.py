@@ -206,7 +206,7 @@ def make_executor(
 
     if request.uses_llm:
         llm = request.llm
-        from cpartnr.llm.options import open_llm
+        from cpartnr.llm.client import open_llm
 
         return AsyncExecutor(
             lambda client: runner(client=client, options=llm),

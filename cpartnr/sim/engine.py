@@ -38,8 +38,8 @@ from typing import Any, cast
 
 import simpy
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import Agent, AgentUsage, EpisodeView, LogsCalls, Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import Agent, AgentUsage, EpisodeView, LogsCalls, Observation
 from cpartnr.errors import InfrastructureError
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene

@@ -14,7 +14,7 @@ distance per object of the room.
 
 from __future__ import annotations
 
-from cpartnr.agents.base import HUMAN, ROBOT
+from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.scene.geometry import Point, distance
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
 from cpartnr.sim.runtime import Runtime

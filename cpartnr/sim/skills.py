@@ -10,7 +10,7 @@ the engine, which owns the agent's life cycle and the channel.
 
 from __future__ import annotations
 
-from cpartnr.agents.actions import Action
+from cpartnr.protocol.actions import Action
 from cpartnr.scene.geometry import Point
 from cpartnr.sim import skills_base as T
 from cpartnr.sim.runtime import Runtime, walk_steps

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cpartnr.agents.base import HUMAN
+from cpartnr.protocol.agent import HUMAN
 
 MESSAGE_TOOL = "SendMessageTool"
 DONE_TOOL = "Done"

@@ -17,8 +17,8 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import AGENT_IDS, Agent, AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import AGENT_IDS, Agent, AgentUsage, EpisodeView, Observation
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import CONDITIONS, SimConfig
 from cpartnr.tasks.models import Episode

@@ -11,9 +11,9 @@ import httpx
 import pytest
 
 from cpartnr.agents import registry
-from cpartnr.agents.actions import SYNTAX_ERROR
-from cpartnr.agents.base import HUMAN, ROBOT, Agent, EpisodeView, Observation
-from cpartnr.agents.llm import LLMAgent, make_llm_agent
+from cpartnr.protocol.actions import SYNTAX_ERROR
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
+from cpartnr.agents.llm.agent import LLMAgent, make_llm_agent
 from cpartnr.errors import LLMError
 from cpartnr.io import load_json_model
 from cpartnr.llm.client import LLMClient

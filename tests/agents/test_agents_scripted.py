@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpartnr.agents.actions import MESSAGE_TOOL
-from cpartnr.agents.base import HUMAN, ROBOT
+from cpartnr.protocol.actions import MESSAGE_TOOL
+from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.agents.policy.comm import (
     CommPolicy,
     Feedback,
@@ -366,8 +366,8 @@ def test_any_text_parses_without_raising(text: str) -> None:
 def test_a_detour_does_not_lose_a_planned_exploration(
     scene: Scene, episodes: dict[str, Episode]
 ) -> None:
-    from cpartnr.agents.actions import Action
-    from cpartnr.agents.base import EpisodeView, Observation
+    from cpartnr.protocol.actions import Action
+    from cpartnr.protocol.agent import EpisodeView, Observation
     from cpartnr.agents.policy.robot import RobotPolicy
     from cpartnr.scene.geometry import Geometry
     from cpartnr.scene.worldgraph import WorldGraph

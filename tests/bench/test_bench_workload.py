@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import Observation
 from cpartnr.bench.profile import PARTS, _entered, profile
 from cpartnr.bench.workload import DecisionClock, Recorded, ReplayAgent, Workload, record, replay
 from cpartnr.scene.models import load_scene

@@ -21,7 +21,7 @@ from cpartnr.llm.client import LLMClient, LLMRequest
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, parse_retry_after
 
-CHAT = LLMRequest(messages=({"role": "user", "content": "hi"},))
+CHAT = LLMRequest(messages=({"role": "user", "content": "hi"},), stop=("Assigned!",))
 Handler = Callable[[httpx.Request], httpx.Response]
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cpartnr.agents.actions import parse_call
-from cpartnr.agents.base import HUMAN, ROBOT, EpisodeView
+from cpartnr.protocol.actions import parse_call
+from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
 from cpartnr.io import load_json_model
-from cpartnr.llm.constrained import (
+from cpartnr.agents.llm.constrained import (
     MAX_CHOICES,
     action_choices,
     action_schema,

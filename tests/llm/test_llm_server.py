@@ -8,7 +8,8 @@ import sys
 import pytest
 
 from cpartnr.errors import LLMError
-from cpartnr.llm.options import LOCAL_IN_FLIGHT, LOCAL_MAX_TOKENS, LOCAL_MODEL, LLMOptions
+from cpartnr.llm.local import LOCAL_MODEL
+from cpartnr.llm.options import LOCAL_IN_FLIGHT, LOCAL_MAX_TOKENS, LLMOptions
 from cpartnr.llm.server import HOST, LocalServer, free_port, local_model_path, server_command
 
 

@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import HUMAN, ROBOT, Agent, AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import (

@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from cpartnr.agents.base import Agent
+from cpartnr.protocol.agent import Agent
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig

@@ -6,8 +6,8 @@ import asyncio
 
 import pytest
 
-from cpartnr.agents.actions import Action, parse_call
-from cpartnr.agents.base import HUMAN, ROBOT, AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action, parse_call
+from cpartnr.protocol.agent import HUMAN, ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.errors import InfrastructureError
 from cpartnr.sim.config import SimConfig

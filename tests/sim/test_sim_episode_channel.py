@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from cpartnr.agents.base import HUMAN, ROBOT
+from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.sim import skills_base as T
 from cpartnr.sim.channel import WAKE_UP_TEXT
 from cpartnr.sim.config import CONDITIONS

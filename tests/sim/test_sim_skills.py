@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pytest
 
-from cpartnr.agents.actions import SYNTAX_ERROR
+from cpartnr.protocol.actions import SYNTAX_ERROR
 from cpartnr.sim import skills_base as T
 
 FAIL = T.FAILURE_PREFIX

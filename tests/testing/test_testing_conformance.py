@@ -6,8 +6,8 @@ import random
 
 import pytest
 
-from cpartnr.agents.actions import Action
-from cpartnr.agents.base import AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 from cpartnr.agents.registry import kinds, make
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode

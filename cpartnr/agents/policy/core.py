@@ -12,8 +12,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections import deque
 
-from cpartnr.agents.actions import MESSAGE_TOOL, Action
-from cpartnr.agents.base import EpisodeView, Observation
+from cpartnr.protocol.actions import MESSAGE_TOOL, Action
+from cpartnr.protocol.agent import EpisodeView, Observation
 from cpartnr.agents.policy.comm import (
     CommPolicy,
     Feedback,

@@ -2,7 +2,7 @@
 
 Each :meth:`LLMAgent.act` renders the prompt (the task, then every earlier output and
 the observation after it), asks the shared :class:`~cpartnr.llm.client.LLMClient`, and
-parses the answer: free text with :func:`~cpartnr.agents.actions.parse_react` in
+parses the answer: free text with :func:`~cpartnr.protocol.actions.parse_react` in
 ``react`` mode, JSON with an enum of well-formed calls in ``constrained`` mode. A bad
 answer becomes an action carrying its parse error, which the engine reports back as an
 observation; only an infrastructure failure (:class:`~cpartnr.errors.LLMError`) escapes.
@@ -15,17 +15,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cpartnr.agents.actions import STOP_TOKEN, Action, parse_react
-from cpartnr.agents.base import AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
-from cpartnr.llm.constrained import (
+from cpartnr.agents.llm.constrained import (
     action_choices,
     action_schema,
     parse_constrained,
     response_format,
 )
 from cpartnr.llm.options import LLMOptions
-from cpartnr.llm.prompt import PromptSet, Turn
+from cpartnr.agents.llm.prompt import PromptSet, Turn
 
 
 @dataclass(frozen=True)
@@ -139,7 +139,9 @@ class LLMAgent:
                 self._opening, self._turns, budget, self.options.action_mode
             )
         if self.options.action_mode == "react":
-            return LLMRequest(messages, prompt, sample_index=self.sample_index), ""
+            return LLMRequest(
+                messages, prompt, stop=(STOP_TOKEN,), sample_index=self.sample_index
+            ), ""
         message_choice = self.prompts.strings["message_choice"]
         choices = action_choices(
             view, observation.world, room=observation.position_room, message_choice=message_choice

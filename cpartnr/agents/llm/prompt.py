@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from string import Template
 
-from cpartnr.agents.actions import MESSAGE_TOOL
-from cpartnr.agents.base import EpisodeView
+from cpartnr.protocol.actions import MESSAGE_TOOL
+from cpartnr.protocol.agent import EpisodeView
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
 from cpartnr.sim.tools import DONE_TOOL, SPEC_BY_NAME

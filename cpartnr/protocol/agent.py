@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-from cpartnr.agents.actions import Action
+from cpartnr.protocol.actions import Action
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph

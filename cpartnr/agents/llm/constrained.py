@@ -18,8 +18,8 @@ from __future__ import annotations
 import json
 from typing import Any, Literal
 
-from cpartnr.agents.actions import MESSAGE_TOOL, Action, parse_call
-from cpartnr.agents.base import EpisodeView
+from cpartnr.protocol.actions import MESSAGE_TOOL, Action, parse_call
+from cpartnr.protocol.agent import EpisodeView
 from cpartnr.scene.models import Furniture
 from cpartnr.scene.worldgraph import WorldGraph
 
