@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import typer
 
 from cpartnr.cli import output
+from cpartnr.cli.options import Given, add_lazy, with_sections
 
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
@@ -48,25 +49,47 @@ class Options:
 
 def register(app: typer.Typer) -> None:
     """Add the ``oracle`` command to the app."""
-    app.command(name="oracle")(oracle)
+    add_lazy(app, "oracle", _command)
 
 
-def oracle(
+def _command() -> Any:
+    """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
+    from cpartnr.runner.config import ORACLE
+
+    return with_sections(oracle_command, [ORACLE])
+
+
+def oracle_command(
     dataset: str | None = typer.Argument(None, help="A split name or dataset folder."),
     scene: Path | None = typer.Option(None, help="A scene file (with --episodes)."),
     episodes: Path | None = typer.Option(None, help="An episodes file (with --scene)."),
     episode_id: list[str] = typer.Option([], help="Only these episodes (repeatable)."),
-    planner: str = typer.Option("fast-downward", help="fast-downward or pyperplan."),
-    search: str = typer.Option(
-        "lama-first", help="lama-first, wastar (cost-aware), or lmcut (optimal per stage)."
-    ),
-    time_limit: float = typer.Option(60.0, help="Seconds per episode, all stages together."),
-    workers: int = typer.Option(1, help="Worker processes."),
-    out: Path | None = typer.Option(None, help="Run directory to add oracle results to."),
-    cache: Path = typer.Option(Path(".cache/oracle"), help="Result cache folder."),
-    no_cache: bool = typer.Option(False, "--no-cache", help="Solve again; store nothing."),
-    replay: bool = typer.Option(True, help="Replay each plan in the simulator."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object per episode."),
+    given: Given | None = None,
+) -> None:
+    """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
+    assert given is not None
+    cfg = given.model("oracle")
+    oracle(
+        dataset, scene, episodes, episode_id, cfg.planner, cfg.search, cfg.time_limit,
+        cfg.workers, cfg.out, cfg.cache, cfg.no_cache, cfg.replay, as_json,
+    )  # fmt: skip
+
+
+def oracle(
+    dataset: str | None,
+    scene: Path | None,
+    episodes: Path | None,
+    episode_id: list[str],
+    planner: str,
+    search: str,
+    time_limit: float,
+    workers: int,
+    out: Path | None,
+    cache: Path,
+    no_cache: bool,
+    replay: bool,
+    as_json: bool,
 ) -> None:
     """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
     from cpartnr.errors import CpartnrError

@@ -1,7 +1,9 @@
 """``cpartnr play``: one episode from action scripts (schemas.md).
 
 Each agent plays a script file (``--robot``, ``--human``); an agent without one is Done
-from the start. ``--json`` prints the documented object, otherwise rich tables.
+from the start. The simulator options are generated from
+:class:`~cpartnr.sim.config.SimConfig` (:mod:`cpartnr.runner.config`). ``--json`` prints
+the documented object, otherwise rich tables.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import typer
 
 from cpartnr.cli import output
+from cpartnr.cli.options import Given, add_lazy, with_sections
 
 if TYPE_CHECKING:
     from cpartnr.sim.outcome import EpisodeOutcome
@@ -32,20 +35,6 @@ def _pick_episode(episodes: list[Episode], episode_id: str | None, path: Path) -
         if episode.episode_id == episode_id:
             return episode
     raise UnknownNameError(f"episode {episode_id!r} is not in {path}")
-
-
-def _config(options: dict[str, Any]) -> Any:
-    from pydantic import ValidationError
-
-    from cpartnr.errors import CpartnrError
-    from cpartnr.sim.config import SimConfig
-
-    try:
-        return SimConfig(**{k: v for k, v in options.items() if v is not None})
-    except ValidationError as exc:
-        err = exc.errors(include_url=False)[0]
-        field = ".".join(str(p) for p in err["loc"]).replace("_", "-")
-        raise CpartnrError(f"--{field}: {err['msg']}") from None
 
 
 def _print_tables(outcome: EpisodeOutcome) -> None:
@@ -94,44 +83,11 @@ def play(
     human: Path | None = typer.Option(
         None, "--human", help="Action script of agent_1 (the human)."
     ),
-    condition: str = typer.Option(
-        "opaque", "--condition", help="no_message, opaque, binary, causal or traceable."
-    ),
-    range_m: float | None = typer.Option(
-        None, "--range", help="Delivery range in metres (inf allowed, 0 = same room)."
-    ),
-    range_metric: str | None = typer.Option(None, "--range-metric", help="euclidean or geodesic."),
-    wake_up: bool | None = typer.Option(
-        None, "--wake-up/--no-wake-up", help="A message wakes a Done partner."
-    ),
-    view_radius: float | None = typer.Option(
-        None, "--view-radius", help="How far an agent sees, metres."
-    ),
-    seed: int | None = typer.Option(None, "--seed", help="Seed of the episode's randomness."),
-    robot_sees_human: bool | None = typer.Option(None, "--robot-sees-human/--no-robot-sees-human"),
-    place_checks_open: bool | None = typer.Option(
-        None, "--place-checks-open/--no-place-checks-open"
-    ),
-    interrupt_on_message: bool | None = typer.Option(
-        None, "--interrupt-on-message/--no-interrupt-on-message"
-    ),
-    loss_probability: float | None = typer.Option(None, "--loss-probability"),
-    latency: int | None = typer.Option(
-        None, "--latency", help="Steps between a send and its delivery."
-    ),
-    max_chars: int | None = typer.Option(None, "--max-chars", help="Longest message delivered."),
-    feedback_preset: str | None = typer.Option(
-        None, "--feedback-preset", help="paper or original."
-    ),
-    step_limit: int | None = typer.Option(None, "--step-limit"),
-    max_planning_cycles: int | None = typer.Option(None, "--max-planning-cycles"),
-    full_observability: bool | None = typer.Option(
-        None, "--full-observability/--partial-observability"
-    ),
     as_json: bool = typer.Option(False, "--json", help="Print the outcome as one JSON object."),
     save_events: Path | None = typer.Option(
         None, "--save-events", help="Write the event log (JSONL) here."
     ),
+    given: Given | None = None,
 ) -> None:
     """Play one episode from action scripts and print what happened."""
     from cpartnr.agents.script import ScriptAgent
@@ -140,17 +96,8 @@ def play(
     from cpartnr.sim.engine import play_episode
     from cpartnr.tasks.models import load_episodes
 
-    config = _config(
-        {
-            "condition": condition, "range": range_m, "range_metric": range_metric,
-            "wake_up": wake_up, "view_radius": view_radius, "seed": seed,
-            "robot_sees_human": robot_sees_human, "place_checks_open": place_checks_open,
-            "interrupt_on_message": interrupt_on_message, "loss_probability": loss_probability,
-            "latency": latency, "max_chars": max_chars, "feedback_preset": feedback_preset,
-            "step_limit": step_limit, "max_planning_cycles": max_planning_cycles,
-            "full_observability": full_observability,
-        }
-    )  # fmt: skip
+    assert given is not None
+    config = given.model("sim")
     the_scene = load_scene(scene)
     episode = _pick_episode(load_episodes(episodes), episode_id, episodes)
     if episode.scene_id != the_scene.scene_id:
@@ -179,6 +126,13 @@ def play(
         _print_tables(outcome)
 
 
+def _play() -> Any:
+    """Play one episode from action scripts and print what happened."""
+    from cpartnr.runner.config import PLAY_SIM
+
+    return with_sections(play, [PLAY_SIM])
+
+
 def register(app: typer.Typer) -> None:
     """Add ``play`` to the app."""
-    app.command("play")(play)
+    add_lazy(app, "play", _play)

@@ -25,7 +25,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.runner.records import ResultRecord
@@ -102,6 +102,50 @@ def _now() -> str:
     return dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
+class Resumed(BaseModel):
+    """One resume of a run."""
+
+    at: str
+    command: list[str]
+
+
+class RunRecord(BaseModel):
+    """``run.json``: what made a run directory (schemas.md, "A run directory").
+
+    Unknown keys (from another version) are kept as they are when a resume rewrites it.
+    """
+
+    model_config = ConfigDict(extra="allow")
+
+    run_id: str
+    """The run's id (the directory's name)."""
+    config: dict[str, Any]
+    """The configuration a resume must repeat (the results depend on it)."""
+    options: dict[str, Any] | None = None
+    """Every option in force (also workers, save_events, out), so that runs can be told apart."""
+    dataset_checksum: str
+    """The checksum of the dataset the episodes come from."""
+    versions: dict[str, str] = Field(default_factory=dict)
+    """Python and the packages that shape a run."""
+    git_commit: str | None = None
+    """The commit of the source checkout, if any."""
+    started_at: str = ""
+    """When the run began (UTC, ISO 8601)."""
+    command: list[str] = Field(default_factory=list)
+    """The command line, secrets redacted."""
+    resumed: list[Resumed] = Field(default_factory=list)
+    """Each resume: when, and its command line."""
+
+    def write(self, path: Path) -> None:
+        """Write atomically as indented JSON."""
+        data = self.model_dump(mode="json", exclude_none=False)
+        if not self.resumed:
+            data.pop("resumed")
+        if self.options is None:
+            data.pop("options")
+        _write_atomic(path, json.dumps(data, indent=2) + "\n")
+
+
 def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
     if isinstance(old, dict) and isinstance(new, dict):
         for key in sorted(set(old) | set(new)):
@@ -158,8 +202,12 @@ class RunDir:
         resume: bool,
         dataset_checksum: str,
         command: Sequence[str] = (),
+        options: Mapping[str, Any] | None = None,
     ) -> RunDir:
         """Create a run directory, or reopen one to resume it.
+
+        ``config`` is what a resume must repeat; ``options`` (every option in force) is
+        recorded at creation and not compared.
 
         Raises:
             CpartnrError: the directory already holds a run and ``resume`` is off.
@@ -177,7 +225,7 @@ class RunDir:
                 )
             meta = _read_run_json(run_file)
             diff = _first_difference(
-                {"config": meta.get("config"), "dataset_checksum": meta.get("dataset_checksum")},
+                {"config": meta.config, "dataset_checksum": meta.dataset_checksum},
                 {"config": wanted, "dataset_checksum": dataset_checksum},
             )
             if diff is not None:
@@ -185,24 +233,24 @@ class RunDir:
                     f"{root} was made with a different configuration ({diff}); "
                     "resume with the same options or choose another --out"
                 )
-            meta.setdefault("resumed", []).append({"at": _now(), "command": redact_argv(command)})
-            _write_atomic(run_file, json.dumps(meta, indent=2) + "\n")
-            return cls(root, str(meta.get("run_id", root.name)), load_results(root / RESULTS_FILE))
+            meta.resumed.append(Resumed(at=_now(), command=redact_argv(command)))
+            meta.write(run_file)
+            return cls(root, meta.run_id, load_results(root / RESULTS_FILE))
         if (root / RESULTS_FILE).exists():
             raise CpartnrError(
                 f"{root} has a {RESULTS_FILE} but no {RUN_FILE}; choose another --out"
             )
         root.mkdir(parents=True, exist_ok=True)
-        meta = {
-            "run_id": root.name,
-            "config": wanted,
-            "dataset_checksum": dataset_checksum,
-            "versions": versions(),
-            "git_commit": git_commit(),
-            "started_at": _now(),
-            "command": redact_argv(command),
-        }
-        _write_atomic(run_file, json.dumps(meta, indent=2) + "\n")
+        RunRecord(
+            run_id=root.name,
+            config=wanted,
+            options=None if options is None else jsonable(dict(options)),
+            dataset_checksum=dataset_checksum,
+            versions=versions(),
+            git_commit=git_commit(),
+            started_at=_now(),
+            command=redact_argv(command),
+        ).write(run_file)
         return cls(root, root.name, [])
 
     def finished(self) -> set[Key]:
@@ -236,7 +284,7 @@ class RunDir:
         self.close()
 
 
-def _read_run_json(path: Path) -> dict[str, Any]:
+def _read_run_json(path: Path) -> RunRecord:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
@@ -245,7 +293,13 @@ def _read_run_json(path: Path) -> dict[str, Any]:
         ) from None
     if not isinstance(data, dict):
         raise InputFileError(path, "", "is not a JSON object")
-    return data
+    data.setdefault("run_id", path.parent.name)
+    try:
+        return RunRecord.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in err["loc"])
+        raise InputFileError(path, where, err["msg"]) from None
 
 
 def read_results(path: Path) -> tuple[list[tuple[ResultRecord, bytes]], bool]:

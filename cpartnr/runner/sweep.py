@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from cpartnr.errors import CpartnrError, UnknownNameError
+from cpartnr.runner.config import SweepConfig
 from cpartnr.runner.episode import (
     AgentSpec,
     EpisodeRunner,
@@ -82,6 +83,24 @@ class SweepRequest:
     llm: Any = None
     """The run's LLMOptions when an agent is an LLM agent."""
 
+    @classmethod
+    def of(cls, cfg: SweepConfig, conditions: tuple[str, ...]) -> SweepRequest:
+        """The request of validated sweep options (:mod:`cpartnr.runner.config`)."""
+        run = cfg.run
+        return cls(
+            split=run.split,
+            conditions=conditions,
+            robot=AgentSpec(run.robot_kind),
+            human=AgentSpec(run.human_kind),
+            sim=cfg.sim,
+            limit=run.limit,
+            episode_ids=run.episode_ids,
+            categories=run.category_names,
+            save_events=run.uses_llm if run.save_events is None else run.save_events,
+            workers=run.workers or default_workers(),
+            llm=cfg.llm,
+        )
+
     @property
     def uses_llm(self) -> bool:
         """Whether an LLM agent plays."""
@@ -138,6 +157,15 @@ class SweepStats:
     def rate(self) -> float:
         """Episodes per second of wall time."""
         return self.ran / self.wall_s if self.wall_s > 0 else 0.0
+
+
+def options_record(request: SweepRequest, options: SweepConfig | None) -> dict[str, Any]:
+    """Every option in force, for run.json's ``options`` (also those a resume may change)."""
+    run = options.run.model_dump() if options is not None else {}
+    run.update(workers=request.workers, save_events=request.save_events)
+    llm = None if request.llm is None else request.llm.model_dump(mode="json")
+    record: dict[str, Any] = jsonable({"run": run, "sim": request.sim.model_dump(), "llm": llm})
+    return record
 
 
 def select_episodes(
@@ -209,7 +237,7 @@ def make_executor(
         from cpartnr.llm.client import open_llm
 
         return AsyncExecutor(
-            lambda client: runner(client=client, options=llm),
+            lambda client: runner(client=client, options=llm, list_states=request.sim.list_states),
             llm.max_in_flight,
             context=lambda: open_llm(llm),
         )
@@ -244,6 +272,7 @@ class SweepOutcome:
     path: Path
     stats: SweepStats
     episodes: list[Episode]
+    request: SweepRequest | None = None
 
 
 def sweep(
@@ -253,8 +282,12 @@ def sweep(
     resume: bool = False,
     command: Sequence[str] = (),
     progress: Progress | None = None,
+    options: SweepConfig | None = None,
 ) -> SweepOutcome:
-    """Run a sweep into ``out`` (or finish it, with ``resume``)."""
+    """Run a sweep into ``out`` (or finish it, with ``resume``).
+
+    ``options``, the options the request was made of, go to run.json's ``options``.
+    """
     from cpartnr.tasks.dataset import dataset_checksum, load_dataset
 
     dataset = load_dataset(request.split)
@@ -263,7 +296,12 @@ def sweep(
     )
     checksum = dataset_checksum(request.split)
     with RunDir.open(
-        out, request.config(), resume=resume, dataset_checksum=checksum, command=command
+        out,
+        request.config(),
+        resume=resume,
+        dataset_checksum=checksum,
+        command=command,
+        options=options_record(request, options),
     ) as rundir:
         finished = rundir.finished()
         planned = plan_tasks(episodes, request.conditions)
@@ -278,4 +316,26 @@ def sweep(
                 asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
             finally:
                 executor.close()
-    return SweepOutcome(rundir.path, stats, episodes)
+    return SweepOutcome(rundir.path, stats, episodes, request)
+
+
+def run_sweep(
+    command: str,
+    conditions: tuple[str, ...],
+    cfg: SweepConfig,
+    *,
+    argv: Sequence[str] = (),
+    progress: Progress | None = None,
+) -> SweepOutcome:
+    """``run`` and ``ablate``: the sweep of validated options into ``--out``.
+
+    Args:
+        command: the command's name (the default run directory is ``runs/<command>-<time>``).
+        conditions: the conditions to play.
+        cfg: the validated options.
+        argv: the command line, for run.json.
+        progress: what shows the progress.
+    """
+    request = SweepRequest.of(cfg, conditions)
+    out = cfg.run.out or Path("runs") / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}"
+    return sweep(request, out, resume=cfg.run.resume, command=argv, progress=progress, options=cfg)

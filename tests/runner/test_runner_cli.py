@@ -11,9 +11,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cpartnr.cli.main import app
-from cpartnr.cli.run import RunOptions, _request
+from cpartnr.runner.config import LLM, RUN, SIM, sweep_config
 from cpartnr.runner.rundir import RESULTS_FILE, RUN_FILE
-from cpartnr.runner.sweep import make_executor
+from cpartnr.runner.sweep import SweepRequest, make_executor
 from cpartnr.tasks.dataset import load_dataset
 
 runner = CliRunner()
@@ -84,7 +84,7 @@ def test_resume_with_a_different_configuration_exits_2(tiny_split: Path, tmp_pat
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["--condition", "loud"], "--condition: unknown condition 'loud'"),
+        (["--condition", "loud"], "'loud' is not one of"),
         (["--agents", "oracle"], "--agents: kind 'oracle' cannot play a sweep"),
         (["--episodes", "nope"], "no episode 'nope'"),
         (["--categories", "fun"], "unknown category 'fun'"),
@@ -104,27 +104,24 @@ def test_bad_options_are_one_sentence_and_exit_2(
     assert needle in text
 
 
-def _options(**kw: object) -> RunOptions:
-    fields: dict[str, object] = {name: None for name in RunOptions.__dataclass_fields__}
-    fields.update(agents="scripted", split="val", seed=0, resume=False)
-    fields.update(kw)
-    return RunOptions(**fields)  # type: ignore[arg-type]
+def _request(run: dict[str, object], llm: dict[str, object] | None = None) -> SweepRequest:
+    sections = {"run": RUN, "sim": SIM, "llm": LLM}
+    cfg = sweep_config({"run": run, "llm": llm or {}}, sections)
+    return SweepRequest.of(cfg, ("opaque",))
 
 
 def test_llm_agents_and_mixes_are_named_and_run_in_the_async_executor(tiny_split: Path) -> None:
     req = _request(
-        _options(agents="llm", llm=["http://127.0.0.1:9/v1"], model="m", split=str(tiny_split)),
-        ("opaque",),
+        {"agents": "llm", "llm": ["http://127.0.0.1:9/v1"], "split": str(tiny_split)},
+        {"model": "m"},
     )
     assert req.label == "llm:m" and req.uses_llm and req.save_events
-    mix = _request(
-        _options(robot="llm", human="scripted", model="m", split=str(tiny_split)), ("opaque",)
-    )
+    mix = _request({"robot": "llm", "human": "scripted", "split": str(tiny_split)}, {"model": "m"})
     assert mix.label == "llm:m+scripted"
     dataset = load_dataset(tiny_split)
     executor = make_executor(mix, dataset.episodes, dataset, "r", None, tasks=6)
     assert type(executor).__name__ == "AsyncExecutor"
-    scripted = _request(_options(split=str(tiny_split), workers=2), ("opaque",))
+    scripted = _request({"split": str(tiny_split), "workers": 2})
     assert not scripted.save_events and scripted.llm is None
     assert type(make_executor(scripted, dataset.episodes, dataset, "r", None, 60)).__name__ == (
         "ProcessExecutor"

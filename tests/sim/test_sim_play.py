@@ -141,7 +141,6 @@ def test_play_is_deterministic(tmp_path):
     ("args", "message"),
     [
         (["--robot", "missing.txt"], "missing.txt: no such file"),
-        (["--condition", "loud"], "--condition: Input should be"),
         (["--range", "-1"], "--range: Input should be greater than or equal to 0"),
     ],
 )
@@ -149,6 +148,12 @@ def test_play_bad_input_is_one_line(capsys, monkeypatch, args, message):
     code, err = _fail(capsys, monkeypatch, *BASE, *args)
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_play_offers_the_choices_of_a_literal_option(capsys, monkeypatch):
+    code, err = _fail(capsys, monkeypatch, *BASE, "--condition", "loud")
+    assert code == 2
+    assert "'loud' is not one of" in " ".join(err.split()) and "Traceback" not in err
 
 
 def test_play_bad_script_line(capsys, monkeypatch, tmp_path):

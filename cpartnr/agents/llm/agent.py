@@ -70,6 +70,7 @@ class LLMAgent:
         options: the run's LLM options (action mode, prompts); the client's by default.
         sample_index: which sample of each prompt (repeated runs of one episode).
         prompts: loaded templates (by default from ``options.prompts_dir``).
+        list_states: list object states in the world text (SimConfig ``list_states``).
     """
 
     def __init__(
@@ -80,8 +81,10 @@ class LLMAgent:
         options: LLMOptions | None = None,
         sample_index: int = 0,
         prompts: PromptSet | None = None,
+        list_states: bool = False,
     ) -> None:
         self.agent_id = agent_id
+        self.list_states = list_states
         self.client = client
         self.options = options if options is not None else client.options
         self.kind = f"llm:{self.options.model}"
@@ -113,7 +116,7 @@ class LLMAgent:
         view = self._view
         if view is None:
             raise RuntimeError("LLMAgent.act before reset")
-        world = observation.world.to_text()
+        world = observation.world.to_text(self.list_states)
         if self._pending is None and not self._turns:
             self._opening = self.prompts.opening(
                 view, self.options.action_mode, world, observation.text
@@ -221,9 +224,16 @@ def make_llm_agent(
     client: LLMClient,
     options: LLMOptions | None = None,
     sample_index: int = 0,
+    list_states: bool = False,
 ) -> LLMAgent:
     """The registry's factory for kind ``llm`` (``cpartnr.agents.registry``)."""
-    return LLMAgent(agent_id, client=client, options=options, sample_index=sample_index)
+    return LLMAgent(
+        agent_id,
+        client=client,
+        options=options,
+        sample_index=sample_index,
+        list_states=list_states,
+    )
 
 
 __all__ = ["LLMAgent", "LLMCallRecord", "make_llm_agent"]

@@ -1,0 +1,412 @@
+"""The configuration of a command, declared once: pydantic models, their flags, a TOML file.
+
+Every option of ``run``, ``ablate``, ``play`` and ``oracle`` is a field of one model:
+:class:`~cpartnr.sim.config.SimConfig` (section ``sim``), :class:`~cpartnr.llm.options.LLMOptions`
+(``llm``), :class:`RunConfig` (``run``) or :class:`OracleConfig` (``oracle``). A
+:class:`Section` says which fields of its model a command exposes and under which flag
+(``--`` and the field name with dashes, unless :attr:`Section.flags` says otherwise); the
+field's description is the flag's help. :mod:`cpartnr.cli.options` turns sections into
+command-line options; :func:`resolve` turns what the user gave back into validated models.
+A new option is one field in one model.
+
+``--config FILE.toml`` holds the same options, in one table per section, keyed by the
+field name or the flag's name (``view_radius`` or ``view-radius``)::
+
+    [run]
+    split = "val"
+    limit = 50
+    [sim]
+    range = inf
+    [llm]
+    model = "smollm2"
+
+A flag given on the command line overrides the file; a key that is not an option of the
+command is an error naming the file and the key. Tables of sections the command does not
+take are ignored, so one file can serve every command. The options' meaning is in
+``docs/semantics.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from cpartnr.errors import CpartnrError
+
+SWEEP_KINDS = ("scripted", "llm")
+"""Agent kinds that can play a sweep (the others need per-episode inputs)."""
+SIM_PANEL = "Simulator"
+LLM_PANEL = "LLM agents"
+ORACLE_PANEL = "Oracle"
+
+
+class RunConfig(BaseModel):
+    """The run-level options of ``run`` and ``ablate``: what to play, by whom, where.
+
+    Each field's docstring is its description, shown as the help of its flag.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
+    agents: str = "scripted"
+    """Kind of both agents: scripted or llm."""
+    robot: str | None = None
+    """Kind of the robot (agent_0), for mixes."""
+    human: str | None = None
+    """Kind of the human (agent_1), for mixes."""
+    split: str = "val"
+    """A split under tasks/ (val) or a dataset folder."""
+    limit: int | None = Field(default=None, ge=1)
+    """Only the first N selected episodes."""
+    episodes: str | None = None
+    """Comma-separated episode ids."""
+    categories: str | None = None
+    """Comma-separated categories (any of): spatial, temporal, ..."""
+    seed: int = 0
+    """The episodes' seed (message loss draws), also the LLM sampling seed."""
+    out: Path | None = None
+    """Run directory (default runs/<command>-<time>)."""
+    workers: int | None = Field(default=None, ge=1)
+    """Worker processes (default: the number of cores)."""
+    resume: bool = False
+    """Run only what results.jsonl lacks."""
+    save_events: bool | None = None
+    """Write episodes/<condition>/<id>.jsonl (default: on for LLM agents only)."""
+    llm: list[str] = Field(default_factory=list)
+    """'local' (embedded server) or a server URL; repeat for several."""
+
+    @field_validator("agents", "robot", "human")
+    @classmethod
+    def _sweep_kind(cls, kind: str | None) -> str | None:
+        if kind is not None and kind not in SWEEP_KINDS:
+            raise ValueError(
+                f"kind {kind!r} cannot play a sweep; use one of {', '.join(SWEEP_KINDS)}"
+            )
+        return kind
+
+    @property
+    def robot_kind(self) -> str:
+        """The robot's kind (``--robot``, else ``--agents``)."""
+        return self.robot or self.agents
+
+    @property
+    def human_kind(self) -> str:
+        """The human's kind (``--human``, else ``--agents``)."""
+        return self.human or self.agents
+
+    @property
+    def uses_llm(self) -> bool:
+        """Whether an LLM agent plays."""
+        return "llm" in (self.robot_kind, self.human_kind)
+
+    @property
+    def episode_ids(self) -> tuple[str, ...]:
+        """``episodes`` split at commas."""
+        return split_list(self.episodes)
+
+    @property
+    def category_names(self) -> tuple[str, ...]:
+        """``categories`` split at commas."""
+        return split_list(self.categories)
+
+
+class OracleConfig(BaseModel):
+    """How ``oracle`` solves and replays episodes.
+
+    Each field's docstring is its description, shown as the help of its flag.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
+    planner: Literal["fast-downward", "pyperplan"] = "fast-downward"
+    """The PDDL planner."""
+    search: Literal["lama-first", "wastar", "lmcut"] = "lama-first"
+    """lama-first, wastar (cost-aware), or lmcut (optimal per stage)."""
+    time_limit: float = Field(default=60.0, gt=0.0)
+    """Seconds per episode, all stages together."""
+    workers: int = Field(default=1, ge=1)
+    """Worker processes."""
+    out: Path | None = None
+    """Run directory to add oracle results to."""
+    cache: Path = Path(".cache/oracle")
+    """Result cache folder."""
+    no_cache: bool = False
+    """Solve again; store nothing."""
+    replay: bool = True
+    """Replay each plan in the simulator."""
+
+
+def split_list(text: str | None) -> tuple[str, ...]:
+    """A comma-separated list, stripped, without empty parts."""
+    return tuple(p.strip() for p in (text or "").split(",") if p.strip())
+
+
+@dataclass(frozen=True)
+class Section:
+    """The fields of one model a command exposes as options.
+
+    Attributes:
+        key: the section's name: the TOML table and the prefix of the parameters.
+        model_path: ``module:Class`` of the model (imported when a command is built).
+        panel: the help panel of its flags (None: the command's own panel).
+        exclude: fields that are not options of this command.
+        flags: field -> flag declaration, where it is not ``--field-name`` (a bool
+            field gets ``--x/--no-x``; a declaration without ``/`` is a plain flag).
+        panels: field -> help panel, where it is not ``panel``.
+    """
+
+    key: str
+    model_path: str
+    panel: str | None = None
+    exclude: frozenset[str] = frozenset()
+    flags: Mapping[str, str] = field(default_factory=dict)
+    panels: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def model(self) -> type[BaseModel]:
+        """The model class."""
+        module, name = self.model_path.split(":")
+        model: type[BaseModel] = getattr(importlib.import_module(module), name)
+        return model
+
+    def fields(self) -> list[str]:
+        """The model's fields this section exposes, in declaration order."""
+        return [name for name in self.model.model_fields if name not in self.exclude]
+
+    def flag(self, name: str) -> str:
+        """The flag declaration of a field (``--view-radius``, ``--wake-up/--no-wake-up``)."""
+        if name in self.flags:
+            return self.flags[name]
+        flag = "--" + name.replace("_", "-")
+        annotation = self.model.model_fields[name].annotation
+        if annotation in (bool, bool | None):
+            return f"{flag}/--no-{flag[2:]}"
+        return flag
+
+    def flag_name(self, name: str) -> str:
+        """The flag that sets a field (``--wake-up``)."""
+        return self.flag(name).split("/")[0]
+
+    def with_(self, **changes: Any) -> Section:
+        """This section with other attributes (e.g. more excluded fields)."""
+        return Section(**{**self.__dict__, **changes})
+
+
+SIM = Section(
+    "sim",
+    "cpartnr.sim.config:SimConfig",
+    SIM_PANEL,
+    exclude=frozenset({"seed", "full_observability"}),
+    flags={"full_observability": "--full-observability/--partial-observability"},
+)
+"""The simulator options of a sweep (the seed is ``run.seed``)."""
+PLAY_SIM = SIM.with_(exclude=frozenset())
+"""The simulator options of ``play``: all of them."""
+LLM = Section(
+    "llm",
+    "cpartnr.llm.options:LLMOptions",
+    LLM_PANEL,
+    exclude=frozenset(
+        {"urls", "local", "seed", "api_key_env", "context_chars", "backoff_s", "max_backoff_s"}
+    ),
+    flags={
+        "urls": "--llm",
+        "local": "--llm",
+        "cache_path": "--cache",
+        "prompts_dir": "--prompts",
+        "timeout_s": "--llm-timeout",
+        "max_retries": "--llm-retries",
+    },
+)
+"""The LLM options (the servers are ``run.llm``, the seed ``run.seed``)."""
+RUN = Section(
+    "run",
+    "cpartnr.runner.config:RunConfig",
+    flags={"resume": "--resume"},
+    panels={"llm": LLM_PANEL},
+)
+ORACLE = Section(
+    "oracle",
+    "cpartnr.runner.config:OracleConfig",
+    flags={"no_cache": "--no-cache"},
+)
+
+
+def description(model: type[BaseModel], name: str) -> str:
+    """A field's description: its own, else its entry in the class's ``Attributes:``."""
+    text = model.model_fields[name].description
+    if not text:
+        text = _attributes(model.__doc__ or "").get(name, "")
+    return " ".join(text.replace("``", "'").split())
+
+
+def _attributes(doc: str) -> dict[str, str]:
+    """The ``Attributes:`` section of a Google-style docstring, by name."""
+    out: dict[str, str] = {}
+    inside, current = False, None
+    for line in doc.splitlines():
+        stripped = line.strip()
+        if stripped == "Attributes:":
+            inside = True
+            continue
+        if not inside:
+            continue
+        if stripped and not line.startswith(" "):
+            break
+        match = re.match(r"\s{4,8}(\w+): (.*)", line)
+        if match and len(line) - len(line.lstrip()) <= 8:
+            current = match.group(1)
+            out[current] = match.group(2)
+        elif current and stripped:
+            out[current] += " " + stripped
+        elif not stripped and current:
+            current = None
+    return out
+
+
+def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str, Any]]:
+    """A ``--config`` file's options per section (keys normalised to field names).
+
+    Raises:
+        CpartnrError: the file cannot be read, or holds a key that is not an option here.
+    """
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CpartnrError(f"--config: {path} cannot be read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CpartnrError(f"--config: {path} is not valid TOML ({exc})") from None
+    out: dict[str, dict[str, Any]] = {}
+    for key, table in data.items():
+        if key not in KNOWN_SECTIONS or not isinstance(table, dict):
+            raise CpartnrError(
+                f"{path}: unknown key {key!r}; use the tables {', '.join(KNOWN_SECTIONS)}"
+            )
+        section = sections.get(key)
+        if section is None:
+            continue
+        names = section.fields()
+        values: dict[str, Any] = {}
+        for raw, value in table.items():
+            name = raw.replace("-", "_")
+            name = next((n for n in names if section.flag_name(n) == "--" + raw), name)
+            if name not in names:
+                raise CpartnrError(f"{path}: unknown key {key}.{raw} (not an option here)")
+            values[name] = value
+        out[key] = values
+    return out
+
+
+KNOWN_SECTIONS = ("run", "sim", "llm", "oracle")
+
+
+def merged(
+    sections: Mapping[str, Section],
+    given: Mapping[str, Mapping[str, Any]],
+    file: Path | None,
+) -> dict[str, dict[str, Any]]:
+    """Per section, the file's values overridden by those given on the command line."""
+    from_file = read_file(file, sections) if file is not None else {}
+    out: dict[str, dict[str, Any]] = {}
+    for key in sections:
+        cli = {k: v for k, v in given.get(key, {}).items() if v is not None}
+        out[key] = {**from_file.get(key, {}), **cli}
+    return out
+
+
+def validated(
+    section: Section,
+    values: Mapping[str, Any],
+    file: Path | None = None,
+    cli: Mapping[str, Any] | None = None,
+    build: Callable[..., BaseModel] | None = None,
+) -> Any:
+    """``section.model(**values)``; a failure is one sentence naming the flag (or file key).
+
+    Args:
+        section: the section the values belong to.
+        values: field -> value.
+        file: the ``--config`` file the values not in ``cli`` came from.
+        cli: the values given on the command line (the others are the file's).
+        build: the constructor (the model by default).
+    """
+    try:
+        return (build or section.model)(**values)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        name = str(err["loc"][0]) if err["loc"] else ""
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        if file is not None and cli is not None and name in values and name not in cli:
+            raise CpartnrError(f"{file}: {section.key}.{name}: {msg}") from None
+        where = section.flag_name(name) if name in section.model.model_fields else name
+        raise CpartnrError(f"{where}: {msg}") from None
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Every option of a sweep, validated: the run's, the simulator's, the LLM's.
+
+    Attributes:
+        run: the run-level options.
+        sim: the simulator options (``seed`` is ``run.seed``; ``condition`` is ``run``'s
+            one condition, or set per task by ``ablate``).
+        llm: the LLM options (an :class:`~cpartnr.llm.options.LLMOptions`), or None when
+            no LLM agent plays.
+    """
+
+    run: RunConfig
+    sim: Any
+    llm: Any = None
+
+
+def sweep_config(
+    values: Mapping[str, Mapping[str, Any]],
+    sections: Mapping[str, Section],
+    file: Path | None = None,
+    cli: Mapping[str, Mapping[str, Any]] | None = None,
+) -> SweepConfig:
+    """The validated sweep options from per-section values (see :func:`merged`).
+
+    Raises:
+        CpartnrError: a value is invalid (naming its flag), or the LLM side is missing.
+    """
+    cli = cli or {}
+    run: RunConfig = validated(sections["run"], values.get("run", {}), file, cli.get("run"))
+    sim_values = {**values.get("sim", {}), "seed": run.seed}
+    sim = validated(sections["sim"], sim_values, file, cli.get("sim"))
+    llm = None
+    if run.uses_llm:
+        llm = llm_options(run, values.get("llm", {}), sections["llm"], file, cli.get("llm"))
+    return SweepConfig(run, sim, llm)
+
+
+def llm_options(
+    run: RunConfig,
+    values: Mapping[str, Any],
+    section: Section = LLM,
+    file: Path | None = None,
+    cli: Mapping[str, Any] | None = None,
+) -> Any:
+    """The LLM options: ``run.llm`` are the servers (``local`` or URLs), ``run.seed`` the seed.
+
+    Raises:
+        CpartnrError: the LLM side is not installed, or a value is invalid.
+    """
+    try:
+        importlib.import_module("cpartnr.llm.options")
+    except ImportError as exc:
+        raise CpartnrError(f"LLM agents are not available in this installation ({exc})") from None
+    given: dict[str, Any] = {**values, "seed": run.seed}
+    if "local" in run.llm:
+        given["local"] = True
+    urls = [t for t in run.llm if t != "local"]
+    if urls:
+        given["urls"] = urls
+    return validated(section, given, file, cli)
