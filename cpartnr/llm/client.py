@@ -382,3 +382,4 @@ async def open_llm(options: LLMOptions) -> AsyncIterator[LLMClient]:
         local = options.model_copy(update={"urls": [server.url], "max_in_flight": 1})
         async with LLMClient(local) as client:
             yield client
+
