@@ -125,9 +125,10 @@ class OracleConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
-    planner: Literal["fast-downward", "pyperplan"] = "fast-downward"
-    """The PDDL planner."""
-    search: Literal["lama-first", "wastar", "lmcut"] = "lama-first"
+    # Plain names: the planning package checks them, with its own one-sentence errors.
+    planner: str = "fast-downward"
+    """The PDDL planner: fast-downward or pyperplan."""
+    search: str = "lama-first"
     """lama-first, wastar (cost-aware), or lmcut (optimal per stage)."""
     time_limit: float = Field(default=60.0, gt=0.0)
     """Seconds per episode, all stages together."""
