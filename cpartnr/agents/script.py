@@ -11,10 +11,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from cpartnr.protocol.actions import Action, parse_call
-from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 from cpartnr.errors import InputFileError
 from cpartnr.io import read_text
+from cpartnr.protocol.actions import Action, parse_call
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 
 
 def script_lines(text: str) -> list[str]:

@@ -22,14 +22,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from cpartnr.protocol.actions import Action
-from cpartnr.protocol.agent import ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.policy.comm import CommPolicy
 from cpartnr.agents.policy.goals import GoalCache
 from cpartnr.agents.policy.human import HumanPolicy
 from cpartnr.agents.policy.plan import Planner
 from cpartnr.agents.policy.robot import RobotPolicy
 from cpartnr.errors import CpartnrError
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import ROBOT, AgentUsage, EpisodeView, Observation
 
 _COMM_FIELDS = frozenset(f.name for f in dataclasses.fields(CommPolicy))
 HUMAN_SEARCH_ROOMS = 5

@@ -23,10 +23,10 @@ from cpartnr.planning.domain import DomainModel
 from cpartnr.planning.formula import And as FAnd
 from cpartnr.planning.formula import Atom, Formula, Not, is_literal_conjunction
 from cpartnr.planning.goals import GoalContext, GoalError, GoalSpec, stages_of
-from cpartnr.planning.steps import NAVIGATE_LIMIT, walk_steps
+from cpartnr.planning.steps import NAVIGATE_LIMIT
+from cpartnr.rules import FAUCET_TYPES, walk_steps
 from cpartnr.scene.geometry import Geometry, Point, distance
 from cpartnr.scene.models import Scene, floor_id
-from cpartnr.sim.skills_base import FAUCET_TYPES
 from cpartnr.tasks.models import Episode, NextTo, StateProp
 from cpartnr.tasks.propositions import compile_proposition
 from cpartnr.tasks.state import WorldState

@@ -2,31 +2,26 @@
 
 Every action of ``domains/cpartnr.pddl`` has an entry in :data:`KINDS` saying which
 simulator tool it is, which argument the tool takes, and what it changes; a test holds
-the table to the domain file. Durations are the simulator's (semantics.md): a walk takes
-``ceil(10 + 12 * metres)`` steps, Pick/Place 2, Open/Close 3, Clean/Fill/Pour/PowerOff 2,
-PowerOn 3. Applying a step to a :class:`WorldState` is how the oracle checks its own plan
-with the real evaluator before the simulator replays it.
+the table to the domain file. Durations are the skill records' (:mod:`cpartnr.rules`,
+docs/semantics.md): a walk takes ``ceil(10 + 12 * metres)`` steps, each other step its
+tool's fixed duration. Applying a step to a :class:`WorldState` is how the oracle checks
+its own plan with the real evaluator before the simulator replays it.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
+from cpartnr.rules import SKILLS, walk_steps
 from cpartnr.tasks.state import WorldState
 
-TURN_STEPS = 10
-STEPS_PER_METRE = 12
-NAVIGATE_LIMIT = 600
-_EPS = 1e-9
+__all__ = ["KINDS", "NAVIGATE_LIMIT", "PlanStep", "StepKind", "Walks", "walk_steps"]
+
+NAVIGATE_LIMIT = SKILLS["Navigate"].limit or 0
+"""The longest single walk (a longer one is split into hops)."""
 
 Effect = Literal["navigate", "pick", "place", "open", "close", "state"]
-
-
-def walk_steps(length_m: float) -> int:
-    """Steps of a walk of ``length_m`` metres (the simulator's rounding, float noise aside)."""
-    return math.ceil(TURN_STEPS + STEPS_PER_METRE * length_m - _EPS)
 
 
 @dataclass(frozen=True)
@@ -36,7 +31,7 @@ class StepKind:
     Attributes:
         tool: the simulator tool.
         effect: the kind of change.
-        steps: the duration (0 for navigate, whose duration is the walk's).
+        steps: the duration: the tool's record's (0 for navigate, whose duration is the walk's).
         obj: index of the argument the tool acts on (the object, or the furniture for
             Open/Close; the target for Pour).
         furniture: index of the furniture argument whose open state the action reads or
@@ -60,31 +55,47 @@ class StepKind:
     reach: bool = False
 
 
-def _state(tool: str, key: str, value: bool, steps: int, reach: bool) -> StepKind:
-    return StepKind(tool, "state", steps, state=(key, value), reach=reach)
+def _kind(
+    tool: str,
+    effect: Effect,
+    furniture: int | None = None,
+    ref: int | None = None,
+    relation: str | None = None,
+) -> StepKind:
+    """A step of a tool with the tool record's duration."""
+    steps = SKILLS[tool].steps
+    return StepKind(tool, effect, steps, furniture=furniture, ref=ref, relation=relation)
+
+
+def _state(tool: str, reach: bool, obj: int = 1, source: int | None = None) -> StepKind:
+    """A state skill's step: its record's duration and the state it sets."""
+    skill = SKILLS[tool]
+    return StepKind(
+        tool, "state", skill.steps, obj=obj, source=source, state=skill.state, reach=reach
+    )
 
 
 KINDS: dict[str, StepKind] = {
     "navigate": StepKind("Navigate", "navigate", 0, obj=2),
-    "pick": StepKind("Pick", "pick", 2),
-    "pick-within": StepKind("Pick", "pick", 2, furniture=2),
-    "place-on": StepKind("Place", "place", 2, relation="on"),
-    "place-within": StepKind("Place", "place", 2, furniture=2, relation="within"),
-    "place-next-to": StepKind("Place", "place", 2, ref=3, relation="on"),
-    "place-within-next-to": StepKind("Place", "place", 2, furniture=2, ref=3, relation="within"),
-    "open": StepKind("Open", "open", 3, furniture=1),
-    "close": StepKind("Close", "close", 3, furniture=1),
-    "clean-held": _state("Clean", "is_clean", True, 2, False),
-    "clean-on": _state("Clean", "is_clean", True, 2, True),
-    "clean-held-at-faucet": _state("Clean", "is_clean", True, 2, False),
-    "clean-on-at-faucet": _state("Clean", "is_clean", True, 2, True),
-    "fill-held": _state("Fill", "is_filled", True, 2, False),
-    "fill-on": _state("Fill", "is_filled", True, 2, True),
-    "pour": StepKind("Pour", "state", 2, obj=2, source=1, state=("is_filled", True), reach=True),
-    "power-on-held": _state("PowerOn", "is_powered_on", True, 3, False),
-    "power-on": _state("PowerOn", "is_powered_on", True, 3, True),
-    "power-off-held": _state("PowerOff", "is_powered_on", False, 2, False),
-    "power-off": _state("PowerOff", "is_powered_on", False, 2, True),
+    "pick": _kind("Pick", "pick"),
+    "pick-within": _kind("Pick", "pick", furniture=2),
+    "place-on": _kind("Place", "place", relation="on"),
+    "place-within": _kind("Place", "place", furniture=2, relation="within"),
+    "place-next-to": _kind("Place", "place", ref=3, relation="on"),
+    "place-within-next-to": _kind("Place", "place", furniture=2, ref=3, relation="within"),
+    "open": _kind("Open", "open", furniture=1),
+    "close": _kind("Close", "close", furniture=1),
+    "clean-held": _state("Clean", False),
+    "clean-on": _state("Clean", True),
+    "clean-held-at-faucet": _state("Clean", False),
+    "clean-on-at-faucet": _state("Clean", True),
+    "fill-held": _state("Fill", False),
+    "fill-on": _state("Fill", True),
+    "pour": _state("Pour", True, obj=2, source=1),
+    "power-on-held": _state("PowerOn", False),
+    "power-on": _state("PowerOn", True),
+    "power-off-held": _state("PowerOff", False),
+    "power-off": _state("PowerOff", True),
 }
 """Every action of the domain (a test checks the names and parameters against the file)."""
 

@@ -16,6 +16,7 @@ from cpartnr.protocol.agent import (
     Observation,
     partner_of,
 )
+from cpartnr.protocol.tools import FailureKind, FeedbackKind, MessageFeedback, ToolSpec
 
 __all__ = [
     "AGENT_IDS",
@@ -25,7 +26,11 @@ __all__ = [
     "Agent",
     "AgentUsage",
     "EpisodeView",
+    "FailureKind",
+    "FeedbackKind",
+    "MessageFeedback",
     "Observation",
+    "ToolSpec",
     "parse_call",
     "parse_react",
     "partner_of",

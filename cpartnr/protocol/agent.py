@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 from cpartnr.protocol.actions import Action
+from cpartnr.protocol.tools import FailureKind, MessageFeedback, ToolSpec
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
@@ -33,14 +34,15 @@ class EpisodeView:
 
     It holds the house (every agent knows rooms and furniture from the start), the
     instruction and the structured evaluation (read only by the structured-goal scripted
-    baseline), and the agent's own tool names. It never holds the objects' positions.
+    baseline), and the agent's own tools (their specs, for prompts). It never holds the
+    objects' positions.
     """
 
     episode_id: str
     agent_id: str
     instruction: str
     evaluation: Evaluation
-    tools: tuple[str, ...]
+    tools: tuple[ToolSpec, ...]
     condition: str
     scene: Scene
     geometry: Geometry
@@ -50,6 +52,11 @@ class EpisodeView:
     def partner_id(self) -> str:
         """The other agent."""
         return partner_of(self.agent_id)
+
+    @property
+    def tool_names(self) -> tuple[str, ...]:
+        """The names of the agent's tools, in the view's order."""
+        return tuple(spec.name for spec in self.tools)
 
     @property
     def is_robot(self) -> bool:
@@ -72,6 +79,9 @@ class Observation:
         last_success: whether it succeeded (None at the start).
         woken: whether the agent was Done and a message woke it.
         position_room: the room the agent stands in (it can see that).
+        last_failure: why the previous action failed (None if it did not, and for a send
+            whose feedback is in ``feedback``).
+        feedback: what the feedback of a ``SendMessageTool`` call revealed (None otherwise).
     """
 
     agent_id: str
@@ -84,6 +94,8 @@ class Observation:
     last_success: bool | None = None
     woken: bool = False
     position_room: str = ""
+    last_failure: FailureKind | None = None
+    feedback: MessageFeedback | None = None
 
 
 @dataclass

@@ -30,6 +30,7 @@ from typing import Literal, get_args
 
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
+from cpartnr.protocol.tools import FeedbackKind, MessageFeedback
 from cpartnr.scene.geometry import Point
 
 FeedbackMode = Literal["opaque", "binary", "causal", "traceable"]
@@ -267,6 +268,34 @@ def feedback_text(
         distance=format(delivery.distance, texts.distance_format),
         agent=agent_label(delivery.recipient),
     )
+
+
+_KIND_OF_REASON: dict[Reason, FeedbackKind] = {
+    "delivered": "message_delivered",
+    "out_of_range": "out_of_range",
+    "partner_done": "partner_done",
+    "lost": "message_lost",
+    "empty": "message_empty",
+}
+
+
+def feedback_kind(
+    mode: FeedbackMode | str, delivery: Delivery, *, preset: str = "paper"
+) -> MessageFeedback:
+    """What :func:`feedback_text` of the same send reveals, and no more, as a kind.
+
+    A reason whose template the mode shares with other reasons is not revealed: it reads
+    ``message_unconfirmed`` if ``delivered`` is among them, else ``message_failed``. The
+    partner's room is given only when the template prints it.
+    """
+    templates = feedback_texts(preset).templates
+    template = templates[mode, delivery.reason]  # type: ignore[index]
+    alike = [r for r in REASONS if templates[mode, r] == template]  # type: ignore[index]
+    kind: FeedbackKind = _KIND_OF_REASON[delivery.reason]
+    if len(alike) > 1:
+        kind = "message_unconfirmed" if "delivered" in alike else "message_failed"
+    room = delivery.partner_room if "room" in _fields(template) else None
+    return MessageFeedback(kind, room)
 
 
 def message_line(sender_id: str, text: str) -> str:

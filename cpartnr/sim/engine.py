@@ -38,9 +38,11 @@ from typing import Any, cast
 
 import simpy
 
+from cpartnr.errors import InfrastructureError
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import Agent, AgentUsage, EpisodeView, LogsCalls, Observation
-from cpartnr.errors import InfrastructureError
+from cpartnr.protocol.tools import MessageFeedback
+from cpartnr.rules import FAILURE_PREFIX, MESSAGE_STEPS, SUCCESS
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.sim import channel
@@ -50,8 +52,8 @@ from cpartnr.sim.outcome import ActionRecord, EpisodeMetrics, EpisodeOutcome, Me
 from cpartnr.sim.perception import look, reveal_all
 from cpartnr.sim.runtime import Runtime, scene_geometry
 from cpartnr.sim.skills import check_call, planned_steps, run_action
-from cpartnr.sim.skills_base import FAILURE_PREFIX, MESSAGE_STEPS, SUCCESS, Outcome
-from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, tool_names
+from cpartnr.sim.skills_base import SkillResult
+from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, tool_names, tool_specs
 from cpartnr.tasks.evaluation import Evaluator
 from cpartnr.tasks.models import Episode
 
@@ -154,7 +156,7 @@ class _Run:
             agent_id=agent_id,
             instruction=episode.instruction,
             evaluation=episode.evaluation,
-            tools=tool_names(agent_id, self.config.condition),
+            tools=tool_specs(agent_id, self.config.condition),
             condition=self.config.condition,
             scene=scene,
             geometry=geo,
@@ -174,13 +176,14 @@ class _Run:
 
     def _life(self, slot: _Slot, start_done: bool) -> ProcGen:
         result, last, success, woken = "", None, None, False
+        told: SkillResult | None = None  # the last result, for its failure and feedback kinds
         if start_done:
             # Even an agent nobody plays looks once: it stands in the house from step 0.
             look(self.rt, slot.agent_id)
             yield from self._done(slot, "done")
             result, woken = channel.WAKE_UP_TEXT, True
         while True:
-            obs = self._observe(slot, result, last, success, woken)
+            obs = self._observe(slot, result, last, success, woken, told)
             if slot.cycles >= self.config.max_planning_cycles:
                 slot.exhausted = True
                 yield from self._done(slot, "max_cycles")
@@ -192,6 +195,7 @@ class _Run:
             if self._is_done(slot, action):
                 yield from self._done_action(slot, action, record)
                 result, last, success, woken = channel.WAKE_UP_TEXT, action, True, True
+                told = None
                 continue
             outcome = yield from self._act(slot, action)
             record.end_step, record.result = self.rt.now, outcome.text
@@ -201,6 +205,7 @@ class _Run:
                     record.end_step, slot.agent_id, record.action, outcome.text, outcome.success
                 )
             result, last, success, woken = outcome.text, action, outcome.success, False
+            told = outcome
 
     def _start(self, slot: _Slot, action: Action) -> ActionRecord:
         record = ActionRecord(slot.agent_id, action.text, self.rt.now)
@@ -227,7 +232,13 @@ class _Run:
         record.end_step = self.rt.now
 
     def _observe(
-        self, slot: _Slot, result: str, last: Action | None, success: bool | None, woken: bool
+        self,
+        slot: _Slot,
+        result: str,
+        last: Action | None,
+        success: bool | None,
+        woken: bool,
+        told: SkillResult | None,
     ) -> Observation:
         agent_id = slot.agent_id
         look(self.rt, agent_id)
@@ -242,12 +253,13 @@ class _Run:
         return Observation(
             agent_id, self.rt.now, result, messages, text, self.rt.graphs[agent_id],
             last, success, woken, self.rt.room(agent_id),
+            told.kind if told else None, told.feedback if told else None,
         )  # fmt: skip
 
-    def _act(self, slot: _Slot, action: Action) -> Generator[simpy.Event, Any, Outcome]:
+    def _act(self, slot: _Slot, action: Action) -> Generator[simpy.Event, Any, SkillResult]:
         if action.error is not None:
             yield self.env.timeout(1)
-            return Outcome(action.error, False)
+            return SkillResult(action.error, False, "syntax_error")
         if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in slot.tools:
             outcome = self._send(slot, action.args[0] if action.args else "")
             yield self.env.timeout(MESSAGE_STEPS)
@@ -273,11 +285,12 @@ class _Run:
 
     # --- the channel ------------------------------------------------------------------
 
-    def _send(self, slot: _Slot, text: str) -> Outcome:
+    def _send(self, slot: _Slot, text: str) -> SkillResult:
         rt, cfg, sender = self.rt, self.config, slot.agent_id
         delivered_to: list[str] = []
         feedback, success, body = "", False, text.strip()
         reason: channel.Reason = "empty"
+        told: MessageFeedback | None = None
         for other in self.slots.values():
             if other is slot:
                 continue
@@ -298,6 +311,7 @@ class _Run:
             feedback = channel.feedback_text(
                 mode, delivery, range_m=cfg.range, preset=cfg.feedback_preset
             )
+            told = channel.feedback_kind(mode, delivery, preset=cfg.feedback_preset)
             reason, body, success = delivery.reason, delivery.text, delivery.delivered
             if delivery.delivered:
                 delivered_to.append(other.agent_id)
@@ -307,7 +321,7 @@ class _Run:
         if reason == "empty":
             feedback = FAILURE_PREFIX + feedback
         self._count_message(sender, body, delivered_to, feedback, reason)
-        return Outcome(feedback, success)
+        return SkillResult(feedback, success, "message_empty" if reason == "empty" else None, told)
 
     def _distance(self, a: str, b: str) -> float:
         rt = self.rt

@@ -3,7 +3,8 @@
 :class:`WorldState` (from ``cpartnr.tasks.state``) is what the evaluator reads; the
 :class:`Runtime` adds the agents' bodies, their world graphs and the SimPy clock. A walking
 agent's position and room are defined at every instant (the channel needs them): it turns
-for :data:`TURN_STEPS` steps, then moves along its path at 1/12 m per step.
+for ``TURN_STEPS`` steps, then moves along its path at 1/12 m per step (the walk rule of
+:mod:`cpartnr.rules`, docs/semantics.md).
 
 Per-scene work (furniture points, paths between points) lives in :class:`SceneGeometry`,
 a :class:`~cpartnr.scene.geometry.Geometry` that memoises paths: build it once per scene
@@ -12,12 +13,12 @@ and hand it to every episode of that scene.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import simpy
 
+from cpartnr.rules import STEPS_PER_METRE, TURN_STEPS
 from cpartnr.scene.geometry import Geometry, Point, WalkPath, distance
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
@@ -25,24 +26,7 @@ from cpartnr.sim.config import SimConfig
 from cpartnr.tasks.models import Episode
 from cpartnr.tasks.state import WorldState
 
-TURN_STEPS = 10
-"""Steps of turning before every walk (semantics.md: 10 + 12 per metre)."""
-STEPS_PER_METRE = 12
-"""An agent walks 1/12 m per step (linear speed 10 over control rate 120)."""
-REACH = 2.0
-"""Pick, Place, Open and Close need the agent within this many metres of the furniture."""
-STATE_REACH = 1.5
-"""Clean, Fill, Pour, PowerOn and PowerOff need the agent this close to the object."""
-_EPS = 1e-9
 _PATH_CACHE_LIMIT = 50_000
-
-
-def walk_steps(length_m: float) -> int:
-    """Steps of a walk of ``length_m`` metres: the ceiling of 10 + 12 per metre.
-
-    A tiny epsilon keeps float noise (6.5 m -> 88.00000000001) from adding a step.
-    """
-    return math.ceil(TURN_STEPS + STEPS_PER_METRE * length_m - _EPS)
 
 
 class SceneGeometry(Geometry):

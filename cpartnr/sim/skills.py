@@ -1,58 +1,58 @@
-"""One action of one agent, from its call to its result text (semantics.md, "Agents and skills").
+"""One action of one agent, from its call to its result (docs/semantics.md, "Agents and skills").
 
-:func:`run_action` is a SimPy generator: it checks the tool and its arguments, runs the
-skill for its duration, and returns an :class:`~cpartnr.sim.skills_base.Outcome`. Checks
-come in this order: the tool exists for this agent (``Tool "X" not found``), the argument
-count (``Wrong use of API ...``), every name is in the agent's own world graph (the fixed
-hint), then the skill's own preconditions. ``Done[]`` and ``SendMessageTool`` belong to
-the engine, which owns the agent's life cycle and the channel.
+The executor of the skill records of :mod:`cpartnr.rules`: a record's ``execution`` picks
+one :class:`Executor`, which both runs the action (:func:`run_action`, a SimPy generator
+returning a :class:`~cpartnr.sim.skills_base.SkillResult`) and says how long it will take
+(:func:`planned_steps`), so the two never disagree. Checks come in this order: the tool
+exists for this agent (``Tool "X" not found``), the argument count or shape (``Wrong use
+of API ...``), every name is in the agent's own world graph (the fixed hint), then the
+skill's own preconditions. ``Done[]`` and ``SendMessageTool`` belong to the engine, which
+owns the agent's life cycle and the channel.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 from cpartnr.protocol.actions import Action
+from cpartnr.rules import (
+    FAILED_STEPS,
+    MESSAGE_TOOL,
+    NOT_IN_GRAPH,
+    SKILLS,
+    TOOL_NOT_FOUND,
+    Execution,
+    Reason,
+    Skill,
+    is_none,
+    walk_steps,
+)
 from cpartnr.scene.geometry import Point
 from cpartnr.sim import skills_base as T
-from cpartnr.sim.runtime import Runtime, walk_steps
+from cpartnr.sim.runtime import Runtime
 from cpartnr.sim.skills_move import explore, navigate, rearrange, target_of
-from cpartnr.sim.skills_state import IN_PLACE, is_none, place_args_ok, run_in_place
-from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, SPEC_BY_NAME
+from cpartnr.sim.skills_state import IN_PLACE, run_in_place
 
-NAME_ARGS: dict[str, tuple[int, ...]] = {
-    "Navigate": (0,),
-    "Explore": (0,),
-    "Pick": (0,),
-    "Place": (0, 2, 4),
-    "Rearrange": (0, 2, 4),
-    "Open": (0,),
-    "Close": (0,),
-    "Clean": (0,),
-    "Fill": (0,),
-    "Pour": (0,),
-    "PowerOn": (0,),
-    "PowerOff": (0,),
-}
-"""Which arguments of each tool name a room, furniture or object."""
+Args = tuple[str, ...]
+WAIT = SKILLS["Wait"]
 
 
-def check_call(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]) -> str | None:
+def check_call(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]) -> Reason | None:
     """The reason a call cannot even start (unknown tool, bad arguments, unknown name)."""
     tool, args = action.tool, action.args
-    spec = SPEC_BY_NAME.get(tool)
-    if spec is None or tool not in tools:
-        return T.TOOL_NOT_FOUND.format(name=tool)
-    if tool in ("Place", "Rearrange"):
-        if not place_args_ok(args):
-            return T.PLACE_API
-    elif not spec.min_args <= len(args) <= spec.max_args:
-        return T.WRONG_USE.format(tool=tool, usage=spec.usage)
+    skill = SKILLS.get(tool)
+    if skill is None or tool not in tools:
+        return TOOL_NOT_FOUND.reason(name=tool)
+    if not skill.args_fit(args):
+        return skill.wrong_use.reason(tool=tool, usage=skill.usage)
     graph = rt.graphs[agent_id]
-    for i in NAME_ARGS.get(tool, ()):
+    for i in skill.name_args:
         name = args[i]
-        if i == 4 and is_none(name):
+        if i in skill.optional_args and is_none(name):
             continue
         if not graph.knows(name):
-            return T.NOT_IN_GRAPH.format(name=name)
+            return NOT_IN_GRAPH.reason(name=name)
     return None
 
 
@@ -62,32 +62,93 @@ def wait(rt: Runtime, agent_id: str) -> T.SkillGen:
     if interruptible:
         rt.interrupts[agent_id] = rt.env.event()
     try:
-        yield from T.hold(rt, agent_id, T.WAIT_STEPS, interruptible)
+        yield from T.hold(rt, agent_id, WAIT.steps, interruptible)
     finally:
         rt.interrupts[agent_id] = None
     return T.OK
 
 
-def run_action(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]) -> T.SkillGen:
-    """Run one action of an agent that has the tools ``tools``; returns its Outcome."""
-    reason = check_call(rt, agent_id, action, tools)
-    if reason is not None:
-        return (yield from T.failed_check(rt, reason))
-    tool, args = action.tool, action.args
-    if tool == "Navigate":
-        return (yield from navigate(rt, agent_id, args[0]))
-    if tool == "Explore":
-        return (yield from explore(rt, agent_id, args[0]))
-    if tool == "Rearrange":
-        return (yield from rearrange(rt, agent_id, args))
-    if tool == "Wait":
-        return (yield from wait(rt, agent_id))
-    return (yield from run_in_place(rt, agent_id, IN_PLACE[tool], args))
-
-
 def _walk_from(rt: Runtime, start: tuple[Point, str], target: str) -> tuple[int, tuple[Point, str]]:
     point, room = target_of(rt, target)
     return walk_steps(rt.geo.path(start[0], point, start[1], room).length), (point, room)
+
+
+def _here(rt: Runtime, agent_id: str) -> tuple[Point, str]:
+    body = rt.bodies[agent_id]
+    return body.position, body.room
+
+
+def _limited(steps: int, skill: Skill) -> int:
+    return steps if skill.limit is None else min(steps, skill.limit)
+
+
+def _plan_navigate(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
+    return _limited(_walk_from(rt, _here(rt, agent_id), args[0])[0], skill)
+
+
+def _plan_explore(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
+    if args[0] not in rt.geo.room_centre:
+        return FAILED_STEPS
+    here, total = _here(rt, agent_id), 0
+    for furniture in rt.scene.furniture_of_room[args[0]]:
+        steps, here = _walk_from(rt, here, furniture)
+        total += steps
+    return _limited(total, skill)
+
+
+def _plan_rearrange(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
+    first, at_object = _walk_from(rt, _here(rt, agent_id), args[0])
+    second, _ = _walk_from(rt, at_object, args[2])
+    return _limited(first + SKILLS["Pick"].steps + second + SKILLS["Place"].steps, skill)
+
+
+def _plan_in_place(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
+    failed = IN_PLACE[skill.name].check(rt, agent_id, args) is not None
+    return FAILED_STEPS if failed else skill.steps
+
+
+def _plan_fixed(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
+    return skill.steps
+
+
+def _run_hold(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> T.SkillGen:
+    return (yield from T.hold(rt, agent_id, skill.steps))
+
+
+def _run_by_engine(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> T.SkillGen:
+    raise ValueError(f"the engine runs {skill.name}, not the skill executor")
+    yield  # pragma: no cover - makes this a generator like every other run
+
+
+@dataclass(frozen=True)
+class Executor:
+    """How one kind of record runs, and how long it will take if nothing interrupts it."""
+
+    run: Callable[[Runtime, str, Args, Skill], T.SkillGen]
+    planned: Callable[[Runtime, str, Args, Skill], int]
+
+
+EXECUTORS: dict[Execution, Executor] = {
+    "navigate": Executor(lambda rt, a, args, s: navigate(rt, a, args[0]), _plan_navigate),
+    "explore": Executor(lambda rt, a, args, s: explore(rt, a, args[0]), _plan_explore),
+    "rearrange": Executor(lambda rt, a, args, s: rearrange(rt, a, args), _plan_rearrange),
+    "wait": Executor(lambda rt, a, args, s: wait(rt, a), _plan_fixed),
+    "hold": Executor(_run_hold, _plan_fixed),
+    "in_place": Executor(
+        lambda rt, a, args, s: run_in_place(rt, a, IN_PLACE[s.name], args), _plan_in_place
+    ),
+    "engine": Executor(_run_by_engine, _plan_fixed),
+}
+"""One executor per kind of record: the single dispatch of runs and planned durations."""
+
+
+def run_action(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]) -> T.SkillGen:
+    """Run one action of an agent that has the tools ``tools``; returns its SkillResult."""
+    reason = check_call(rt, agent_id, action, tools)
+    if reason is not None:
+        return (yield from T.failed_check(rt, reason))
+    skill = SKILLS[action.tool]
+    return (yield from EXECUTORS[skill.execution].run(rt, agent_id, action.args, skill))
 
 
 def planned_steps(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]) -> int:
@@ -96,32 +157,11 @@ def planned_steps(rt: Runtime, agent_id: str, action: Action, tools: frozenset[s
     The event log's ``action_started.duration``; the action's end is in ``action_ended``.
     """
     if action.error is not None:
-        return T.FAILED_STEPS
+        return FAILED_STEPS
     if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in tools:
-        return T.MESSAGE_STEPS
+        # The engine sends whatever the call holds (an empty message fails in the channel).
+        return SKILLS[MESSAGE_TOOL].steps
     if check_call(rt, agent_id, action, tools) is not None:
-        return T.FAILED_STEPS
-    tool, args = action.tool, action.args
-    body = rt.bodies[agent_id]
-    here = (body.position, body.room)
-    if tool == DONE_TOOL:
-        return 0
-    if tool == "Wait":
-        return T.WAIT_STEPS
-    if tool == "Navigate":
-        return min(_walk_from(rt, here, args[0])[0], T.NAVIGATE_LIMIT)
-    if tool == "Explore":
-        if args[0] not in rt.geo.room_centre:
-            return T.FAILED_STEPS
-        total = 0
-        for furniture in rt.scene.furniture_of_room[args[0]]:
-            steps, here = _walk_from(rt, here, furniture)
-            total += steps
-        return min(total, T.EXPLORE_LIMIT)
-    if tool == "Rearrange":
-        first, at_object = _walk_from(rt, here, args[0])
-        second, _ = _walk_from(rt, at_object, args[2])
-        total = first + T.PICK_STEPS + second + T.PLACE_STEPS
-        return min(total, T.REARRANGE_LIMIT)
-    skill = IN_PLACE[tool]
-    return T.FAILED_STEPS if skill.check(rt, agent_id, args) is not None else skill.steps
+        return FAILED_STEPS
+    skill = SKILLS[action.tool]
+    return EXECUTORS[skill.execution].planned(rt, agent_id, action.args, skill)

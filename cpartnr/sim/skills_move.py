@@ -2,8 +2,9 @@
 
 A walk takes ``ceil(10 + 12 * metres)`` steps (10 of turning, then 1/12 m per step). The
 agent looks when it enters a room (at the door point), Explore also at each furniture it
-reaches. Limits: a Navigate longer than 600 steps walks for 600 and fails; Explore is cut
-at 2,400 steps, Rearrange at 1,000. Navigate to an object goes to where the object is
+reaches. Limits (the records' ``limit``, :mod:`cpartnr.rules`, docs/semantics.md): a
+Navigate longer than 600 steps walks for 600 and fails; Explore is cut at 2,400 steps,
+Rearrange at 1,000. Navigate to an object goes to where the object is
 when the walk starts (its furniture, or its holder) and fails if the other agent holds it
 when the walk ends.
 """
@@ -15,14 +16,19 @@ from typing import Any
 
 import simpy
 
+from cpartnr.rules import SKILLS, walk_steps
 from cpartnr.scene.geometry import Point, WalkPath
 from cpartnr.sim import skills_base as T
 from cpartnr.sim.perception import look
-from cpartnr.sim.runtime import Runtime, walk_steps
+from cpartnr.sim.runtime import Runtime
 from cpartnr.sim.skills_state import IN_PLACE, run_in_place
 
 WalkGen = Generator[simpy.Event, Any, str]
 ARRIVED, CUT, INTERRUPTED = "arrived", "cut", "interrupted"
+NAVIGATE, EXPLORE, REARRANGE = SKILLS["Navigate"], SKILLS["Explore"], SKILLS["Rearrange"]
+NAVIGATE_LIMIT = NAVIGATE.limit or 0
+EXPLORE_LIMIT = EXPLORE.limit or 0
+REARRANGE_LIMIT = REARRANGE.limit or 0
 
 
 def walk(
@@ -68,26 +74,27 @@ def target_of(rt: Runtime, name: str) -> tuple[Point, str]:
     return rt.object_point(name), rt.object_room(name)
 
 
-def navigate(rt: Runtime, agent_id: str, target: str, budget: int = T.NAVIGATE_LIMIT) -> T.SkillGen:
+def navigate(rt: Runtime, agent_id: str, target: str, budget: int = NAVIGATE_LIMIT) -> T.SkillGen:
     """Walk to a room, furniture or object; ``budget`` < 600 only inside Rearrange."""
     point, room = target_of(rt, target)
     body = rt.bodies[agent_id]
     path = rt.geo.path(body.position, point, body.room, room)
-    limit = min(T.NAVIGATE_LIMIT, budget)
+    limit = min(NAVIGATE_LIMIT, budget)
     end = yield from walk(rt, agent_id, path, limit)
     if end != ARRIVED:
         # Cut by Navigate's own limit, or by what is left of a Rearrange.
-        return T.fail(T.NAVIGATE_TIMEOUT if limit == T.NAVIGATE_LIMIT else T.REARRANGE_TIMEOUT)
+        cut_by = NAVIGATE if limit == NAVIGATE_LIMIT else REARRANGE
+        return T.fail(cut_by.reason("timeout"))
     holder = rt.state.holder.get(target)
     if holder is not None and holder != agent_id:
-        return T.fail(T.HELD_BY_OTHER)
+        return T.fail(NAVIGATE.reason("held_by_other"))
     return T.OK
 
 
 def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
     """Visit every furniture of a room in the scene's order (floor last), looking at each."""
     if room not in rt.geo.room_centre:
-        return (yield from T.failed_check(rt, T.EXPLORE_NOT_ROOM.format(name=room)))
+        return (yield from T.failed_check(rt, EXPLORE.reason("not_a_room", name=room)))
     env = rt.env
     interruptible = rt.config.interrupt_on_message
     if interruptible:
@@ -99,12 +106,12 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
             point = rt.geo.furniture_point[furniture]
             path = rt.geo.path(body.position, point, body.room, room)
             end = yield from walk(
-                rt, agent_id, path, int(start + T.EXPLORE_LIMIT - env.now), interruptible
+                rt, agent_id, path, int(start + EXPLORE_LIMIT - env.now), interruptible
             )
             if end == INTERRUPTED:
                 return T.OK
             if end == CUT:
-                return T.fail(T.EXPLORE_TIMEOUT)
+                return T.fail(EXPLORE.reason("timeout"))
             look(rt, agent_id)
         return T.OK
     finally:
@@ -121,7 +128,7 @@ def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
     obj, furniture = args[0], args[2]
 
     def budget() -> int:
-        return int(start + T.REARRANGE_LIMIT - env.now)
+        return int(start + REARRANGE_LIMIT - env.now)
 
     parts: tuple[tuple[str, tuple[str, ...]], ...] = (
         ("Navigate", (obj,)),
@@ -137,7 +144,7 @@ def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
             skill = IN_PLACE[tool]
             if budget() < skill.steps:
                 yield env.timeout(max(budget(), 0))
-                return T.fail(T.REARRANGE_TIMEOUT)
+                return T.fail(REARRANGE.reason("timeout"))
             outcome = yield from run_in_place(rt, agent_id, skill, part_args)
         if not outcome.success:
             return outcome

@@ -1,7 +1,8 @@
 """Skills that act in place: Pick, Place, Open, Close and the human's state skills.
 
-Each is a check (the failure reason, or None) and an effect. Checks run, in
-semantics.md's order, at the instant the action starts; if one fails the action takes one
+Each is a check (the failure reason, or None) and an effect; the texts, kinds, order
+and durations are the skill records' (:mod:`cpartnr.rules`). Checks run, in
+docs/semantics.md's order, at the instant the action starts; if one fails the action takes one
 step and changes nothing; otherwise the effect happens at once and the agent is busy for
 the skill's duration. Two agents deciding at one step act in id order (agent_0 first), so
 the second of two Picks of one object finds it held.
@@ -12,22 +13,30 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from cpartnr.rules import FAUCET_TYPES, REACH, SKILLS, STATE_REACH, Reason, Skill, is_none
 from cpartnr.scene.geometry import distance
 from cpartnr.sim import skills_base as T
 from cpartnr.sim.perception import record_state
-from cpartnr.sim.runtime import REACH, STATE_REACH, Runtime
+from cpartnr.sim.runtime import Runtime
 
-Check = Callable[[Runtime, str, tuple[str, ...]], str | None]
+Check = Callable[[Runtime, str, tuple[str, ...]], Reason | None]
 Effect = Callable[[Runtime, str, tuple[str, ...]], None]
+PICK, PLACE, OPEN, CLOSE = SKILLS["Pick"], SKILLS["Place"], SKILLS["Open"], SKILLS["Close"]
+CLEAN, FILL, POUR = SKILLS["Clean"], SKILLS["Fill"], SKILLS["Pour"]
 
 
 @dataclass(frozen=True)
 class InPlaceSkill:
-    """A skill that does not move the agent: duration, check and effect."""
+    """A skill that does not move the agent: its record, check and effect."""
 
-    steps: int
+    skill: Skill
     check: Check
     effect: Effect
+
+    @property
+    def steps(self) -> int:
+        """The record's duration."""
+        return self.skill.steps
 
 
 def run_in_place(
@@ -49,25 +58,25 @@ def _near_furniture(rt: Runtime, agent_id: str, furniture: str) -> bool:
 # --- Pick -----------------------------------------------------------------------------
 
 
-def check_pick(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_pick(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Pick[obj]`` cannot happen now, or None."""
     obj = args[0]
     held = rt.held[agent_id]
     if held is not None and held != obj:
-        return T.PICK_GRASPING.format(obj=obj, other=held)
+        return PICK.reason("gripper_full", obj=obj, other=held)
     if obj not in rt.object_type:
-        return T.PICK_NOT_MOVABLE
+        return PICK.reason("not_movable")
     holder = rt.state.holder[obj]
     if holder == agent_id:
-        return T.PICK_ALREADY_HELD
+        return PICK.reason("already_held")
     if holder is not None:
-        return T.HELD_BY_OTHER
+        return PICK.reason("held_by_other")
     if rt.in_closed(obj):
-        return T.PICK_CLOSED
+        return PICK.reason("inside_closed")
     furniture = rt.state.furniture[obj]
     assert furniture is not None
     if not _near_furniture(rt, agent_id, furniture):
-        return T.PICK_TOO_FAR
+        return PICK.reason("too_far")
     return None
 
 
@@ -84,46 +93,29 @@ def do_pick(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> None:
 # --- Place ----------------------------------------------------------------------------
 
 
-def is_none(word: str) -> bool:
-    """Whether an optional Place argument is given as None."""
-    return word.lower() == "none"
-
-
-def place_args_ok(args: tuple[str, ...]) -> bool:
-    """Whether Place/Rearrange arguments have the original's shape (5, known words)."""
-    if len(args) != 5:
-        return False
-    _, relation, _, constraint, ref = args
-    if relation not in ("on", "within"):
-        return False
-    if is_none(constraint):
-        return is_none(ref)
-    return constraint == "next_to" and not is_none(ref)
-
-
-def check_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Place[obj, relation, furniture, constraint, ref]`` cannot happen now, or None."""
     obj, relation, furniture, constraint, ref = args
     held = rt.held[agent_id]
     if held is None:
-        return T.PLACE_NOT_HOLDING
+        return PLACE.reason("not_holding")
     if held != obj:
-        return T.PLACE_HOLDING_OTHER.format(obj=obj)
+        return PLACE.reason("holding_other", obj=obj)
     spec = rt.scene.furniture_by_id.get(furniture)
     if spec is None:
-        return T.PLACE_NO_PLACEMENT.format(furniture=furniture)
+        return PLACE.reason("no_placement", furniture=furniture)
     if not _near_furniture(rt, agent_id, furniture):
-        return T.PLACE_TOO_FAR.format(furniture=furniture)
+        return PLACE.reason("too_far", furniture=furniture)
     if relation not in spec.supports:
-        return T.PLACE_NO_PLACEMENT.format(furniture=furniture)
+        return PLACE.reason("no_placement", furniture=furniture)
     if (
         relation == "within"
         and rt.config.place_checks_open
         and rt.state.is_open.get(furniture) is False
     ):
-        return T.PLACE_CLOSED
+        return PLACE.reason("closed_furniture")
     if not is_none(constraint) and (ref == obj or rt.state.furniture.get(ref) != furniture):
-        return T.PLACE_REFERENCE.format(ref=ref, furniture=furniture)
+        return PLACE.reason("bad_reference", ref=ref, furniture=furniture)
     return None
 
 
@@ -142,23 +134,23 @@ def do_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> None:
 # --- Open / Close ---------------------------------------------------------------------
 
 
-def _check_articulated(rt: Runtime, agent_id: str, name: str, verb: str, past: str) -> str | None:
+def _check_articulated(rt: Runtime, agent_id: str, name: str, skill: Skill) -> Reason | None:
     spec = rt.scene.furniture_by_id.get(name)
     if spec is None or not spec.articulated:
-        return T.NOT_ARTICULATED.format(verb=verb, name=name, past=past)
+        return skill.reason("not_articulated", name=name)
     if not _near_furniture(rt, agent_id, name):
-        return T.TOO_FAR_TO_OPEN.format(verb=verb, name=name)
+        return skill.reason("too_far", name=name)
     return None
 
 
-def check_open(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_open(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Open[furniture]`` cannot happen now, or None."""
-    return _check_articulated(rt, agent_id, args[0], "Open", "Opened")
+    return _check_articulated(rt, agent_id, args[0], OPEN)
 
 
-def check_close(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_close(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Close[furniture]`` cannot happen now, or None."""
-    return _check_articulated(rt, agent_id, args[0], "Close", "Closed")
+    return _check_articulated(rt, agent_id, args[0], CLOSE)
 
 
 def _set_open(value: bool) -> Effect:
@@ -180,66 +172,59 @@ def _near_faucet(rt: Runtime, agent_id: str) -> bool:
     return any(distance(here, point[f]) <= REACH for f in rt.graphs[agent_id].faucets)
 
 
-def _state_check(state: str, verb: str) -> Callable[[Runtime, str, str], str | None]:
-    def check(rt: Runtime, agent_id: str, obj: str) -> str | None:
-        if obj not in rt.object_type or state not in rt.state.states[obj]:
-            return T.NOT_AFFORDED.format(state=state)
-        dist = rt.distance_to(agent_id, rt.object_point(obj))
-        if dist > STATE_REACH:
-            return T.STATE_TOO_FAR.format(verb=verb, distance=round(dist, 2))
-        return None
+def _state_base(rt: Runtime, agent_id: str, skill: Skill, obj: str) -> Reason | None:
+    """The checks every state skill starts with: the object affords the state, and is near."""
+    assert skill.state is not None
+    state = skill.state[0]
+    if obj not in rt.object_type or state not in rt.state.states[obj]:
+        return skill.reason("not_afforded", state=state)
+    dist = rt.distance_to(agent_id, rt.object_point(obj))
+    if dist > STATE_REACH:
+        return skill.reason("too_far", distance=round(dist, 2))
+    return None
+
+
+def _state_only(skill: Skill) -> Check:
+    def check(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
+        return _state_base(rt, agent_id, skill, args[0])
 
     return check
 
 
-_clean_base = _state_check("is_clean", "clean")
-_fill_base = _state_check("is_filled", "fill")
-_pour_base = _state_check("is_filled", "pour")
-_power_on_base = _state_check("is_powered_on", "power on")
-_power_off_base = _state_check("is_powered_on", "power off")
-
-
-def check_clean(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_clean(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Clean[obj]`` cannot happen now, or None."""
     obj = args[0]
-    reason = _clean_base(rt, agent_id, obj)
-    if reason is None and rt.object_type[obj] in T.FAUCET_TYPES and not _near_faucet(rt, agent_id):
-        return T.NEEDS_FAUCET.format(obj=obj)
+    reason = _state_base(rt, agent_id, CLEAN, obj)
+    if reason is None and rt.object_type[obj] in FAUCET_TYPES and not _near_faucet(rt, agent_id):
+        return CLEAN.reason("needs_faucet", obj=obj)
     return reason
 
 
-def check_fill(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_fill(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Fill[obj]`` cannot happen now, or None."""
-    reason = _fill_base(rt, agent_id, args[0])
+    reason = _state_base(rt, agent_id, FILL, args[0])
     if reason is None and not _near_faucet(rt, agent_id):
-        return T.NO_WATER
+        return FILL.reason("no_water")
     return reason
 
 
-def check_pour(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
+def check_pour(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
     """Why ``Pour[target]`` cannot happen now, or None."""
-    reason = _pour_base(rt, agent_id, args[0])
+    reason = _state_base(rt, agent_id, POUR, args[0])
     if reason is not None:
         return reason
     held = rt.held[agent_id]
     if held is None:
-        return T.POUR_NOT_HOLDING
+        return POUR.reason("not_holding")
     if not rt.state.states[held].get("is_filled", False):
-        return T.POUR_NOT_FILLED
+        return POUR.reason("not_filled")
     return None
 
 
-def check_power_on(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
-    """Why ``PowerOn[obj]`` cannot happen now, or None."""
-    return _power_on_base(rt, agent_id, args[0])
+def _set_state(skill: Skill) -> Effect:
+    assert skill.state is not None
+    state, value = skill.state
 
-
-def check_power_off(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> str | None:
-    """Why ``PowerOff[obj]`` cannot happen now, or None."""
-    return _power_off_base(rt, agent_id, args[0])
-
-
-def _set_state(state: str, value: bool) -> Effect:
     def effect(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> None:
         obj = args[0]
         # Pour fills the target and leaves the held object filled (faithful).
@@ -250,15 +235,26 @@ def _set_state(state: str, value: bool) -> Effect:
     return effect
 
 
-IN_PLACE: dict[str, InPlaceSkill] = {
-    "Pick": InPlaceSkill(T.PICK_STEPS, check_pick, do_pick),
-    "Place": InPlaceSkill(T.PLACE_STEPS, check_place, do_place),
-    "Open": InPlaceSkill(T.OPEN_STEPS, check_open, _set_open(True)),
-    "Close": InPlaceSkill(T.OPEN_STEPS, check_close, _set_open(False)),
-    "Clean": InPlaceSkill(T.STATE_STEPS, check_clean, _set_state("is_clean", True)),
-    "Fill": InPlaceSkill(T.STATE_STEPS, check_fill, _set_state("is_filled", True)),
-    "Pour": InPlaceSkill(T.STATE_STEPS, check_pour, _set_state("is_filled", True)),
-    "PowerOn": InPlaceSkill(T.POWER_ON_STEPS, check_power_on, _set_state("is_powered_on", True)),
-    "PowerOff": InPlaceSkill(T.STATE_STEPS, check_power_off, _set_state("is_powered_on", False)),
-}
-"""The in-place skills by tool name (a constant table, never mutated)."""
+def _in_place(name: str, check: Check, effect: Effect) -> tuple[str, InPlaceSkill]:
+    return name, InPlaceSkill(SKILLS[name], check, effect)
+
+
+def _state_skill(name: str, check: Check | None = None) -> tuple[str, InPlaceSkill]:
+    skill = SKILLS[name]
+    return name, InPlaceSkill(skill, check or _state_only(skill), _set_state(skill))
+
+
+IN_PLACE: dict[str, InPlaceSkill] = dict(
+    (
+        _in_place("Pick", check_pick, do_pick),
+        _in_place("Place", check_place, do_place),
+        _in_place("Open", check_open, _set_open(True)),
+        _in_place("Close", check_close, _set_open(False)),
+        _state_skill("Clean", check_clean),
+        _state_skill("Fill", check_fill),
+        _state_skill("Pour", check_pour),
+        _state_skill("PowerOn"),
+        _state_skill("PowerOff"),
+    )
+)
+"""The checks and effects of the in-place skills by tool name (a constant table)."""

@@ -23,7 +23,7 @@ from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import run_episode
-from cpartnr.sim.tools import tool_names
+from cpartnr.sim.tools import tool_specs
 from cpartnr.tasks.models import Episode, load_episodes
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -47,7 +47,7 @@ def view(agent_id: str = ROBOT, condition: str = "opaque") -> EpisodeView:
         agent_id,
         e.instruction,
         e.evaluation,
-        tool_names(agent_id, condition),
+        tool_specs(agent_id, condition),
         condition,
         s,
         Geometry(s),

@@ -9,17 +9,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpartnr.protocol.actions import MESSAGE_TOOL
-from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.agents.policy.comm import (
     CommPolicy,
     Feedback,
     claim_text,
     location_text,
     missing_text,
-    parse_feedback,
     parse_notes,
     placed_text,
+    read_feedback,
     request_text,
     split_message_line,
     state_text,
@@ -29,8 +27,13 @@ from cpartnr.agents.registry import make
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.agents.scripted import HUMAN_SEARCH_ROOMS, ScriptedAgent, make_scripted
 from cpartnr.errors import CpartnrError
+from cpartnr.protocol.actions import MESSAGE_TOOL
+from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.scene.models import Scene
+from cpartnr.protocol.tools import MessageFeedback
+from cpartnr.sim.channel import MODES, REASONS, Delivery, feedback_kind, feedback_text
 from cpartnr.sim.config import CONDITIONS, SimConfig
+from cpartnr.sim.tools import SPEC_BY_NAME
 from cpartnr.sim.engine import EpisodeOutcome, play_episode
 from cpartnr.tasks.models import Episode, Evaluation
 
@@ -171,30 +174,38 @@ def test_message_lines_split_into_sender_and_text() -> None:
     assert split_message_line("Successful execution!") is None
 
 
-@pytest.mark.parametrize(
-    ("text", "expected"),
-    [
-        ("Message sent. Delivery status unknown.", Feedback(None)),
-        ("Message delivered.", Feedback(True)),
-        ("Message failed.", Feedback(False)),
-        ("Message failed (partner not in the same room or beyond 7.0m range).", Feedback(False)),
-        ("Message failed (partner is done).", Feedback(False, partner_done=True)),
-        (
-            "Message failed (partner not in the same room or beyond 7.0m range). "
-            "Partner is in 'hallway_1', approximately 8.3m away.",
-            Feedback(False, partner_room="hallway_1"),
-        ),
-        ("Message sent done, but it's unclear if the other agent received it.", Feedback(None)),
-        ("Successfully sent message: Agent 1", Feedback(True)),
-        (
-            "Message send failed (not in the same room or within 7.0 meters) "
-            "[Agent 1 in hallway_1 Distance: 8.31m]",
-            Feedback(False, partner_room="hallway_1"),
-        ),
-    ],
-)
-def test_feedback_of_both_presets_is_read(text: str, expected: Feedback) -> None:
-    assert parse_feedback(text) == expected
+@pytest.mark.parametrize("preset", ["paper", "original"])
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("reason", REASONS)
+def test_feedback_kinds_of_both_presets_are_read(preset: str, mode: str, reason: str) -> None:
+    delivery = Delivery(reason == "delivered", reason, HUMAN, "hallway_1", 8.31, "hi")  # type: ignore[arg-type]
+    got = read_feedback(feedback_kind(mode, delivery, preset=preset))
+    text = feedback_text(mode, delivery, range_m=7.0, preset=preset)
+    # What the text says, read by hand: the feedback kind must say exactly that.
+    if reason == "empty":
+        assert got == Feedback(False)
+    elif mode == "opaque":
+        assert got == Feedback(None)
+    elif reason == "delivered":
+        assert got == Feedback(True)
+    else:
+        done = reason == "partner_done" and ("done" in text.lower())
+        room = "hallway_1" if "hallway_1" in text else None
+        assert got == Feedback(False, partner_done=done, partner_room=room)
+    if preset == "original" and mode == "causal":
+        assert not got.partner_done  # its causal text is one reason for every failure
+
+
+@pytest.mark.parametrize("preset", ["paper", "original"])
+def test_opaque_feedback_kind_never_reveals_delivery(preset: str) -> None:
+    kinds = {
+        feedback_kind(
+            "opaque", Delivery(r == "delivered", r, HUMAN, "hallway_1", 1.0, "hi"), preset=preset
+        )
+        for r in REASONS
+        if r != "empty"
+    }
+    assert kinds == {MessageFeedback("message_unconfirmed")}
 
 
 def test_reaction_per_mode_and_retry_budget() -> None:
@@ -359,29 +370,31 @@ def test_placements_round_trip(obj: str, furniture: str, ref: str | None, relati
 @given(text=st.text(max_size=300))
 def test_any_text_parses_without_raising(text: str) -> None:
     parse_notes(text)
-    parse_feedback(text)
     split_message_line(text)
 
 
 def test_a_detour_does_not_lose_a_planned_exploration(
     scene: Scene, episodes: dict[str, Episode]
 ) -> None:
+    from cpartnr.agents.policy.robot import RobotPolicy
     from cpartnr.protocol.actions import Action
     from cpartnr.protocol.agent import EpisodeView, Observation
-    from cpartnr.agents.policy.robot import RobotPolicy
     from cpartnr.scene.geometry import Geometry
     from cpartnr.scene.worldgraph import WorldGraph
 
     episode = episodes["tiny_move"]
     view = EpisodeView(
         episode.episode_id, ROBOT, episode.instruction, episode.evaluation,
-        ("Explore", "Navigate", MESSAGE_TOOL, "Wait", "Done"), "causal", scene, Geometry(scene),
+        tuple(SPEC_BY_NAME[n] for n in ("Explore", "Navigate", MESSAGE_TOOL, "Wait", "Done")),
+        "causal", scene, Geometry(scene),
     )  # fmt: skip
     policy = RobotPolicy(view, CommPolicy())
     world = WorldGraph.from_scene(scene, ROBOT)
 
-    def obs(last: Action | None, result: str) -> Observation:
-        return Observation(ROBOT, 0, result, (), result, world, last, True, False, "kitchen_1")
+    def obs(last: Action | None, result: str, told: MessageFeedback | None = None) -> Observation:
+        return Observation(
+            ROBOT, 0, result, (), result, world, last, True, False, "kitchen_1", None, told
+        )
 
     # The cup is unseen, so the plan is to explore the kitchen; it waits behind a message
     # that then fails. The causal detour replaces the plan: the kitchen must still count
@@ -390,10 +403,10 @@ def test_a_detour_does_not_lose_a_planned_exploration(
     send = policy.decide(obs(None, ""))
     assert send.tool == MESSAGE_TOOL and list(policy.queue) == [Action.call("Explore", "kitchen_1")]
     failed = "Message failed (partner not in the same room or beyond 7.0m range)."
-    detour = policy.decide(obs(send, failed))
+    detour = policy.decide(obs(send, failed, MessageFeedback("out_of_range")))
     assert detour.tool == "Navigate"
     assert "kitchen_1" not in policy.explorer.explored
     resend = policy.decide(obs(detour, "Successful execution!"))
     assert resend == send
-    explore = policy.decide(obs(resend, "Message delivered."))
+    explore = policy.decide(obs(resend, "Message delivered.", MessageFeedback("message_delivered")))
     assert explore.tool == "Explore" and explore.args[0] in policy.explorer.explored

@@ -16,7 +16,7 @@ from cpartnr.agents.llm.constrained import (
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
-from cpartnr.sim.tools import tool_names
+from cpartnr.sim.tools import tool_specs
 from cpartnr.tasks.models import load_episodes
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -31,7 +31,7 @@ def view(agent_id: str = ROBOT, condition: str = "opaque") -> EpisodeView:
         agent_id,
         episode.instruction,
         episode.evaluation,
-        tool_names(agent_id, condition),
+        tool_specs(agent_id, condition),
         condition,
         scene,
         Geometry(scene),
@@ -64,7 +64,7 @@ def test_the_robots_choices_are_its_tools_on_its_own_names() -> None:
         if choice == MSG:
             continue
         action = parse_call(choice)
-        assert action.error is None and action.tool in v.tools
+        assert action.error is None and action.tool in v.tool_names
         assert all(g.knows(a) for a in action.args if a not in ("on", "within", "None"))
 
 

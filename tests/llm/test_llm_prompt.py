@@ -15,7 +15,7 @@ from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
 from cpartnr.sim.config import CONDITIONS
-from cpartnr.sim.tools import tool_names
+from cpartnr.sim.tools import tool_specs
 from cpartnr.tasks.models import load_episodes
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -32,7 +32,7 @@ def view(agent_id: str = ROBOT, condition: str = "opaque") -> EpisodeView:
         agent_id=agent_id,
         instruction=episode.instruction,
         evaluation=episode.evaluation,
-        tools=tool_names(agent_id, condition),
+        tools=tool_specs(agent_id, condition),
         condition=condition,
         scene=scene,
         geometry=Geometry(scene),

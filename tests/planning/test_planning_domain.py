@@ -12,7 +12,8 @@ from pddl.formatter import domain_to_string
 from cpartnr.planning import DomainModel
 from cpartnr.planning.domain import domain_path
 from cpartnr.planning.steps import KINDS, walk_steps
-from cpartnr.sim import runtime, skills_base
+from cpartnr.sim import skills
+from cpartnr.sim.skills_state import IN_PLACE
 
 
 def test_the_pddl_package_parses_the_domain_and_round_trips_it(tmp_path: Path) -> None:
@@ -48,25 +49,14 @@ def test_domain_costs_are_the_simulator_durations(domain: DomainModel) -> None:
     assert "navigate" not in domain.costs
     for name, cost in domain.costs.items():
         assert cost == KINDS[name].steps, name
-    sim = {
-        "Pick": skills_base.PICK_STEPS,
-        "Place": skills_base.PLACE_STEPS,
-        "Open": skills_base.OPEN_STEPS,
-        "Close": skills_base.OPEN_STEPS,
-        "Clean": skills_base.STATE_STEPS,
-        "Fill": skills_base.STATE_STEPS,
-        "Pour": skills_base.STATE_STEPS,
-        "PowerOn": skills_base.POWER_ON_STEPS,
-        "PowerOff": skills_base.STATE_STEPS,
-    }
     for kind in KINDS.values():
         if kind.effect != "navigate":
-            assert kind.steps == sim[kind.tool], kind.tool
+            assert kind.steps == IN_PLACE[kind.tool].steps, kind.tool
 
 
 @given(st.floats(min_value=0.0, max_value=80.0, allow_nan=False))
 def test_walking_time_is_the_simulators(metres: float) -> None:
-    assert walk_steps(metres) == runtime.walk_steps(metres)
+    assert walk_steps(metres) == skills.walk_steps(metres)
 
 
 def test_the_state_skills_need_the_state_skills_capability() -> None:

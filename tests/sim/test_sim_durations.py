@@ -7,11 +7,11 @@ import math
 import pytest
 
 from cpartnr.scene.models import Scene
-from cpartnr.sim import skills_base as T
-from cpartnr.sim.runtime import SceneGeometry, walk_steps
+from cpartnr.rules import FAILURE_PREFIX, SKILLS, SUCCESS, walk_steps
+from cpartnr.sim.runtime import SceneGeometry
 from cpartnr.tasks.models import Episode
 
-FAIL = T.FAILURE_PREFIX
+FAIL = FAILURE_PREFIX
 
 
 def _one_room(furniture: list[tuple[str, float, float]]) -> Scene:
@@ -58,7 +58,7 @@ def test_walk_steps_formula():
 def test_a_6_5_metre_walk_takes_88_steps(play):
     scene = _one_room([("a", 1.0, 2.0), ("b", 7.5, 2.0)])
     out = play(["Navigate[b]"], episode=_episode(scene, (1.0, 2.0)), scene=scene)
-    assert out.actions[0].result == T.SUCCESS
+    assert out.actions[0].result == SUCCESS
     assert _span(out) == 88
 
 
@@ -74,7 +74,7 @@ def test_a_6_5_metre_walk_takes_88_steps(play):
 )
 def test_navigate_durations_through_doors(play, target, metres):
     out = play([f"Navigate[{target}]"])
-    assert out.actions[0].result == T.SUCCESS
+    assert out.actions[0].result == SUCCESS
     assert _span(out) == math.ceil(10 + 12 * metres - 1e-9)
 
 
@@ -128,7 +128,7 @@ def test_explore_visits_every_furniture_in_order(play, tiny_geometry: SceneGeome
         expected += walk_steps(tiny_geometry.path_length(here, point, room, room))
         here = point
     assert [f for f in tiny_scene.furniture_of_room[room]][-1] == "floor_kitchen_1"
-    assert out.actions[0].result == T.SUCCESS
+    assert out.actions[0].result == SUCCESS
     assert _span(out) == expected
     # It saw the cup on the counter; the closed cabinet and fridge hid their contents.
     assert set(out.world_graphs["agent_0"].objects) == {"cup_0", "plate_1"}
@@ -151,11 +151,11 @@ def test_navigate_longer_than_600_steps_times_out(play, corridor):
     assert walk_steps(path.length) > 600
     out = play(["Navigate[table_5]", "Navigate[table_5]"], episode=episode, scene=scene)
     first, second = [a for a in out.actions if a.agent == "agent_0"][:2]
-    assert first.result == FAIL + T.NAVIGATE_TIMEOUT
+    assert first.result == FAIL + SKILLS["Navigate"].reason("timeout").text
     assert (first.start_step, first.end_step) == (0, 600)
     # It stopped on the way after 590 steps of walking (10 of turning), and goes on from there.
     rest = path.length - 590 / 12
-    assert second.result == T.SUCCESS
+    assert second.result == SUCCESS
     assert second.end_step - second.start_step == walk_steps(rest)
 
 
@@ -165,13 +165,13 @@ def test_navigate_just_under_the_limit(play, corridor):
     steps = walk_steps(geo.path_length((1.0, 1.0), geo.furniture_point["table_4"]))
     assert steps < 600
     out = play(["Navigate[table_4]"], episode=episode, scene=scene)
-    assert out.actions[0].result == T.SUCCESS and _span(out) == steps
+    assert out.actions[0].result == SUCCESS and _span(out) == steps
 
 
 def test_explore_is_cut_at_2400(play, corridor):
     scene, episode = corridor(25)  # hall_24's table at x = 241: the first leg alone is 2,890 steps
     out = play(["Explore[hall_24]"], episode=episode, scene=scene)
-    assert out.actions[0].result == FAIL + T.EXPLORE_TIMEOUT
+    assert out.actions[0].result == FAIL + SKILLS["Explore"].reason("timeout").text
     assert _span(out) == 2400
 
 
@@ -185,7 +185,7 @@ def test_rearrange_is_cut_at_1000(play, corridor):
         robot_sees_human=True,
         full_observability=True,
     )
-    assert out.actions[0].result == FAIL + T.REARRANGE_TIMEOUT
+    assert out.actions[0].result == FAIL + SKILLS["Rearrange"].reason("timeout").text
     assert _span(out) == 1000
     assert out.final_state.holder["cup_0"] == "agent_0"
 

@@ -12,7 +12,7 @@ from cpartnr.agents.script import ScriptAgent
 from cpartnr.errors import InfrastructureError
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode, run_episode
-from cpartnr.sim.tools import describe_tools, tool_names
+from cpartnr.sim.tools import describe_tools, tool_names, tool_specs
 
 
 class Recorder:
@@ -72,8 +72,9 @@ def test_reset_gets_the_view(tiny_scene, tiny_episodes):
         "causal",
         7,
     )
-    assert view.tools == tool_names(ROBOT, "causal")
-    assert human.views[0].tools == tool_names(HUMAN, "causal")
+    assert view.tool_names == tool_names(ROBOT, "causal")
+    assert view.tools == tool_specs(ROBOT, "causal")
+    assert human.views[0].tool_names == tool_names(HUMAN, "causal")
     assert view.instruction == "Wash the cup."
 
 

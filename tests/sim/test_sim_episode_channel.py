@@ -7,10 +7,10 @@ import math
 import pytest
 
 from cpartnr.protocol.agent import HUMAN, ROBOT
-from cpartnr.sim import skills_base as T
+from cpartnr.rules import FAILURE_PREFIX, SUCCESS, TURN_STEPS, walk_steps
 from cpartnr.sim.channel import WAKE_UP_TEXT
 from cpartnr.sim.config import CONDITIONS
-from cpartnr.sim.runtime import TURN_STEPS, SceneGeometry, walk_steps
+from cpartnr.sim.runtime import SceneGeometry
 from cpartnr.sim.tools import tool_names
 
 
@@ -154,7 +154,7 @@ def test_no_message_condition_has_no_tool(play):
     assert "SendMessageTool" in tool_names(HUMAN, "opaque")
     out = play(["SendMessageTool[hi]"], ["SendMessageTool[hi]"], condition="no_message")
     assert [a.result for a in out.actions][:2] == [
-        T.FAILURE_PREFIX + 'Tool "SendMessageTool" not found'
+        FAILURE_PREFIX + 'Tool "SendMessageTool" not found'
     ] * 2
     assert out.metrics.messages_attempted == 0 and out.messages == []
 
@@ -186,7 +186,7 @@ def test_interrupt_on_message_ends_wait(play, episode_with, tiny_episodes):
         interrupt_on_message=True,
     )
     wait = next(a for a in out.actions if a.agent == HUMAN)
-    assert wait.end_step == 32 and wait.result == T.SUCCESS
+    assert wait.end_step == 32 and wait.result == SUCCESS
     assert wait.observation.endswith('Message from Agent_0: "now"')
 
 
@@ -204,7 +204,7 @@ def test_interrupt_on_message_ends_explore(play, episode_with, tiny_episodes):
         range=math.inf,
     )
     explore = next(a for a in out.actions if a.agent == HUMAN)
-    assert explore.end_step == 40 and explore.result == T.SUCCESS
+    assert explore.end_step == 40 and explore.result == SUCCESS
     assert explore.observation.endswith('Message from Agent_0: "stop"')
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cpartnr.sim import skills_base as T
+from cpartnr.rules import FAILURE_PREFIX, SKILLS
 from cpartnr.sim.runtime import Runtime
 
 
@@ -120,7 +120,7 @@ def test_the_human_does_not_see_what_the_robot_sees(play):
 def test_full_observability(play):
     out = play(["Pick[apple_4]"], ["Done[]"], full_observability=True)
     assert _objects(out, "agent_0") == {"cup_0", "plate_1", "book_2", "lamp_3", "apple_4", "vase_5"}
-    assert out.actions[0].result == T.FAILURE_PREFIX + T.PICK_CLOSED
+    assert out.actions[0].result == FAILURE_PREFIX + SKILLS["Pick"].reason("inside_closed").text
 
 
 def test_looks_when_entering_a_room(play):

@@ -12,10 +12,10 @@ from __future__ import annotations
 import pytest
 
 from cpartnr.protocol.actions import SYNTAX_ERROR
-from cpartnr.sim import skills_base as T
+from cpartnr.rules import FAILURE_PREFIX, NOT_IN_GRAPH, PLACE_API, SKILLS, SUCCESS
 
-FAIL = T.FAILURE_PREFIX
-OK = T.SUCCESS
+FAIL = FAILURE_PREFIX
+OK = SUCCESS
 HUMAN_IN_KITCHEN = (2.0, 2.5)
 
 
@@ -65,9 +65,9 @@ def test_pick_held_by_the_other_agent(play, results_of):
 
 def test_pick_inside_closed_furniture(play, results_of):
     out = play(["Navigate[cabinet_2]", "Open[cabinet_2]", "Close[cabinet_2]", "Pick[plate_1]"])
-    assert results_of(out, "agent_0")[:4] == [OK, OK, OK, FAIL + T.PICK_CLOSED]
+    assert results_of(out, "agent_0")[:4] == [OK, OK, OK, FAIL + SKILLS["Pick"].reason("inside_closed").text]
     assert (
-        T.PICK_CLOSED
+        SKILLS["Pick"].reason("inside_closed").text
         == "Failed to pick! Object is in a closed furniture, you need to open the furniture first."
     )
 
@@ -82,7 +82,7 @@ def test_pick_at_two_metres_works(play, results_of, episode_with, tiny_episodes)
     ep = episode_with(tiny_episodes["tiny_move"], robot=(1.0, 3.0))
     assert results_of(play(["Pick[cup_0]"], episode=ep), "agent_0")[0] == OK
     ep = episode_with(tiny_episodes["tiny_move"], robot=(1.0, 3.01))
-    assert results_of(play(["Pick[cup_0]"], episode=ep), "agent_0")[0] == FAIL + T.PICK_TOO_FAR
+    assert results_of(play(["Pick[cup_0]"], episode=ep), "agent_0")[0] == FAIL + SKILLS["Pick"].reason("too_far").text
 
 
 # --- Place ------------------------------------------------------------------------------
@@ -107,7 +107,7 @@ def test_place_wrong_argument_count(play, results_of):
     ],
 )
 def test_place_malformed_arguments(play, results_of, call):
-    assert results_of(play(["Pick[cup_0]", call]), "agent_0")[1] == FAIL + T.PLACE_API
+    assert results_of(play(["Pick[cup_0]", call]), "agent_0")[1] == FAIL + PLACE_API.text
 
 
 def test_place_without_holding(play, results_of):
@@ -146,7 +146,7 @@ def test_place_on_a_room_is_not_a_placement(play, results_of):
 def test_place_within_closed_furniture(play, results_of):
     script = ["Pick[cup_0]", "Navigate[cabinet_2]", "Place[cup_0, within, cabinet_2, None, None]"]
     out = play(script)
-    assert results_of(out, "agent_0")[2] == FAIL + T.PLACE_CLOSED
+    assert results_of(out, "agent_0")[2] == FAIL + SKILLS["Place"].reason("closed_furniture").text
     assert out.final_state.holder["cup_0"] == "agent_0"
     out = play(script, place_checks_open=False)
     assert results_of(out, "agent_0")[2] == OK
@@ -312,7 +312,7 @@ def test_power_on_and_off(play, results_of):
     out = play(human=["PowerOn[lamp_3]", "Navigate[bed_7]", "PowerOn[lamp_3]", "PowerOff[lamp_3]"])
     # The human sees the lamp only once it stands at the bed.
     assert results_of(out, "agent_1")[:4] == [
-        FAIL + T.NOT_IN_GRAPH.format(name="lamp_3"),
+        FAIL + NOT_IN_GRAPH.reason(name="lamp_3").text,
         OK,
         OK,
         OK,
@@ -384,7 +384,7 @@ def test_same_step_pick_goes_to_agent_0(play, results_of, episode_with, tiny_epi
     ep = episode_with(tiny_episodes["tiny_move"], human=(1.5, 2.0))
     out = play(["Pick[cup_0]"], ["Pick[cup_0]"], episode=ep)
     assert results_of(out, "agent_0")[0] == OK
-    assert results_of(out, "agent_1")[0] == FAIL + T.HELD_BY_OTHER
+    assert results_of(out, "agent_1")[0] == FAIL + SKILLS["Pick"].reason("held_by_other").text
     assert out.final_state.holder["cup_0"] == "agent_0"
 
 
@@ -400,6 +400,6 @@ def test_rearrange_fails_at_the_first_failing_part(play, results_of):
     assert out.final_state.holder["cup_0"] == "agent_0"
     out = play(["Rearrange[plate_1, on, table_5, None, None]", "Rearrange[cup_0, on, table_5]"])
     assert results_of(out, "agent_0")[:2] == [
-        FAIL + T.NOT_IN_GRAPH.format(name="plate_1"),
-        FAIL + T.PLACE_API,
+        FAIL + NOT_IN_GRAPH.reason(name="plate_1").text,
+        FAIL + PLACE_API.text,
     ]

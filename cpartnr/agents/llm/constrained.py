@@ -46,7 +46,7 @@ def action_choices(
         message_choice: the choice that stands for SendMessageTool with the message field.
         limit: the bound on the list.
     """
-    tools = set(view.tools)
+    tools = set(view.tool_names)
     if view.condition == "no_message":
         tools.discard(MESSAGE_TOOL)
     furniture = view.scene.furniture_by_id

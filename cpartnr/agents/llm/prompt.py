@@ -17,11 +17,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from string import Template
 
-from cpartnr.protocol.actions import MESSAGE_TOOL
-from cpartnr.protocol.agent import EpisodeView
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
-from cpartnr.sim.tools import DONE_TOOL, SPEC_BY_NAME
+from cpartnr.protocol.actions import MESSAGE_TOOL
+from cpartnr.protocol.agent import EpisodeView
+from cpartnr.protocol.tools import ToolSpec
+from cpartnr.rules import DONE_TOOL
 
 TEXT_FILES = (
     "system",
@@ -103,26 +104,29 @@ class PromptSet:
     def tool_lines(self, view: EpisodeView) -> str:
         """The agent's own tools, one line each, sorted by name with ``Done`` last.
 
-        A line is ``usage: description`` from :mod:`cpartnr.sim.tools`, or the
+        A line is ``usage: description`` of the view's tool spec, or the
         ``[tools]`` entry of ``llm.toml`` when it has one for that tool.
         """
-        names = [t for t in view.tools if t != MESSAGE_TOOL or view.condition != "no_message"]
-        ordered = sorted(n for n in set(names) if n != DONE_TOOL)
-        if DONE_TOOL in names:
-            ordered.append(DONE_TOOL)
-        return "\n".join(f"- {self._tool_line(name)}" for name in ordered)
+        specs = {
+            s.name: s
+            for s in view.tools
+            if s.name != MESSAGE_TOOL or view.condition != "no_message"
+        }
+        ordered = [specs[n] for n in sorted(specs) if n != DONE_TOOL]
+        if DONE_TOOL in specs:
+            ordered.append(specs[DONE_TOOL])
+        return "\n".join(f"- {self._tool_line(spec)}" for spec in ordered)
 
-    def _tool_line(self, name: str) -> str:
-        if name in self.tools:
-            return self.tools[name]
-        spec = SPEC_BY_NAME.get(name)
-        return f"{name}[]" if spec is None else f"{spec.usage}: {spec.description}"
+    def _tool_line(self, spec: ToolSpec) -> str:
+        if spec.name in self.tools:
+            return self.tools[spec.name]
+        return f"{spec.usage}: {spec.description}"
 
     def format_text(self, view: EpisodeView, mode: str) -> str:
         """The output-format section for an action mode."""
         if mode == "react":
             return self.texts["format_react"]
-        with_message = MESSAGE_TOOL in view.tools and view.condition != "no_message"
+        with_message = MESSAGE_TOOL in view.tool_names and view.condition != "no_message"
         return self.texts["format_constrained_message" if with_message else "format_constrained"]
 
     def opening(self, view: EpisodeView, mode: str, world: str, first_observation: str) -> str:

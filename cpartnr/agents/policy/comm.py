@@ -11,10 +11,11 @@ that the scripted partner parses back:
 - ``I cannot find pan_3.``                     stopping with objects it did not find
 - ``I am in kitchen_1.``                       where the sender stands (added to each message)
 
-Feedback texts of both presets (``paper`` and ``original``) are read into a
-:class:`Feedback`; :meth:`CommPolicy.reaction` says what to do about a failed send in
-each mode: opaque carries on, binary waits and retries, causal walks towards where the
-partner was last heard of and retries, traceable walks to the reported room and retries.
+The channel's feedback is read from its structured kind (``Observation.feedback``), never
+from its wording, so every preset reads alike; :meth:`CommPolicy.reaction` says what to do
+about a failed send in each mode: opaque carries on, binary waits and retries, causal
+walks towards where the partner was last heard of and retries, traceable walks to the
+reported room and retries.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from typing import Literal
+
+from cpartnr.protocol.tools import MessageFeedback
 
 SKILL_VERB = {"Clean": "clean", "Fill": "fill", "PowerOn": "power on", "PowerOff": "power off"}
 SKILL_PAST = {
@@ -44,8 +47,6 @@ _FINISHED = re.compile(r"\bI am finished\b")
 _MISSING = re.compile(rf"\bI cannot find {_NAME}")
 _LOCATION = re.compile(rf"\bI am in {_NAME}")
 _MESSAGE_LINE = re.compile(r'^Message from Agent_(\d+): "(.*)"$', re.S)
-_TRACE_PAPER = re.compile(r"Partner is in '([^']+)'")
-_TRACE_ORIGINAL = re.compile(r"\[Agent \w+ in (\S+) Distance:")
 
 Reaction = Literal["none", "wait", "walk_last_seen", "walk_room"]
 NoteKind = Literal["claim", "placed", "state", "request", "finished", "missing", "location"]
@@ -122,19 +123,14 @@ class CommPolicy:
         return "none"
 
 
-def parse_feedback(text: str) -> Feedback:
-    """Read a send's feedback text (paper or original preset) into a :class:`Feedback`."""
-    if "Delivery status unknown" in text or "unclear if" in text:
+def read_feedback(told: MessageFeedback | None) -> Feedback:
+    """What a send's feedback kind tells (None, as for a tool not found, tells nothing)."""
+    if told is None or told.kind == "message_unconfirmed":
         return Feedback(delivered=None)
-    if text.startswith(("Message delivered", "Successfully sent message")):
+    if told.kind == "message_delivered":
         return Feedback(delivered=True)
-    lower = text.lower()
-    if "fail" not in lower:
-        return Feedback(delivered=None)
-    done = "partner is done" in lower or ": done]" in lower
-    match = _TRACE_PAPER.search(text) or _TRACE_ORIGINAL.search(text)
     return Feedback(
-        delivered=False, partner_done=done, partner_room=match.group(1) if match else None
+        delivered=False, partner_done=told.kind == "partner_done", partner_room=told.partner_room
     )
 
 

@@ -12,21 +12,22 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections import deque
 
-from cpartnr.protocol.actions import MESSAGE_TOOL, Action
-from cpartnr.protocol.agent import EpisodeView, Observation
 from cpartnr.agents.policy.comm import (
     CommPolicy,
     Feedback,
     location_text,
-    parse_feedback,
     parse_notes,
     placed_text,
+    read_feedback,
     split_message_line,
     state_text,
 )
 from cpartnr.agents.policy.explore import Explorer
 from cpartnr.agents.policy.goals import STATE_OF_SKILL, GoalCache, Subgoal, holds
 from cpartnr.agents.policy.memory import Hint, Memory
+from cpartnr.protocol.actions import MESSAGE_TOOL, Action
+from cpartnr.protocol.agent import EpisodeView, Observation
+from cpartnr.protocol.tools import FailureKind, MessageFeedback
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
 
 DONE = Action.call("Done")
@@ -65,7 +66,7 @@ class Core(ABC):
         self.goalset = cache.get(view.evaluation, view.scene)
         self.explorer = Explorer(view.scene, view.geometry)
         self.mem = Memory()
-        self.tools = frozenset(view.tools)
+        self.tools = frozenset(view.tool_names)
         self.channel = MESSAGE_TOOL in self.tools
         self.queue: deque[Action] = deque()
         self.outbox: list[str] = []
@@ -145,11 +146,11 @@ class Core(ABC):
         self._just_did = None
         if last is not None and last.error is None and last.tool != "Done":
             if last.tool == MESSAGE_TOOL:
-                self._on_feedback(last, obs.result)
+                self._on_feedback(last, obs.feedback)
             elif obs.last_success:
                 self._on_success(last)
             else:
-                self._on_failure(last, obs.result)
+                self._on_failure(last, obs.last_failure)
         self.explorer.set_room(obs.position_room)
         for line in obs.messages:
             self._on_message(line)
@@ -182,33 +183,35 @@ class Core(ABC):
         elif tool == "Close":
             mem.open_known.discard(args[0])
 
-    def _on_failure(self, action: Action, text: str) -> None:
+    def _on_failure(self, action: Action, kind: FailureKind | None) -> None:
         mem = self.mem
         mem.failures[action.text] += 1
         self.queue.clear()
         if mem.failures[action.text] >= 3 and self.current is not None:
             mem.blocked.add(self.current)
         obj = action.args[0] if action.args else ""
-        if "held by another agent" in text:
+        if kind == "held_by_other":
             mem.partner_claims.add(obj)
-        elif "open the furniture first" in text:
-            placing = "Failed to place" in text and len(action.args) >= 3
+        elif kind in ("inside_closed", "closed_furniture"):
+            placing = kind == "closed_furniture" and len(action.args) >= 3
             belief = self.belief(obj)
             where = action.args[2] if placing else (belief.furniture if belief else None)
             if where:
                 mem.closed_known.add(where)
                 mem.open_known.discard(where)
-        elif "requires faucet" in text:
+        elif kind == "needs_faucet":
             belief = self.belief(obj)
             if belief is not None:
                 mem.faucet_types.add(belief.type)
-        elif self.current is not None and any(
-            k in text for k in ("does not afford", "No valid placements", "not found")
+        elif self.current is not None and kind in (
+            "not_afforded",
+            "no_placement",
+            "tool_not_found",
         ):
             mem.blocked.add(self.current)
 
-    def _on_feedback(self, action: Action, text: str) -> None:
-        feedback = parse_feedback(text)
+    def _on_feedback(self, action: Action, told: MessageFeedback | None) -> None:
+        feedback = read_feedback(told)
         if feedback.partner_room:
             self.mem.partner_room = feedback.partner_room
         sent = action.args[0] if action.args else ""

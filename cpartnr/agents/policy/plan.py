@@ -9,10 +9,10 @@ unexplored room, then closed containers), waits for its partner, or stops.
 
 from __future__ import annotations
 
-from cpartnr.protocol.actions import Action
 from cpartnr.agents.policy.comm import FINISHED_TEXT, claim_text, missing_text
 from cpartnr.agents.policy.core import DONE, WAIT, Core, call
 from cpartnr.agents.policy.goals import Subgoal
+from cpartnr.protocol.actions import Action
 
 Target = tuple[str, str, str | None]
 """(relation, furniture, next-to reference or None)."""
