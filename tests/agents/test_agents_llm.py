@@ -11,13 +11,13 @@ import httpx
 import pytest
 
 from cpartnr.agents import registry
-from cpartnr.protocol.actions import SYNTAX_ERROR
-from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
 from cpartnr.agents.llm.agent import LLMAgent, make_llm_agent
 from cpartnr.errors import LLMError
 from cpartnr.io import load_json_model
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
+from cpartnr.protocol.actions import SYNTAX_ERROR
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph

@@ -29,12 +29,12 @@ from cpartnr.agents.scripted import HUMAN_SEARCH_ROOMS, ScriptedAgent, make_scri
 from cpartnr.errors import CpartnrError
 from cpartnr.protocol.actions import MESSAGE_TOOL
 from cpartnr.protocol.agent import HUMAN, ROBOT
-from cpartnr.scene.models import Scene
 from cpartnr.protocol.tools import MessageFeedback
+from cpartnr.scene.models import Scene
 from cpartnr.sim.channel import MODES, REASONS, Delivery, feedback_kind, feedback_text
 from cpartnr.sim.config import CONDITIONS, SimConfig
-from cpartnr.sim.tools import SPEC_BY_NAME
 from cpartnr.sim.engine import EpisodeOutcome, play_episode
+from cpartnr.sim.tools import SPEC_BY_NAME
 from cpartnr.tasks.models import Episode, Evaluation
 
 PACKAGE = Path(__file__).resolve().parents[2] / "cpartnr"
@@ -410,3 +410,45 @@ def test_a_detour_does_not_lose_a_planned_exploration(
     assert resend == send
     explore = policy.decide(obs(resend, "Message delivered.", MessageFeedback("message_delivered")))
     assert explore.tool == "Explore" and explore.args[0] in policy.explorer.explored
+
+
+def _resends_after_failure(out: EpisodeOutcome) -> list[str]:
+    """Texts of failed sends that the sender sent again after a detour."""
+    again = []
+    for i, first in enumerate(out.messages):
+        later = out.messages[i + 1 :]
+        if not first.delivered_to and any(
+            m.sender == first.sender and m.text == first.text for m in later
+        ):
+            again.append(first.text)
+    return again
+
+
+@pytest.mark.parametrize("preset", ["paper", "original"])
+def test_the_comm_policy_reacts_to_kinds_in_every_wording(
+    tiny_scene: Scene, tiny_episodes: dict[str, Episode], preset: str
+) -> None:
+    # Same room only: the robot's messages from the kitchen fail, in the original's wording
+    # "Message send failed" as in the paper's "Message failed.". Binary retries after a Wait.
+    config = SimConfig(condition="binary", range=0.0, feedback_preset=preset)
+    agents = {a: make_scripted(a, retry_claims=True) for a in (ROBOT, HUMAN)}
+    out = play_episode(tiny_scene, tiny_episodes["tiny_clean"], agents, config)
+    failed = [m for m in out.messages if not m.delivered_to]
+    assert failed and all("fail" in m.feedback for m in failed)
+    resent = _resends_after_failure(out)
+    assert resent
+    waited = [
+        a for a in out.actions
+        if a.agent == failed[0].sender and a.action == "Wait[]" and a.start_step > failed[0].step
+    ]  # fmt: skip
+    assert waited
+
+
+def test_opaque_feedback_is_never_retried_in_the_original_wording(
+    tiny_scene: Scene, tiny_episodes: dict[str, Episode]
+) -> None:
+    config = SimConfig(condition="opaque", range=0.0, feedback_preset="original")
+    agents = {a: make_scripted(a, retry_claims=True) for a in (ROBOT, HUMAN)}
+    out = play_episode(tiny_scene, tiny_episodes["tiny_clean"], agents, config)
+    assert any(not m.delivered_to for m in out.messages)
+    assert _resends_after_failure(out) == []

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
+from cpartnr.agents.llm.prompt import PromptSet, Turn
 from cpartnr.errors import InputFileError
 from cpartnr.io import load_json_model
-from cpartnr.agents.llm.prompt import PromptSet, Turn
+from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph

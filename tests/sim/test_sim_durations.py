@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from cpartnr.scene.models import Scene
 from cpartnr.rules import FAILURE_PREFIX, SKILLS, SUCCESS, walk_steps
+from cpartnr.scene.models import Scene
 from cpartnr.sim.runtime import SceneGeometry
 from cpartnr.tasks.models import Episode
 

@@ -16,6 +16,10 @@ from cpartnr.rules import FAILURE_PREFIX, NOT_IN_GRAPH, PLACE_API, SKILLS, SUCCE
 
 FAIL = FAILURE_PREFIX
 OK = SUCCESS
+PICK_CLOSED = SKILLS["Pick"].reason("inside_closed").text
+PICK_TOO_FAR = SKILLS["Pick"].reason("too_far").text
+PLACE_CLOSED = SKILLS["Place"].reason("closed_furniture").text
+HELD_BY_OTHER = SKILLS["Pick"].reason("held_by_other").text
 HUMAN_IN_KITCHEN = (2.0, 2.5)
 
 
@@ -65,9 +69,14 @@ def test_pick_held_by_the_other_agent(play, results_of):
 
 def test_pick_inside_closed_furniture(play, results_of):
     out = play(["Navigate[cabinet_2]", "Open[cabinet_2]", "Close[cabinet_2]", "Pick[plate_1]"])
-    assert results_of(out, "agent_0")[:4] == [OK, OK, OK, FAIL + SKILLS["Pick"].reason("inside_closed").text]
+    assert results_of(out, "agent_0")[:4] == [
+        OK,
+        OK,
+        OK,
+        FAIL + PICK_CLOSED,
+    ]
     assert (
-        SKILLS["Pick"].reason("inside_closed").text
+        PICK_CLOSED
         == "Failed to pick! Object is in a closed furniture, you need to open the furniture first."
     )
 
@@ -82,7 +91,7 @@ def test_pick_at_two_metres_works(play, results_of, episode_with, tiny_episodes)
     ep = episode_with(tiny_episodes["tiny_move"], robot=(1.0, 3.0))
     assert results_of(play(["Pick[cup_0]"], episode=ep), "agent_0")[0] == OK
     ep = episode_with(tiny_episodes["tiny_move"], robot=(1.0, 3.01))
-    assert results_of(play(["Pick[cup_0]"], episode=ep), "agent_0")[0] == FAIL + SKILLS["Pick"].reason("too_far").text
+    assert results_of(play(["Pick[cup_0]"], episode=ep), "agent_0")[0] == FAIL + PICK_TOO_FAR
 
 
 # --- Place ------------------------------------------------------------------------------
@@ -146,7 +155,7 @@ def test_place_on_a_room_is_not_a_placement(play, results_of):
 def test_place_within_closed_furniture(play, results_of):
     script = ["Pick[cup_0]", "Navigate[cabinet_2]", "Place[cup_0, within, cabinet_2, None, None]"]
     out = play(script)
-    assert results_of(out, "agent_0")[2] == FAIL + SKILLS["Place"].reason("closed_furniture").text
+    assert results_of(out, "agent_0")[2] == FAIL + PLACE_CLOSED
     assert out.final_state.holder["cup_0"] == "agent_0"
     out = play(script, place_checks_open=False)
     assert results_of(out, "agent_0")[2] == OK
@@ -384,7 +393,7 @@ def test_same_step_pick_goes_to_agent_0(play, results_of, episode_with, tiny_epi
     ep = episode_with(tiny_episodes["tiny_move"], human=(1.5, 2.0))
     out = play(["Pick[cup_0]"], ["Pick[cup_0]"], episode=ep)
     assert results_of(out, "agent_0")[0] == OK
-    assert results_of(out, "agent_1")[0] == FAIL + SKILLS["Pick"].reason("held_by_other").text
+    assert results_of(out, "agent_1")[0] == FAIL + HELD_BY_OTHER
     assert out.final_state.holder["cup_0"] == "agent_0"
 
 
