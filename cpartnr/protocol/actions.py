@@ -1,7 +1,7 @@
 """Actions in the original's syntax, ``Tool[arg, arg, ...]``, and their parser.
 
 The parser never raises: any text becomes an :class:`Action`, either a tool call or one
-that carries a parse error, which the engine turns into an observation (semantics.md,
+that carries a parse error, which the engine turns into an observation (docs/semantics.md,
 "Planning cycles and the agent loop").
 """
 

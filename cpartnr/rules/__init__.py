@@ -5,6 +5,7 @@ At the bottom of the layers (docs/architecture.md, "Layers"): it imports only
 prompts show them (docs/semantics.md, "Agents and skills").
 """
 
+from cpartnr.protocol.actions import MESSAGE_TOOL
 from cpartnr.rules.common import (
     CALL_FAILURES,
     FAILED_STEPS,
@@ -28,7 +29,6 @@ from cpartnr.rules.common import (
 from cpartnr.rules.skills import (
     DONE_TOOL,
     MESSAGE_STEPS,
-    MESSAGE_TOOL,
     SKILLS,
     Execution,
     Skill,

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
+from cpartnr.protocol.actions import MESSAGE_TOOL
 from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.protocol.tools import FailureKind, ToolSpec
 from cpartnr.rules.common import PLACE_API, WRONG_USE, Failure, Reason, place_args_ok
@@ -28,7 +29,6 @@ interruptible Wait, a plain hold, an in-place check and effect, or the engine's 
 
 BOTH = frozenset({ROBOT, HUMAN})
 HUMAN_ONLY = frozenset({HUMAN})
-MESSAGE_TOOL = "SendMessageTool"
 DONE_TOOL = "Done"
 
 

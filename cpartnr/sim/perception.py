@@ -1,4 +1,6 @@
-"""What an agent sees, and how it changes its world graph (semantics.md, "Partial observability").
+"""What an agent sees, and how it changes its world graph.
+
+The rules of docs/semantics.md, "Partial observability".
 
 An agent sees the objects in its own room, within ``view_radius`` of it, and not inside a
 closed articulated furniture, plus what it holds, plus what an agent it can see holds.
