@@ -34,6 +34,7 @@ COMMAND_MODULES = (
     "cpartnr.cli.run",
     "cpartnr.cli.oracle",
     "cpartnr.cli.report",
+    "cpartnr.cli.view",
     "cpartnr.cli.llm",
     "cpartnr.cli.schema",
     "cpartnr.cli.bench",

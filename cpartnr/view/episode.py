@@ -1,0 +1,222 @@
+"""The data of one episode's view: the house, and per condition the trajectories,
+messages, transcripts and propositions, as compact JSON-able values.
+
+Everything here is plain data read from the run directory; the page only draws it.
+Prompts of LLM calls are stored as a difference to the same agent's previous prompt
+(``[kept prefix length, new suffix]``): successive prompts share most of their text, and
+the page rebuilds each one when it is opened.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from cpartnr.protocol.actions import parse_react
+from cpartnr.scene.geometry import Geometry
+from cpartnr.scene.models import Scene
+from cpartnr.tasks.describe import describe_proposition
+from cpartnr.tasks.models import Episode
+from cpartnr.view.replay import replay
+from cpartnr.view.source import RunSource
+
+AGENTS = ("agent_0", "agent_1")
+AGENT_NAMES = {"agent_0": "robot", "agent_1": "human"}
+
+
+def _r(value: float) -> float:
+    return round(value, 2)
+
+
+def scene_data(scene: Scene) -> dict[str, Any]:
+    """Rooms ``[id, type, x, y, w, d]``, doors ``[x, y]``, furniture ``[id, type, x, y, floor]``."""
+    return {
+        "id": scene.scene_id,
+        "rooms": [[r.id, r.type, r.x, r.y, r.width, r.depth] for r in scene.rooms],
+        "doors": [[d.x, d.y] for d in scene.doors],
+        "furniture": [
+            [f.id, f.type, _r(f.x), _r(f.y), 1 if f.is_floor else 0] for f in scene.all_furniture
+        ],
+    }
+
+
+def _prompt_text(prompt: Any) -> str:
+    if isinstance(prompt, str):
+        return prompt
+    parts = []
+    for message in prompt or ():
+        if isinstance(message, dict):
+            parts.append(f"[{message.get('role', '')}]\n{message.get('content', '')}")
+    return "\n\n".join(parts)
+
+
+def _common_prefix(a: str, b: str) -> int:
+    n = min(len(a), len(b))
+    i = 0
+    while i < n and a[i] == b[i]:
+        i += 1
+    return i
+
+
+def transcript(events: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Per agent, its entries in step order: observations, LLM calls, actions, results.
+
+    Each entry is ``{"k": kind, "s": step, ...}`` with kind ``obs``, ``llm`` (``p`` the
+    prompt difference, ``o`` output, ``th`` thought, ``pt``/``ct`` tokens, ``lat``
+    seconds), ``act``, ``end``, ``msg``, ``recv``, ``done`` or ``woken``.
+    """
+    out: dict[str, list[dict[str, Any]]] = {a: [] for a in AGENTS}
+    last_prompt: dict[str, str] = {}
+    for ev in events:
+        kind, step = ev["kind"], ev["step"]
+        agent = ev.get("agent") or ev.get("sender") or ev.get("recipient")
+        if kind == "message_delivered":
+            agent = ev["recipient"]
+        entry: dict[str, Any] | None = None
+        if kind == "observation":
+            entry = {"k": "obs", "s": step, "t": ev["text"]}
+        elif kind == "llm_call":
+            text = _prompt_text(ev["prompt"])
+            keep = _common_prefix(last_prompt.get(agent, ""), text)
+            last_prompt[agent] = text
+            entry = {
+                "k": "llm", "s": step, "p": [keep, text[keep:]], "o": ev["output"],
+                "th": parse_react(ev["output"]).thought, "pt": ev["prompt_tokens"],
+                "ct": ev["completion_tokens"], "lat": round(ev["latency_s"], 3),
+            }  # fmt: skip
+        elif kind == "action_started":
+            entry = {"k": "act", "s": step, "a": ev["action"], "d": ev["duration"]}
+        elif kind == "action_ended":
+            entry = {"k": "end", "s": step, "a": ev["action"], "r": ev["result"]}
+            entry["ok"] = 1 if ev["success"] else 0
+        elif kind == "message_sent":
+            entry = {"k": "msg", "s": step, "t": ev["text"], "f": ev["feedback"]}
+            entry["why"] = ev["reason"]
+        elif kind == "message_delivered":
+            entry = {"k": "recv", "s": step, "from": ev["sender"], "t": ev["text"]}
+        elif kind == "agent_done":
+            entry = {"k": "done", "s": step, "why": ev["reason"]}
+        elif kind == "agent_woken":
+            entry = {"k": "woken", "s": step}
+        if entry is not None and agent in out:
+            out[agent].append(entry)
+    return out
+
+
+def messages(events: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Every SendMessageTool call: step, sender, text, feedback, reason, recipients' fates.
+
+    ``to`` maps each recipient to ``[delivered, step, reason]``: the delivery step for a
+    delivered message (later than the send with a latency), the send step for a lost one.
+    """
+    out: list[dict[str, Any]] = []
+    lost: dict[tuple[int, str], dict[str, str]] = {}
+    for ev in events:
+        if ev["kind"] == "message_lost":
+            lost.setdefault((ev["step"], ev["sender"]), {})[ev["recipient"]] = ev["reason"]
+    waiting: dict[tuple[str, str], list[list[Any]]] = {}
+    for ev in events:
+        if ev["kind"] != "message_sent":
+            continue
+        to: dict[str, list[Any]] = {}
+        for recipient in ev["delivered_to"]:
+            to[recipient] = [1, ev["step"], "delivered"]
+            waiting.setdefault((ev["sender"], recipient), []).append(to[recipient])
+        for recipient, reason in lost.get((ev["step"], ev["sender"]), {}).items():
+            to[recipient] = [0, ev["step"], reason]
+        out.append(
+            {
+                "s": ev["step"], "from": ev["sender"], "t": ev["text"], "f": ev["feedback"],
+                "why": ev["reason"], "ok": 1 if ev["delivered_to"] else 0, "to": to,
+            }
+        )  # fmt: skip
+    # The k-th delivery from a sender to a recipient is its k-th delivered message.
+    for ev in events:
+        if ev["kind"] == "message_delivered":
+            queue = waiting.get((ev["sender"], ev["recipient"]))
+            if queue:
+                queue.pop(0)[1] = ev["step"]
+    return out
+
+
+def propositions(events: Sequence[dict[str, Any]]) -> list[list[Any]]:
+    """``[step, index, actor]`` for each proposition the first time it held."""
+    return [
+        [ev["step"], ev["index"], ev["actor"]]
+        for ev in events
+        if ev["kind"] == "proposition_satisfied"
+    ]
+
+
+def condition_data(
+    scene: Scene,
+    episode: Episode,
+    events: Sequence[dict[str, Any]],
+    condition: str,
+    geometry: Geometry | None = None,
+) -> dict[str, Any]:
+    """The view of one episode under one condition."""
+    moves = replay(scene, episode, events, geometry)
+    ended = [ev for ev in events if ev["kind"] == "episode_ended"]
+    outcome = ended[-1] if ended else {}
+    end = max([int(ev["step"]) for ev in events] + [int(outcome.get("sim_steps", 0))] + [1])
+    return {
+        "condition": condition,
+        "end": end,
+        "outcome": {
+            k: outcome.get(k) for k in ("success", "percent_complete", "sim_steps", "truncated")
+        },
+        "traj": {
+            a: [[_r(t), _r(x), _r(y)] for t, x, y in moves.trajectory(a)] for a in moves.bodies
+        },
+        "objects": {o: [[_r(t), w] for t, w in ch] for o, ch in moves.objects.items()},
+        "held": [[a, o, _r(t0), None if t1 is None else _r(t1)] for a, o, t0, t1 in moves.holding],
+        "messages": messages(events),
+        "props": propositions(events),
+        "transcript": transcript(events),
+    }
+
+
+def _range(config: dict[str, Any]) -> tuple[float | None, str]:
+    sim = config.get("sim") if isinstance(config.get("sim"), dict) else {}
+    assert isinstance(sim, dict)
+    value = sim.get("range", 7.0)
+    metric = str(sim.get("range_metric", "euclidean"))
+    if value in ("inf", None) or (isinstance(value, float) and math.isinf(value)):
+        return None, metric
+    return float(value), metric
+
+
+def episode_data(source: RunSource, episode_id: str, conditions: Sequence[str]) -> dict[str, Any]:
+    """Everything the page of one episode shows, for the given conditions (in that order)."""
+    episode = source.episode(episode_id)
+    scene = source.scene(episode.scene_id)
+    geometry = Geometry(scene)
+    results = {r.condition: r for r in source.results if r.episode_id == episode_id}
+    oracle = results.get("oracle")
+    radius, metric = _range(source.config)
+    per_condition = []
+    for condition in conditions:
+        events = source.events(condition, episode_id)
+        data = condition_data(scene, episode, events, condition, geometry)
+        rec = results.get(condition)
+        data["agents"] = rec.agents if rec is not None else ""
+        per_condition.append(data)
+    return {
+        "run": str(source.meta.get("run_id", source.root.name)),
+        "episode": {
+            "id": episode.episode_id,
+            "scene": episode.scene_id,
+            "instruction": episode.instruction,
+            "categories": list(episode.categories),
+            "oracle_steps": None if oracle is None else oracle.sim_steps,
+        },
+        "scene": scene_data(scene),
+        "types": {o.id: o.type for o in episode.objects},
+        "propositions": [describe_proposition(p) for p in episode.evaluation.propositions],
+        "range": radius,
+        "metric": metric,
+        "names": AGENT_NAMES,
+        "conditions": per_condition,
+    }
