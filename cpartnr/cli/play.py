@@ -130,7 +130,9 @@ def play(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the outcome as one JSON object."),
     save_events: Path | None = typer.Option(
-        None, "--save-events", help="Write the event log (JSONL) here."
+        None,
+        "--save-events",
+        help="Write the event log here (a .jsonl file), or a run directory for cpartnr view.",
     ),
 ) -> None:
     """Play one episode from action scripts and print what happened."""
@@ -168,7 +170,11 @@ def play(
     outcome = play_episode(
         the_scene, episode, agents, config, record_events=save_events is not None
     )
-    if save_events is not None:
+    if save_events is not None and save_events.suffix != ".jsonl":
+        from cpartnr.view.playdir import write_play_dir
+
+        write_play_dir(save_events, the_scene, episode, config, outcome)
+    elif save_events is not None:
         try:
             outcome.events.write_jsonl(save_events)
         except OSError as exc:

@@ -1,6 +1,6 @@
-"""The data of one episode's view: the house, and per condition the trajectories,
-messages, transcripts and propositions, as compact JSON-able values.
+"""The data of one episode's view, as compact JSON-able values.
 
+The house, and per condition the trajectories, messages, transcripts and propositions.
 Everything here is plain data read from the run directory; the page only draws it.
 Prompts of LLM calls are stored as a difference to the same agent's previous prompt
 (``[kept prefix length, new suffix]``): successive prompts share most of their text, and
@@ -70,9 +70,8 @@ def transcript(events: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any
     last_prompt: dict[str, str] = {}
     for ev in events:
         kind, step = ev["kind"], ev["step"]
-        agent = ev.get("agent") or ev.get("sender") or ev.get("recipient")
-        if kind == "message_delivered":
-            agent = ev["recipient"]
+        who = ev["recipient"] if kind == "message_delivered" else ev.get("agent", ev.get("sender"))
+        agent = str(who)
         entry: dict[str, Any] | None = None
         if kind == "observation":
             entry = {"k": "obs", "s": step, "t": ev["text"]}

@@ -12,6 +12,7 @@ it is at the end step. The result is a compact trajectory per agent: keyframes
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -214,7 +215,7 @@ class Replay:
         frames = self.trajectory(agent)
         if t <= frames[0][0]:
             return frames[0][1], frames[0][2]
-        for (t0, x0, y0), (t1, x1, y1) in zip(frames, frames[1:], strict=False):
+        for (t0, x0, y0), (t1, x1, y1) in itertools.pairwise(frames):
             if t0 <= t <= t1:
                 u = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
                 return x0 + u * (x1 - x0), y0 + u * (y1 - y0)

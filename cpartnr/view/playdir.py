@@ -1,0 +1,79 @@
+"""``cpartnr play --save-events DIR``: one played episode written as a run directory.
+
+The layout is a run's (``run.json``, ``results.jsonl``, ``episodes/<condition>/<id>.jsonl``)
+plus ``dataset/`` with the scene and the episode played, so that ``cpartnr view DIR``
+shows it anywhere, whatever files it was played from.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cpartnr.errors import InputFileError
+
+if TYPE_CHECKING:
+    from cpartnr.scene.models import Scene
+    from cpartnr.sim.config import SimConfig
+    from cpartnr.sim.outcome import EpisodeOutcome
+    from cpartnr.tasks.models import Episode
+
+
+def _record(outcome: EpisodeOutcome, episode: Episode, run_id: str) -> str:
+    from cpartnr.runner.records import MessageCounts, PlanningCycles, ResultRecord
+
+    m = outcome.metrics
+    record = ResultRecord(
+        run_id=run_id, episode_id=episode.episode_id, scene_id=episode.scene_id,
+        condition=outcome.condition, agents="script", categories=list(episode.categories),
+        status="ok" if outcome.error is None else "error", error=outcome.error,
+        success=m.success, percent_complete=m.percent_complete, sim_steps=m.sim_steps,
+        truncated=m.truncated,
+        planning_cycles=PlanningCycles(
+            agent_0=m.planning_cycles.get("agent_0", 0),
+            agent_1=m.planning_cycles.get("agent_1", 0),
+        ),
+        messages=MessageCounts(
+            attempted=m.messages_attempted, delivered=m.messages_delivered,
+            failed=m.messages_failed, failed_by_reason=dict(sorted(m.failed_by_reason.items())),
+        ),
+        dialogue_length=m.dialogue_length, wake_ups=m.wake_ups, robot_share=m.robot_share,
+    )  # fmt: skip
+    return record.model_dump_json()
+
+
+def write_play_dir(
+    root: Path, scene: Scene, episode: Episode, config: SimConfig, outcome: EpisodeOutcome
+) -> Path:
+    """Write the run directory of one played episode (files already there are replaced)."""
+    from cpartnr.runner.rundir import jsonable
+
+    meta: dict[str, Any] = {
+        "run_id": root.name,
+        "config": {
+            "split": "dataset",
+            "conditions": [config.condition],
+            "agents": {"label": "script"},
+            "sim": jsonable(config.model_dump(exclude={"condition"})),
+        },
+        "command": ["cpartnr", "play"],
+    }
+    try:
+        (root / "episodes" / config.condition).mkdir(parents=True, exist_ok=True)
+        (root / "dataset" / "scenes").mkdir(parents=True, exist_ok=True)
+        (root / "run.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        line = _record(outcome, episode, root.name)
+        (root / "results.jsonl").write_text(line + "\n", encoding="utf-8")
+        outcome.events.write_jsonl(
+            root / "episodes" / config.condition / f"{episode.episode_id}.jsonl"
+        )
+        (root / "dataset" / "scenes" / f"{scene.scene_id}.json").write_text(
+            scene.model_dump_json(indent=1) + "\n", encoding="utf-8"
+        )
+        (root / "dataset" / "episodes.jsonl").write_text(
+            episode.model_dump_json() + "\n", encoding="utf-8"
+        )
+    except OSError as exc:
+        raise InputFileError(root, "", f"cannot be written ({exc.strerror})") from None
+    return root
