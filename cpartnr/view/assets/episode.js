@@ -72,7 +72,7 @@
     }
     for (const r of rooms) {
       // Small rooms get a smaller label, so that names stay inside their walls.
-      const size = Math.min(0.42, 1.75 * (r[4] - 0.3) / Math.max(1, r[0].length));
+      const size = Math.min(0.42, 1.5 * (r[4] - 0.3) / Math.max(1, r[0].length));
       const label = sv("text", { x: r[2] + 0.15, y: r[3] + 0.15 + size, class: "roomname" }, r[0]);
       label.style.fontSize = size.toFixed(3) + "px";
       g.appendChild(label);
