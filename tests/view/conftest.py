@@ -8,15 +8,15 @@ completions from a fixed cycle; its message holds markup that must stay text.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import threading
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
-
-from cpartnr.cli.main import app
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "tests" / "data"
@@ -39,10 +39,13 @@ Done[]
 
 
 def invoke(*args: str) -> str:
-    """Run the CLI in-process; fail the test on a non-zero exit."""
-    result = CliRunner().invoke(app, list(args))
-    assert result.exit_code == 0, result.output
-    return result.output
+    """Run the CLI in a child process (the browser tests hold an event loop in this one)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(
+        [sys.executable, "-m", "cpartnr", *args], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
 
 
 class _Handler(BaseHTTPRequestHandler):
