@@ -19,10 +19,11 @@ DASH = "–"
 
 @dataclass
 class Para:
-    """A paragraph of plain text."""
+    """A paragraph of plain text, optionally ending with a link (``href``, relative)."""
 
     text: str
     kind: Literal["para"] = "para"
+    href: str | None = None
 
 
 @dataclass

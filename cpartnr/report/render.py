@@ -13,10 +13,10 @@ import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cpartnr.errors import InputFileError, UnknownNameError
+from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
 from cpartnr.report import comm, figures, tables
 from cpartnr.report.compare import compare_runs, comparison_section
-from cpartnr.report.doc import Figure, Section, Table
+from cpartnr.report.doc import Figure, Para, Section, Table
 from cpartnr.report.load import (
     ORACLE,
     events_path,
@@ -158,6 +158,17 @@ def _timeline_section(chosen: str, tls: list[Timeline], out: Path, asked: bool) 
     return timeline_section(tls, fig, f"Episode {chosen} ({how}), every condition with a log.")
 
 
+def _view_link(root: Path, episode: str, out: Path) -> Para:
+    """The episode's view on the floor plan (cpartnr view), written beside the report."""
+    from cpartnr.view.build import write_episode_view
+
+    try:
+        path = write_episode_view(root, episode, (), out / "view" / f"{episode}.html")
+    except CpartnrError as exc:
+        return Para(f"No floor-plan view of {episode}: {exc}")
+    return Para("The episode on the floor plan:", href=path.relative_to(out).as_posix())
+
+
 def _analysis_sections(df: pd.DataFrame, out: Path, seed: int) -> tuple[list[Section], Any]:
     t1 = tables.table1(df, seed=seed)
     fig3 = tables.figure3_data(df, seed=seed)
@@ -243,6 +254,7 @@ def build_report(
     sections.extend(analysis)
     if timelines is not None:
         sections.append(_timeline_section(*timelines, out, asked=episode is not None))
+        sections[-1].blocks.insert(1, _view_link(root, timelines[0], out))
     else:
         note = (
             "This run saved no event logs: run it with --save-events to draw an episode "

@@ -51,7 +51,8 @@ def invoke(*args: str) -> str:
 class _Handler(BaseHTTPRequestHandler):
     calls = 0
 
-    def do_POST(self) -> None:  # noqa: N802 - the http.server hook's name
+    def do_POST(self) -> None:
+        """Answer a chat completion with the next answer of the cycle."""
         length = int(self.headers.get("Content-Length", 0))
         body = json.loads(self.rfile.read(length) or b"{}")
         prompt = json.dumps(body.get("messages", ""))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import pytest
 
@@ -32,7 +32,9 @@ SCREENSHOT = Path("/tmp/view_screenshot.png")
 
 pytestmark = [
     pytest.mark.integration,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not at /usr/bin/chromium"),
+    pytest.mark.skipif(
+        not CHROMIUM.exists(), reason="Debian's chromium is not at /usr/bin/chromium"
+    ),
 ]
 
 
@@ -70,7 +72,7 @@ class Opened:
             self.foreign.append(url)
             route.abort()
 
-    allowed: set[str] = set()
+    allowed: ClassVar[set[str]] = set()
 
     def agents(self, panel: int = 0) -> dict[str, tuple[float, float]]:
         return {

@@ -64,7 +64,7 @@ def test_replayed_positions_and_holders_are_the_engines_at_every_instant(interru
         scene = dataset.scene_of(episode)
         samples: list[tuple[float, str, tuple[float, float], dict[str, str | None]]] = []
 
-        def probe(kind: str, rt: Any, agent: str) -> None:
+        def probe(kind: str, rt: Any, agent: str, samples: list[Any] = samples) -> None:
             for a in rt.bodies:
                 samples.append((rt.env.now, a, rt.position(a), dict(rt.state.holder)))
 
@@ -115,8 +115,9 @@ def test_prompts_are_stored_as_differences_that_rebuild_exactly() -> None:
     prompts.append([*prompts[0], {"role": "assistant", "content": "a1"}])
     prompts.append([{"role": "system", "content": "other"}])
     events = [
-        {"kind": "llm_call", "step": i, "agent": "agent_0", "prompt": p, "output": "Thought: t\nWait[]",
-         "prompt_tokens": 3, "completion_tokens": 2, "latency_s": 0.25}
+        {"kind": "llm_call", "step": i, "agent": "agent_0", "prompt": p,
+         "output": "Thought: t\nWait[]", "prompt_tokens": 3, "completion_tokens": 2,
+         "latency_s": 0.25}
         for i, p in enumerate(prompts)
     ]  # fmt: skip
     entries = transcript(events)["agent_0"]
