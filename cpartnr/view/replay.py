@@ -17,10 +17,10 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from cpartnr.rules import STEPS_PER_METRE, TURN_STEPS, walk_steps
+from cpartnr.rules.skills import PICK
 from cpartnr.scene.geometry import Geometry, Point, WalkPath
 from cpartnr.scene.models import Scene
-from cpartnr.sim import skills_base as T
-from cpartnr.sim.runtime import STEPS_PER_METRE, TURN_STEPS, walk_steps
 from cpartnr.tasks.models import Episode
 
 Frame = tuple[float, float, float]
@@ -134,7 +134,7 @@ class Replay:
                 return
             t += self._walk(body, t, here, goal)
             body.pending.append((t, args[0], agent))
-            t += T.PICK_STEPS
+            t += PICK.steps
             target = self._target(args[2], t)
             if target is not None:
                 t += self._walk(body, t, goal, target)
@@ -177,7 +177,7 @@ class Replay:
         if tool == "Rearrange":
             # A part that ran to its end took effect: the pick unless it failed its check
             # (a failed check takes one step), the place only if the whole action succeeded.
-            changes = [c for c in body.pending[:1] if end >= c[0] + T.PICK_STEPS]
+            changes = [c for c in body.pending[:1] if end >= c[0] + PICK.steps]
             changes += body.pending[1:] if success else []
         elif success and tool == "Pick" and args:
             changes = [(body.start, args[0], agent)]
