@@ -1,12 +1,12 @@
 """The OracleAgent: plays its share of the oracle's two-agent schedule in the simulator.
 
-Both agents of a replay are given the same :class:`~cpartnr.planning.schedule.Schedule`
-and the true world graph (``SimConfig(full_observability=True)``). Each issues its own
-actions in order, in the simulator's syntax. Before an action that must wait for the
-other agent, it reads the schedule's shared ledger, where the other agent wrote the step
-at which that action ends; while it has not ended, it issues ``Wait[]``. Wait takes 600
-steps, so a replay's ``sim_steps`` can exceed the schedule's makespan: the makespan is the
-bound, the replay is the check that the plan works.
+Both agents of a replay are given the same immutable
+:class:`~cpartnr.planning.schedule.Schedule` and the true world graph
+(``SimConfig(full_observability=True)``; :mod:`cpartnr.runner.oracle` runs the replay).
+Each issues its own actions in order, in the simulator's syntax. An action that must wait
+for the other agent's actions starts once they have ended; until then the agent issues
+``Wait[]``, which takes 600 steps, so a replay's ``sim_steps`` can exceed the schedule's
+makespan: the makespan is the bound, the replay is the check that the plan works.
 
 A failed action means the simulator, the evaluator or the compiler disagrees with the
 plan: the agent records it in :attr:`OracleAgent.failures` and stops (``Done[]``).
@@ -14,18 +14,17 @@ plan: the agent records it in :attr:`OracleAgent.failures` and stops (``Done[]``
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from cpartnr.protocol.actions import Action, parse_call
-from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
+from cpartnr.protocol.agent import AGENT_IDS, AgentUsage, EpisodeView, Observation
+from cpartnr.sim.config import STEP_LIMIT
+from cpartnr.sim.skills_base import WAIT_STEPS
 
 if TYPE_CHECKING:
     from cpartnr.planning.schedule import Schedule
-    from cpartnr.scene.geometry import Geometry
-    from cpartnr.scene.models import Scene
-    from cpartnr.sim.outcome import EpisodeOutcome
-    from cpartnr.tasks.models import Episode
 
 WAIT = Action.call("Wait")
 DONE = Action.call("Done")
@@ -42,12 +41,91 @@ class _Call:
     last: bool
 
 
+def _queue(schedule: Schedule, agent_id: str) -> tuple[_Call, ...]:
+    """One agent's calls, in order."""
+    out: list[_Call] = []
+    for action in schedule.of(agent_id):
+        n = len(action.calls)
+        for k, (text, steps) in enumerate(action.calls):
+            out.append(_Call(text, steps, action.index, k == 0, k == n - 1))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """When each action of a schedule ends in a replay, and when each agent decides.
+
+    Attributes:
+        ends: plan index -> the sim step its action ends.
+        decisions: agent -> the sim steps of its decisions, in order (its last one answers
+            ``Done[]``).
+    """
+
+    ends: Mapping[int, int]
+    decisions: Mapping[str, tuple[int, ...]]
+
+
+def replay_timeline(
+    schedule: Schedule, wait_steps: int = WAIT_STEPS, limit: int = STEP_LIMIT
+) -> Timeline:
+    """Both agents' replay of a schedule, worked out without the simulator.
+
+    Both agents decide at step 0; a call lasts the steps the schedule gives it, a Wait
+    ``wait_steps``; decisions of one instant go in agent-id order, as in the engine; none
+    happens at or after ``limit``. An agent waits before an action while one of the
+    other agent's actions it must follow has not ended.
+    """
+    ends: dict[int, int] = {}
+    queues = {a: list(_queue(schedule, a)) for a in AGENT_IDS}
+    due: dict[str, int | None] = dict.fromkeys(AGENT_IDS, 0)
+    decisions: dict[str, list[int]] = {a: [] for a in AGENT_IDS}
+    while True:
+        waiting = [(t, a) for a, t in due.items() if t is not None and t < limit]
+        if not waiting:
+            break
+        now, agent = min(waiting, key=lambda item: (item[0], AGENT_IDS.index(item[1])))
+        decisions[agent].append(now)
+        queue = queues[agent]
+        if not queue:
+            due[agent] = None
+            continue
+        call = queue[0]
+        if call.first and not _ready(schedule, ends, call.index, now):
+            due[agent] = now + wait_steps
+            continue
+        queue.pop(0)
+        if call.last:
+            ends[call.index] = now + call.steps
+        due[agent] = now + call.steps
+    return Timeline(ends, {a: tuple(steps) for a, steps in decisions.items()})
+
+
+def _ready(schedule: Schedule, ends: Mapping[int, int], index: int, now: int) -> bool:
+    """Whether every action that ``index`` must follow has ended by ``now``."""
+    for dep in schedule.actions[index].after:
+        end = ends.get(dep)
+        if end is None or end > now:
+            return False
+    return True
+
+
 class OracleAgent:
     """Plays one agent's actions of a schedule, waiting for the other agent where needed.
 
+    Why a timeline and no shared state: an observation says nothing of the partner's
+    progress (the replay has no messages, and a world graph shows no agent's actions),
+    yet an action may have to wait for the partner's. Both agents are deterministic and
+    a call lasts exactly the steps the schedule gives it, so each agent works out, at
+    construction, the whole replay (:func:`replay_timeline`): when every action ends and
+    when each agent decides. It then waits on the partner's end steps from that timeline
+    and checks each of its own decisions against it; a decision at another step than
+    foreseen (the simulator's durations departing from the schedule's) is recorded as a
+    failure and the agent stops, as on a failed action. An agent whose partner stopped
+    on a failure goes on as foreseen; the replay has failed either way.
+
     Args:
         agent_id: ``agent_0`` or ``agent_1``.
-        schedule: the schedule shared by both agents of the replay.
+        schedule: the schedule both agents of the replay play.
     """
 
     kind = "oracle"
@@ -55,25 +133,20 @@ class OracleAgent:
     def __init__(self, agent_id: str, schedule: Schedule, **_options: Any) -> None:
         self.agent_id = agent_id
         self.schedule = schedule
+        self.timeline = replay_timeline(schedule)
         self.failures: list[tuple[str, str]] = []
+        self._all = _queue(schedule, agent_id)
         self._calls: list[_Call] = []
-        self._mine: set[int] = set()
         self._last: _Call | None = None
+        self._decided = 0
         self.reset_calls()
 
     def reset_calls(self) -> None:
-        """Queue this agent's calls from the start and clear its ledger entries."""
-        self._calls = []
-        self._mine = set()
-        for action in self.schedule.of(self.agent_id):
-            self._mine.add(action.index)
-            n = len(action.calls)
-            for k, (text, steps) in enumerate(action.calls):
-                self._calls.append(_Call(text, steps, action.index, k == 0, k == n - 1))
-        for index in self._mine:
-            self.schedule.ledger.pop(index, None)
+        """Queue this agent's calls from the start."""
+        self._calls = list(self._all)
         self.failures = []
         self._last = None
+        self._decided = 0
 
     def reset(self, view: EpisodeView) -> None:
         """Start the schedule over for a new replay."""
@@ -85,67 +158,26 @@ class OracleAgent:
         if last is not None and observation.last_success is False:
             self.failures.append((last.text, observation.result))
             self._calls = []
+        foreseen = self.timeline.decisions[self.agent_id]
+        expected = foreseen[self._decided] if self._decided < len(foreseen) else None
+        self._decided += 1
+        if self._calls and observation.step != expected:
+            self.failures.append(
+                (self._calls[0].text, f"decision at step {observation.step}, not {expected}")
+            )
+            self._calls = []
         if not self._calls:
             self._last = None
             return DONE
         call = self._calls[0]
-        if call.first and not self._ready(call.index, observation.step):
+        ends = self.timeline.ends
+        if call.first and not _ready(self.schedule, ends, call.index, observation.step):
             self._last = None
             return WAIT
         self._calls.pop(0)
-        if call.last:
-            self.schedule.ledger[call.index] = observation.step + call.steps
         self._last = call
         return parse_call(call.text)
-
-    def _ready(self, index: int, now: int) -> bool:
-        action = self.schedule.actions[index]
-        for dep in action.after:
-            end = self.schedule.ledger.get(dep)
-            if end is None or end > now:
-                return False
-        return True
 
     def usage(self) -> AgentUsage:
         """No LLM."""
         return AgentUsage()
-
-
-def replay_config(**overrides: Any) -> Any:
-    """The simulator options of an oracle replay.
-
-    Full observability; no message channel; the planning-cycle cap lifted to the step
-    limit (Waits are decisions too, and the cap is an LLM safeguard, not a task rule).
-    """
-    from cpartnr.sim.config import STEP_LIMIT, SimConfig
-
-    options: dict[str, Any] = {
-        "condition": "no_message",
-        "full_observability": True,
-        "max_planning_cycles": STEP_LIMIT,
-    }
-    options.update(overrides)
-    return SimConfig(**options)
-
-
-async def replay_schedule(
-    scene: Scene,
-    episode: Episode,
-    schedule: Schedule,
-    *,
-    geometry: Geometry | None = None,
-    record_events: bool = False,
-) -> tuple[EpisodeOutcome, list[tuple[str, str, str]]]:
-    """Play a schedule in the simulator with two OracleAgents.
-
-    Returns:
-        The outcome, and every failed call as ``(agent, call, result text)``.
-    """
-    from cpartnr.sim.engine import run_episode
-
-    agents = {a: OracleAgent(a, schedule) for a in ("agent_0", "agent_1")}
-    outcome = await run_episode(
-        scene, episode, agents, replay_config(), geometry=geometry, record_events=record_events
-    )
-    failures = [(a, text, result) for a, agent in agents.items() for text, result in agent.failures]
-    return outcome, failures

@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING
 import typer
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from cpartnr.scene.models import Scene
     from cpartnr.tasks.models import Episode
 
@@ -54,14 +56,13 @@ def generate(
 
     from cpartnr.errors import CpartnrError
     from cpartnr.paths import split_dir
-    from cpartnr.tasks.dataset import oracle_check
     from cpartnr.tasks.generator.split import generate_split, write_split
 
     if count < 1 or houses < 1:
         raise CpartnrError("--count and --houses must be at least 1")
     keep = None
     if solvable:
-        check = oracle_check()
+        check = _oracle_check()
 
         def keep(scene: Scene, episode: Episode) -> bool:
             return check(scene, episode) is None
@@ -86,13 +87,32 @@ def verify(
     """Check schemas, handles, relations, start states, affordances and checksums."""
     from cpartnr.tasks.dataset import resolve, verify_dataset
 
-    problems = verify_dataset(path, solvable=solvable)
+    problems = verify_dataset(path, _oracle_check() if solvable else None)
     for line in problems:
         typer.echo(line)
     if problems:
         typer.echo(f"{len(problems)} problem(s) in {resolve(path)}", err=True)
         raise typer.Exit(2)
     typer.echo(f"ok: {resolve(path)}")
+
+
+def _oracle_check() -> Callable[[Scene, Episode], str | None]:
+    """The oracle's solvability check (:func:`cpartnr.runner.oracle.solvability_check`).
+
+    Raises:
+        CpartnrError: the oracle is not available in this installation.
+    """
+    from cpartnr.errors import CpartnrError
+
+    try:
+        from cpartnr.runner.oracle import solvability_check
+
+        return solvability_check()
+    except ImportError:
+        raise CpartnrError(
+            "--solvable needs the PDDL oracle (cpartnr.planning.solve_episode),"
+            " which is not available"
+        ) from None
 
 
 def show(

@@ -3,7 +3,8 @@
 The key hashes only what changes the answer: the scene, the episode, the domain file,
 the planner settings, and the source of the planning code itself (so a change to the
 compiler cannot serve stale plans). Writes go through a temporary file and a rename, so
-two worker processes never leave a half-written entry.
+two worker processes never leave a half-written entry. The folder is the user's cache
+folder, beside the LLM cache (:func:`default_cache_dir`), not the working directory.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from typing import Any
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 
-DEFAULT_CACHE_DIR = Path(".cache") / "oracle"
 _CODE_FILES = (
     "cache.py",
     "compile.py",
@@ -30,6 +30,12 @@ _CODE_FILES = (
     "solve.py",
     "steps.py",
 )
+
+
+def default_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/cpartnr/oracle`` (``~/.cache`` when unset), beside the LLM cache."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "cpartnr" / "oracle"
 
 
 @cache

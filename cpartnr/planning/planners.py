@@ -7,7 +7,13 @@
   unified-planning's removers and its plans are shortest in actions, not in steps.
 
 Every run returns a :class:`PlannerRun` with a :class:`PlanStatus`; a plan exists exactly
-when the status is ``SOLVED``.
+when the status is ``SOLVED``. The status says no more than the planner knows, as
+unified-planning's ``PlanGenerationResultStatus`` does: a plan is *optimal* only from a
+search that guarantees it (``lmcut``: A* with an admissible heuristic), a search that
+ends without a plan has *proved* there is none only if it is complete (Fast Downward's
+exit codes 10 and 11, or a complete search that ends without a plan), and an incomplete
+search that gives up leaves the task *unsolved*. Fast Downward's exit codes are mapped as
+``up_fast_downward`` maps them (fast-downward.org/ExitCodes).
 """
 
 from __future__ import annotations
@@ -54,13 +60,29 @@ much cheaper, but on a few episodes it wanders, so after 10 s it hands over to
 objects."""
 
 
+OPTIMAL_SEARCHES = frozenset({"lmcut"})
+"""Fast Downward searches whose plans are cost-optimal and whose failures are proofs."""
+
+
 class PlanStatus(StrEnum):
-    """How a solve ended."""
+    """How a solve ended.
+
+    ``SOLVED``: a plan (satisficing or optimal: see :attr:`PlannerRun.optimal`).
+    ``UNSOLVABLE``: proven: no plan exists. ``UNSOLVED``: the search ended without a plan
+    but is incomplete, so one may exist. ``TIMEOUT``: no answer in time. ``ERROR``: the
+    planner failed (crash, memory, a problem it does not support) or the plan was wrong.
+    """
 
     SOLVED = "solved"
     UNSOLVABLE = "unsolvable"
+    UNSOLVED = "unsolved"
     TIMEOUT = "timeout"
     ERROR = "error"
+
+    @property
+    def proven(self) -> bool:
+        """Whether the answer is final (solved, or proven unsolvable): worth caching."""
+        return self in (PlanStatus.SOLVED, PlanStatus.UNSOLVABLE)
 
 
 @dataclass(frozen=True)
@@ -83,8 +105,8 @@ class PlannerSettings:
 
     @property
     def optimal(self) -> bool:
-        """Whether plans are cost-optimal (per stage)."""
-        return self.planner == "fast-downward" and self.search == "lmcut"
+        """Whether plans are cost-optimal (per stage) and failures proofs."""
+        return self.planner == "fast-downward" and self.search in OPTIMAL_SEARCHES
 
     def key(self) -> dict[str, object]:
         """What of the settings changes a result (part of the cache key)."""
@@ -93,12 +115,20 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class PlannerRun:
-    """One planner call: status, the plan's steps (goal actions dropped), wall time, reason."""
+    """One planner call: status, the plan's steps (goal actions dropped), wall time, reason.
+
+    ``optimal`` is True only for a plan of a search that guarantees optimality.
+    """
 
     status: PlanStatus
     steps: tuple[PlanStep, ...]
     seconds: float
     reason: str = ""
+    optimal: bool = False
+
+    def __post_init__(self) -> None:
+        if self.status != PlanStatus.SOLVED and (self.steps or self.optimal):
+            raise ValueError(f"a {self.status.value} planner run carries no plan")
 
 
 def run_planner(problem: Any, settings: PlannerSettings, timeout: float) -> PlannerRun:
@@ -121,9 +151,13 @@ def run_planner(problem: Any, settings: PlannerSettings, timeout: float) -> Plan
         return PlannerRun(PlanStatus.ERROR, (), time.perf_counter() - start, _reason(exc))
     seconds = time.perf_counter() - start
     if status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and plan is not None:
-        return PlannerRun(PlanStatus.SOLVED, _steps(plan), seconds)
-    if status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
+        optimal = status == S.SOLVED_OPTIMALLY
+        return PlannerRun(PlanStatus.SOLVED, _steps(plan), seconds, optimal=optimal)
+    if status == S.UNSOLVABLE_PROVEN:
         return PlannerRun(PlanStatus.UNSOLVABLE, (), seconds, "the planner proved no plan exists")
+    if status == S.UNSOLVABLE_INCOMPLETELY:
+        reason = "the search ended without a plan; it is incomplete, so one may exist"
+        return PlannerRun(PlanStatus.UNSOLVED, (), seconds, reason)
     if status == S.TIMEOUT:
         return PlannerRun(PlanStatus.TIMEOUT, (), seconds, f"no plan within {timeout:.1f} s")
     return PlannerRun(PlanStatus.ERROR, (), seconds, f"planner status {status.name}")
@@ -141,7 +175,8 @@ def _fast_downward(problem: Any, settings: PlannerSettings, timeout: float) -> t
     interpreter start-ups per solve (the driver's and the translator's), most of a small
     task's solve time. The search runs in a temporary folder, so two solves at once never
     share a file. A search that gives up (time cap, error) hands over to the next one of
-    its chain (:data:`CHAINS`).
+    its chain (:data:`CHAINS`); one that ended its search without a plan (proven or
+    not) does not.
     """
     from unified_planning.engines import PlanGenerationResultStatus as S
     from unified_planning.io import PDDLWriter
@@ -156,16 +191,20 @@ def _fast_downward(problem: Any, settings: PlannerSettings, timeout: float) -> t
         _translate(folder)
         for search, cap in CHAINS.get(settings.search, ((settings.search, None),)):
             left = deadline - time.perf_counter()
-            status, plan_text = _search(folder, SEARCHES[search], min(left, cap or left))
+            optimal = search in OPTIMAL_SEARCHES
+            status, plan_text = _search(folder, SEARCHES[search], min(left, cap or left), optimal)
             if plan_text is not None:
-                return S.SOLVED_SATISFICING, _read_plan(plan_text, writer)
-            if status == S.UNSOLVABLE_PROVEN:
+                return status, _read_plan(plan_text, writer)
+            if status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
                 break
     return status, None
 
 
-def _search(folder: Path, config: str, timeout: float) -> tuple[Any, str | None]:
-    """One run of the search binary on ``folder/output.sas``: (status, plan text or None)."""
+def _search(folder: Path, config: str, timeout: float, optimal: bool) -> tuple[Any, str | None]:
+    """One run of the search binary on ``folder/output.sas``: (status, plan text or None).
+
+    ``optimal``: the configuration is an optimal (and complete) search.
+    """
     from unified_planning.engines import PlanGenerationResultStatus as S
 
     if timeout <= 0:
@@ -180,9 +219,10 @@ def _search(folder: Path, config: str, timeout: float) -> tuple[Any, str | None]
             )
     except subprocess.TimeoutExpired:
         return S.TIMEOUT, None
-    if proc.returncode in (0, 1, 2, 3) and plan_file.exists():
-        return S.SOLVED_SATISFICING, plan_file.read_text()
-    return _exit_status(proc.returncode), None
+    solved = proc.returncode in (0, 1, 2, 3) and plan_file.exists()
+    if solved:
+        return (S.SOLVED_OPTIMALLY if optimal else S.SOLVED_SATISFICING), plan_file.read_text()
+    return exit_status(proc.returncode, optimal), None
 
 
 def _translate(folder: Path) -> None:
@@ -203,12 +243,24 @@ def _search_binary() -> Path:
     return root / "downward" / "builds" / "release" / "bin" / "downward"
 
 
-def _exit_status(code: int) -> Any:
-    """Fast Downward's exit codes (fast-downward.org/ExitCodes) as a planner status."""
+def exit_status(code: int, optimal: bool) -> Any:
+    """Fast Downward's exit code of a run that left no plan, as a planner status.
+
+    As ``up_fast_downward``'s ``_result_status``: 10 (translator) and 11 (search) prove
+    the task unsolvable; 12 and 13 end an incomplete search; a run that "succeeds" without
+    a plan proves nothing unless the search is complete (``optimal``); 21 and 23 are out
+    of time, 20, 22, 24 out of memory, 34 an unsupported problem, anything else an error.
+    """
     from unified_planning.engines import PlanGenerationResultStatus as S
 
-    if code in (10, 11, 12):
+    if code in (0, 1, 2, 3):
+        return S.UNSOLVABLE_PROVEN if optimal else S.UNSOLVABLE_INCOMPLETELY
+    if code in (10, 11):
         return S.UNSOLVABLE_PROVEN
+    if code in (12, 13):
+        return S.UNSOLVABLE_INCOMPLETELY
+    if code == 34:
+        return S.UNSUPPORTED_PROBLEM
     if code in (21, 23):
         return S.TIMEOUT
     if code in (20, 22, 24):

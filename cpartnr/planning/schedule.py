@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from cpartnr.planning.compile import CompiledTask
 from cpartnr.planning.goals import terminal_indices
@@ -67,9 +67,9 @@ class ScheduledAction:
         return self.step.agent
 
 
-@dataclass
+@dataclass(frozen=True)
 class Schedule:
-    """Both agents' actions with their waits, and the makespan.
+    """Both agents' actions with their waits, and the makespan (immutable).
 
     Attributes:
         episode_id: the episode.
@@ -77,8 +77,6 @@ class Schedule:
         makespan: the step at which the last action ends (the oracle's sim_steps bound).
         parallel: False when the fully sequential fallback was needed.
         robot_share: share of the counted units the robot satisfies in the schedule.
-        ledger: shared by the two OracleAgents of a replay: plan index -> the sim step
-            its action ends (written by the agent that plays it, read by the other).
     """
 
     episode_id: str
@@ -86,7 +84,6 @@ class Schedule:
     makespan: int
     parallel: bool = True
     robot_share: float | None = None
-    ledger: dict[int, int] = field(default_factory=dict, compare=False)
 
     def of(self, agent_id: str) -> tuple[ScheduledAction, ...]:
         """One agent's actions, in order."""

@@ -5,8 +5,9 @@ its temporal DAG (:mod:`cpartnr.planning.goals`); each stage starts from the wor
 previous one left. The whole sequential plan is then replayed on a :class:`WorldState`
 and scored by the real evaluator (:func:`cpartnr.tasks.evaluation.evaluate_states`): a
 plan that does not score ``success`` is reported as an error of the oracle, never
-handed on. Results (solved or unsolvable) are cached on disk by the checksum of scene,
-episode, domain, planner settings and the planning code.
+handed on. Only final results (solved, or proven unsolvable) are cached on disk, by the
+checksum of scene, episode, domain, planner settings and the planning code; an unsolved
+(incomplete search), timed-out or failed solve is tried again on the next run.
 """
 
 from __future__ import annotations
@@ -48,8 +49,9 @@ class OracleResult:
 
     Attributes:
         episode_id: the episode.
-        status: solved, unsolvable, timeout or error; ``plan`` is non-empty only if solved
-            (an episode whose goal already holds is solved by the empty plan).
+        status: solved, unsolvable (proven), unsolved (incomplete search), timeout or
+            error; ``plan`` is non-empty only if solved (an episode whose goal already
+            holds is solved by the empty plan).
         plan: the sequential plan, every stage in order.
         cost_steps: the plan's total duration in sim steps (both agents' actions summed).
         solve_s: wall time of compiling, planning and checking (of the original solve
@@ -59,6 +61,8 @@ class OracleResult:
         planner: planner and search, e.g. ``fast-downward/lama-first``.
         reason: why it is not solved ("" when solved).
         cached: whether the result was read from the cache.
+        optimal: solved, and every stage's plan is cost-optimal (from a search that
+            guarantees it, e.g. ``lmcut``; stages with nothing to do count as optimal).
     """
 
     episode_id: str
@@ -71,6 +75,11 @@ class OracleResult:
     planner: str = ""
     reason: str = ""
     cached: bool = False
+    optimal: bool = False
+
+    def __post_init__(self) -> None:
+        if self.status != PlanStatus.SOLVED and (self.plan or self.optimal):
+            raise ValueError(f"a {self.status.value} result carries no plan")
 
     @property
     def plan_length(self) -> int:
@@ -89,6 +98,7 @@ class OracleResult:
             "stage_sizes": list(self.stage_sizes),
             "planner": self.planner,
             "reason": self.reason,
+            "optimal": self.optimal,
         }
 
     @classmethod
@@ -105,6 +115,7 @@ class OracleResult:
             planner=str(data["planner"]),
             reason=str(data["reason"]),
             cached=cached,
+            optimal=bool(data.get("optimal", False)),
         )
 
 
@@ -144,7 +155,7 @@ def solve_episode(
         if found is not None:
             return OracleResult.from_json(found, cached=True)
     result = _solve(scene, episode, settings, model, geometry)
-    if cache is not None and result.status in (PlanStatus.SOLVED, PlanStatus.UNSOLVABLE):
+    if cache is not None and result.status.proven:
         cache.put(key, result.to_json())
     return result
 
@@ -164,10 +175,12 @@ def _solve(
         cost = run.cost if run and status == PlanStatus.SOLVED else None
         stages = run.task.spec.stage_count if run else 0
         sizes = tuple(run.sizes) if run and status == PlanStatus.SOLVED else ()
+        optimal = bool(run and status == PlanStatus.SOLVED and run.optimal)
         elapsed = time.perf_counter() - start
         return OracleResult(
-            episode.episode_id, status, plan, cost, elapsed, stages, sizes, name, reason
-        )
+            episode.episode_id, status, plan, cost, elapsed, stages, sizes, name, reason,
+            optimal=optimal,
+        )  # fmt: skip
 
     try:
         task = compile_task(scene, episode, geometry)
@@ -194,6 +207,7 @@ def _solve(
         if outcome.status != PlanStatus.SOLVED:
             return done(outcome.status, f"stage {stage}: {outcome.reason}", run)
         run.extend(outcome.steps)
+        run.optimal = run.optimal and outcome.optimal
     score = run.score()
     if not score.success:
         missing = [i for i, ok in enumerate(score.counted) if not ok]
@@ -256,6 +270,7 @@ class _StagedRun:
     snapshots: list[Snapshot] = field(default_factory=list)
     sizes: list[int] = field(default_factory=list)
     cost: int = 0
+    optimal: bool = True
 
     def __post_init__(self) -> None:
         self.positions = {a: start_name(a) for a in AGENTS}

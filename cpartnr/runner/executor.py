@@ -25,9 +25,18 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from cpartnr.errors import InfrastructureError
-from cpartnr.runner.episode import EpisodeRunner, Finished, Task
+from cpartnr.runner.episode import Finished, Task
 
-RunnerFactory = Callable[[], EpisodeRunner]
+
+class TaskRunner(Protocol):
+    """Plays one task (an :class:`~cpartnr.runner.episode.EpisodeRunner`, the oracle's)."""
+
+    async def run(self, task: Task) -> Finished:
+        """Play one task and return its line."""
+        ...
+
+
+RunnerFactory = Callable[[], TaskRunner]
 """Builds the per-process runner (called once in each process that plays episodes)."""
 
 
@@ -50,7 +59,7 @@ class InlineExecutor:
 
     def __init__(self, make_runner: RunnerFactory) -> None:
         self._make_runner = make_runner
-        self._runner: EpisodeRunner | None = None
+        self._runner: TaskRunner | None = None
 
     def start(self) -> None:
         """Build the runner."""
@@ -78,7 +87,7 @@ class AsyncExecutor:
 
     def __init__(
         self,
-        make_runner: Callable[[Any], EpisodeRunner],
+        make_runner: Callable[[Any], TaskRunner],
         max_in_flight: int,
         context: Callable[[], AbstractAsyncContextManager[Any]] | None = None,
     ) -> None:
@@ -99,7 +108,7 @@ class AsyncExecutor:
             async for item in self._run(self._make_runner(shared), tasks):
                 yield item
 
-    async def _run(self, runner: EpisodeRunner, tasks: Sequence[Task]) -> AsyncIterator[Finished]:
+    async def _run(self, runner: TaskRunner, tasks: Sequence[Task]) -> AsyncIterator[Finished]:
         pending: set[asyncio.Task[Finished]] = set()
         todo = iter(tasks)
         try:

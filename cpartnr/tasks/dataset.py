@@ -6,19 +6,19 @@ per file, sorted by path). :func:`verify_dataset` returns every problem as one l
 schema errors, semantic errors (a handle that does not exist, a relation the furniture
 does not support, a proposition that already holds at the start, a state the object does
 not afford, a heterogeneous task that needs no human-only skill), checksum mismatches,
-and with ``solvable=True`` every episode the PDDL oracle cannot solve.
+and, given a solvability check (the PDDL oracle's, :func:`cpartnr.runner.oracle.solvability_check`,
+passed in by the caller: this layer knows nothing of planning), every episode it rejects.
 """
 
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
+from cpartnr.errors import InputFileError, UnknownNameError
 from cpartnr.io import validate
 from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.models import (
@@ -270,35 +270,8 @@ def episode_problems(scene: Scene, episode: Episode) -> list[str]:
 # --- the whole dataset ----------------------------------------------------------------
 
 
-def oracle_check() -> Callable[[Scene, Episode], str | None]:
-    """A check that solves an episode with the PDDL oracle: None if solved, else its status.
-
-    Raises:
-        CpartnrError: if the oracle (``cpartnr.planning.solve_episode``) is not available.
-    """
-    module, solve = None, None
-    # The package is expected to export it; its solve module is where it is defined.
-    for name in ("cpartnr.planning", "cpartnr.planning.solve"):
-        try:
-            module = importlib.import_module(name)
-        except ImportError:
-            continue
-        solve = getattr(module, "solve_episode", None)
-        if solve is not None:
-            break
-    if solve is None:
-        raise CpartnrError(
-            "--solvable needs the PDDL oracle (cpartnr.planning.solve_episode),"
-            " which is not available"
-        )
-    solved = getattr(getattr(module, "PlanStatus", None), "SOLVED", None)
-
-    def check(scene: Scene, episode: Episode) -> str | None:
-        status = solve(scene, episode).status
-        ok = status == solved if solved is not None else getattr(status, "name", "") == "SOLVED"
-        return None if ok else str(getattr(status, "name", status))
-
-    return check
+SolvableCheck = Callable[[Scene, Episode], str | None]
+"""Solves an episode: None if solved, else why not (a status name)."""
 
 
 def _scene_problems(path: Path) -> tuple[dict[str, Scene], list[str]]:
@@ -338,19 +311,17 @@ def _episode_lines(file: Path) -> tuple[list[tuple[int, Episode]], list[str]]:
     return episodes, problems
 
 
-def verify_dataset(split_or_path: str | Path, solvable: bool = False) -> list[str]:
+def verify_dataset(split_or_path: str | Path, check: SolvableCheck | None = None) -> list[str]:
     """Every problem of a dataset folder, one line each (empty: the dataset is sound).
 
     Args:
         split_or_path: a split name or a dataset folder.
-        solvable: also ask the PDDL oracle to solve every otherwise sound episode.
+        check: also solve every otherwise sound episode with it (the oracle's check).
 
     Raises:
         InputFileError: if the folder does not exist.
-        CpartnrError: if ``solvable`` and the oracle is not available.
     """
     path = resolve(split_or_path)
-    check = oracle_check() if solvable else None
     scenes, problems = _scene_problems(path)
     file = path / EPISODES_FILE
     episodes, episode_errors = _episode_lines(file)

@@ -182,8 +182,8 @@ def check_task(scene: Scene, episode: Episode, *, solvable: bool = False) -> Non
 
 
 def _check_solvable(scene: Scene, episode: Episode) -> None:
-    from cpartnr.tasks.dataset import oracle_check
+    from cpartnr.runner.oracle import solvability_check
 
-    status = oracle_check()(scene, episode)
+    status = solvability_check()(scene, episode)
     if status is not None:
         raise ConformanceError(f"{episode.episode_id}: the oracle does not solve it ({status})")

@@ -30,7 +30,6 @@ from typing import Any
 
 import pytest
 
-from cpartnr.agents.oracle import replay_schedule
 from cpartnr.planning import (
     DomainModel,
     OracleResult,
@@ -41,6 +40,7 @@ from cpartnr.planning import (
 )
 from cpartnr.planning.compile import build_problem
 from cpartnr.planning.solve import stage_problems
+from cpartnr.runner.oracle import replay_schedule
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 

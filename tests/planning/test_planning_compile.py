@@ -6,11 +6,12 @@ import asyncio
 from typing import Any
 
 from cpartnr.agents import registry
-from cpartnr.agents.oracle import OracleAgent, replay_schedule
+from cpartnr.agents.oracle import OracleAgent
 from cpartnr.planning import DomainModel, PlanStatus, build_schedule, compile_task, solve_episode
 from cpartnr.planning.compile import AGENTS, start_name, state_facts
 from cpartnr.planning.formula import Atom
 from cpartnr.planning.steps import NAVIGATE_LIMIT
+from cpartnr.runner.oracle import replay_schedule
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 from cpartnr.tasks.state import WorldState

@@ -189,8 +189,8 @@ def test_stages_follow_the_longest_path_of_the_dag() -> None:
 def test_a_same_arg_constraint_across_stages_uses_the_recorded_value(tiny_scene: Scene) -> None:
     import asyncio
 
-    from cpartnr.agents.oracle import replay_schedule
     from cpartnr.planning import PlanStatus, build_schedule, solve_episode
+    from cpartnr.runner.oracle import replay_schedule
 
     places = ["shelf_4", "sofa_6"]
     props = [

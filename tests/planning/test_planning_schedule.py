@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 
-from cpartnr.agents.oracle import OracleAgent, replay_schedule
+from cpartnr.agents.oracle import OracleAgent
 from cpartnr.planning import (
     DomainModel,
     PlanStep,
@@ -14,6 +14,7 @@ from cpartnr.planning import (
     compile_task,
     solve_episode,
 )
+from cpartnr.runner.oracle import replay_schedule
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 

@@ -10,7 +10,6 @@ from pathlib import Path
 import pddl
 import pytest
 
-from cpartnr.agents.oracle import replay_schedule
 from cpartnr.planning import (
     DomainModel,
     OracleResult,
@@ -22,6 +21,7 @@ from cpartnr.planning import (
 from cpartnr.planning.domain import domain_path
 from cpartnr.planning.export import pddl_problem, problem_text, read_domain
 from cpartnr.planning.solve import stage_problems
+from cpartnr.runner.oracle import replay_schedule
 from cpartnr.tasks.dataset import Dataset, load_dataset
 
 SAMPLE = 12

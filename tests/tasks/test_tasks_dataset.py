@@ -3,30 +3,29 @@
 from __future__ import annotations
 
 import copy
-import enum
 import json
 import re
 import shutil
-import sys
-import types
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
+from cpartnr.errors import InputFileError, UnknownNameError
 from cpartnr.paths import split_dir
+from cpartnr.runner.oracle import solvability_check
+from cpartnr.scene.models import Scene
 from cpartnr.tasks.dataset import (
     CHECKSUM_FILE,
     compute_checksums,
     dataset_checksum,
     dataset_stats,
     load_dataset,
-    oracle_check,
     verify_checksums,
     verify_dataset,
     write_checksums,
 )
+from cpartnr.tasks.models import Episode
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -248,42 +247,16 @@ def test_compute_checksums_skips_the_checksum_file_and_hidden_files(tmp_path: Pa
     assert sorted(compute_checksums(root)) == ["episodes.jsonl", "scenes/house_03.json"]
 
 
-# --- the oracle, lazily --------------------------------------------------------------------
+# --- a solvability check ------------------------------------------------------------------
 
 
-class _Status(enum.Enum):
-    SOLVED = "solved"
-    UNSOLVABLE = "unsolvable"
+def test_a_solvability_check_reports_what_it_rejects(tmp_path: Path) -> None:
+    def check(scene: Scene, episode: Episode) -> str | None:
+        return "UNSOLVABLE" if episode.episode_id == "val_0043" else None
 
-
-def _fake_planning(status_of: dict[str, _Status]) -> types.ModuleType:
-    module = types.ModuleType("cpartnr.planning")
-    module.PlanStatus = _Status  # type: ignore[attr-defined]
-    module.solve_episode = lambda scene, episode: types.SimpleNamespace(  # type: ignore[attr-defined]
-        status=status_of[episode.episode_id]
-    )
-    return module
-
-
-def test_solvable_without_the_oracle_fails_clearly(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    monkeypatch.setitem(sys.modules, "cpartnr.planning", types.ModuleType("cpartnr.planning"))
-    monkeypatch.setitem(sys.modules, "cpartnr.planning.solve", None)  # as if it were not there
-    with pytest.raises(CpartnrError, match="needs the PDDL oracle"):
-        oracle_check()
-    with pytest.raises(CpartnrError, match="needs the PDDL oracle"):
-        verify_dataset(write_dataset(tmp_path, [EPISODE]), solvable=True)
-
-
-def test_solvable_reports_what_the_oracle_cannot_solve(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    fake = _fake_planning({"val_0042": _Status.SOLVED, "val_0043": _Status.UNSOLVABLE})
-    monkeypatch.setitem(sys.modules, "cpartnr.planning", fake)
     root = write_dataset(tmp_path, [EPISODE, {**EPISODE, "episode_id": "val_0043"}])
     assert verify_dataset(root) == []
-    problems = verify_dataset(root, solvable=True)
+    problems = verify_dataset(root, check)
     assert len(problems) == 1 and "val_0043" in problems[0] and "UNSOLVABLE" in problems[0]
 
 
@@ -326,4 +299,4 @@ def test_the_real_oracle_solves_sample_val_episodes(tmp_path: Path) -> None:
     for scene_id in sorted({e.scene_id for e in sample}):
         shutil.copy(dataset.path / "scenes" / f"{scene_id}.json", tmp_path / "scenes")
     (tmp_path / "episodes.jsonl").write_text("".join(e.dump_line() + "\n" for e in sample))
-    assert verify_dataset(tmp_path, solvable=True) == []
+    assert verify_dataset(tmp_path, solvability_check()) == []

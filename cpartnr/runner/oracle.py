@@ -1,0 +1,382 @@
+"""The oracle pipeline: solve each episode, schedule the plan, replay it, one row each.
+
+:func:`run_oracle` is what ``cpartnr oracle`` (and ``ablate``'s oracle row) runs. Each
+episode is solved by :func:`cpartnr.planning.solve_episode` (cached in the user cache
+folder, :func:`cpartnr.planning.cache.default_cache_dir`), scheduled for the two agents
+(:func:`cpartnr.planning.build_schedule`) and played in the simulator by two
+:class:`~cpartnr.agents.oracle.OracleAgent` with full observability
+(:func:`replay_schedule`). Episodes run on the runner's executors (inline, or forked
+worker processes); rows come back in the given order. With a run directory, the oracle's
+lines follow a sweep's resume rules (:mod:`cpartnr.runner.oracle_rundir`).
+
+``makespan_steps`` is the schedule's length, the oracle's bound on ``sim_steps``; the
+replay's ``sim_steps`` can be longer, because an agent that waits for the other issues
+``Wait[]``, which lasts 600 steps (results.jsonl's ``sim_steps`` is the replay's).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cpartnr.runner.episode import Finished, Task
+from cpartnr.runner.executor import Executor, InlineExecutor, ProcessExecutor
+from cpartnr.runner.oracle_rundir import ORACLE, open_oracle_rundir, oracle_config, record_of
+
+if TYPE_CHECKING:
+    from cpartnr.planning.schedule import Schedule
+    from cpartnr.scene.geometry import Geometry
+    from cpartnr.scene.models import Scene
+    from cpartnr.sim.config import SimConfig
+    from cpartnr.sim.outcome import EpisodeOutcome
+    from cpartnr.tasks.models import Episode
+
+Pair = tuple["Scene", "Episode"]
+Row = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class OracleOptions:
+    """What every episode of one oracle run is solved and replayed with.
+
+    ``cache`` is the result cache folder (None: no cache, nothing stored).
+    """
+
+    planner: str = "fast-downward"
+    search: str = "lama-first"
+    time_limit: float = 60.0
+    cache: Path | None = None
+    replay: bool = True
+
+    def __post_init__(self) -> None:
+        from cpartnr.planning.planners import PlannerSettings
+
+        PlannerSettings(self.planner, self.search, self.time_limit)  # type: ignore[arg-type]
+
+
+# --- the replay -----------------------------------------------------------------------
+
+
+def replay_config(**overrides: Any) -> SimConfig:
+    """The simulator options of an oracle replay.
+
+    Full observability; no message channel; the planning-cycle cap lifted to the step
+    limit (Waits are decisions too, and the cap is an LLM safeguard, not a task rule).
+    """
+    from cpartnr.sim.config import STEP_LIMIT, SimConfig
+
+    options: dict[str, Any] = {
+        "condition": "no_message",
+        "full_observability": True,
+        "max_planning_cycles": STEP_LIMIT,
+    }
+    options.update(overrides)
+    return SimConfig(**options)
+
+
+async def replay_schedule(
+    scene: Scene,
+    episode: Episode,
+    schedule: Schedule,
+    *,
+    geometry: Geometry | None = None,
+    record_events: bool = False,
+) -> tuple[EpisodeOutcome, list[tuple[str, str, str]]]:
+    """Play a schedule in the simulator with two OracleAgents.
+
+    Returns:
+        The outcome, and every failed call as ``(agent, call, result text)``.
+    """
+    from cpartnr.agents.oracle import OracleAgent
+    from cpartnr.protocol.agent import AGENT_IDS
+    from cpartnr.sim.engine import run_episode
+
+    agents = {a: OracleAgent(a, schedule) for a in AGENT_IDS}
+    outcome = await run_episode(
+        scene, episode, agents, replay_config(), geometry=geometry, record_events=record_events
+    )
+    failures = [(a, text, result) for a, agent in agents.items() for text, result in agent.failures]
+    return outcome, failures
+
+
+# --- one episode, end to end ----------------------------------------------------------
+
+
+async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row:
+    """Solve, schedule and replay one episode; the JSON object ``--json`` prints."""
+    from cpartnr.planning import PlanStatus, build_schedule, compile_task, solve_episode
+
+    wall = time.perf_counter()
+    result = solve_episode(
+        scene,
+        episode,
+        planner=opts.planner,
+        search=opts.search,
+        time_limit=opts.time_limit,
+        cache_dir=opts.cache,
+    )
+    row: Row = {
+        "episode_id": episode.episode_id,
+        "scene_id": scene.scene_id,
+        "categories": list(episode.categories),
+        "status": result.status.value,
+        "optimal": result.optimal,
+        "reason": result.reason,
+        "plan": [],
+        "plan_length": result.plan_length,
+        "cost_steps": result.cost_steps,
+        "makespan_steps": None,
+        "robot_share": None,
+        "solve_s": round(result.solve_s, 4),
+        "cached": result.cached,
+        "sim_success": None,
+        "sim_steps": None,
+        "sim": None,
+    }
+    if result.status == PlanStatus.SOLVED:
+        schedule = build_schedule(compile_task(scene, episode), result.plan)
+        row["plan"] = [_scheduled(a) for a in schedule.actions]
+        row["makespan_steps"] = schedule.makespan
+        row["robot_share"] = schedule.robot_share
+        if opts.replay:
+            row.update(await _replay(scene, episode, schedule))
+    row["wall_s"] = round(time.perf_counter() - wall, 4)
+    return row
+
+
+def _scheduled(action: Any) -> Row:
+    return {
+        "agent": action.agent,
+        "action": str(action.step),
+        "calls": [text for text, _ in action.calls],
+        "start": action.start,
+        "end": action.end,
+    }
+
+
+async def _replay(scene: Scene, episode: Episode, schedule: Schedule) -> Row:
+    outcome, failures = await replay_schedule(scene, episode, schedule)
+    m = outcome.metrics
+    return {
+        "sim_success": m.success,
+        "sim_steps": m.sim_steps,
+        "robot_share": m.robot_share,
+        "sim": {
+            "percent_complete": m.percent_complete,
+            "truncated": m.truncated,
+            "planning_cycles": dict(m.planning_cycles),
+            "error": outcome.error,
+            "failures": [list(f) for f in failures],
+        },
+    }
+
+
+def row_ok(row: Row) -> bool:
+    """Whether an episode was solved and (if replayed) its replay succeeded."""
+    return bool(row["status"] == "solved" and row["sim_success"] is not False)
+
+
+class OracleRunner:
+    """Plays oracle tasks in one process (an executor's runner): a task's line is its row."""
+
+    def __init__(self, pairs: Iterable[Pair], opts: OracleOptions) -> None:
+        self.pairs = {e.episode_id: (s, e) for s, e in pairs}
+        self.opts = opts
+
+    async def run(self, task: Task) -> Finished:
+        """Solve, schedule and replay one episode."""
+        import json
+
+        scene, episode = self.pairs[task.episode_id]
+        row = await oracle_row(scene, episode, self.opts)
+        key = (task.episode_id, ORACLE, ORACLE)
+        return Finished(key, json.dumps(row), bool(row["sim_success"]), row_ok(row))
+
+
+# --- many episodes --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OracleRequest:
+    """One oracle run: the episodes, their data's checksum, the options, where to write.
+
+    Attributes:
+        pairs: the (scene, episode) pairs, in order.
+        checksum: the checksum of the data they come from (run.json's).
+        options: the solve and replay options.
+        workers: worker processes (1: this process).
+        out: a run directory to add the oracle's lines to (None: none).
+        command: the command line, for run.json.
+    """
+
+    pairs: Sequence[Pair]
+    checksum: str
+    options: OracleOptions = field(default_factory=OracleOptions)
+    workers: int = 1
+    out: Path | None = None
+    command: Sequence[str] = ()
+
+
+def run_oracle(
+    request: OracleRequest,
+    *,
+    on_row: Callable[[Row], None] | None = None,
+    on_skip: Callable[[int], None] | None = None,
+) -> list[Row]:
+    """Every row of the request's episodes not yet in its run directory, in their order.
+
+    ``on_skip`` hears how many episodes the run directory already has (before any solve);
+    ``on_row`` hears each row as soon as it and every row before it are ready (and
+    written to the run directory).
+
+    Raises:
+        CpartnrError: a bad request (``workers`` < 1) or run directory.
+        ConfigMismatchError: the run directory's oracle lines have another configuration.
+    """
+    from cpartnr.errors import CpartnrError
+
+    if request.workers < 1:
+        raise CpartnrError("--workers must be at least 1")
+    pairs = list(request.pairs)
+    rundir = None
+    if request.out is not None:
+        opts = request.options
+        config = oracle_config(opts.planner, opts.search, opts.time_limit)
+        rundir, done = open_oracle_rundir(
+            request.out, config, request.checksum, list(request.command)
+        )
+        if done and on_skip is not None:
+            on_skip(len(done))
+        pairs = [(s, e) for s, e in pairs if e.episode_id not in done]
+    rows: list[Row] = []
+
+    def emit(row: Row) -> None:
+        rows.append(row)
+        if rundir is not None:
+            rundir.append(record_of(row, rundir.run_id).model_dump_json())
+        if on_row is not None:
+            on_row(row)
+
+    try:
+        _play(pairs, request.options, request.workers, emit)
+    finally:
+        if rundir is not None:
+            rundir.close()
+    return rows
+
+
+def _play(
+    pairs: list[Pair], opts: OracleOptions, workers: int, emit: Callable[[Row], None]
+) -> None:
+    """Emit every pair's row in the given order (workers finish them in any order)."""
+    import json
+
+    if not pairs:
+        return
+    tasks = [Task(e.episode_id, ORACLE) for _, e in pairs]
+    order = {e.episode_id: i for i, (_, e) in enumerate(pairs)}
+    ready: dict[int, Row] = {}
+    executor = _executor(pairs, opts, workers)
+
+    async def drive() -> None:
+        following = 0
+        async for finished in executor.results(tasks):
+            ready[order[finished.key[0]]] = json.loads(finished.line)
+            while following in ready:
+                emit(ready.pop(following))
+                following += 1
+
+    executor.start()
+    try:
+        asyncio.run(drive())
+    finally:
+        executor.close()
+
+
+def _executor(pairs: list[Pair], opts: OracleOptions, workers: int) -> Executor:
+    """Inline for one worker (or one episode), else forked workers sharing the domain."""
+
+    def make() -> OracleRunner:
+        return OracleRunner(pairs, opts)
+
+    if workers == 1 or len(pairs) <= 1 or not ProcessExecutor.available():
+        return InlineExecutor(make)
+    from cpartnr.planning import load_domain
+
+    load_domain()  # read once here; forked workers inherit it
+    return ProcessExecutor(make, workers)
+
+
+# --- the episodes of a command --------------------------------------------------------
+
+
+def load_pairs(
+    dataset: str | None, scene: Path | None, episodes: Path | None, ids: Sequence[str] = ()
+) -> tuple[list[Pair], str]:
+    """The (scene, episode) pairs to solve, and the checksum of where they come from.
+
+    Either a split name or dataset folder, or a scene file with an episodes file; ``ids``
+    keeps only those episodes (in the data's order).
+
+    Raises:
+        CpartnrError: neither or both ways given.
+        UnknownNameError: an id that is not among the episodes.
+        InputFileError: an unreadable file, or an episode of another scene.
+    """
+    from cpartnr.errors import CpartnrError, UnknownNameError
+
+    if (dataset is None) == (scene is None or episodes is None):
+        raise CpartnrError("give a dataset, or both --scene and --episodes (not both ways)")
+    if dataset is not None:
+        from cpartnr.tasks.dataset import dataset_checksum, load_dataset
+
+        ds = load_dataset(dataset)
+        pairs = [(ds.scene_of(e), e) for e in ds.episodes]
+        checksum = dataset_checksum(ds.path)
+    else:
+        assert scene is not None and episodes is not None
+        pairs, checksum = _file_pairs(scene, episodes)
+    if ids:
+        known = {e.episode_id for _, e in pairs}
+        missing = [i for i in ids if i not in known]
+        if missing:
+            raise UnknownNameError(f"no episode {missing[0]!r} among the given episodes")
+        wanted = set(ids)
+        pairs = [(s, e) for s, e in pairs if e.episode_id in wanted]
+    return pairs, checksum
+
+
+def _file_pairs(scene_path: Path, episodes_path: Path) -> tuple[list[Pair], str]:
+    import hashlib
+
+    from cpartnr.errors import InputFileError
+    from cpartnr.scene.models import load_scene
+    from cpartnr.tasks.models import load_episodes
+
+    scene = load_scene(scene_path)
+    episodes = load_episodes(episodes_path)
+    for line, e in enumerate(episodes, start=1):
+        if e.scene_id != scene.scene_id:
+            reason = f"scene {e.scene_id!r} is not the given scene {scene.scene_id!r}"
+            raise InputFileError(episodes_path, f"episode {line}", reason)
+    digest = hashlib.sha256(scene_path.read_bytes() + episodes_path.read_bytes()).hexdigest()
+    return [(scene, e) for e in episodes], digest
+
+
+def solvability_check() -> Callable[[Scene, Episode], str | None]:
+    """A check that solves an episode with the oracle: None if solved, else its status name.
+
+    The check of ``cpartnr tasks verify --solvable`` and ``tasks generate --solvable``:
+    the default planner, search and time limit, no cache.
+    """
+    from cpartnr.planning import PlanStatus, solve_episode
+
+    def check(scene: Scene, episode: Episode) -> str | None:
+        status = solve_episode(scene, episode).status
+        return None if status == PlanStatus.SOLVED else str(status.name)
+
+    return check

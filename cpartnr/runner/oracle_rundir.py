@@ -1,0 +1,113 @@
+"""The oracle's lines in a run directory, under the resume rules of every sweep.
+
+``cpartnr oracle --out RUN_DIR`` writes into a new run directory, or adds the oracle's
+lines to an existing one (an ``ablate`` run, or an earlier oracle run). Either way, as on
+a sweep's resume, finished (``ok``) lines are kept and their episodes skipped, ``error``
+lines are dropped and their episodes solved again, and a configuration other than the
+one the directory's oracle lines were made with is refused, naming the field. A run the
+oracle made keeps its configuration in run.json's ``config``; a sweep's run keeps the
+oracle's under ``oracle`` (with the dataset checksum, which must be the run's).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from cpartnr.errors import ConfigMismatchError
+from cpartnr.runner.records import PlanningCycles, ResultRecord
+from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results
+
+ORACLE = "oracle"
+"""The ``condition`` and ``agents`` of every oracle line."""
+
+
+def oracle_config(planner: str, search: str, time_limit: float) -> dict[str, str]:
+    """The run.json configuration of the oracle's lines."""
+    return {"agents": ORACLE, "planner": planner, "search": search, "time_limit": str(time_limit)}
+
+
+def open_oracle_rundir(
+    path: Path, config: dict[str, str], checksum: str, command: list[str] | None = None
+) -> tuple[RunDir, set[str]]:
+    """Open (or create) a run directory for oracle lines: it, and the episodes already done.
+
+    Raises:
+        ConfigMismatchError: the directory's oracle lines (or its data) were made with
+            another configuration.
+        CpartnrError: ``results.jsonl`` without ``run.json``.
+        InputFileError: a broken run.json or results line.
+    """
+    run_file = path / RUN_FILE
+    argv = command or []
+    if not run_file.exists():
+        return RunDir.open(
+            path, config, resume=False, dataset_checksum=checksum, command=argv
+        ), set()
+    meta = json.loads(run_file.read_text(encoding="utf-8"))
+    if (meta.get("config") or {}).get("agents") == ORACLE:
+        rundir = RunDir.open(path, config, resume=True, dataset_checksum=checksum, command=argv)
+    else:
+        _check_or_store(path, meta, {**config, "dataset_checksum": checksum})
+        rundir = RunDir(
+            path, str(meta.get("run_id", path.name)), load_results(path / "results.jsonl")
+        )
+    done = {r.episode_id for r in rundir.records if r.agents == ORACLE and r.status == "ok"}
+    return rundir, done
+
+
+def _check_or_store(path: Path, meta: dict[str, Any], wanted: dict[str, str]) -> None:
+    """Refuse another oracle configuration than the run's; record it on its first use."""
+    wanted = jsonable(wanted)
+    before = meta.get("oracle")
+    if before is None:
+        before = {"dataset_checksum": meta.get("dataset_checksum")}
+        for key, value in before.items():
+            if value is not None and value != wanted[key]:
+                _refuse(path, f"oracle.{key}", value, wanted[key])
+        meta["oracle"] = wanted
+        tmp = path / (RUN_FILE + ".tmp")
+        tmp.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        os.replace(tmp, path / RUN_FILE)
+        return
+    for key in sorted(set(before) | set(wanted)):
+        if before.get(key) != wanted.get(key):
+            _refuse(path, f"oracle.{key}", before.get(key), wanted.get(key))
+
+
+def _refuse(path: Path, field: str, then: object, now: object) -> None:
+    raise ConfigMismatchError(
+        f"{path} was made with a different configuration ({field}: {json.dumps(then)} then, "
+        f"{json.dumps(now)} now); use the same options or choose another --out"
+    )
+
+
+def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
+    """An oracle row as a ``results.jsonl`` line (condition and agents ``oracle``)."""
+    sim = row["sim"] or {}
+    solved = row["status"] == "solved"
+    error = None if solved else f"oracle {row['status']}: {row['reason']}"
+    if solved and sim.get("error"):
+        error = f"replay: {sim['error']}"
+    return ResultRecord(
+        run_id=run_id,
+        episode_id=row["episode_id"],
+        scene_id=row["scene_id"],
+        condition=ORACLE,
+        agents=ORACLE,
+        categories=row["categories"],
+        status="ok" if error is None else "error",
+        error=error,
+        success=bool(row["sim_success"]),
+        percent_complete=float(sim.get("percent_complete", 0.0)),
+        sim_steps=int(row["sim_steps"] or 0),
+        truncated=bool(sim.get("truncated", False)),
+        planning_cycles=PlanningCycles(**sim.get("planning_cycles", {})),
+        robot_share=row["robot_share"],
+        wall_s=float(row["wall_s"]),
+        makespan_steps=row["makespan_steps"],
+        plan_length=row["plan_length"] if solved else None,
+        solve_s=row["solve_s"],
+    )
