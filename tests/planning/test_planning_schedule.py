@@ -143,3 +143,55 @@ def test_oracle_agents_reset_for_a_second_replay(
     assert [a.action for a in first.actions] == [a.action for a in second.actions]
     agent = OracleAgent("agent_1", schedule)
     assert agent.kind == "oracle" and agent.usage().calls == 0
+
+
+def test_a_schedule_is_immutable(tiny_scene: Scene) -> None:
+    import dataclasses
+
+    import pytest
+
+    episode = Episode.model_validate(HANDOVER_EPISODE)
+    schedule = build_schedule(compile_task(tiny_scene, episode), [_step(t) for t in HANDOVER])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        schedule.makespan = 0  # type: ignore[misc]
+    assert isinstance(schedule.actions, tuple) and not hasattr(schedule, "ledger")
+
+
+def test_each_agent_foresees_the_replay_it_then_plays(tiny_scene: Scene) -> None:
+    from cpartnr.agents.oracle import replay_timeline
+
+    episode = Episode.model_validate(HANDOVER_EPISODE)
+    schedule = build_schedule(compile_task(tiny_scene, episode), [_step(t) for t in HANDOVER])
+    timeline = replay_timeline(schedule)
+    # Without waits an action ends where the schedule says; the human's Pick waits for
+    # the robot's Place in whole Waits of 600 steps, so it ends later than scheduled.
+    for action in schedule.actions[:5]:
+        assert timeline.ends[action.index] == action.end
+    place, pick = schedule.actions[3], schedule.actions[5]
+    assert timeline.ends[5] > pick.end and timeline.ends[5] - pick.end < 600
+    outcome, failures = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
+    assert failures == []
+    for agent in ("agent_0", "agent_1"):
+        starts = [a.start_step for a in outcome.actions if a.agent == agent]
+        assert tuple(starts) == timeline.decisions[agent]
+    started_pick = next(
+        a.start_step for a in outcome.actions if a.action == "Pick[cup_0]" and a.agent == "agent_1"
+    )
+    assert started_pick >= timeline.ends[place.index]
+    assert OracleAgent("agent_0", schedule).timeline == OracleAgent("agent_1", schedule).timeline
+
+
+def test_a_decision_at_an_unforeseen_step_is_a_failure(tiny_scene: Scene) -> None:
+    from cpartnr.protocol.agent import Observation
+    from cpartnr.scene.worldgraph import WorldGraph
+
+    episode = Episode.model_validate(HANDOVER_EPISODE)
+    schedule = build_schedule(compile_task(tiny_scene, episode), [_step(t) for t in HANDOVER])
+    agent = OracleAgent("agent_0", schedule)
+    world = WorldGraph.from_scene(tiny_scene, "agent_0")
+    first = asyncio.run(agent.act(Observation("agent_0", 0, "", (), "", world)))
+    assert first.text == schedule.actions[0].calls[0][0]
+    late = agent.timeline.decisions["agent_0"][1] + 7
+    done = asyncio.run(agent.act(Observation("agent_0", late, "ok", (), "ok", world, first, True)))
+    assert done.text == "Done[]" and len(agent.failures) == 1
+    assert f"decision at step {late}" in agent.failures[0][1]
