@@ -2,8 +2,9 @@
 
 ``solve_episode(scene, episode)`` gives an :class:`OracleResult` (``status`` is a
 :class:`PlanStatus`); :func:`build_schedule` turns its plan into a two-agent
-:class:`Schedule` whose makespan is the bound on ``sim_steps``; the OracleAgent
-(:mod:`cpartnr.agents.oracle`) plays that schedule in the simulator.
+:class:`Schedule` whose makespan is the bound on ``sim_steps``; two OracleAgents
+(:mod:`cpartnr.agents.oracle`) play that schedule in the simulator
+(:mod:`cpartnr.runner.oracle`, the whole pipeline).
 
 How the evaluation becomes PDDL (details in :mod:`cpartnr.planning.goals`):
 
