@@ -6,8 +6,8 @@ per file, sorted by path). :func:`verify_dataset` returns every problem as one l
 schema errors, semantic errors (a handle that does not exist, a relation the furniture
 does not support, a proposition that already holds at the start, a state the object does
 not afford, a heterogeneous task that needs no human-only skill), checksum mismatches,
-and, given a solvability check (the PDDL oracle's, :func:`cpartnr.runner.oracle.solvability_check`,
-passed in by the caller: this layer knows nothing of planning), every episode it rejects.
+and, given a solvability check, every episode it rejects (the commands pass the PDDL
+oracle's; this layer knows nothing of planning).
 """
 
 from __future__ import annotations
