@@ -136,8 +136,8 @@ class OracleConfig(BaseModel):
     """Worker processes."""
     out: Path | None = None
     """Run directory to add oracle results to."""
-    cache: Path = Path(".cache/oracle")
-    """Result cache folder."""
+    cache: Path | None = None
+    """Result cache folder (default: the user cache folder, ~/.cache/cpartnr/oracle)."""
     no_cache: bool = False
     """Solve again; store nothing."""
     replay: bool = True
