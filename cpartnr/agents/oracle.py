@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from cpartnr.protocol.actions import Action, parse_call
 from cpartnr.protocol.agent import AGENT_IDS, AgentUsage, EpisodeView, Observation
-from cpartnr.rules.skills import WAIT
+from cpartnr.rules.skills import WAIT as WAIT_SKILL
 from cpartnr.sim.config import STEP_LIMIT
 
 if TYPE_CHECKING:
@@ -66,7 +66,7 @@ class Timeline:
 
 
 def replay_timeline(
-    schedule: Schedule, wait_steps: int = WAIT.steps, limit: int = STEP_LIMIT
+    schedule: Schedule, wait_steps: int = WAIT_SKILL.steps, limit: int = STEP_LIMIT
 ) -> Timeline:
     """Both agents' replay of a schedule, worked out without the simulator.
 
