@@ -1,7 +1,8 @@
 """One episode end to end: agents and engine in, one ``results.jsonl`` record out.
 
 :func:`run_one` plays an episode with the engine and turns its metrics (semantics.md,
-"Metrics of one episode") into a :class:`~cpartnr.runner.records.ResultRecord`.
+"Metrics of one episode") into a :class:`~cpartnr.runner.records.ResultRecord`
+(:meth:`~cpartnr.runner.records.ResultRecord.of_episode`, which names no metric).
 :class:`EpisodeRunner` does that for a whole sweep in one process: it holds the dataset,
 one shared geometry per scene and one config per condition, and makes fresh agents for
 every episode.
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
-from cpartnr.runner.records import LLMCounts, MessageCounts, PlanningCycles, ResultRecord
+from cpartnr.runner.records import ResultRecord
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
@@ -94,41 +95,18 @@ async def run_one(
         scene, episode, agents, config, geometry=geometry, record_events=record_events
     )
     wall = time.perf_counter() - started
-    m = outcome.metrics
-    usage = [a.usage() for a in agents.values()]
-    record = ResultRecord(
+    record = ResultRecord.of_episode(
+        outcome.metrics,
+        usage=[a.usage() for a in agents.values()],
+        wall_s=round(wall, 6),
         run_id=run_id,
         episode_id=episode.episode_id,
         scene_id=episode.scene_id,
         condition=config.condition,
         agents=label or _label_of(agents),
         categories=list(episode.categories),
-        status="ok" if outcome.error is None else "error",
+        status=outcome.status,
         error=outcome.error,
-        success=m.success,
-        percent_complete=m.percent_complete,
-        sim_steps=m.sim_steps,
-        truncated=m.truncated,
-        planning_cycles=PlanningCycles(
-            agent_0=m.planning_cycles.get(ROBOT, 0), agent_1=m.planning_cycles.get(HUMAN, 0)
-        ),
-        messages=MessageCounts(
-            attempted=m.messages_attempted,
-            delivered=m.messages_delivered,
-            failed=m.messages_failed,
-            failed_by_reason=dict(sorted(m.failed_by_reason.items())),
-        ),
-        dialogue_length=m.dialogue_length,
-        wake_ups=m.wake_ups,
-        robot_share=m.robot_share,
-        wall_s=round(wall, 6),
-        llm=LLMCounts(
-            calls=sum(u.calls for u in usage),
-            prompt_tokens=sum(u.prompt_tokens for u in usage),
-            completion_tokens=sum(u.completion_tokens for u in usage),
-            cache_hits=sum(u.cache_hits for u in usage),
-            parse_errors=sum(u.parse_errors for u in usage),
-        ),
     )
     return record, (outcome.events if record_events else None)
 

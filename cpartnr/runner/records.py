@@ -5,9 +5,15 @@ The report reads these and nothing else, so every field a table needs is here.
 
 from __future__ import annotations
 
-from typing import Literal
+import dataclasses
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+if TYPE_CHECKING:
+    from cpartnr.protocol.agent import AgentUsage
+    from cpartnr.sim.outcome import EpisodeMetrics
 
 
 class _Strict(BaseModel):
@@ -28,6 +34,12 @@ class MessageCounts(_Strict):
     delivered: int = 0
     failed: int = 0
     failed_by_reason: dict[str, int] = Field(default_factory=dict)
+    """Failed sends by reason, sorted by reason (the same bytes whatever the order of failures)."""
+
+    @field_validator("failed_by_reason")
+    @classmethod
+    def _sorted(cls, value: dict[str, int]) -> dict[str, int]:
+        return dict(sorted(value.items()))
 
 
 class LLMCounts(_Strict):
@@ -38,6 +50,12 @@ class LLMCounts(_Strict):
     completion_tokens: int = 0
     cache_hits: int = 0
     parse_errors: int = 0
+
+    @classmethod
+    def total(cls, usage: Iterable[AgentUsage]) -> LLMCounts:
+        """The sum of the agents' usage, field for field."""
+        usage = list(usage)
+        return cls(**{name: sum(getattr(u, name) for u in usage) for name in cls.model_fields})
 
 
 class ResultRecord(_Strict):
@@ -70,6 +88,27 @@ class ResultRecord(_Strict):
     makespan_steps: int | None = None
     plan_length: int | None = None
     solve_s: float | None = None
+
+    @classmethod
+    def of_episode(
+        cls,
+        metrics: EpisodeMetrics,
+        *,
+        usage: Iterable[AgentUsage],
+        wall_s: float,
+        **identity: object,
+    ) -> ResultRecord:
+        """The line of an episode: its metrics as they are named, the agents' LLM usage.
+
+        Args:
+            metrics: the engine's metrics; every field becomes the record's field of the
+                same name (a new metric without a field here fails loudly).
+            usage: each agent's LLM accounting.
+            wall_s: the episode's wall time in seconds.
+            identity: the remaining fields (``run_id``, ``episode_id``, ``status`` ...).
+        """
+        fields = {**identity, **dataclasses.asdict(metrics), "wall_s": wall_s}
+        return cls.model_validate({**fields, "llm": LLMCounts.total(usage)})
 
     @property
     def key(self) -> tuple[str, str, str]:

@@ -1,14 +1,16 @@
-"""The episode engine: SimPy processes for the agents and an async driver that asks them to act.
+"""The episode engine: one SimPy process per agent, and an async driver that asks them to act.
 
-Each agent is a SimPy process. When its action ends it looks around, builds its
-observation (result text, then the messages of its inbox) and puts a decision request on
-the driver's list. The driver runs the clock until some request is pending, collects every
-request of that instant, and awaits ``agent.act(observation)`` in agent-id order (ties go
-to agent_0, whose action also starts first), so an LLM agent's call is awaited while other
-episodes run on. A call costs no sim time. The episode ends when both agents are Done or
-at the step limit.
+Each agent is a SimPy process (:meth:`_Run.life`). When its action ends it looks around,
+builds its observation (result text, then the messages of its inbox) and puts a decision
+request on the driver's list. The driver (:meth:`_Run.drive`) runs the clock until some
+request is pending, collects every request of that instant, and awaits
+``agent.act(observation)`` in agent-id order (ties go to agent_0, whose action also starts
+first), so an LLM agent's call is awaited while other episodes run on. A call costs no sim
+time. The episode ends when both agents are Done or at the step limit. The channel's
+machinery (latency, inboxes, wake-ups, cuts, message records) is
+:class:`~cpartnr.sim.delivery.Courier`'s.
 
-Choices where semantics.md leaves room (documented here, tested in ``tests/sim``):
+Choices where docs/semantics.md leaves room (documented here, tested in ``tests/sim``):
 
 - Preconditions are checked when an action starts; a failed check costs one step. An
   in-place skill's effect happens at its start, then the agent is busy for its duration.
@@ -22,7 +24,8 @@ Choices where semantics.md leaves room (documented here, tested in ``tests/sim``
   cycles is Done for good: messages to it fail as ``partner_done``.
 - Messages still in flight (``latency``) when both agents are Done are lost; a message
   that interrupts a Wait or Explore (``interrupt_on_message``) ends it with success, but
-  never before the action's first step.
+  never before the action's first step. An action runs in its agent's process, and the
+  cut is that process's ``Process.interrupt``.
 - Actions still running at the step limit are not listed in ``actions``.
 
 ``run_episode`` is the one entry point; ``play_episode`` is its synchronous twin.
@@ -31,26 +34,26 @@ Choices where semantics.md leaves room (documented here, tested in ``tests/sim``
 from __future__ import annotations
 
 import asyncio
-import random
 from collections.abc import Callable, Generator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, cast
 
 import simpy
 
+from cpartnr.errors import InfrastructureError
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import Agent, AgentUsage, EpisodeView, LogsCalls, Observation
-from cpartnr.errors import InfrastructureError
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
-from cpartnr.sim import channel
+from cpartnr.sim.channel import WAKE_UP_TEXT
 from cpartnr.sim.config import SimConfig
-from cpartnr.sim.events import DoneReason, EventLog
+from cpartnr.sim.delivery import Courier, Party
+from cpartnr.sim.events import DoneReason, EventLog, NullEventLog
 from cpartnr.sim.outcome import ActionRecord, EpisodeMetrics, EpisodeOutcome, MessageRecord
 from cpartnr.sim.perception import look, reveal_all
 from cpartnr.sim.runtime import Runtime, scene_geometry
 from cpartnr.sim.skills import check_call, planned_steps, run_action
-from cpartnr.sim.skills_base import FAILURE_PREFIX, MESSAGE_STEPS, SUCCESS, Outcome
+from cpartnr.sim.skills_base import MESSAGE_STEPS, SUCCESS, Outcome
 from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, tool_names
 from cpartnr.tasks.evaluation import Evaluator
 from cpartnr.tasks.models import Episode
@@ -66,11 +69,6 @@ __all__ = [
 
 Probe = Callable[[str, Runtime, str], None]
 ProcGen = Generator[simpy.Event, Any, None]
-
-
-def _fire(event: simpy.Event) -> None:
-    if not event.triggered:
-        event.succeed()
 
 
 class _IdleAgent:
@@ -90,21 +88,25 @@ class _IdleAgent:
         return AgentUsage()
 
 
-@dataclass
-class _Slot:
-    """One agent's life in the episode."""
+@dataclass(kw_only=True, eq=False)
+class _Slot(Party):
+    """One agent's life in the episode: its policy, its tools, its planning cycles."""
 
-    agent_id: str
     agent: Agent
     tools: frozenset[str]
     logs_calls: bool = False
     """Whether the agent hands over its model calls (checked once: a Protocol check is slow)."""
-    done: bool = False
-    exhausted: bool = False
-    wake: simpy.Event | None = None
     cycles: int = 0
-    inbox: list[str] = field(default_factory=list)
-    record: ActionRecord | None = None
+
+
+@dataclass(slots=True)
+class _After:
+    """What an agent observes next: how its last action ended, and whether a message woke it."""
+
+    result: str = ""
+    last: Action | None = None
+    success: bool | None = None
+    woken: bool = False
 
 
 class _Run:
@@ -127,28 +129,30 @@ class _Run:
         self.rt.probe = probe
         if config.full_observability:
             reveal_all(self.rt)
-        self.log: EventLog | None = EventLog() if record_events else None
+        self.log: EventLog = EventLog() if record_events else NullEventLog()
         self.evaluator = Evaluator(episode, self.rt.state)
         self.rt.on_change = self._on_change
-        self.rng = random.Random(f"{config.seed}:{episode.episode_id}")
         self.actions: list[ActionRecord] = []
-        self.messages: list[MessageRecord] = []
         self.metrics = EpisodeMetrics()
         self.pending: list[tuple[_Slot, Observation, simpy.Event]] = []
         self.finished = False
         self.error: str | None = None
         self.slots: dict[str, _Slot] = {}
+        self.courier = Courier(self.rt, self.slots, self.log, self.metrics)
         for agent_id in sorted(episode.agents):
             played = agents.get(agent_id)
-            tools = frozenset(tool_names(agent_id, config.condition))
             agent = played if played is not None else _IdleAgent()
-            slot = _Slot(agent_id, agent, tools, logs_calls=isinstance(agent, LogsCalls))
+            tools = frozenset(tool_names(agent_id, config.condition))
+            slot = _Slot(
+                agent_id=agent_id, agent=agent, tools=tools, logs_calls=isinstance(agent, LogsCalls)
+            )
             self.slots[agent_id] = slot
             if played is not None:
                 played.reset(self._view(scene, geo, episode, agent_id))
-            self.env.process(self._life(slot, start_done=played is None))
+            slot.process = self.env.process(self.life(slot, start_done=played is None))
 
     def _view(self, scene: Scene, geo: Geometry, episode: Episode, agent_id: str) -> EpisodeView:
+        """What the agent is told before the episode starts."""
         return EpisodeView(
             episode_id=episode.episode_id,
             agent_id=agent_id,
@@ -161,26 +165,24 @@ class _Run:
             seed=self.config.seed,
         )
 
-    # --- state changes ----------------------------------------------------------------
-
     def _on_change(self, actor: str, objects: tuple[str, ...]) -> None:
+        """Score a change of the true state; log the propositions it satisfies."""
         step = self.rt.now
-        newly = self.evaluator.update(self.rt.state, step, actor, objects)
-        if self.log is not None:
-            for index in newly:
-                self.log.proposition_satisfied(step, index, actor)
+        for index in self.evaluator.update(self.rt.state, step, actor, objects):
+            self.log.proposition_satisfied(step=step, index=index, actor=actor)
 
     # --- one agent's life -------------------------------------------------------------
 
-    def _life(self, slot: _Slot, start_done: bool) -> ProcGen:
-        result, last, success, woken = "", None, None, False
+    def life(self, slot: _Slot, start_done: bool) -> ProcGen:
+        """The agent's process: observe, ask for a decision, act; until Done for good."""
+        after = _After()
         if start_done:
             # Even an agent nobody plays looks once: it stands in the house from step 0.
             look(self.rt, slot.agent_id)
             yield from self._done(slot, "done")
-            result, woken = channel.WAKE_UP_TEXT, True
+            after = _After(WAKE_UP_TEXT, woken=True)
         while True:
-            obs = self._observe(slot, result, last, success, woken)
+            obs = self._observe(slot, after)
             if slot.cycles >= self.config.max_planning_cycles:
                 slot.exhausted = True
                 yield from self._done(slot, "max_cycles")
@@ -191,65 +193,73 @@ class _Run:
             record = self._start(slot, action)
             if self._is_done(slot, action):
                 yield from self._done_action(slot, action, record)
-                result, last, success, woken = channel.WAKE_UP_TEXT, action, True, True
+                after = _After(WAKE_UP_TEXT, action, True, True)
                 continue
             outcome = yield from self._act(slot, action)
-            record.end_step, record.result = self.rt.now, outcome.text
-            record.success, record.ended = outcome.success, True
-            if self.log is not None:
-                self.log.action_ended(
-                    record.end_step, slot.agent_id, record.action, outcome.text, outcome.success
-                )
-            result, last, success, woken = outcome.text, action, outcome.success, False
+            self._end(slot, record, outcome)
+            after = _After(outcome.text, action, outcome.success)
+
+    def _observe(self, slot: _Slot, after: _After) -> Observation:
+        """Look, empty the inbox, and build the observation the agent decides on."""
+        agent_id, rt = slot.agent_id, self.rt
+        look(rt, agent_id)
+        messages = tuple(slot.inbox)
+        slot.inbox.clear()
+        result = after.result
+        text = "\n".join((result, *messages)) if result else "\n".join(messages)
+        if slot.record is not None:
+            slot.record.observation = text
+        self.log.observation(step=rt.now, agent=agent_id, text=text)
+        rt.notify("decision", agent_id)
+        return Observation(
+            agent_id, rt.now, result, messages, text, rt.graphs[agent_id],
+            after.last, after.success, after.woken, rt.room(agent_id),
+        )  # fmt: skip
 
     def _start(self, slot: _Slot, action: Action) -> ActionRecord:
+        """Open the action's record (and log its planned duration)."""
         record = ActionRecord(slot.agent_id, action.text, self.rt.now)
         self.actions.append(record)
         slot.record = record
-        if self.log is not None:
+        if self.log.recording:  # the planned duration costs a path search; only the log wants it
             steps = planned_steps(self.rt, slot.agent_id, action, slot.tools)
-            self.log.action_started(record.start_step, slot.agent_id, record.action, steps)
+            self.log.action_started(
+                step=record.start_step, agent=slot.agent_id, action=record.action, duration=steps
+            )
         return record
 
+    def _end(self, slot: _Slot, record: ActionRecord, outcome: Outcome) -> None:
+        """Close the action's record with its outcome."""
+        record.end_step, record.result = self.rt.now, outcome.text
+        record.success, record.ended = outcome.success, True
+        self.log.action_ended(
+            step=record.end_step,
+            agent=slot.agent_id,
+            action=record.action,
+            result=outcome.text,
+            success=outcome.success,
+        )
+
     def _is_done(self, slot: _Slot, action: Action) -> bool:
+        """Whether the action is a valid ``Done[]``."""
         if action.error is not None or action.tool != DONE_TOOL:
             return False
         return check_call(self.rt, slot.agent_id, action, slot.tools) is None
 
     def _done_action(self, slot: _Slot, action: Action, record: ActionRecord) -> ProcGen:
         """``Done[]`` takes no time; its record ends when a message wakes the agent."""
-        record.result, record.success, record.ended = SUCCESS, True, True
-        record.end_step = record.start_step
-        if self.log is not None:
-            self.log.action_ended(record.start_step, slot.agent_id, record.action, SUCCESS, True)
+        self._end(slot, record, Outcome(SUCCESS, True))
         # A script that runs out answers Done with an empty raw text.
         yield from self._done(slot, "script_end" if action.raw == "" else "done")
         record.end_step = self.rt.now
 
-    def _observe(
-        self, slot: _Slot, result: str, last: Action | None, success: bool | None, woken: bool
-    ) -> Observation:
-        agent_id = slot.agent_id
-        look(self.rt, agent_id)
-        messages = tuple(slot.inbox)
-        slot.inbox.clear()
-        text = "\n".join((result, *messages)) if result else "\n".join(messages)
-        if slot.record is not None:
-            slot.record.observation = text
-        if self.log is not None:
-            self.log.observation(self.rt.now, agent_id, text)
-        self.rt.notify("decision", agent_id)
-        return Observation(
-            agent_id, self.rt.now, result, messages, text, self.rt.graphs[agent_id],
-            last, success, woken, self.rt.room(agent_id),
-        )  # fmt: skip
-
     def _act(self, slot: _Slot, action: Action) -> Generator[simpy.Event, Any, Outcome]:
+        """Run the action for its duration in the agent's process; its outcome."""
         if action.error is not None:
             yield self.env.timeout(1)
             return Outcome(action.error, False)
         if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in slot.tools:
-            outcome = self._send(slot, action.args[0] if action.args else "")
+            outcome = self.courier.send(slot, action.args[0] if action.args else "")
             yield self.env.timeout(MESSAGE_STEPS)
             return outcome
         return (yield from run_action(self.rt, slot.agent_id, action, slot.tools))
@@ -257,8 +267,7 @@ class _Run:
     def _done(self, slot: _Slot, reason: DoneReason) -> ProcGen:
         """Stay Done until a message wakes the agent (never, once it has used its cycles)."""
         slot.done = True
-        if self.log is not None:
-            self.log.agent_done(self.rt.now, slot.agent_id, reason)
+        self.log.agent_done(step=self.rt.now, agent=slot.agent_id, reason=reason)
         if all(s.done for s in self.slots.values()):
             self.finished = True
         if slot.exhausted:
@@ -268,100 +277,7 @@ class _Run:
         slot.wake = None
         slot.done = False
         self.metrics.wake_ups += 1
-        if self.log is not None:
-            self.log.agent_woken(self.rt.now, slot.agent_id)
-
-    # --- the channel ------------------------------------------------------------------
-
-    def _send(self, slot: _Slot, text: str) -> Outcome:
-        rt, cfg, sender = self.rt, self.config, slot.agent_id
-        delivered_to: list[str] = []
-        feedback, success, body = "", False, text.strip()
-        reason: channel.Reason = "empty"
-        for other in self.slots.values():
-            if other is slot:
-                continue
-            delivery = channel.decide(
-                text,
-                recipient=other.agent_id,
-                sender_room=rt.room(sender),
-                recipient_room=rt.room(other.agent_id),
-                distance_m=self._distance(sender, other.agent_id),
-                range_m=cfg.range,
-                recipient_done=other.done,
-                wake_up=cfg.wake_up and not other.exhausted,
-                loss_draw=self.rng.random() if cfg.loss_probability > 0 else None,
-                loss_probability=cfg.loss_probability,
-                max_chars=cfg.max_chars,
-            )
-            mode = cfg.condition
-            feedback = channel.feedback_text(
-                mode, delivery, range_m=cfg.range, preset=cfg.feedback_preset
-            )
-            reason, body, success = delivery.reason, delivery.text, delivery.delivered
-            if delivery.delivered:
-                delivered_to.append(other.agent_id)
-                self._deliver_later(other, sender, delivery.text)
-            elif self.log is not None and reason != "empty":
-                self.log.message_lost(rt.now, sender, other.agent_id, delivery.reason)
-        if reason == "empty":
-            feedback = FAILURE_PREFIX + feedback
-        self._count_message(sender, body, delivered_to, feedback, reason)
-        return Outcome(feedback, success)
-
-    def _distance(self, a: str, b: str) -> float:
-        rt = self.rt
-        pa, pb = rt.position(a), rt.position(b)
-        if self.config.range_metric == "geodesic":
-            return rt.geo.path_length(pa, pb, rt.room(a), rt.room(b))
-        return channel.rounded_distance(pa, pb)
-
-    def _count_message(
-        self,
-        sender: str,
-        text: str,
-        delivered_to: list[str],
-        feedback: str,
-        reason: channel.Reason,
-    ) -> None:
-        m = self.metrics
-        m.messages_attempted += 1
-        m.dialogue_length += 1
-        if delivered_to:
-            m.messages_delivered += 1
-        else:
-            m.messages_failed += 1
-            m.failed_by_reason[reason] = m.failed_by_reason.get(reason, 0) + 1
-        step = self.rt.now
-        self.messages.append(MessageRecord(sender, step, text, delivered_to, feedback, reason))
-        if self.log is not None:
-            self.log.message_sent(step, sender, text, feedback, delivered_to, reason)
-
-    def _deliver_later(self, slot: _Slot, sender: str, text: str) -> None:
-        if self.config.latency == 0:
-            self._deliver(slot, sender, text)
-            return
-        timer = self.env.timeout(self.config.latency)
-        timer.callbacks.append(lambda _event: self._deliver(slot, sender, text))
-
-    def _deliver(self, slot: _Slot, sender: str, text: str) -> None:
-        if self.finished:
-            return
-        slot.inbox.append(channel.message_line(sender, text))
-        if self.log is not None:
-            self.log.message_delivered(self.rt.now, slot.agent_id, sender, text)
-        if slot.wake is not None and not slot.wake.triggered and self.config.wake_up:
-            # Awake from this instant: a partner going Done now must not end the episode.
-            slot.done = False
-            slot.wake.succeed()
-        interrupt = self.rt.interrupts.get(slot.agent_id)
-        if interrupt is not None and not interrupt.triggered:
-            started = slot.record.start_step if slot.record is not None else 0
-            if self.rt.now > started:
-                interrupt.succeed()
-            else:
-                # An action takes at least one step, even when a message cuts it short.
-                self.env.timeout(1).callbacks.append(lambda _e: _fire(interrupt))
+        self.log.agent_woken(step=self.rt.now, agent=slot.agent_id)
 
     # --- the driver -------------------------------------------------------------------
 
@@ -393,12 +309,11 @@ class _Run:
         if not slot.logs_calls:
             return
         calls = cast(LogsCalls, slot.agent).drain_calls()  # drained even when not logging
-        if self.log is None:
-            return
         for call in calls:
             self.log.llm_call(
-                self.rt.now, slot.agent_id, call.prompt, call.output,
-                call.prompt_tokens, call.completion_tokens, call.latency_s,
+                step=self.rt.now, agent=slot.agent_id, prompt=call.prompt, output=call.output,
+                prompt_tokens=call.prompt_tokens, completion_tokens=call.completion_tokens,
+                latency_s=call.latency_s,
             )  # fmt: skip
 
     def outcome(self) -> EpisodeOutcome:
@@ -412,18 +327,20 @@ class _Run:
         m.success = result.success and self.error is None
         m.percent_complete = result.percent_complete
         m.robot_share = result.robot_share
-        log = self.log if self.log is not None else EventLog()
-        if self.log is not None:
-            self.log.episode_ended(
-                m.sim_steps, m.success, m.percent_complete, m.sim_steps, m.truncated
-            )
+        self.log.episode_ended(
+            step=m.sim_steps,
+            success=m.success,
+            percent_complete=m.percent_complete,
+            sim_steps=m.sim_steps,
+            truncated=m.truncated,
+        )
         return EpisodeOutcome(
             episode_id=self.rt.episode.episode_id,
             condition=self.config.condition,
             actions=[a for a in self.actions if a.ended],
-            messages=self.messages,
+            messages=self.courier.messages,
             metrics=m,
-            events=log,
+            events=self.log,
             final_state=self.rt.state,
             world_graphs=self.rt.graphs,
             error=self.error,
@@ -450,7 +367,8 @@ async def run_episode(
         config: the episode's options.
         geometry: the scene's geometry; pass one :class:`~cpartnr.sim.runtime.SceneGeometry`
             per scene to share its path cache across episodes.
-        record_events: keep the typed event log (off in fast sweeps).
+        record_events: keep the typed event log (off in fast sweeps: the outcome's
+            ``events`` is then an empty :class:`~cpartnr.sim.events.NullEventLog`).
         probe: a test hook called as ``probe(kind, runtime, agent)`` on every state change,
             look and decision.
 

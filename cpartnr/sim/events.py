@@ -5,9 +5,11 @@ inspect_ai way), so an episode's log is a JSONL file anyone can load back with
 :meth:`EventLog.read_jsonl`. Every event carries the sim ``step`` it happened at.
 
 The engine records many events per episode and sweeps run thousands of episodes, so
-:class:`EventLog` offers one typed recording method per kind (``log.action_started(...)``)
-that stores the bare values and builds (and validates) the model only when the log is
-read; :meth:`EventLog.append` takes a ready model. Both keep the order of recording.
+:class:`EventLog` offers one recording method per kind (``log.action_started(step=...,
+agent=..., ...)``), keyword-only and named after the model's fields, that keeps the values
+and builds (and validates) the model only when the log is read; :meth:`EventLog.append`
+takes a ready model. Both keep the order of recording. :class:`NullEventLog` has the same
+recorders and keeps nothing: an episode that logs nothing gets one, chosen once.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from functools import cache
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeAlias, cast
+from typing import Annotated, Any, ClassVar, Literal, TypeAlias, cast
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
@@ -162,7 +164,7 @@ Event = Annotated[
 ]
 """Any event; the ``kind`` field says which."""
 
-_Pending = tuple[type[_EventBase], tuple[Any, ...]]
+_Pending = tuple[type[_EventBase], dict[str, Any]]
 
 
 @cache
@@ -171,15 +173,10 @@ def event_adapter() -> TypeAdapter[Event]:
     return TypeAdapter(Event)
 
 
-@cache
-def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
-    return tuple(name for name in cls.model_fields if name != "kind")
-
-
 def _build(item: _EventBase | _Pending) -> Event:
     if isinstance(item, tuple):
-        cls, values = item
-        item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
+        cls, fields = item
+        item = cls.model_validate(fields)
     return cast(Event, item)
 
 
@@ -191,7 +188,15 @@ def _first_error(exc: ValidationError) -> tuple[str, str]:
 
 
 class EventLog:
-    """The events of one episode in the order they were recorded."""
+    """The events of one episode in the order they were recorded.
+
+    Every recorder takes its fields by keyword, named as in its model, so a call cannot
+    swap two fields of the same type unnoticed; the values are kept as given and the model
+    is built (and validated) when the log is read.
+    """
+
+    recording: ClassVar[bool] = True
+    """Whether recording keeps anything: callers skip work whose only use is the log."""
 
     def __init__(self, events: Sequence[Event] = ()) -> None:
         self._items: list[_EventBase | _Pending] = list(events)
@@ -200,24 +205,31 @@ class EventLog:
         """Record a ready event model."""
         self._items.append(event)
 
-    def _record(self, cls: type[_EventBase], *values: Any) -> None:
-        # Bare values now, the validated model when the log is read: recording stays cheap.
-        self._items.append((cls, values))
-
-    def action_started(self, step: int, agent: str, action: str, duration: int) -> None:
+    def action_started(self, *, step: int, agent: str, action: str, duration: int) -> None:
         """Record :class:`ActionStarted`."""
-        self._record(ActionStarted, step, agent, action, duration)
+        fields = {"step": step, "agent": agent, "action": action, "duration": duration}
+        self._items.append((ActionStarted, fields))
 
-    def action_ended(self, step: int, agent: str, action: str, result: str, success: bool) -> None:
+    def action_ended(
+        self, *, step: int, agent: str, action: str, result: str, success: bool
+    ) -> None:
         """Record :class:`ActionEnded`."""
-        self._record(ActionEnded, step, agent, action, result, success)
+        fields = {
+            "step": step,
+            "agent": agent,
+            "action": action,
+            "result": result,
+            "success": success,
+        }
+        self._items.append((ActionEnded, fields))
 
-    def observation(self, step: int, agent: str, text: str) -> None:
+    def observation(self, *, step: int, agent: str, text: str) -> None:
         """Record :class:`ObservationEvent`."""
-        self._record(ObservationEvent, step, agent, text)
+        self._items.append((ObservationEvent, {"step": step, "agent": agent, "text": text}))
 
     def message_sent(
         self,
+        *,
         step: int,
         sender: str,
         text: str,
@@ -226,30 +238,42 @@ class EventLog:
         reason: Reason,
     ) -> None:
         """Record :class:`MessageSent`."""
-        self._record(MessageSent, step, sender, text, feedback, list(delivered_to), reason)
+        fields = {
+            "step": step,
+            "sender": sender,
+            "text": text,
+            "feedback": feedback,
+            "delivered_to": list(delivered_to),
+            "reason": reason,
+        }
+        self._items.append((MessageSent, fields))
 
-    def message_delivered(self, step: int, recipient: str, sender: str, text: str) -> None:
+    def message_delivered(self, *, step: int, recipient: str, sender: str, text: str) -> None:
         """Record :class:`MessageDelivered`."""
-        self._record(MessageDelivered, step, recipient, sender, text)
+        fields = {"step": step, "recipient": recipient, "sender": sender, "text": text}
+        self._items.append((MessageDelivered, fields))
 
-    def message_lost(self, step: int, sender: str, recipient: str, reason: Reason) -> None:
+    def message_lost(self, *, step: int, sender: str, recipient: str, reason: Reason) -> None:
         """Record :class:`MessageLost`."""
-        self._record(MessageLost, step, sender, recipient, reason)
+        fields = {"step": step, "sender": sender, "recipient": recipient, "reason": reason}
+        self._items.append((MessageLost, fields))
 
-    def agent_done(self, step: int, agent: str, reason: DoneReason) -> None:
+    def agent_done(self, *, step: int, agent: str, reason: DoneReason) -> None:
         """Record :class:`AgentDone`."""
-        self._record(AgentDone, step, agent, reason)
+        self._items.append((AgentDone, {"step": step, "agent": agent, "reason": reason}))
 
-    def agent_woken(self, step: int, agent: str) -> None:
+    def agent_woken(self, *, step: int, agent: str) -> None:
         """Record :class:`AgentWoken`."""
-        self._record(AgentWoken, step, agent)
+        self._items.append((AgentWoken, {"step": step, "agent": agent}))
 
-    def proposition_satisfied(self, step: int, index: int, actor: str | None) -> None:
+    def proposition_satisfied(self, *, step: int, index: int, actor: str | None) -> None:
         """Record :class:`PropositionSatisfied`."""
-        self._record(PropositionSatisfied, step, index, actor)
+        fields = {"step": step, "index": index, "actor": actor}
+        self._items.append((PropositionSatisfied, fields))
 
     def llm_call(
         self,
+        *,
         step: int,
         agent: str,
         prompt: Prompt,
@@ -259,22 +283,35 @@ class EventLog:
         latency_s: float,
     ) -> None:
         """Record :class:`LLMCall`."""
-        self._record(
-            LLMCall,
-            step,
-            agent,
-            prompt,
-            output,
-            prompt_tokens,
-            completion_tokens,
-            latency_s,
-        )
+        fields = {
+            "step": step,
+            "agent": agent,
+            "prompt": prompt,
+            "output": output,
+            "prompt_tokens": prompt_tokens,
+            "completion_tokens": completion_tokens,
+            "latency_s": latency_s,
+        }
+        self._items.append((LLMCall, fields))
 
     def episode_ended(
-        self, step: int, success: bool, percent_complete: float, sim_steps: int, truncated: bool
+        self,
+        *,
+        step: int,
+        success: bool,
+        percent_complete: float,
+        sim_steps: int,
+        truncated: bool,
     ) -> None:
         """Record :class:`EpisodeEnded`."""
-        self._record(EpisodeEnded, step, success, percent_complete, sim_steps, truncated)
+        fields = {
+            "step": step,
+            "success": success,
+            "percent_complete": percent_complete,
+            "sim_steps": sim_steps,
+            "truncated": truncated,
+        }
+        self._items.append((EpisodeEnded, fields))
 
     def __iter__(self) -> Iterator[Event]:
         items = self._items
@@ -333,3 +370,80 @@ class EventLog:
                 where = ".".join(part for part in (f"line {lineno}", field) if part)
                 raise InputFileError(p, where, reason) from None
         return cls(events)
+
+
+class NullEventLog(EventLog):
+    """An event log that keeps nothing: every recorder returns at once (fast sweeps).
+
+    It reads as an empty log; :data:`EventLog.recording` is False.
+    """
+
+    recording: ClassVar[bool] = False
+
+    def __init__(self) -> None:
+        super().__init__()
+
+    def append(self, event: Event) -> None:
+        """Keep nothing."""
+
+    def action_started(self, *, step: int, agent: str, action: str, duration: int) -> None:
+        """Keep nothing."""
+
+    def action_ended(
+        self, *, step: int, agent: str, action: str, result: str, success: bool
+    ) -> None:
+        """Keep nothing."""
+
+    def observation(self, *, step: int, agent: str, text: str) -> None:
+        """Keep nothing."""
+
+    def message_sent(
+        self,
+        *,
+        step: int,
+        sender: str,
+        text: str,
+        feedback: str,
+        delivered_to: Sequence[str],
+        reason: Reason,
+    ) -> None:
+        """Keep nothing."""
+
+    def message_delivered(self, *, step: int, recipient: str, sender: str, text: str) -> None:
+        """Keep nothing."""
+
+    def message_lost(self, *, step: int, sender: str, recipient: str, reason: Reason) -> None:
+        """Keep nothing."""
+
+    def agent_done(self, *, step: int, agent: str, reason: DoneReason) -> None:
+        """Keep nothing."""
+
+    def agent_woken(self, *, step: int, agent: str) -> None:
+        """Keep nothing."""
+
+    def proposition_satisfied(self, *, step: int, index: int, actor: str | None) -> None:
+        """Keep nothing."""
+
+    def llm_call(
+        self,
+        *,
+        step: int,
+        agent: str,
+        prompt: Prompt,
+        output: str,
+        prompt_tokens: int,
+        completion_tokens: int,
+        latency_s: float,
+    ) -> None:
+        """Keep nothing."""
+
+    def episode_ended(
+        self,
+        *,
+        step: int,
+        success: bool,
+        percent_complete: float,
+        sim_steps: int,
+        truncated: bool,
+    ) -> None:
+        """Keep nothing."""

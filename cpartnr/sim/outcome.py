@@ -67,18 +67,30 @@ class MessageRecord:
 
 
 @dataclass
+class MessageMetrics:
+    """The ``SendMessageTool`` calls of both agents, and what became of them."""
+
+    attempted: int = 0
+    delivered: int = 0
+    failed: int = 0
+    failed_by_reason: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
 class EpisodeMetrics:
-    """The figures of one episode (semantics.md, "Metrics of one episode")."""
+    """The figures of one episode (docs/semantics.md, "Metrics of one episode").
+
+    Named and nested as in a ``results.jsonl`` line, which is built from them field for
+    field (:meth:`cpartnr.runner.records.ResultRecord.of_episode`); ``planning_cycles`` is
+    keyed by agent id.
+    """
 
     success: bool = False
     percent_complete: float = 0.0
     sim_steps: int = 0
     truncated: bool = False
     planning_cycles: dict[str, int] = field(default_factory=dict)
-    messages_attempted: int = 0
-    messages_delivered: int = 0
-    messages_failed: int = 0
-    failed_by_reason: dict[str, int] = field(default_factory=dict)
+    messages: MessageMetrics = field(default_factory=MessageMetrics)
     dialogue_length: int = 0
     wake_ups: int = 0
     robot_share: float | None = None

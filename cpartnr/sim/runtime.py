@@ -174,7 +174,6 @@ class Runtime:
         object_type: each object's type.
         on_change: called with the actor and the objects concerned after every change of
             ``state`` (the engine's evaluator update).
-        interrupts: per agent, an event a delivered message triggers (interrupt_on_message).
         probe: an optional observer called on every change and look (tests use it).
         version: counts the changes of ``state`` (a look repeated at the same instant,
             place and version sees nothing new and is skipped).
@@ -192,7 +191,6 @@ class Runtime:
     held: dict[str, str | None]
     object_type: dict[str, str]
     on_change: ChangeHook = field(default=lambda actor, objects: None)
-    interrupts: dict[str, simpy.Event | None] = field(default_factory=dict)
     probe: Callable[[str, Runtime, str], None] | None = None
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)

@@ -58,13 +58,7 @@ def check_call(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]
 
 def wait(rt: Runtime, agent_id: str) -> T.SkillGen:
     """Do nothing for 600 steps (a message ends it early with ``interrupt_on_message``)."""
-    interruptible = rt.config.interrupt_on_message
-    if interruptible:
-        rt.interrupts[agent_id] = rt.env.event()
-    try:
-        yield from T.hold(rt, agent_id, T.WAIT_STEPS, interruptible)
-    finally:
-        rt.interrupts[agent_id] = None
+    yield from T.hold(rt, agent_id, T.WAIT_STEPS, rt.config.interrupt_on_message)
     return T.OK
 
 

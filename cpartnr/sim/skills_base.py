@@ -97,6 +97,8 @@ class Outcome:
 
 
 OK = Outcome(SUCCESS, True)
+CUT = Outcome("", False)
+"""A hold cut short by a message (its action decides the result text)."""
 
 
 def fail(reason: str) -> Outcome:
@@ -104,24 +106,38 @@ def fail(reason: str) -> Outcome:
     return Outcome(FAILURE_PREFIX + reason, False)
 
 
-def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) -> SkillGen:
-    """Spend ``steps`` steps; with ``interruptible`` a delivered message cuts it short.
+class CuttableHold(simpy.Timeout):
+    """The timeout of an interruptible hold (``interrupt_on_message``).
 
-    Returns (as the generator's value) an :class:`Outcome` whose ``success`` is False when
-    the hold was interrupted; the steps actually spent are ``env.now`` minus the start.
+    While an agent's process waits on one, a delivered message may cut it with
+    ``Process.interrupt``.
+    """
+
+    def __init__(self, env: simpy.Environment, steps: int) -> None:
+        super().__init__(env, steps)
+        self.ends_at = env.now + steps
+        """The instant the hold's time is up."""
+
+
+def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) -> SkillGen:
+    """Spend ``steps`` steps of ``agent_id``'s process; an interruptible hold may be cut short.
+
+    An interruptible hold waits on a :class:`CuttableHold`; a ``simpy.Interrupt`` of the
+    process ends it. Returns (as the generator's value) an :class:`Outcome` whose
+    ``success`` is False when the hold was cut; the steps actually spent are ``env.now``
+    minus the start.
     """
     if steps <= 0:
         return OK
     env = rt.env
-    event = rt.interrupts.get(agent_id) if interruptible else None
-    if event is None:
+    if not interruptible:
         yield env.timeout(steps)
         return OK
-    if event.triggered:
-        return Outcome("", False)
-    start = env.now
-    yield env.timeout(steps) | event
-    return OK if env.now - start >= steps else Outcome("", False)
+    try:
+        yield CuttableHold(env, steps)
+    except simpy.Interrupt:
+        return CUT
+    return OK
 
 
 def failed_check(rt: Runtime, reason: str) -> SkillGen:

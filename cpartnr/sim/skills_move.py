@@ -90,25 +90,20 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
         return (yield from T.failed_check(rt, T.EXPLORE_NOT_ROOM.format(name=room)))
     env = rt.env
     interruptible = rt.config.interrupt_on_message
-    if interruptible:
-        rt.interrupts[agent_id] = env.event()
-    try:
-        start = env.now
-        body = rt.bodies[agent_id]
-        for furniture in rt.scene.furniture_of_room[room]:
-            point = rt.geo.furniture_point[furniture]
-            path = rt.geo.path(body.position, point, body.room, room)
-            end = yield from walk(
-                rt, agent_id, path, int(start + T.EXPLORE_LIMIT - env.now), interruptible
-            )
-            if end == INTERRUPTED:
-                return T.OK
-            if end == CUT:
-                return T.fail(T.EXPLORE_TIMEOUT)
-            look(rt, agent_id)
-        return T.OK
-    finally:
-        rt.interrupts[agent_id] = None
+    start = env.now
+    body = rt.bodies[agent_id]
+    for furniture in rt.scene.furniture_of_room[room]:
+        point = rt.geo.furniture_point[furniture]
+        path = rt.geo.path(body.position, point, body.room, room)
+        end = yield from walk(
+            rt, agent_id, path, int(start + T.EXPLORE_LIMIT - env.now), interruptible
+        )
+        if end == INTERRUPTED:
+            return T.OK
+        if end == CUT:
+            return T.fail(T.EXPLORE_TIMEOUT)
+        look(rt, agent_id)
+    return T.OK
 
 
 def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:

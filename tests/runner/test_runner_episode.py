@@ -8,10 +8,10 @@ from typing import Any
 
 import pytest
 
-from cpartnr.protocol.actions import Action
-from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.errors import InfrastructureError
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, AgentUsage, EpisodeView, Observation
 from cpartnr.runner.episode import (
     AgentSpec,
     EpisodeRunner,

@@ -6,10 +6,10 @@ import asyncio
 
 import pytest
 
-from cpartnr.protocol.actions import Action, parse_call
-from cpartnr.protocol.agent import HUMAN, ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.errors import InfrastructureError
+from cpartnr.protocol.actions import Action, parse_call
+from cpartnr.protocol.agent import HUMAN, ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode, run_episode
 from cpartnr.sim.tools import describe_tools, tool_names

@@ -43,9 +43,9 @@ def test_a_message_reaches_a_walking_partner_exactly_when_the_rule_holds(
     delivered = [m for m in out.messages if m.delivered_to]
     failed = [m for m in out.messages if not m.delivered_to]
     assert delivered and failed  # the walk crosses the 7 m line
-    assert out.metrics.messages_attempted == len(out.messages) == out.metrics.dialogue_length
-    assert out.metrics.messages_delivered == len(delivered)
-    assert out.metrics.failed_by_reason == {"out_of_range": len(failed)}
+    assert out.metrics.messages.attempted == len(out.messages) == out.metrics.dialogue_length
+    assert out.metrics.messages.delivered == len(delivered)
+    assert out.metrics.messages.failed_by_reason == {"out_of_range": len(failed)}
 
 
 @pytest.mark.parametrize(("metric", "delivered"), [("euclidean", True), ("geodesic", False)])
@@ -125,7 +125,7 @@ def test_wake_up_off(play):
     assert [a.action for a in out.actions if a.agent == HUMAN] == ["Done[]"]
     assert out.messages[0].delivered_to == []
     assert out.messages[0].feedback == "Message failed (partner is done). Partner is done."
-    assert out.metrics.failed_by_reason == {"partner_done": 1}
+    assert out.metrics.messages.failed_by_reason == {"partner_done": 1}
     assert out.metrics.wake_ups == 0
 
 
@@ -156,13 +156,13 @@ def test_no_message_condition_has_no_tool(play):
     assert [a.result for a in out.actions][:2] == [
         T.FAILURE_PREFIX + 'Tool "SendMessageTool" not found'
     ] * 2
-    assert out.metrics.messages_attempted == 0 and out.messages == []
+    assert out.metrics.messages.attempted == 0 and out.messages == []
 
 
 def test_empty_message(play):
     out = play(["SendMessageTool[   ]"], condition="traceable")
     assert out.actions[0].result == "Unexpected failure! - Message send failed: empty message field"
-    assert out.metrics.failed_by_reason == {"empty": 1}
+    assert out.metrics.messages.failed_by_reason == {"empty": 1}
     assert out.actions[0].end_step == 1
 
 
@@ -233,7 +233,7 @@ def test_loss_probability_one_loses_everything(play, episode_with, tiny_episodes
         loss_probability=1.0,
         condition="causal",
     )
-    assert out.metrics.failed_by_reason == {"lost": 2}
+    assert out.metrics.messages.failed_by_reason == {"lost": 2}
     assert _human_obs(out)[0] == "Successful execution!"
 
 

@@ -22,6 +22,7 @@ from cpartnr.sim.events import (
     MessageDelivered,
     MessageLost,
     MessageSent,
+    NullEventLog,
     ObservationEvent,
     PropositionSatisfied,
     event_adapter,
@@ -33,20 +34,58 @@ PROMPT = [{"role": "system", "content": "You are…"}, {"role": "user", "content
 def recorded_log() -> EventLog:
     """One event of every kind, through the typed recorders."""
     log = EventLog()
-    log.action_started(0, "agent_0", "Navigate[kitchen_1]", 88)
-    log.observation(0, "agent_1", 'Successful execution!\nMessage from Agent_0: "ünïcode"')
-    log.llm_call(0, "agent_0", PROMPT, "Thought: go\nNavigate[kitchen_1]", 120, 9, 0.25)
-    log.llm_call(1, "agent_1", "plain prompt", "Wait[]", 3, 2, 0.0)
-    log.message_sent(1, "agent_0", "hi", "Message delivered.", ["agent_1"], "delivered")
-    log.message_delivered(1, "agent_1", "agent_0", "hi")
-    log.message_sent(2, "agent_1", "far", "Message failed.", [], "out_of_range")
-    log.message_lost(2, "agent_1", "agent_0", "out_of_range")
-    log.action_ended(88, "agent_0", "Navigate[kitchen_1]", "Successful execution!", True)
-    log.proposition_satisfied(90, 0, "agent_1")
-    log.proposition_satisfied(91, 1, None)
-    log.agent_done(92, "agent_1", "done")
-    log.agent_woken(93, "agent_1")
-    log.episode_ended(94, False, 0.5, 94, False)
+    log.action_started(step=0, agent="agent_0", action="Navigate[kitchen_1]", duration=88)
+    log.observation(
+        step=0, agent="agent_1", text='Successful execution!\nMessage from Agent_0: "ünïcode"'
+    )
+    log.llm_call(
+        step=0,
+        agent="agent_0",
+        prompt=PROMPT,
+        output="Thought: go\nNavigate[kitchen_1]",
+        prompt_tokens=120,
+        completion_tokens=9,
+        latency_s=0.25,
+    )
+    log.llm_call(
+        step=1,
+        agent="agent_1",
+        prompt="plain prompt",
+        output="Wait[]",
+        prompt_tokens=3,
+        completion_tokens=2,
+        latency_s=0.0,
+    )
+    log.message_sent(
+        step=1,
+        sender="agent_0",
+        text="hi",
+        feedback="Message delivered.",
+        delivered_to=["agent_1"],
+        reason="delivered",
+    )
+    log.message_delivered(step=1, recipient="agent_1", sender="agent_0", text="hi")
+    log.message_sent(
+        step=2,
+        sender="agent_1",
+        text="far",
+        feedback="Message failed.",
+        delivered_to=[],
+        reason="out_of_range",
+    )
+    log.message_lost(step=2, sender="agent_1", recipient="agent_0", reason="out_of_range")
+    log.action_ended(
+        step=88,
+        agent="agent_0",
+        action="Navigate[kitchen_1]",
+        result="Successful execution!",
+        success=True,
+    )
+    log.proposition_satisfied(step=90, index=0, actor="agent_1")
+    log.proposition_satisfied(step=91, index=1, actor=None)
+    log.agent_done(step=92, agent="agent_1", reason="done")
+    log.agent_woken(step=93, agent="agent_1")
+    log.episode_ended(step=94, success=False, percent_complete=0.5, sim_steps=94, truncated=False)
     return log
 
 
@@ -160,7 +199,7 @@ def test_empty_log() -> None:
 
 def test_recorded_values_are_validated_when_read() -> None:
     log = EventLog()
-    log.agent_done(1, "agent_0", "exhausted")  # type: ignore[arg-type]
+    log.agent_done(step=1, agent="agent_0", reason="exhausted")  # type: ignore[arg-type]
     with pytest.raises(ValidationError):
         log.to_jsonl()
 
@@ -217,9 +256,24 @@ def test_any_text_survives_the_round_trip(
     step: int, text: str, feedback: str, latency: float
 ) -> None:
     log = EventLog()
-    log.message_sent(step, "agent_0", text, feedback, ["agent_1"], "delivered")
-    log.llm_call(step, "agent_1", [{"role": "user", "content": text}], text, 1, 2, latency)
-    log.observation(step, "agent_1", text)
+    log.message_sent(
+        step=step,
+        sender="agent_0",
+        text=text,
+        feedback=feedback,
+        delivered_to=["agent_1"],
+        reason="delivered",
+    )
+    log.llm_call(
+        step=step,
+        agent="agent_1",
+        prompt=[{"role": "user", "content": text}],
+        output=text,
+        prompt_tokens=1,
+        completion_tokens=2,
+        latency_s=latency,
+    )
+    log.observation(step=step, agent="agent_1", text=text)
     adapter = event_adapter()
     back = [adapter.validate_json(line) for line in log.to_jsonl().split("\n")[:-1]]
     assert back == list(log)
@@ -227,6 +281,38 @@ def test_any_text_survives_the_round_trip(
 
 def test_line_separators_inside_texts_survive_a_file(tmp_path: Path) -> None:
     log = EventLog()
-    log.observation(1, "agent_0", "a\u2028b\x85c\rd\x1ce")
+    log.observation(step=1, agent="agent_0", text="a\u2028b\x85c\rd\x1ce")
     log.write_jsonl(tmp_path / "ep.jsonl")
     assert EventLog.read_jsonl(tmp_path / "ep.jsonl") == log
+
+
+RECORDERS = tuple(
+    name
+    for name, value in vars(EventLog).items()
+    if callable(value) and not name.startswith("_") and name not in ("to_jsonl", "write_jsonl")
+)
+
+
+def test_the_null_log_overrides_every_recorder_and_keeps_nothing() -> None:
+    assert "message_sent" in RECORDERS and "append" in RECORDERS
+    missing = [name for name in RECORDERS if name not in vars(NullEventLog)]
+    assert missing == []
+    log = NullEventLog()
+    log.action_started(step=0, agent="agent_0", action="Wait[]", duration=600)
+    log.append(AgentWoken(step=1, agent="agent_0"))
+    assert len(log) == 0 and log.to_jsonl() == "" and log == EventLog()
+    assert NullEventLog.recording is False and EventLog.recording is True
+
+
+def test_every_recorder_builds_its_model_by_field_name() -> None:
+    # Senders and recipients are both strings: a positional mix-up would go unnoticed.
+    log = EventLog()
+    log.message_lost(step=2, recipient="agent_0", sender="agent_1", reason="lost")
+    log.message_delivered(step=3, sender="agent_0", text="hi", recipient="agent_1")
+    lost, delivered = list(log)
+    assert isinstance(lost, MessageLost) and isinstance(delivered, MessageDelivered)
+    assert (lost.sender, lost.recipient) == ("agent_1", "agent_0")
+    assert (delivered.sender, delivered.recipient) == ("agent_0", "agent_1")
+    assert log.to_jsonl().startswith(
+        '{"kind":"message_lost","step":2,"sender":"agent_1","recipient":"agent_0"'
+    )
