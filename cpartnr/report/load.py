@@ -12,15 +12,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InputFileError
+from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE
 
 if TYPE_CHECKING:
     import pandas as pd
 
     from cpartnr.runner.records import ResultRecord
 
-RESULTS_FILE = "results.jsonl"
-RUN_FILE = "run.json"
-EVENTS_DIR = "episodes"
 ORACLE = "oracle"
 CATEGORIES: tuple[str, ...] = ("constraint_free", "spatial", "temporal", "heterogeneous")
 """PARTNR's task categories, in the order the report shows them."""

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from cpartnr.report import build_report
-from cpartnr.report.synthetic import write_synthetic_run
+from tests.report.synthetic import write_synthetic_run
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = [

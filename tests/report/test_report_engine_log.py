@@ -7,13 +7,13 @@ from pathlib import Path
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.report import build_report
 from cpartnr.report.load import events_path, read_events
-from cpartnr.report.synthetic import agent_record, write_records
 from cpartnr.report.timeline import build_timeline
 from cpartnr.scene.models import load_scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode
 from cpartnr.sim.outcome import EpisodeOutcome
 from cpartnr.tasks.models import load_episodes
+from tests.report.synthetic import agent_record, write_records
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 ROBOT = [

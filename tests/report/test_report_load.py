@@ -10,7 +10,8 @@ import pytest
 from cpartnr.errors import InputFileError
 from cpartnr.report import load_results
 from cpartnr.report.load import COLUMNS, events_path, logged_conditions, read_events
-from cpartnr.report.synthetic import (
+from cpartnr.sim.events import EventLog
+from tests.report.synthetic import (
     agent_record,
     error_record,
     synthetic_events,
@@ -18,7 +19,6 @@ from cpartnr.report.synthetic import (
     write_records,
     write_synthetic_run,
 )
-from cpartnr.sim.events import EventLog
 
 
 def test_one_row_per_episode_condition_agents(tmp_path: Path) -> None:

@@ -12,8 +12,8 @@ from cpartnr.errors import InputFileError, UnknownNameError
 from cpartnr.report import build_report
 from cpartnr.report.doc import Para, Section, Table
 from cpartnr.report.render import md_cell, md_table, render_html
-from cpartnr.report.synthetic import write_synthetic_run
 from cpartnr.report.timeline import build_timeline
+from tests.report.synthetic import write_synthetic_run
 
 SECTIONS = (
     "overview",

@@ -15,7 +15,7 @@ import pytest
 from cpartnr.report import comm, load_results, tables
 from cpartnr.report.compare import compare_runs
 from cpartnr.report.paper import agreement, directions, load_paper_table
-from cpartnr.report.synthetic import CATEGORY_CYCLE, succeeds, write_synthetic_run
+from tests.report.synthetic import CATEGORY_CYCLE, succeeds, write_synthetic_run
 
 N = 40
 

@@ -1,4 +1,4 @@
-"""A synthetic run directory with known values, for the report's tests and demos.
+"""A synthetic run directory with known values, for the report's tests.
 
 :func:`write_synthetic_run` writes ``results.jsonl`` (valid
 :class:`~cpartnr.runner.records.ResultRecord` lines), ``run.json`` and, for chosen episodes,
@@ -13,8 +13,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cpartnr.report.load import EVENTS_DIR, ORACLE, RESULTS_FILE, RUN_FILE
+from cpartnr.report.load import ORACLE
 from cpartnr.runner.records import LLMCounts, MessageCounts, PlanningCycles, ResultRecord
+from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE
 
 CONDITIONS: tuple[str, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
 CATEGORY_CYCLE: tuple[tuple[str, ...], ...] = (
