@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import pytest
+from pydantic import ValidationError
 
 from cpartnr.agents.script import ScriptAgent
 from cpartnr.errors import InfrastructureError
@@ -24,9 +26,18 @@ from cpartnr.runner.records import ResultRecord
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.events import EventLog
+from cpartnr.sim.outcome import EpisodeMetrics
 from cpartnr.tasks.models import Episode
 
 REARRANGE = "Rearrange[cup_0, on, table_5, None, None]"
+IDENTITY = {
+    "run_id": "r",
+    "episode_id": "e",
+    "scene_id": "s",
+    "condition": "opaque",
+    "agents": "scripted",
+    "categories": [],
+}
 
 
 @pytest.fixture
@@ -146,3 +157,25 @@ def test_runner_writes_event_logs_and_reuses_configs(
     assert len(log) > 0
     assert runner.config("traceable") is runner.config("traceable")
     assert runner.config("binary").condition == "binary"
+
+
+def test_the_line_takes_every_metric_by_name() -> None:
+    metrics = EpisodeMetrics(success=True, sim_steps=7, planning_cycles={ROBOT: 3, HUMAN: 2})
+    metrics.messages.failed_by_reason.update({"out_of_range": 1, "empty": 2})
+    usage = [AgentUsage(calls=2, prompt_tokens=10), AgentUsage(calls=1, cache_hits=1)]
+    record = ResultRecord.of_episode(
+        metrics, usage=usage, wall_s=0.5, **IDENTITY, status="ok", error=None
+    )
+    assert record.success and record.sim_steps == 7 and record.wall_s == 0.5
+    assert (record.planning_cycles.agent_0, record.planning_cycles.agent_1) == (3, 2)
+    assert list(record.messages.failed_by_reason) == ["empty", "out_of_range"]
+    assert (record.llm.calls, record.llm.prompt_tokens, record.llm.cache_hits) == (3, 10, 1)
+
+
+def test_a_metric_without_a_field_in_the_line_fails_loudly() -> None:
+    @dataclasses.dataclass
+    class Wider(EpisodeMetrics):
+        collisions: int = 0
+
+    with pytest.raises(ValidationError, match="collisions"):
+        ResultRecord.of_episode(Wider(), usage=[], wall_s=0.0, **IDENTITY)

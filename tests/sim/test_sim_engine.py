@@ -12,6 +12,7 @@ from cpartnr.protocol.actions import Action, parse_call
 from cpartnr.protocol.agent import HUMAN, ROBOT, AgentUsage, EpisodeView, Observation
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode, run_episode
+from cpartnr.sim.events import NullEventLog
 from cpartnr.sim.tools import describe_tools, tool_names
 
 
@@ -159,6 +160,7 @@ def test_without_events_the_log_is_empty(tiny_scene, tiny_episodes):
         record_events=False,
     )
     assert len(out.events) == 0 and out.actions[0].end_step == 600
+    assert isinstance(out.events, NullEventLog)
 
 
 def test_metrics_of_a_helped_task(play, episode_with, tiny_episodes):

@@ -208,6 +208,35 @@ def test_interrupt_on_message_ends_explore(play, episode_with, tiny_episodes):
     assert explore.observation.endswith('Message from Agent_0: "stop"')
 
 
+def test_a_message_cuts_an_action_no_earlier_than_its_first_step(play):
+    # Both decide at step 0; the robot's Wait starts first, the human's message reaches it
+    # in that same instant: the cut waits for the Wait's first step.
+    out = play(["Wait[]"], ["SendMessageTool[now]"], interrupt_on_message=True, range=math.inf)
+    wait = next(a for a in out.actions if a.agent == ROBOT)
+    assert (wait.start_step, wait.end_step, wait.result) == (0, 1, T.SUCCESS)
+    assert wait.observation.endswith('Message from Agent_1: "now"')
+
+
+def test_a_message_that_comes_before_the_action_starts_does_not_cut_it(play):
+    # The robot's message is delivered at step 0 before the human's Wait has started.
+    out = play(["SendMessageTool[now]"], ["Wait[]"], interrupt_on_message=True, range=math.inf)
+    wait = next(a for a in out.actions if a.agent == HUMAN)
+    assert wait.end_step == T.WAIT_STEPS
+    assert wait.observation.endswith('Message from Agent_0: "now"')
+
+
+def test_a_message_cuts_a_wait_late_through_latency(play):
+    out = play(
+        ["SendMessageTool[later]"],
+        ["Pick[counter_0]", "Wait[]"],
+        interrupt_on_message=True,
+        range=math.inf,
+        latency=5,
+    )
+    wait = [a for a in out.actions if a.agent == HUMAN][1]
+    assert (wait.start_step, wait.end_step) == (1, 5)
+
+
 def test_latency_delays_delivery(play, episode_with, tiny_episodes):
     ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
     out = play(
