@@ -1,10 +1,11 @@
 """The message channel's rules: who receives a message, and what its sender is told.
 
 Pure functions, no clock and no episode, so property tests can hammer them (semantics.md,
-"The message channel"). The engine measures the two agents (rooms, distance) at the send
-instant, draws the loss number from its seeded RNG, and calls :func:`decide` once per
-recipient; :func:`feedback_text` then gives the sender's observation in the condition's
-feedback mode. The wordings are data: ``prompts/feedback/<preset>.toml``.
+"The message channel"). The courier (:mod:`cpartnr.sim.delivery`) measures the two agents
+(rooms, distance) at the send instant, draws the loss number from the episode's seeded RNG,
+and calls :func:`decide` once per recipient; :func:`feedback_text` then gives the sender's
+observation in the condition's feedback mode. The wordings are data:
+``prompts/feedback/<preset>.toml``.
 
 Decisions this module makes where semantics.md leaves room:
 
@@ -12,7 +13,7 @@ Decisions this module makes where semantics.md leaves room:
   sender's spot in the next room does not hear it).
 - Checks run in this order: empty text, Done partner without ``wake_up``, range, loss. A Done
   partner with ``wake_up`` on is subject to range and loss like any other; if it receives the
-  message, the Delivery says ``woken`` and the engine wakes it.
+  message, the Delivery says ``woken`` and the courier wakes it.
 - ``max_chars`` truncates the (stripped) text; the truncated text is what is delivered.
 - An infinite range is printed with the preset's ``range_infinite`` word, never ``inf``.
 """

@@ -200,4 +200,11 @@ class Courier:
             delay = 1 if env.now <= record.start_step else 0
             env.timeout(delay).callbacks.append(lambda _event: self._cut(party, record))
             return
-        process.interrupt("message")
+
+        def interrupt(_event: simpy.Event) -> None:
+            if process.target is hold:
+                process.interrupt("message")
+
+        # The cut lands two events after the delivery, as the interrupt event and the
+        # condition of earlier versions took: the same-instant order stays as it was.
+        env.timeout(0).callbacks.append(lambda _event: env.timeout(0).callbacks.append(interrupt))

@@ -193,11 +193,11 @@ class _Run:
             record = self._start(slot, action)
             if self._is_done(slot, action):
                 yield from self._done_action(slot, action, record)
-                after = _After(WAKE_UP_TEXT, action, True, True)
+                after = _After(WAKE_UP_TEXT, last=action, success=True, woken=True)
                 continue
             outcome = yield from self._act(slot, action)
             self._end(slot, record, outcome)
-            after = _After(outcome.text, action, outcome.success)
+            after = _After(outcome.text, last=action, success=outcome.success)
 
     def _observe(self, slot: _Slot, after: _After) -> Observation:
         """Look, empty the inbox, and build the observation the agent decides on."""

@@ -106,15 +106,18 @@ def fail(reason: str) -> Outcome:
     return Outcome(FAILURE_PREFIX + reason, False)
 
 
-class CuttableHold(simpy.Timeout):
-    """The timeout of an interruptible hold (``interrupt_on_message``).
+class CuttableHold(simpy.AnyOf):
+    """The event an interruptible hold waits on (``interrupt_on_message``).
 
     While an agent's process waits on one, a delivered message may cut it with
-    ``Process.interrupt``.
+    ``Process.interrupt``. It is a condition over the hold's timeout, so the agent resumes
+    one event after the timeout fires, as in the versions where the hold waited on
+    ``timeout | interrupt event``: actions ending at the same instant keep their order, and
+    runs with ``interrupt_on_message`` keep their results and event logs.
     """
 
     def __init__(self, env: simpy.Environment, steps: int) -> None:
-        super().__init__(env, steps)
+        super().__init__(env, [env.timeout(steps)])
         self.ends_at = env.now + steps
         """The instant the hold's time is up."""
 
