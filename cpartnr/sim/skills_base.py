@@ -97,7 +97,7 @@ class Outcome:
 
 
 OK = Outcome(SUCCESS, True)
-CUT = Outcome("", False)
+CUT_SHORT = Outcome("", False)
 """A hold cut short by a message (its action decides the result text)."""
 
 
@@ -123,12 +123,13 @@ class CuttableHold(simpy.AnyOf):
 
 
 def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) -> SkillGen:
-    """Spend ``steps`` steps of ``agent_id``'s process; an interruptible hold may be cut short.
+    """Spend ``steps`` steps of the agent's action; an interruptible hold may be cut short.
 
     An interruptible hold waits on a :class:`CuttableHold`; a ``simpy.Interrupt`` of the
-    process ends it. Returns (as the generator's value) an :class:`Outcome` whose
-    ``success`` is False when the hold was cut; the steps actually spent are ``env.now``
-    minus the start.
+    agent's process (which runs its actions) ends it. Returns (as the generator's value) an
+    :class:`Outcome` whose ``success`` is False when the hold was cut; the steps actually
+    spent are ``env.now`` minus the start. ``agent_id`` names the holding agent; the clock
+    alone needs no more.
     """
     if steps <= 0:
         return OK
@@ -139,7 +140,7 @@ def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) ->
     try:
         yield CuttableHold(env, steps)
     except simpy.Interrupt:
-        return CUT
+        return CUT_SHORT
     return OK
 
 
