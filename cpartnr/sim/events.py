@@ -164,7 +164,7 @@ Event = Annotated[
 ]
 """Any event; the ``kind`` field says which."""
 
-_Pending = tuple[type[_EventBase], dict[str, Any]]
+_Pending = tuple[type[_EventBase], tuple[Any, ...]]
 
 
 @cache
@@ -173,10 +173,15 @@ def event_adapter() -> TypeAdapter[Event]:
     return TypeAdapter(Event)
 
 
+@cache
+def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
+    return tuple(name for name in cls.model_fields if name != "kind")
+
+
 def _build(item: _EventBase | _Pending) -> Event:
     if isinstance(item, tuple):
-        cls, fields = item
-        item = cls.model_validate(fields)
+        cls, values = item
+        item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
     return cast(Event, item)
 
 
@@ -190,9 +195,11 @@ def _first_error(exc: ValidationError) -> tuple[str, str]:
 class EventLog:
     """The events of one episode in the order they were recorded.
 
-    Every recorder takes its fields by keyword, named as in its model, so a call cannot
-    swap two fields of the same type unnoticed; the values are kept as given and the model
-    is built (and validated) when the log is read.
+    Every recorder takes its fields by keyword only, named and ordered as in its model, so
+    a call cannot swap two fields of the same type unnoticed. It keeps the bare values (in
+    the model's field order, a tuple: recording stays cheap) and the model is built by
+    field name (and validated) when the log is read; ``tests/sim/test_sim_events.py``
+    checks every recorder against its model.
     """
 
     recording: ClassVar[bool] = True
@@ -207,25 +214,17 @@ class EventLog:
 
     def action_started(self, *, step: int, agent: str, action: str, duration: int) -> None:
         """Record :class:`ActionStarted`."""
-        fields = {"step": step, "agent": agent, "action": action, "duration": duration}
-        self._items.append((ActionStarted, fields))
+        self._items.append((ActionStarted, (step, agent, action, duration)))
 
     def action_ended(
         self, *, step: int, agent: str, action: str, result: str, success: bool
     ) -> None:
         """Record :class:`ActionEnded`."""
-        fields = {
-            "step": step,
-            "agent": agent,
-            "action": action,
-            "result": result,
-            "success": success,
-        }
-        self._items.append((ActionEnded, fields))
+        self._items.append((ActionEnded, (step, agent, action, result, success)))
 
     def observation(self, *, step: int, agent: str, text: str) -> None:
         """Record :class:`ObservationEvent`."""
-        self._items.append((ObservationEvent, {"step": step, "agent": agent, "text": text}))
+        self._items.append((ObservationEvent, (step, agent, text)))
 
     def message_sent(
         self,
@@ -238,38 +237,29 @@ class EventLog:
         reason: Reason,
     ) -> None:
         """Record :class:`MessageSent`."""
-        fields = {
-            "step": step,
-            "sender": sender,
-            "text": text,
-            "feedback": feedback,
-            "delivered_to": list(delivered_to),
-            "reason": reason,
-        }
-        self._items.append((MessageSent, fields))
+        self._items.append(
+            (MessageSent, (step, sender, text, feedback, list(delivered_to), reason))
+        )
 
     def message_delivered(self, *, step: int, recipient: str, sender: str, text: str) -> None:
         """Record :class:`MessageDelivered`."""
-        fields = {"step": step, "recipient": recipient, "sender": sender, "text": text}
-        self._items.append((MessageDelivered, fields))
+        self._items.append((MessageDelivered, (step, recipient, sender, text)))
 
     def message_lost(self, *, step: int, sender: str, recipient: str, reason: Reason) -> None:
         """Record :class:`MessageLost`."""
-        fields = {"step": step, "sender": sender, "recipient": recipient, "reason": reason}
-        self._items.append((MessageLost, fields))
+        self._items.append((MessageLost, (step, sender, recipient, reason)))
 
     def agent_done(self, *, step: int, agent: str, reason: DoneReason) -> None:
         """Record :class:`AgentDone`."""
-        self._items.append((AgentDone, {"step": step, "agent": agent, "reason": reason}))
+        self._items.append((AgentDone, (step, agent, reason)))
 
     def agent_woken(self, *, step: int, agent: str) -> None:
         """Record :class:`AgentWoken`."""
-        self._items.append((AgentWoken, {"step": step, "agent": agent}))
+        self._items.append((AgentWoken, (step, agent)))
 
     def proposition_satisfied(self, *, step: int, index: int, actor: str | None) -> None:
         """Record :class:`PropositionSatisfied`."""
-        fields = {"step": step, "index": index, "actor": actor}
-        self._items.append((PropositionSatisfied, fields))
+        self._items.append((PropositionSatisfied, (step, index, actor)))
 
     def llm_call(
         self,
@@ -283,16 +273,9 @@ class EventLog:
         latency_s: float,
     ) -> None:
         """Record :class:`LLMCall`."""
-        fields = {
-            "step": step,
-            "agent": agent,
-            "prompt": prompt,
-            "output": output,
-            "prompt_tokens": prompt_tokens,
-            "completion_tokens": completion_tokens,
-            "latency_s": latency_s,
-        }
-        self._items.append((LLMCall, fields))
+        self._items.append(
+            (LLMCall, (step, agent, prompt, output, prompt_tokens, completion_tokens, latency_s))
+        )
 
     def episode_ended(
         self,
@@ -304,14 +287,7 @@ class EventLog:
         truncated: bool,
     ) -> None:
         """Record :class:`EpisodeEnded`."""
-        fields = {
-            "step": step,
-            "success": success,
-            "percent_complete": percent_complete,
-            "sim_steps": sim_steps,
-            "truncated": truncated,
-        }
-        self._items.append((EpisodeEnded, fields))
+        self._items.append((EpisodeEnded, (step, success, percent_complete, sim_steps, truncated)))
 
     def __iter__(self) -> Iterator[Event]:
         items = self._items

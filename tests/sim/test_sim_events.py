@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import given
@@ -304,15 +306,60 @@ def test_the_null_log_overrides_every_recorder_and_keeps_nothing() -> None:
     assert NullEventLog.recording is False and EventLog.recording is True
 
 
-def test_every_recorder_builds_its_model_by_field_name() -> None:
+SAMPLES: dict[str, dict[str, Any]] = {
+    "action_started": {"step": 1, "agent": "agent_0", "action": "Wait[]", "duration": 600},
+    "action_ended": {
+        "step": 2,
+        "agent": "agent_1",
+        "action": "Wait[]",
+        "result": "ok",
+        "success": True,
+    },
+    "observation": {"step": 3, "agent": "agent_0", "text": "seen"},
+    "message_sent": {
+        "step": 4,
+        "sender": "agent_1",
+        "text": "hi",
+        "feedback": "sent",
+        "delivered_to": ["agent_0"],
+        "reason": "delivered",
+    },
+    "message_delivered": {"step": 5, "recipient": "agent_0", "sender": "agent_1", "text": "hi"},
+    "message_lost": {"step": 6, "sender": "agent_0", "recipient": "agent_1", "reason": "lost"},
+    "agent_done": {"step": 7, "agent": "agent_1", "reason": "script_end"},
+    "agent_woken": {"step": 8, "agent": "agent_0"},
+    "proposition_satisfied": {"step": 9, "index": 4, "actor": "agent_1"},
+    "llm_call": {
+        "step": 10,
+        "agent": "agent_1",
+        "prompt": "p",
+        "output": "o",
+        "prompt_tokens": 11,
+        "completion_tokens": 12,
+        "latency_s": 0.5,
+    },
+    "episode_ended": {
+        "step": 13,
+        "success": True,
+        "percent_complete": 0.25,
+        "sim_steps": 14,
+        "truncated": False,
+    },
+}
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_every_recorder_takes_its_model_fields_by_keyword(name: str) -> None:
     # Senders and recipients are both strings: a positional mix-up would go unnoticed.
+    method = getattr(EventLog, name)
+    params = list(inspect.signature(method).parameters.values())[1:]
+    assert all(p.kind is inspect.Parameter.KEYWORD_ONLY for p in params)
     log = EventLog()
-    log.message_lost(step=2, recipient="agent_0", sender="agent_1", reason="lost")
-    log.message_delivered(step=3, sender="agent_0", text="hi", recipient="agent_1")
-    lost, delivered = list(log)
-    assert isinstance(lost, MessageLost) and isinstance(delivered, MessageDelivered)
-    assert (lost.sender, lost.recipient) == ("agent_1", "agent_0")
-    assert (delivered.sender, delivered.recipient) == ("agent_0", "agent_1")
-    assert log.to_jsonl().startswith(
-        '{"kind":"message_lost","step":2,"sender":"agent_1","recipient":"agent_0"'
-    )
+    method(log, **SAMPLES[name])
+    (event,) = list(log)
+    assert [p.name for p in params] == [f for f in type(event).model_fields if f != "kind"]
+    assert {f: getattr(event, f) for f in SAMPLES[name]} == SAMPLES[name]
+
+
+def test_every_recorder_has_a_sample() -> None:
+    assert set(RECORDERS) - {"append"} == set(SAMPLES)
