@@ -37,6 +37,8 @@ class SkillResult:
 
 
 OK = SkillResult(SUCCESS, True)
+CUT_SHORT = SkillResult("", False)
+"""A hold cut short by a message (its action decides the result text)."""
 
 
 def fail(reason: Reason) -> SkillResult:
@@ -44,24 +46,42 @@ def fail(reason: Reason) -> SkillResult:
     return SkillResult(FAILURE_PREFIX + reason.text, False, reason.kind)
 
 
-def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) -> SkillGen:
-    """Spend ``steps`` steps; with ``interruptible`` a delivered message cuts it short.
+class CuttableHold(simpy.AnyOf):
+    """The event an interruptible hold waits on (``interrupt_on_message``).
 
-    Returns (as the generator's value) a :class:`SkillResult` whose ``success`` is False when
-    the hold was interrupted; the steps actually spent are ``env.now`` minus the start.
+    While an agent's process waits on one, a delivered message may cut it with
+    ``Process.interrupt``. It is a condition over the hold's timeout, so the agent resumes
+    one event after the timeout fires, as in the versions where the hold waited on
+    ``timeout | interrupt event``: actions ending at the same instant keep their order, and
+    runs with ``interrupt_on_message`` keep their results and event logs.
+    """
+
+    def __init__(self, env: simpy.Environment, steps: int) -> None:
+        super().__init__(env, [env.timeout(steps)])
+        self.ends_at = env.now + steps
+        """The instant the hold's time is up."""
+
+
+def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) -> SkillGen:
+    """Spend ``steps`` steps of the agent's action; an interruptible hold may be cut short.
+
+    An interruptible hold waits on a :class:`CuttableHold`; a ``simpy.Interrupt`` of the
+    agent's process (which runs its actions) ends it. Returns (as the generator's value) an
+    :class:`SkillResult` whose ``success`` is False when the hold was cut; the steps actually
+    spent are ``env.now`` minus the start. ``agent_id`` names the holding agent; the clock
+    alone needs no more.
     """
     if steps <= 0:
         return OK
     env = rt.env
-    event = rt.interrupts.get(agent_id) if interruptible else None
-    if event is None:
+    if not interruptible:
         yield env.timeout(steps)
         return OK
-    if event.triggered:
-        return SkillResult("", False)
-    start = env.now
-    yield env.timeout(steps) | event
-    return OK if env.now - start >= steps else SkillResult("", False)
+    try:
+        yield CuttableHold(env, steps)
+    except simpy.Interrupt:
+        return CUT_SHORT
+    return OK
 
 
 def failed_check(rt: Runtime, reason: Reason) -> SkillGen:
