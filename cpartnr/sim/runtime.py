@@ -219,7 +219,7 @@ class Runtime:
             geo=geo,
             episode=episode,
             config=config,
-            state=WorldState.initial(scene, episode),
+            state=WorldState.initial(scene, episode, {a: b.room for a, b in bodies.items()}),
             bodies=bodies,
             graphs=graphs,
             held={agent_id: None for agent_id in bodies},
@@ -276,6 +276,13 @@ class Runtime:
             self.on_change(actor, objects)
         if self.probe is not None:
             self.probe("change", self, actor)
+
+    def entered(self, agent_id: str, room: str) -> None:
+        """An agent entered a room: what it holds is there now (``is_in_room`` re-checks)."""
+        self.state.agent_room[agent_id] = room
+        held = self.held[agent_id]
+        if held is not None:
+            self.on_change(agent_id, (held,))
 
     def notify(self, kind: str, agent_id: str) -> None:
         """Tell the probe (if any) about a non-state event such as a look."""

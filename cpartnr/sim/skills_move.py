@@ -49,6 +49,7 @@ def walk(
         if not done.success:
             body.stop_walk(env.now, arrived=False)
             return INTERRUPTED
+        rt.entered(agent_id, path.rooms[i])
         look(rt, agent_id, path.points[i], path.rooms[i])
     done = yield from T.hold(rt, agent_id, int(start + cut - env.now), interruptible)
     if not done.success:

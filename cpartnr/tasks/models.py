@@ -185,18 +185,34 @@ class _TemporalArgs(_Strict):
 
 
 class _ArgConstraintArgs(_Strict):
+    """Same/DifferentArg arguments: one arg name per proposition index.
+
+    PARTNR's constructors refuse lists of different lengths (partnr-planner
+    ``habitat_llm/agent/env/evaluation/evaluation_functions.py:171-172``, :261-262), so a
+    single name given for several indices is repeated on loading and stored in full.
+    """
+
     proposition_indices: list[int] = Field(min_length=2)
     arg_names: list[str] = Field(min_length=1)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _repeat_one_name(cls, data: object) -> object:
+        if isinstance(data, dict):
+            names, indices = data.get("arg_names"), data.get("proposition_indices")
+            if isinstance(names, list) and isinstance(indices, list) and len(names) == 1:
+                return {**data, "arg_names": names * len(indices)}
+        return data
+
     @model_validator(mode="after")
     def _aligned(self) -> _ArgConstraintArgs:
-        if len(self.arg_names) not in (1, len(self.proposition_indices)):
+        if len(self.arg_names) != len(self.proposition_indices):
             raise FieldError("arg_names", "give one arg name, or one per proposition index")
         return self
 
     def arg_for(self, position: int) -> str:
         """The argument name that applies to the ``position``-th proposition."""
-        return self.arg_names[0] if len(self.arg_names) == 1 else self.arg_names[position]
+        return self.arg_names[position]
 
 
 class _TerminalArgs(_Strict):

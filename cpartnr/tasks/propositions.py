@@ -68,15 +68,15 @@ def _object_targets(prop: AnyProposition, obj: str, state: WorldState) -> set[st
         # An object that does not afford the state never satisfies it.
         value = state.states.get(obj, {}).get(key)
         return {obj} if value is not None and value == wanted else set()
-    if furniture is None:  # held: on nothing, in no room
+    if isinstance(prop, InRoom):  # positional: a held object is in its holder's room
+        room = state.room_of(obj)
+        return {room} if room is not None and room in prop.args.room_ids else set()
+    if furniture is None:  # held: on nothing
         return set()
     if isinstance(prop, OnTop | Inside):
         relation = "on" if isinstance(prop, OnTop) else "within"
         ok = state.relation.get(obj) == relation and furniture in prop.args.receptacle_handles
         return {furniture} if ok else set()
-    if isinstance(prop, InRoom):
-        room = state.furniture_room.get(furniture)
-        return {room} if room is not None and room in prop.args.room_ids else set()
     return {furniture} if furniture in state.floors else set()
 
 
@@ -135,6 +135,59 @@ def satisfying_values(prop: AnyProposition, state: WorldState, arg: str) -> set[
     return set() if value is None or isinstance(value, list) else {str(value)}
 
 
+def satisfying_value(prop: AnyProposition, state: WorldState, need: int, arg: str) -> str | None:
+    """PARTNR's ``info[arg]`` for the proposition with ``number = need`` (None: it fails).
+
+    PARTNR's ``set_predicate`` walks the (handle, target) pairs in the listed order and
+    returns the pair that reaches the count (predicate_wrappers.py:110-136); with
+    ``is_same_*`` it walks target by target (:113-123). Here the count is of distinct
+    handles, as :func:`satisfying_count` has it. A scalar argument gives its value as text,
+    an unknown one "".
+    """
+    matches = _matches(prop, state)
+    counted, target = handle_arg_names(prop.function)
+    listed: list[str] = list(getattr(prop.args, target)) if target else []
+    pairs = [
+        (h, t)
+        for h, ts in matches.items()
+        for t in ([x for x in listed if x in ts] if target else sorted(ts))
+    ]
+    pair = _reaching_pair(pairs, need, listed if _is_same(prop) else None)
+    if pair is None:
+        return None
+    return _arg_value(pair, arg, counted, target, prop.args.model_dump())
+
+
+def _reaching_pair(
+    pairs: list[tuple[str, str]], need: int, same_targets: list[str] | None
+) -> tuple[str, str] | None:
+    """The pair at which ``need`` distinct handles are reached (per target when same)."""
+    if same_targets is not None:
+        for t in dict.fromkeys(same_targets):
+            on_t = list(dict.fromkeys(h for h, x in pairs if x == t))
+            if len(on_t) >= need:
+                return on_t[need - 1], t
+        return None
+    seen: set[str] = set()
+    for h, t in pairs:
+        if h not in seen:
+            seen.add(h)
+            if len(seen) == need:
+                return h, t
+    return None
+
+
+def _arg_value(
+    pair: tuple[str, str], arg: str, counted: str, target: str, args: dict[str, object]
+) -> str:
+    if arg == counted:
+        return pair[0]
+    if target and arg == target:
+        return pair[1]
+    value = args.get(arg)
+    return "" if value is None or isinstance(value, list) else str(value)
+
+
 # --- the compiled form --------------------------------------------------------------
 
 
@@ -179,12 +232,12 @@ class CompiledProposition:
                 value = state.states.get(obj, {}).get(self.state_key)
                 if value is not None and value == self.state_value:
                     out.append((obj, obj))
-            elif f is None:
-                continue
             elif kind == "room":
-                room = state.furniture_room.get(f)
+                room = state.room_of(obj)
                 if room is not None and room in self.targets:
                     out.append((obj, room))
+            elif f is None:
+                continue
             elif kind == "floor":
                 if f in state.floors:
                     out.append((obj, f))
@@ -218,6 +271,19 @@ class CompiledProposition:
             return frozenset(t for _, t in pairs)
         scalar = self.scalars.get(arg)
         return frozenset() if scalar is None else frozenset((scalar,))
+
+    def value(self, state: WorldState, need: int, arg: str) -> str | None:
+        """PARTNR's ``info[arg]`` with ``number = need`` (see :func:`satisfying_value`)."""
+        same = list(self.targets) if self.same else None
+        pair = _reaching_pair(self.pairs(state), need, same)
+        if pair is None:
+            return None
+        role = self.arg_roles.get(arg)
+        if role == "handles":
+            return pair[0]
+        if role == "targets":
+            return pair[1]
+        return self.scalars.get(arg, "")
 
 
 def _kind(prop: AnyProposition) -> str:

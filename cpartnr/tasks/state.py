@@ -2,7 +2,10 @@
 
 A plain mutable record (no validation: the engine updates it in its inner loop). The
 simulator owns one per episode; the evaluator only reads it. Furniture rooms and floors
-come from the scene and never change.
+come from the scene and never change. ``agent_room`` is each agent's room as the simulator
+last reported it (it reports each room an agent enters): a held object is in its holder's
+room, as PARTNR's position-based ``is_in_room`` has it (partnr-planner
+``habitat_llm/agent/env/evaluation/predicate_wrappers.py:219-253``).
 """
 
 from __future__ import annotations
@@ -33,13 +36,16 @@ class WorldState:
     states: dict[str, dict[str, bool]] = field(default_factory=dict)
     is_open: dict[str, bool] = field(default_factory=dict)
     next_to: set[frozenset[str]] = field(default_factory=set)
+    agent_room: dict[str, str] = field(default_factory=dict)
 
     @classmethod
-    def initial(cls, scene: Scene, episode: Episode) -> WorldState:
-        """The state at step 0 of an episode."""
+    def initial(
+        cls, scene: Scene, episode: Episode, agent_room: dict[str, str] | None = None
+    ) -> WorldState:
+        """The state at step 0 of an episode (``agent_room``: each agent's start room)."""
         fr = {f.id: f.room for f in scene.all_furniture}
         floors = frozenset(f.id for f in scene.all_furniture if f.is_floor)
-        st = cls(furniture_room=fr, floors=floors)
+        st = cls(furniture_room=fr, floors=floors, agent_room=dict(agent_room or {}))
         for obj in episode.objects:
             st.furniture[obj.id] = obj.furniture
             st.relation[obj.id] = obj.relation
@@ -63,7 +69,16 @@ class WorldState:
             states={k: dict(v) for k, v in self.states.items()},
             is_open=dict(self.is_open),
             next_to=set(self.next_to),
+            agent_room=dict(self.agent_room),
         )
+
+    def room_of(self, obj: str) -> str | None:
+        """The object's room: its furniture's, or its holder's (None: unknown)."""
+        furniture = self.furniture.get(obj)
+        if furniture is not None:
+            return self.furniture_room.get(furniture)
+        holder = self.holder.get(obj)
+        return None if holder is None else self.agent_room.get(holder)
 
     def are_next_to(self, a: str, b: str) -> bool:
         """The symbolic next-to relation: recorded, and both still on the same furniture."""

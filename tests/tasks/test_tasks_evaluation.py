@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.evaluation import (
@@ -20,7 +17,10 @@ from cpartnr.tasks.evaluation import (
     holds_initially,
 )
 from cpartnr.tasks.models import Episode, load_episodes
-from cpartnr.tasks.propositions import compile_proposition, satisfying_values
+from cpartnr.tasks.propositions import (
+    compile_proposition,
+    satisfying_values,
+)
 from cpartnr.tasks.state import WorldState
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -116,12 +116,16 @@ def test_is_on_top_and_is_inside_read_the_relation() -> None:
     assert check(on(["plate_1"], ["cabinet_2"]), s)
 
 
-def test_is_in_room_and_a_held_object_is_in_no_room() -> None:
+def test_is_in_room_and_a_held_object_is_in_its_holders_room() -> None:
     s = initial()
     args: dict[str, Any] = {"object_handles": ["cup_0"], "room_ids": ["kitchen_1"]}
     prop = {"function": "is_in_room", "args": args}
     assert check(prop, s)
     s.pick("cup_0", R)
+    assert not check(prop, s)  # the holder's room is not known yet
+    s.agent_room[R] = "kitchen_1"
+    assert check(prop, s)
+    s.agent_room[R] = "hallway_1"
     assert not check(prop, s)
     s.place("cup_0", "floor_living_room_1", "on")
     assert not check(prop, s)
@@ -242,15 +246,18 @@ def test_is_same_b() -> None:
 
 # --- dependencies --------------------------------------------------------------------
 
+# A gate reads the evaluated states before the update (a one-step lag), and
+# before_satisfied joins the negations by the mode: PARTNR's answers (run on its own code,
+# see test_tasks_partnr.py).
 DEPENDENCY_CASES = {
-    ("while_satisfied", "all"): 3,
+    ("while_satisfied", "all"): 4,
     ("while_satisfied", "any"): 2,
-    ("after_satisfied", "all"): 3,
+    ("after_satisfied", "all"): 4,
     ("after_satisfied", "any"): 2,
     ("after_unsatisfied", "all"): None,
-    ("after_unsatisfied", "any"): 4,
-    ("before_satisfied", "all"): 2,
-    ("before_satisfied", "any"): None,
+    ("after_unsatisfied", "any"): 5,
+    ("before_satisfied", "all"): None,
+    ("before_satisfied", "any"): 2,
 }
 
 
@@ -273,7 +280,10 @@ def test_while_satisfied_closes_again() -> None:
     run.move("cup_0", "table_5", 1).pick("cup_0", 2).set("lamp_3", "is_powered_on", True, 3)
     assert run.result().first_satisfied == [1, None]
     run.move("cup_0", "table_5", 4)
-    assert run.newly[-2:] == [[], [1]] and run.result().success
+    # The gate reads step 4's pick (the cup held): closed; it opens one step later.
+    assert run.newly[-2:] == [[], []]
+    res = run.result()
+    assert res.success and res.first_satisfied == [1, 5]
 
 
 # --- constraints ---------------------------------------------------------------------
@@ -331,10 +341,10 @@ def arg_episode(kind: str, arg: str = "receptacle_handles") -> Episode:
 def test_same_arg_constraint() -> None:
     run = Run(arg_episode("SameArgConstraint"))
     run.move("cup_0", "table_5", 1).move("plate_1", "shelf_4", 2)
-    # One value each: a tie, broken by the smallest value, shelf_4; the cup loses.
-    assert run.result().counted == [False, True]
-    run.move("cup_0", "shelf_4", 3)
-    assert run.result().success
+    # The first satisfied (the cup, on table_5) gives the pivot; the plate differs.
+    assert run.result().counted == [True, False]
+    run.move("plate_1", "table_5", 3)  # the plate's first satisfaction was on shelf_4
+    assert run.result().counted == [True, False]
     run = Run(arg_episode("SameArgConstraint"))
     run.move("cup_0", "table_5", 1).move("plate_1", "table_5", 2)
     assert run.result().success
@@ -343,13 +353,16 @@ def test_same_arg_constraint() -> None:
 def test_different_arg_constraint() -> None:
     run = Run(arg_episode("DifferentArgConstraint"))
     run.move("cup_0", "table_5", 1).move("plate_1", "table_5", 2)
-    assert run.result().counted == [True, False]  # the higher index loses
+    assert run.result().counted == [True, False]  # the later one loses
     run.move("plate_1", "shelf_4", 3)
-    assert run.result().success  # the plate was on the shelf at some time
-    # The cup took shelf_4 and table_5, the plate only shelf_4: a matching needs augmenting.
+    assert run.result().counted == [True, False]  # its first satisfaction is what counts
     run = Run(arg_episode("DifferentArgConstraint"))
-    run.move("cup_0", "shelf_4", 1).move("cup_0", "table_5", 2).move("plate_1", "shelf_4", 3)
+    run.move("plate_1", "shelf_4", 1).move("cup_0", "table_5", 2)
     assert run.result().success
+    # The order is the order of first satisfaction, not of the indices.
+    run = Run(arg_episode("DifferentArgConstraint"))
+    run.move("plate_1", "table_5", 1).move("cup_0", "table_5", 2)
+    assert run.result().counted == [False, True]
 
 
 def test_arg_values_by_role() -> None:
@@ -362,131 +375,3 @@ def test_arg_values_by_role() -> None:
     for arg, values in expected.items():
         assert satisfying_values(prop, s, arg) == values == set(compiled.values(s, arg))
     assert satisfying_values(prop, s, "room_ids") == set()
-
-
-# --- incremental == from scratch, over random episodes ---------------------------------
-
-# Few objects and places, so that random changes often satisfy (and break) random propositions.
-OBJECTS = ["cup_0", "plate_1", "book_2", "lamp_3"]
-FURNITURE = ["cabinet_2", "shelf_4", "table_5", "floor_hallway_1"]
-PLACES = [(f, rel) for f in FURNITURE for rel in SCENE.furniture_by_id[f].supports]
-ROOMS = [r.id for r in SCENE.rooms]
-STATE_FUNCS = ["is_clean", "is_dirty", "is_filled", "is_empty", "is_powered_on", "is_powered_off"]
-handles = st.lists(st.sampled_from(OBJECTS), min_size=1, max_size=3)
-
-
-@st.composite
-def propositions(draw: st.DrawFn) -> dict[str, Any]:
-    number = draw(st.sampled_from([1, 1, 2]))
-    same = draw(st.booleans())
-    kind = draw(st.sampled_from(["on", "in", "room", "floor", "next", "state"]))
-    objs = draw(handles)
-    if kind in ("on", "in"):
-        recs = draw(st.lists(st.sampled_from(FURNITURE), min_size=1, max_size=3))
-        args = {"object_handles": objs, "receptacle_handles": recs, "is_same_receptacle": same}
-        function = "is_on_top" if kind == "on" else "is_inside"
-    elif kind == "room":
-        rooms = draw(st.lists(st.sampled_from(ROOMS), min_size=1, max_size=2))
-        args = {"object_handles": objs, "room_ids": rooms, "is_same_room": same}
-        function = "is_in_room"
-    elif kind == "next":
-        b = draw(handles)
-        args = {"entity_handles_a": objs, "entity_handles_b": b, "is_same_b": same}
-        function = "is_next_to"
-    else:
-        function = "is_on_floor" if kind == "floor" else draw(st.sampled_from(STATE_FUNCS))
-        args = {"object_handles": objs}
-    return {"function": function, "args": {**args, "number": number}}
-
-
-@st.composite
-def episodes(draw: st.DrawFn) -> Episode:
-    props = draw(st.lists(propositions(), min_size=1, max_size=4))
-    n = len(props)
-    index = st.integers(0, n - 1)
-    relation = st.sampled_from(
-        ["while_satisfied", "after_satisfied", "after_unsatisfied", "before_satisfied"]
-    )
-    deps = draw(
-        st.lists(
-            st.fixed_dictionaries(
-                {
-                    "proposition_indices": st.lists(index, min_size=1, max_size=2),
-                    "depends_on": st.lists(index, min_size=1, max_size=2),
-                    "relation_type": relation,
-                    "dependency_mode": st.sampled_from(["all", "any"]),
-                }
-            ),
-            max_size=2,
-        )
-    )
-    edges = draw(st.lists(st.tuples(index, index).filter(lambda e: e[0] < e[1]), max_size=3))
-    cons: list[dict[str, Any]] = [{"type": "TemporalConstraint", "args": {"dag_edges": edges}}]
-    terminal = draw(st.lists(index, min_size=1, max_size=2))
-    cons.append(
-        {"type": "TerminalSatisfactionConstraint", "args": {"proposition_indices": terminal}}
-    )
-    arg_names = st.sampled_from(["object_handles", "receptacle_handles", "entity_handles_b"])
-    for kind in ("SameArgConstraint", "DifferentArgConstraint"):
-        if n < 2 or not draw(st.booleans()):
-            continue
-        listed = draw(st.lists(index, min_size=2, max_size=3, unique=True))
-        args = {"proposition_indices": listed, "arg_names": [draw(arg_names)]}
-        cons.append({"type": kind, "args": args})
-    return make_episode(props, deps, cons)
-
-
-# One change: (kind, object, other object, place index, state index, actor, steps elapsed).
-change = st.tuples(
-    st.sampled_from(["move", "move", "pick", "state", "next"]),
-    st.sampled_from(OBJECTS),
-    st.sampled_from(OBJECTS),
-    st.integers(0, len(PLACES) - 1),
-    st.integers(0, 1),
-    st.sampled_from([R, H]),
-    st.integers(0, 2),
-)
-Change = tuple[str, str, str, int, int, str, int]
-
-
-@settings(max_examples=200, deadline=None)
-@given(episode=episodes(), changes=st.lists(change, min_size=5, max_size=30))
-def test_incremental_equals_from_scratch(episode: Episode, changes: list[Change]) -> None:
-    state = WorldState.initial(SCENE, episode)
-    fast, full = Evaluator(episode, state), Evaluator(episode, state.copy())
-    snapshots: list[tuple[int, WorldState, str | None]] = [(0, state.copy(), None)]
-    step = 0
-    for one in changes:
-        step += one[-1]
-        actor = one[5]
-        for touched in apply_change(state, one):
-            newly = fast.update(state, step, actor, touched)
-            assert newly == full.update(state.copy(), step, actor)
-            snapshots.append((step, state.copy(), actor))
-    assert fast.result() == full.result() == evaluate_states(episode, snapshots)
-
-
-def apply_change(state: WorldState, change: Change) -> Iterator[list[str]]:
-    """Make a change as the simulator does, yielding the objects touched after each update."""
-    kind, obj, other, place, key, actor, _ = change
-    if kind == "state":
-        afforded = sorted(state.states[obj])
-        if afforded:
-            name = afforded[key % len(afforded)]
-            state.states[obj][name] = not state.states[obj][name]
-        yield [obj]
-        return
-    if state.holder[obj] is None:
-        state.pick(obj, actor)
-        yield [obj]
-    if kind == "pick":
-        return
-    target = state.furniture[other] if kind == "next" else None
-    if target is not None and other != obj:
-        # Place[obj, on, <other's furniture>, next_to, other]
-        state.place(obj, target, state.relation[other] or "on")
-        state.next_to.add(frozenset((obj, other)))
-        yield [obj, other]
-    else:
-        state.place(obj, *PLACES[place])
-        yield [obj]

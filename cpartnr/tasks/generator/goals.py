@@ -232,7 +232,10 @@ def compile_steps(steps: Sequence[Sequence[Goal]], temporal: bool) -> JSON:
         constraints.append(
             {
                 "type": "SameArgConstraint",
-                "args": {"proposition_indices": [i, j], "arg_names": ["receptacle_handles"]},
+                "args": {
+                    "proposition_indices": [i, j],
+                    "arg_names": ["receptacle_handles", "receptacle_handles"],
+                },
             }
         )
     terminal = [i for i, p in enumerate(props) if p["function"] in PLACEMENT_FUNCTIONS]
