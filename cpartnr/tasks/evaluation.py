@@ -36,6 +36,7 @@ from cpartnr.tasks.models import Episode
 from cpartnr.tasks.propositions import (
     compile_proposition,
     holds,
+    last_pair_holds,
     satisfying_count,
     satisfying_value,
 )
@@ -241,15 +242,15 @@ class Evaluator:
         prop = self._props[i]
         count = prop.count(state)
         self._count[i] = count
+        last = self._rules.last_pair_result
+        last_ok = last and prop.last_holds(state)
         watched = self._plan.watched
         for u in self._by_prop[i]:
             need = self._units[u].need
-            self._truth[u] = count >= need
+            now = self._truth[u] = count >= need or last_ok
             if u in watched:
                 self._witness[u] = (
-                    {a: prop.value(state, need, a) or "" for a in watched[u]}
-                    if count >= need
-                    else {}
+                    {a: prop.value(state, need, a, last) or "" for a in watched[u]} if now else {}
                 )
 
     @property
@@ -292,21 +293,22 @@ def evaluate_states(
         if k:
             timeline.settle(step, truth, values)
         counts = [satisfying_count(p, state) for p in props]
-        truth = [counts[unit.orig] >= unit.need for unit in plan.units]
-        values = _values_in(episode, plan, state)
+        last = [rules.last_pair_result and last_pair_holds(p, state) for p in props]
+        truth = [counts[u.orig] >= u.need or last[u.orig] for u in plan.units]
+        values = _values_in(episode, plan, state, rules.last_pair_result)
         timeline.entry(step, actor, truth, values)
     timeline.settle(None, truth, values)
     return timeline.result(rules)
 
 
-def _values_in(episode: Episode, plan: Plan, state: WorldState) -> Values:
+def _values_in(episode: Episode, plan: Plan, state: WorldState, last: bool = False) -> Values:
     """The constrained values of each unit in ``state`` (computed on demand)."""
     props = episode.evaluation.propositions
 
     def values(u: int) -> dict[str, str]:
         unit = plan.units[u]
         return {
-            a: satisfying_value(props[unit.orig], state, unit.need, a) or ""
+            a: satisfying_value(props[unit.orig], state, unit.need, a, last) or ""
             for a in plan.watched.get(u, ())
         }
 

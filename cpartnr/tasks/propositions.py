@@ -135,14 +135,30 @@ def satisfying_values(prop: AnyProposition, state: WorldState, arg: str) -> set[
     return set() if value is None or isinstance(value, list) else {str(value)}
 
 
-def satisfying_value(prop: AnyProposition, state: WorldState, need: int, arg: str) -> str | None:
+def last_pair_holds(prop: AnyProposition, state: WorldState) -> bool:
+    """Whether the last listed handle satisfies the proposition with the last listed target.
+
+    PARTNR's ``set_predicate`` returns the last pair's result when the count is not
+    reached (predicate_wrappers.py:123, :136), and a single handle with a single target
+    ignores ``number`` (:165-176): the ``last_pair_result`` rule.
+    """
+    counted, target = handle_arg_names(prop.function)
+    a = getattr(prop.args, counted)[-1]
+    targets = _matches(prop, state).get(a, set())
+    return bool(targets) if not target else getattr(prop.args, target)[-1] in targets
+
+
+def satisfying_value(
+    prop: AnyProposition, state: WorldState, need: int, arg: str, last: bool = False
+) -> str | None:
     """PARTNR's ``info[arg]`` for the proposition with ``number = need`` (None: it fails).
 
     PARTNR's ``set_predicate`` walks the (handle, target) pairs in the listed order and
     returns the pair that reaches the count (predicate_wrappers.py:110-136); with
     ``is_same_*`` it walks target by target (:113-123). Here the count is of distinct
     handles, as :func:`satisfying_count` has it. A scalar argument gives its value as text,
-    an unknown one "".
+    an unknown one "". With ``last`` (the ``last_pair_result`` rule), a count not reached
+    gives the last listed pair's values when that pair holds (:func:`last_pair_holds`).
     """
     matches = _matches(prop, state)
     counted, target = handle_arg_names(prop.function)
@@ -153,6 +169,10 @@ def satisfying_value(prop: AnyProposition, state: WorldState, need: int, arg: st
         for t in ([x for x in listed if x in ts] if target else sorted(ts))
     ]
     pair = _reaching_pair(pairs, need, listed if _is_same(prop) else None)
+    if pair is None and last and last_pair_holds(prop, state):
+        a = getattr(prop.args, counted)[-1]
+        b = listed[-1] if target else sorted(matches[a])[0]
+        pair = (a, b)
     if pair is None:
         return None
     return _arg_value(pair, arg, counted, target, prop.args.model_dump())
@@ -206,6 +226,8 @@ class CompiledProposition:
         reads: the objects whose change can change its truth.
         scalars: the scalar arguments as text, for SameArg/DifferentArg on them.
         arg_roles: argument name -> "handles" or "targets".
+        last: the last listed (handle, target) pair ("" as target when there is none),
+            for the ``last_pair_result`` rule.
     """
 
     kind: str
@@ -218,6 +240,7 @@ class CompiledProposition:
     reads: frozenset[str]
     scalars: dict[str, str]
     arg_roles: dict[str, str]
+    last: tuple[str, str]
 
     def pairs(self, state: WorldState) -> list[tuple[str, str]]:
         """Every (handle, target) with which a handle satisfies the proposition now."""
@@ -272,10 +295,22 @@ class CompiledProposition:
         scalar = self.scalars.get(arg)
         return frozenset() if scalar is None else frozenset((scalar,))
 
-    def value(self, state: WorldState, need: int, arg: str) -> str | None:
-        """PARTNR's ``info[arg]`` with ``number = need`` (see :func:`satisfying_value`)."""
+    def last_holds(self, state: WorldState) -> bool:
+        """Whether the last listed pair satisfies it (see :func:`last_pair_holds`)."""
+        a, b = self.last
+        return any(h == a and (not b or t == b) for h, t in self.pairs(state))
+
+    def value(self, state: WorldState, need: int, arg: str, last: bool = False) -> str | None:
+        """PARTNR's ``info[arg]`` with ``number = need`` (see :func:`satisfying_value`).
+
+        With ``last``, a count not reached gives the last pair's values if it holds.
+        """
         same = list(self.targets) if self.same else None
-        pair = _reaching_pair(self.pairs(state), need, same)
+        pairs = self.pairs(state)
+        pair = _reaching_pair(pairs, need, same)
+        if pair is None and last and self.last_holds(state):
+            a, b = self.last
+            pair = next((h, t) for h, t in pairs if h == a and (not b or t == b))
         if pair is None:
             return None
         role = self.arg_roles.get(arg)
@@ -325,4 +360,5 @@ def compile_proposition(prop: AnyProposition) -> CompiledProposition:
         reads=reads,
         scalars=scalars,
         arg_roles=roles,
+        last=(args[counted][-1], args[target][-1] if target else ""),
     )

@@ -48,12 +48,17 @@ class EvaluationRules(BaseModel):
         unroll_index: unrolling a ``number = n`` proposition adds the loop counter
             ``1 .. n-1`` to the dependencies that list it, instead of the copies' indices
             (``dependencies[j].proposition_indices.append(i)``, evaluation_functions.py:554).
+        last_pair_result: a proposition over several handles or targets also holds when its
+            count is not reached but the last listed (handle, target) pair holds, and one
+            handle with one target ignores ``number`` (``set_predicate`` returns the last
+            pair's result, predicate_wrappers.py:123, :136, :165-176).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     samearg_char_sets: bool = False
     unroll_index: bool = False
+    last_pair_result: bool = False
 
 
 @dataclass(frozen=True, slots=True)

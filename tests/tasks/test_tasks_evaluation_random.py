@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.evaluation import EvaluationRules, Evaluator, evaluate_states
 from cpartnr.tasks.models import Episode, load_episodes
-from cpartnr.tasks.propositions import compile_proposition, satisfying_value
+from cpartnr.tasks.propositions import compile_proposition, last_pair_holds, satisfying_value
 from cpartnr.tasks.state import WorldState
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -123,7 +124,12 @@ change = st.tuples(
 Change = tuple[str, str, str, int, int, str, int]
 
 
-rules = st.builds(EvaluationRules, samearg_char_sets=st.booleans(), unroll_index=st.booleans())
+rules = st.builds(
+    EvaluationRules,
+    samearg_char_sets=st.booleans(),
+    unroll_index=st.booleans(),
+    last_pair_result=st.booleans(),
+)
 
 
 @settings(max_examples=200, deadline=None)
@@ -152,9 +158,10 @@ def check_values(episode: Episode, state: WorldState) -> None:
     args = ("object_handles", "receptacle_handles", "room_ids", "entity_handles_b", "number")
     for prop in episode.evaluation.propositions:
         compiled = compile_proposition(prop)
-        for need in range(1, prop.args.number + 1):
-            for arg in args:
-                assert satisfying_value(prop, state, need, arg) == compiled.value(state, need, arg)
+        assert last_pair_holds(prop, state) == compiled.last_holds(state)
+        for need, arg, last in itertools.product(range(1, prop.args.number + 1), args, (0, 1)):
+            expected = satisfying_value(prop, state, need, arg, bool(last))
+            assert expected == compiled.value(state, need, arg, bool(last))
 
 
 def apply_change(state: WorldState, change: Change) -> Iterator[list[str]]:

@@ -4,12 +4,13 @@ The numbers below came from running partnr-planner's ``habitat_llm/agent/env/mea
 (``AutoEvalPropositionTracker``), ``evaluation/evaluation_functions.py`` and
 ``evaluation/predicate_wrappers.py`` at commit ddfff19f4b6c098a31edea4d19e7b75db72433c2,
 with habitat's simulator stubbed by a symbolic world (the same states as here, one PARTNR
-update per sim step). ``SHIPPED`` is PARTNR as it is; ``CORRECTED`` is the same code with
-its three evident slips mended (string values compared whole, not as character sets,
-evaluation_functions.py:98-109; the copies' own indices added to the dependencies, :554;
-``set_predicate`` returning a failure when the count is not reached, predicate_wrappers.py:
-123 and :136). The default rules give the corrected answers; each quirk option gives the
-shipped answer where its slip is the only one involved.
+update per sim step). They were run twice: as shipped, and with its three evident slips
+mended (string values compared whole, not as character sets, evaluation_functions.py:
+98-109; the copies' own indices added to the dependencies, :554; ``set_predicate``
+returning a failure when the count is not reached, predicate_wrappers.py:123 and :136).
+The default rules give the mended answers; each quirk option gives the shipped answer
+where its slip is the one involved, and all three together give PARTNR as shipped on
+every case.
 """
 
 from __future__ import annotations
@@ -175,7 +176,7 @@ def case(name: str) -> Case:
     return c.move("cup_0", "table_5", 1).lamp(2).move("plate_1", "table_5", 3).pick("cup_0", 4)
 
 
-# name: (percent_complete shipped, corrected; first satisfaction of the originals, corrected)
+# name: (percent_complete shipped, mended; first satisfaction of the originals, mended)
 ANSWERS: dict[str, tuple[float, float, list[int | None]]] = {
     "temporal_units": (2 / 3, 2 / 3, [123, 179]),
     "terminal_units": (0.5, 0.5, [39]),
@@ -199,11 +200,12 @@ SHIPPED_BY = {
     "samearg_pivot": EvaluationRules(samearg_char_sets=True),
     "differentarg_units": EvaluationRules(samearg_char_sets=True),
     "dep_unroll_index": EvaluationRules(unroll_index=True),
+    "terminal_units_first_back": EvaluationRules(last_pair_result=True),
 }
 
 
 @pytest.mark.parametrize("name", sorted(ANSWERS))
-def test_default_rules_give_partnrs_corrected_answers(name: str) -> None:
+def test_default_rules_give_partnrs_mended_answers(name: str) -> None:
     _, corrected, first = ANSWERS[name]
     res = case(name).result()
     assert res.percent_complete == pytest.approx(corrected)
@@ -218,11 +220,10 @@ def test_each_quirk_gives_partnrs_shipped_answer(name: str) -> None:
     assert case(name).result(SHIPPED_BY[name]).percent_complete == pytest.approx(shipped)
 
 
-def test_the_quirks_touch_only_their_own_cases() -> None:
-    both = EvaluationRules(samearg_char_sets=True, unroll_index=True)
-    for name, (shipped, corrected, _) in ANSWERS.items():
-        expected = shipped if name in SHIPPED_BY else corrected
-        assert case(name).result(both).percent_complete == pytest.approx(expected), name
+def test_all_quirks_on_give_partnr_as_shipped() -> None:
+    shipped = EvaluationRules(samearg_char_sets=True, unroll_index=True, last_pair_result=True)
+    for name, (expected, _, _) in ANSWERS.items():
+        assert case(name).result(shipped).percent_complete == pytest.approx(expected), name
 
 
 def test_unroll_index_quirk_gates_the_wrong_proposition() -> None:
