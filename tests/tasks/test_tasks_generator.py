@@ -136,10 +136,17 @@ def _witness(scene: Scene, episode: Episode) -> list[tuple[int, WorldState, str 
             if i not in order and all(a in order for a, b in edges if b == i)
         ]
         order.append(ready[0])
+    # A DifferentArg pair: the later member goes to another receptacle of the set.
+    apart = {
+        j
+        for c in episode.evaluation.constraints
+        if c.type == "DifferentArgConstraint"
+        for j in c.args.proposition_indices[1:]
+    }
     state = WorldState.initial(scene, episode)
     states: list[tuple[int, WorldState, str | None]] = [(0, state.copy(), None)]
     for step, i in enumerate(order, start=1):
-        _make_true(props[i], state, scene)
+        _make_true(props[i], state, scene, 1 if i in apart else 0)
         states.append((step, state.copy(), "agent_1"))
     return states
 
@@ -149,13 +156,13 @@ def _move(state: WorldState, obj: str, furniture: str, relation: str) -> None:
     state.place(obj, furniture, relation)  # type: ignore[arg-type]
 
 
-def _make_true(prop: object, state: WorldState, scene: Scene) -> None:
+def _make_true(prop: object, state: WorldState, scene: Scene, k: int = 0) -> None:
     if isinstance(prop, OnTop | Inside):
         for obj in prop.args.object_handles[: prop.args.number]:
             _move(
                 state,
                 obj,
-                prop.args.receptacle_handles[0],
+                prop.args.receptacle_handles[k],
                 "on" if isinstance(prop, OnTop) else "within",
             )
     elif isinstance(prop, InRoom):
@@ -353,9 +360,8 @@ def test_the_committed_val_split_has_the_papers_shape() -> None:
     for episode in dataset.episodes:
         assert evaluate_states(episode, _witness(dataset.scene_of(episode), episode)).success
     numbered = [p for e in dataset.episodes for p in e.evaluation.propositions if p.args.number > 1]
-    same = [
-        e
-        for e in dataset.episodes
-        if any(c.type == "SameArgConstraint" for c in e.evaluation.constraints)
-    ]
-    assert numbered and same
+    assert numbered and any(isinstance(p, NextTo) for p in numbered)
+    kinds = Counter(c.type for e in dataset.episodes for c in e.evaluation.constraints)
+    assert kinds["SameArgConstraint"] and kinds["DifferentArgConstraint"]
+    assert any(e.evaluation.dependencies for e in dataset.episodes)
+    assert any(" pour " in _words(e.instruction) for e in dataset.episodes)

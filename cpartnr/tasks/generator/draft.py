@@ -149,9 +149,15 @@ class Draft:
             states[key] = start
         return states
 
-    def group(self, otype: str, size: int, target: Target) -> tuple[Obj, ...]:
+    def group(
+        self,
+        otype: str,
+        size: int,
+        target: Target | None,
+        allowed: Callable[[Furniture], bool] = lambda f: True,
+    ) -> tuple[Obj, ...]:
         """``size`` objects of one type, all outside ``target``; no other object of the type."""
         if any(o.type == otype for o in self.objects):
             raise Retry
         self.group_types.add(otype)
-        return tuple(self.place(otype, target) for _ in range(size))
+        return tuple(self.place(otype, target, allowed=allowed) for _ in range(size))

@@ -22,7 +22,9 @@ from cpartnr.tasks.generator.goals import (
     MoveSome,
     MoveTogether,
     NextTo,
+    NextToSome,
     Obj,
+    Pour,
     SceneIndex,
     State,
     StateFunction,
@@ -103,6 +105,34 @@ def _next_to(d: Draft) -> NextTo:
     return NextTo(d.place(a_type, target), b, target)
 
 
+def _next_to_some(d: Draft) -> NextToSome:
+    """Two or three of a group next to ``b``, which stays where it is."""
+    a_type = d.pick_type()
+    b_type = d.pick_type(exclude=[a_type])
+    b = d.place(b_type, at=d.choose(_on_homes(d, b_type, a_type)))
+    size = d.rng.choice([2, 3])
+    objs = d.group(a_type, size, None, allowed=lambda f: f.id != b.furniture.id)
+    return NextToSome(objs, d.rng.randint(2, size), b)
+
+
+def _pour(d: Draft) -> Pour:
+    """Pour from a filled container into an empty one."""
+    source = d.place(d.pick_type(state="is_filled"))
+    source.states["is_filled"] = True
+    return Pour(source, d.place(d.pick_type(state="is_filled"), goal_state="is_filled"))
+
+
+def _move_twice(d: Draft) -> Steps:
+    """One object to a first target, then on to a second (a dependency in PARTNR's data)."""
+    otype = d.pick_type()
+    first = d.furniture_target([otype])
+    obj = d.place(otype, first)
+    second = d.furniture_target([otype])
+    if set(second.handles) & set(first.handles) or not d.outside(second)(obj.furniture):
+        raise Retry
+    return [[Move((obj,), first)], [Move((obj,), second)]]
+
+
 def _some(d: Draft) -> MoveSome:
     otype = d.pick_type()
     target = d.furniture_target([otype]) if d.rng.random() < 0.8 else d.room_target(otype)
@@ -111,11 +141,13 @@ def _some(d: Draft) -> MoveSome:
     return MoveSome(objs, d.rng.randint(2, size), target)
 
 
-def _together(d: Draft) -> MoveTogether:
+def _together(d: Draft, apart: bool = False) -> MoveTogether:
     a_type = d.pick_type()
     b_type = d.pick_type(exclude=[a_type])
     target = d.furniture_target([a_type, b_type], min_members=2)
-    style = d.rng.choice(TOGETHER)
+    if apart and target.ftype == "floor":
+        raise Retry
+    style = "different_arg" if apart else d.rng.choice(TOGETHER)
     pair = (d.place(a_type, target), d.place(b_type, target))
     return MoveTogether(pair, target, style)
 
@@ -136,7 +168,7 @@ def _placement(d: Draft) -> Goal:
         return _many(d, d.rng.choice([2, 3]))
     if r < 0.88:
         return _some(d)
-    return _together(d)
+    return _together(d, apart=r >= 0.96)
 
 
 # --- families per category combo ---------------------------------------------------------
@@ -149,21 +181,25 @@ def constraint_free(d: Draft) -> Steps:
 
 
 def spatial(d: Draft) -> Steps:
-    """A next-to goal, sometimes with another placement."""
-    goals: list[Goal] = [_next_to(d)]
+    """A next-to goal (sometimes ``number`` of a group next to one object), maybe a placement."""
+    goals: list[Goal] = [_next_to_some(d) if d.rng.random() < 0.12 else _next_to(d)]
     if d.rng.random() < 0.35:
         goals.append(_placement(d))
     return [goals]
 
 
 def temporal(d: Draft) -> Steps:
-    """Two or three steps of placements, in order."""
+    """Two or three steps of placements, in order; sometimes one object moved twice."""
+    if d.rng.random() < 0.12:
+        return _move_twice(d)
     return [[_placement(d)] for _ in range(d.rng.choice([2, 2, 2, 3]))]
 
 
 def heterogeneous(d: Draft) -> Steps:
-    """State goals, alone or with a placement (of the same object or another)."""
+    """State goals (sometimes pouring into an empty container), alone or with a placement."""
     r = d.rng.random()
+    if r < 0.08:
+        return [[_pour(d)]]
     if r < 0.35:
         return [[_state_goal(d)]]
     if r < 0.55:
@@ -228,6 +264,9 @@ def _described(steps: Steps) -> list[Obj]:
         for goal in step:
             if isinstance(goal, MoveSome):
                 continue
+            if isinstance(goal, NextToSome):
+                out += [goal.b] if goal.b not in out else []
+                continue
             out += [o for o in goal_objects(goal) if o not in out]
     return out
 
@@ -288,6 +327,13 @@ def _agents(rng: random.Random, scene: Scene) -> dict[str, dict[str, float]]:
 def _next_to_pairs(d: Draft, steps: Steps) -> list[list[str]]:
     """Some initial next-to pairs among objects sharing a furniture, never a goal pair."""
     goal_pairs = {frozenset((g.a.id, g.b.id)) for s in steps for g in s if isinstance(g, NextTo)}
+    goal_pairs |= {
+        frozenset((o.id, g.b.id))
+        for s in steps
+        for g in s
+        if isinstance(g, NextToSome)
+        for o in g.objects
+    }
     pairs = []
     for f in sorted({o.furniture.id for o in d.objects}):
         here = sorted(o.id for o in d.objects if o.furniture.id == f and o.relation == "on")

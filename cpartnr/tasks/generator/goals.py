@@ -1,9 +1,12 @@
 """The goals of a generated task, and their compilation to a PARTNR evaluation.
 
 A task is a list of *steps*, each a list of *goals*. Every goal compiles to one or more
-propositions (and maybe a SameArgConstraint); placement propositions get a
+propositions (and maybe a Same- or DifferentArgConstraint); placement propositions get a
 TerminalSatisfactionConstraint; when the task is temporal, every proposition of a step
-gets a DAG edge to every proposition of the next one. The same goals are rendered into
+gets a DAG edge to every proposition of the next one. An object moved again in a later
+step ("put the cup on the table, then put it in the sink") leaves its earlier placement
+out of the terminal constraint, and its later placement depends on the earlier one
+(``after_satisfied``), as PARTNR's tasks of that shape do. The same goals are rendered into
 words by :mod:`cpartnr.tasks.generator.language`, so the instruction and the evaluation
 come from one source.
 
@@ -121,11 +124,32 @@ class MoveSome:
 
 @dataclass(frozen=True)
 class MoveTogether:
-    """Put two objects on the same furniture of a set (SameArgConstraint or is_same_receptacle)."""
+    """Put two objects on one furniture of a set, or on two different ones.
+
+    ``same_arg``: a SameArgConstraint; ``same_receptacle``: is_same_receptacle;
+    ``different_arg``: a DifferentArgConstraint.
+    """
 
     objects: tuple[Obj, Obj]
     target: Target
-    style: Literal["same_arg", "same_receptacle"]
+    style: Literal["same_arg", "same_receptacle", "different_arg"]
+
+
+@dataclass(frozen=True)
+class NextToSome:
+    """Put ``number`` of a group of same-type objects next to ``b`` (one proposition)."""
+
+    objects: tuple[Obj, ...]
+    number: int
+    b: Obj
+
+
+@dataclass(frozen=True)
+class Pour:
+    """Pour from a filled ``source`` into ``obj``: ``is_filled`` of ``obj``."""
+
+    source: Obj
+    obj: Obj
 
 
 @dataclass(frozen=True)
@@ -149,15 +173,19 @@ class State:
     function: StateFunction
 
 
-Goal = Move | MoveSome | MoveTogether | NextTo | State
+Goal = Move | MoveSome | MoveTogether | NextTo | NextToSome | State | Pour
 
 
 def goal_objects(goal: Goal) -> tuple[Obj, ...]:
     """Every object a goal mentions, in the order the instruction names them."""
     if isinstance(goal, NextTo):
         return (goal.a, goal.b)
+    if isinstance(goal, NextToSome):
+        return (*goal.objects, goal.b)
     if isinstance(goal, State):
         return (goal.obj,)
+    if isinstance(goal, Pour):
+        return (goal.source, goal.obj)
     return tuple(goal.objects)
 
 
@@ -185,8 +213,21 @@ def _next_to(a: Obj, b: Obj) -> JSON:
     }
 
 
-def compile_goal(goal: Goal) -> tuple[list[JSON], list[tuple[int, int]]]:
-    """The propositions of one goal, and index pairs that must share their receptacle."""
+Pairs = list[tuple[str, int, int]]
+"""(constraint type, index, index) of Same/DifferentArg pairs on ``receptacle_handles``."""
+
+
+def compile_goal(goal: Goal) -> tuple[list[JSON], Pairs]:
+    """The propositions of one goal, and index pairs constrained on their receptacle."""
+    if isinstance(goal, NextToSome):
+        args = {
+            "entity_handles_a": [o.id for o in goal.objects],
+            "entity_handles_b": [goal.b.id],
+            "number": goal.number,
+        }
+        return [{"function": "is_next_to", "args": args}], []
+    if isinstance(goal, Pour):
+        return [{"function": "is_filled", "args": {"object_handles": [goal.obj.id]}}], []
     if isinstance(goal, Move):
         return [_placement([o], goal.target) for o in goal.objects], []
     if isinstance(goal, MoveSome):
@@ -194,7 +235,8 @@ def compile_goal(goal: Goal) -> tuple[list[JSON], list[tuple[int, int]]]:
     if isinstance(goal, MoveTogether):
         if goal.style == "same_receptacle":
             return [_placement(goal.objects, goal.target, number=2, same=True)], []
-        return [_placement([o], goal.target) for o in goal.objects], [(0, 1)]
+        kind = "DifferentArgConstraint" if goal.style == "different_arg" else "SameArgConstraint"
+        return [_placement([o], goal.target) for o in goal.objects], [(kind, 0, 1)]
     if isinstance(goal, NextTo):
         props = []
         if goal.target is not None:
@@ -205,20 +247,41 @@ def compile_goal(goal: Goal) -> tuple[list[JSON], list[tuple[int, int]]]:
     return [{"function": goal.function, "args": {"object_handles": [goal.obj.id]}}], []
 
 
+def _moved_again(steps: Sequence[Sequence[Goal]], step_indices: list[list[int]]) -> dict[int, int]:
+    """Later placement index -> the earlier one of the same single object (moved twice)."""
+    last: dict[int, int] = {}  # id(object) -> index of its latest single-object placement
+    out: dict[int, int] = {}
+    for step, indices in zip(steps, step_indices, strict=True):
+        here: dict[int, int] = {}
+        for goal, index in zip(step, indices, strict=False):
+            if isinstance(goal, Move) and len(goal.objects) == 1:
+                key = id(goal.objects[0])
+                if key in last:
+                    out[index] = last[key]
+                here[key] = index
+        last.update(here)
+    return out
+
+
 def compile_steps(steps: Sequence[Sequence[Goal]], temporal: bool) -> JSON:
     """The evaluation of a task (a JSON dict in the episode format)."""
     props: list[JSON] = []
-    same: list[tuple[int, int]] = []
+    pairs: Pairs = []
     step_indices: list[list[int]] = []
+    starts: list[list[int]] = []
     for step in steps:
         indices: list[int] = []
+        firsts: list[int] = []
         for goal in step:
             base = len(props)
-            goal_props, pairs = compile_goal(goal)
+            goal_props, goal_pairs = compile_goal(goal)
             props += goal_props
-            same += [(base + i, base + j) for i, j in pairs]
+            pairs += [(kind, base + i, base + j) for kind, i, j in goal_pairs]
             indices += range(base, len(props))
+            firsts.append(base)
         step_indices.append(indices)
+        starts.append(firsts)
+    again = _moved_again(steps, starts) if temporal else {}
     constraints: list[JSON] = []
     if temporal:
         edges = [
@@ -228,19 +291,25 @@ def compile_steps(steps: Sequence[Sequence[Goal]], temporal: bool) -> JSON:
             for b in later
         ]
         constraints.append({"type": "TemporalConstraint", "args": {"dag_edges": edges}})
-    for i, j in same:
+    for kind, i, j in pairs:
+        names = ["receptacle_handles", "receptacle_handles"]
         constraints.append(
-            {
-                "type": "SameArgConstraint",
-                "args": {
-                    "proposition_indices": [i, j],
-                    "arg_names": ["receptacle_handles", "receptacle_handles"],
-                },
-            }
+            {"type": kind, "args": {"proposition_indices": [i, j], "arg_names": names}}
         )
-    terminal = [i for i, p in enumerate(props) if p["function"] in PLACEMENT_FUNCTIONS]
+    left = set(again.values())
+    terminal = [
+        i for i, p in enumerate(props) if p["function"] in PLACEMENT_FUNCTIONS and i not in left
+    ]
     if terminal:
         constraints.append(
             {"type": "TerminalSatisfactionConstraint", "args": {"proposition_indices": terminal}}
         )
-    return {"propositions": props, "dependencies": [], "constraints": constraints}
+    dependencies = [
+        {
+            "proposition_indices": [later],
+            "depends_on": [earlier],
+            "relation_type": "after_satisfied",
+        }
+        for later, earlier in sorted(again.items())
+    ]
+    return {"propositions": props, "dependencies": dependencies, "constraints": constraints}

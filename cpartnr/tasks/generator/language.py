@@ -27,7 +27,9 @@ from cpartnr.tasks.generator.goals import (
     MoveSome,
     MoveTogether,
     NextTo,
+    NextToSome,
     Obj,
+    Pour,
     SceneIndex,
     State,
     Target,
@@ -251,11 +253,36 @@ class Renderer:
             a, b = (self._name(o, pronoun) for o in goal.objects)
             verb = self.rng.choice(PUT_IN if goal.target.relation == "within" else PUT_ON)[i]
             prep = "in" if goal.target.relation == "within" else "on"
-            where = self.furniture_set(str(goal.target.ftype), goal.target.room_type, same=True)
+            if goal.style == "different_arg":
+                where = self._different(str(goal.target.ftype), goal.target.room_type)
+            else:
+                where = self.furniture_set(str(goal.target.ftype), goal.target.room_type, True)
             return f"{verb} {a} and {b} {prep} {where}"
+        if isinstance(goal, NextToSome):
+            verb = self.rng.choice((*PUT_ON, ("move", "moved")))[i]
+            beside = self.rng.choice(["next to", "beside"])
+            group = self.group(goal.objects, goal.number)
+            return f"{verb} {group} {beside} {self._name(goal.b, pronoun, moved=False)}"
+        if isinstance(goal, Pour):
+            verb = "poured" if form == "participle" else "pour"
+            source = self._name(goal.source, pronoun, moved=False)
+            water = self.rng.choice(["water ", "the water "])
+            into = self._name(goal.obj, pronoun, moved=False)
+            return f"{verb} {water}from {source} into {into}"
         if isinstance(goal, NextTo):
             return self._next_to(goal, form, pronoun)
         return self._state(goal, form, pronoun)
+
+    def _different(self, ftype: str, room_type: str | None) -> str:
+        """Two members of a furniture set: "two different tables (in the living room)"."""
+        fs = plural(ftype)
+        if room_type is None:
+            return self.rng.choice([f"two different {fs}", f"different {fs}"])
+        one_room = len(self.index.rooms_of_type[room_type]) == 1
+        where = f"the {_room(room_type)}" if one_room else _a(_room(room_type))
+        return self.rng.choice(
+            [f"two different {_room(room_type)} {fs}", f"different {fs} in {where}"]
+        )
 
     def _next_to(self, goal: NextTo, form: Form, pronoun: Obj | None) -> str:
         i = 1 if form == "participle" else 0
@@ -341,7 +368,7 @@ class Renderer:
 
 def _single(goal: Goal) -> Obj | None:
     """The one object a later clause may call "it" (None if the goal names several)."""
-    if isinstance(goal, State):
+    if isinstance(goal, State | Pour):
         return goal.obj
     if isinstance(goal, Move) and len(goal.objects) == 1:
         return goal.objects[0]
