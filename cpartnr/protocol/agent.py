@@ -72,7 +72,7 @@ class Observation:
         agent_id: the agent deciding.
         step: the sim step of the decision.
         result: the previous action's result text ("" before the first action).
-        messages: the delivered messages, one ``Message from Agent_0: "text"`` line each.
+        messages: the delivered messages, one line each (``Message from Agent 0: text``).
         text: the full observation: result, then messages (one per line).
         world: the agent's own world graph (read only by contract).
         last_action: the action whose end this is (None at the start).

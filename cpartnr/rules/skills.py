@@ -229,9 +229,11 @@ WAIT = Skill(
 SEND_MESSAGE = Skill(
     MESSAGE_TOOL, "SendMessageTool[<message>]",
     "Send a message in natural language to the other agent.",
-    1, 1, "engine", steps=1, conditions_without=frozenset({"no_message"}),
+    1, 1, "engine", steps=0, conditions_without=frozenset({"no_message"}),
 )  # fmt: skip
-"""The engine runs it: the channel decides delivery, the feedback is the result."""
+"""The engine runs it: the channel decides delivery, the feedback is the result. It takes
+no sim step: the original's SendMessageTool is a perception tool without a low-level action
+(HoBeom/Communicative-PARTNR habitat_llm/agent/agent.py:204-206, planner/planner.py:183-185)."""
 MESSAGE_STEPS = SEND_MESSAGE.steps
 DONE = Skill(DONE_TOOL, "Done[]", "Stop: you think the task is finished.", 0, 0, "engine")
 """The engine runs it: it takes no time, and the agent is Done until a message wakes it."""

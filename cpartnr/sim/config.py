@@ -30,7 +30,7 @@ class SimConfig(BaseModel):
     condition: Condition = "opaque"
     """What the channel delivers: no_message, opaque, binary, causal or traceable."""
     range: float = Field(default=DEFAULT_RANGE, ge=0.0)
-    """Delivery range in metres; ``inf`` for any distance, 0 for same room only."""
+    """Delivery range in metres; ``inf`` or 0 for any distance (0 as in the original)."""
     range_metric: Literal["euclidean", "geodesic"] = "euclidean"
     """How the range is measured: euclidean (walls do not block) or geodesic."""
     wake_up: bool = True
@@ -51,8 +51,8 @@ class SimConfig(BaseModel):
     """Steps between a send and its delivery (the rule is checked at the send instant)."""
     max_chars: int | None = Field(default=None, ge=1)
     """Longer messages are cut to this length (None: no limit)."""
-    feedback_preset: Literal["paper", "original"] = "paper"
-    """Feedback wording: paper or original."""
+    feedback_preset: Literal["paper", "original"] = "original"
+    """Feedback wording and the receiver's message line: original (the code's) or paper."""
     step_limit: int = Field(default=STEP_LIMIT, ge=1)
     """Steps before an episode is cut."""
     max_planning_cycles: int = Field(default=MAX_PLANNING_CYCLES, ge=1)
@@ -61,6 +61,13 @@ class SimConfig(BaseModel):
     """List object states (is_clean, is_filled, ...) in the LLM agents' world texts."""
     full_observability: bool = False
     """Every world graph starts with every object (the oracle's view); off in experiments."""
+    channel_true_rooms: bool = False
+    """Improvement: the channel compares the agents' true rooms (and traceable prints the
+    partner's true room) instead of the robot's world-graph estimate."""
+    same_room_only: bool = False
+    """Improvement: only a partner in the same room hears a message; the range is ignored."""
+    first_message_drop: bool = False
+    """Quirk of the original: a message sent by an agent's first action finds no recipient."""
 
     @property
     def has_channel(self) -> bool:

@@ -10,6 +10,16 @@ a delivered message also cuts the recipient's Wait or Explore short, never befor
 action's first step: the courier interrupts the recipient's SimPy process
 (``Process.interrupt``) while it waits on an interruptible hold.
 
+The rooms the rule compares are the robot's estimate (:func:`robot_estimated_room`, as
+the original looks both agents up in the robot's world graph: HoBeom/Communicative-PARTNR
+``habitat_llm/tools/perception/send_message_tool.py:84-113``), or the true rooms with
+``channel_true_rooms``. A send costs no sim step (``SEND_MESSAGE.steps`` is 0: the
+original's SendMessageTool is a perception tool without a low-level action,
+``habitat_llm/agent/agent.py:204-206``). With the quirk ``first_message_drop`` a send by an
+agent's first action finds no recipient (the original's recipient loop runs over the
+empty action history of the first loop iteration, ``send_message_tool.py:184-188`` and
+``habitat_llm/evaluation/evaluation_runner.py:677-680``).
+
 Messages still in flight when every agent is Done are lost.
 """
 
@@ -21,8 +31,9 @@ from dataclasses import dataclass, field
 
 import simpy
 
-from cpartnr.protocol.tools import FailureKind, MessageFeedback
-from cpartnr.rules import FAILURE_PREFIX
+from cpartnr.protocol.agent import ROBOT
+from cpartnr.protocol.tools import FailureKind
+from cpartnr.scene.geometry import Point
 from cpartnr.sim import channel
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.events import EventLog
@@ -43,6 +54,8 @@ class Party:
         wake: the event a delivered message triggers to wake the Done agent.
         process: the agent's SimPy process (its actions run in it).
         record: the agent's current (or last) action.
+        actions_started: how many actions the agent has started (its first is its decision
+            on the first loop iteration, for ``first_message_drop``).
     """
 
     agent_id: str
@@ -52,6 +65,7 @@ class Party:
     wake: simpy.Event | None = None
     process: simpy.Process | None = None
     record: ActionRecord | None = None
+    actions_started: int = 0
 
 
 class Courier:
@@ -84,51 +98,66 @@ class Courier:
 
         Every other agent gets its own :func:`~cpartnr.sim.channel.decide`; the feedback
         is the last recipient's (there is one with two agents). An empty text fails with
-        ``Unexpected failure! - ...``.
+        the preset's text (the original's has no ``Unexpected failure!`` prefix:
+        send_message_tool.py:175-181).
         """
-        rt, cfg, sender_id = self.rt, self.config, sender.agent_id
+        cfg, sender_id = self.config, sender.agent_id
         delivered_to: list[str] = []
-        feedback, success, body = "", False, text.strip()
-        reason: channel.Reason = "empty"
-        told: MessageFeedback | None = None
-        for other in self.parties.values():
-            if other is sender:
-                continue
-            delivery = self._decide(sender_id, other, text)
+        others = [p for p in self.parties.values() if p is not sender]
+        if cfg.first_message_drop and sender.actions_started == 1:
+            fates = [
+                channel.dropped(text, recipient=p.agent_id, max_chars=cfg.max_chars) for p in others
+            ]
+        else:
+            fates = [self._decide(sender_id, other, text) for other in others]
+        feedback, told = "", None
+        for other, delivery in zip(others, fates, strict=True):
             feedback = channel.feedback_text(
-                cfg.condition, delivery, range_m=cfg.range, preset=cfg.feedback_preset
+                cfg.condition, delivery, range_m=self._range(), preset=cfg.feedback_preset
             )
             told = channel.feedback_kind(cfg.condition, delivery, preset=cfg.feedback_preset)
-            reason, body, success = delivery.reason, delivery.text, delivery.delivered
             if delivery.delivered:
                 delivered_to.append(other.agent_id)
                 self._deliver_later(other, sender_id, delivery.text)
-            elif reason != "empty":
+            elif delivery.reason != "empty":
                 self.log.message_lost(
-                    step=rt.now, sender=sender_id, recipient=other.agent_id, reason=reason
-                )
-        if reason == "empty":
-            feedback = FAILURE_PREFIX + feedback
+                    step=self.rt.now, sender=sender_id, recipient=other.agent_id,
+                    reason=delivery.reason,
+                )  # fmt: skip
+        last = fates[-1] if fates else None
+        reason: channel.Reason = last.reason if last else "empty"
+        body = last.text if last else text.strip()
         self._count(sender_id, body, delivered_to, feedback, reason)
         kind: FailureKind | None = "message_empty" if reason == "empty" else None
-        return SkillResult(feedback, success, kind, told)
+        return SkillResult(feedback, bool(last and last.delivered), kind, told)
+
+    def _range(self) -> float:
+        """The range the rule applies (0 is any distance; ``same_room_only`` makes it 0)."""
+        return channel.effective_range(self.config.range, self.config.same_room_only)
 
     def _decide(self, sender_id: str, other: Party, text: str) -> channel.Delivery:
         """The rule's verdict for one recipient, measured now."""
-        rt, cfg = self.rt, self.config
+        cfg = self.config
         return channel.decide(
             text,
             recipient=other.agent_id,
-            sender_room=rt.room(sender_id),
-            recipient_room=rt.room(other.agent_id),
+            sender_room=self.channel_room(sender_id),
+            recipient_room=self.channel_room(other.agent_id),
             distance_m=self._distance(sender_id, other.agent_id),
-            range_m=cfg.range,
+            range_m=self._range(),
             recipient_done=other.done,
             wake_up=cfg.wake_up and not other.exhausted,
             loss_draw=self.rng.random() if cfg.loss_probability > 0 else None,
             loss_probability=cfg.loss_probability,
             max_chars=cfg.max_chars,
+            same_room_only=cfg.same_room_only,
         )
+
+    def channel_room(self, agent_id: str) -> str:
+        """The agent's room as the channel sees it: the robot's estimate, or the true room."""
+        if self.config.channel_true_rooms:
+            return self.rt.room(agent_id)
+        return robot_estimated_room(self.rt, agent_id)
 
     def _distance(self, a: str, b: str) -> float:
         """The agents' distance as the range metric measures it."""
@@ -178,7 +207,7 @@ class Courier:
         """Put the message in the inbox, wake a Done recipient, cut an interruptible action."""
         if all(p.done for p in self.parties.values()):
             return  # the episode is over: the message is lost
-        party.inbox.append(channel.message_line(sender, text))
+        party.inbox.append(channel.message_line(sender, text, self.config.feedback_preset))
         self.log.message_delivered(
             step=self.rt.now, recipient=party.agent_id, sender=sender, text=text
         )
@@ -213,3 +242,30 @@ class Courier:
         # The cut lands two events after the delivery, as the interrupt event and the
         # condition of earlier versions took: the same-instant order stays as it was.
         env.timeout(0).callbacks.append(lambda _event: env.timeout(0).callbacks.append(interrupt))
+
+
+def robot_estimated_room(rt: Runtime, agent_id: str) -> str:
+    """The agent's room as the robot's world graph estimates it, now.
+
+    The original looks both agents up in the robot's graph (send_message_tool.py:84-113)
+    and lets the entities nearest the agent vote (:func:`~cpartnr.sim.channel.estimated_room`).
+    The entities are the graph's furniture at their points (floors have no position in the
+    original: perception/perception_sim.py:280-291) and the objects it believes placed or
+    held, at their believed furniture or their holder; an object believed lost (``location
+    unknown``) has no position here, where the original keeps its last one.
+    """
+    graph = rt.graphs.get(ROBOT)
+    if graph is None:
+        return channel.UNKNOWN_ROOM
+    point_of = rt.geo.furniture_point
+    entities: list[tuple[Point, str | None]] = [
+        (point_of[f], room)
+        for f, room in graph.furniture_room.items()
+        if not rt.scene.furniture_by_id[f].is_floor
+    ]
+    for belief in graph.objects.values():
+        if belief.held_by is not None:
+            entities.append((rt.position(belief.held_by), None))
+        elif belief.furniture is not None:
+            entities.append((point_of[belief.furniture], None))
+    return channel.estimated_room(rt.position(agent_id), entities)

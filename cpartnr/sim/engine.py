@@ -17,8 +17,8 @@ Choices where docs/semantics.md leaves room (documented here, tested in ``tests/
 - ``Done[]`` takes no time; its :class:`ActionRecord` ends at the step a message wakes the
   agent (then its ``observation`` is the wake-up text), else at its start.
 - A parse error's observation is the parser's text (no ``Unexpected failure!`` prefix);
-  ``SendMessageTool`` answers with the feedback text; an empty message fails with
-  ``Unexpected failure! - Message send failed: empty message field``.
+  ``SendMessageTool`` takes no sim step and answers with the feedback text, an empty
+  message with the preset's failure text (the original's has no prefix).
 - An agent without a policy (``agents`` lacks its id) is Done from step 0, after one look;
   a message can wake it and it then answers ``Done[]``. An agent that used its planning
   cycles is Done for good: messages to it fail as ``partner_done``.
@@ -225,6 +225,7 @@ class _Run:
         record = ActionRecord(slot.agent_id, action.text, self.rt.now)
         self.actions.append(record)
         slot.record = record
+        slot.actions_started += 1
         if self.log.recording:  # the planned duration costs a path search; only the log wants it
             steps = planned_steps(self.rt, slot.agent_id, action, slot.tools)
             self.log.action_started(

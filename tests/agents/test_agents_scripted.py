@@ -428,9 +428,10 @@ def _resends_after_failure(out: EpisodeOutcome) -> list[str]:
 def test_the_comm_policy_reacts_to_kinds_in_every_wording(
     tiny_scene: Scene, tiny_episodes: dict[str, Episode], preset: str
 ) -> None:
-    # Same room only: the robot's messages from the kitchen fail, in the original's wording
+    # Same room only: the robot's messages from the kitchen fail (a send takes no step, so
+    # the Wait starts at the failed send's step), in the original's wording
     # "Message send failed" as in the paper's "Message failed.". Binary retries after a Wait.
-    config = SimConfig(condition="binary", range=0.0, feedback_preset=preset)
+    config = SimConfig(condition="binary", same_room_only=True, feedback_preset=preset)
     agents = {a: make_scripted(a, retry_claims=True) for a in (ROBOT, HUMAN)}
     out = play_episode(tiny_scene, tiny_episodes["tiny_clean"], agents, config)
     failed = [m for m in out.messages if not m.delivered_to]
@@ -439,7 +440,7 @@ def test_the_comm_policy_reacts_to_kinds_in_every_wording(
     assert resent
     waited = [
         a for a in out.actions
-        if a.agent == failed[0].sender and a.action == "Wait[]" and a.start_step > failed[0].step
+        if a.agent == failed[0].sender and a.action == "Wait[]" and a.start_step >= failed[0].step
     ]  # fmt: skip
     assert waited
 
@@ -447,7 +448,7 @@ def test_the_comm_policy_reacts_to_kinds_in_every_wording(
 def test_opaque_feedback_is_never_retried_in_the_original_wording(
     tiny_scene: Scene, tiny_episodes: dict[str, Episode]
 ) -> None:
-    config = SimConfig(condition="opaque", range=0.0, feedback_preset="original")
+    config = SimConfig(condition="opaque", same_room_only=True, feedback_preset="original")
     agents = {a: make_scripted(a, retry_claims=True) for a in (ROBOT, HUMAN)}
     out = play_episode(tiny_scene, tiny_episodes["tiny_clean"], agents, config)
     assert any(not m.delivered_to for m in out.messages)

@@ -11,18 +11,26 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from cpartnr.errors import InputFileError
+from cpartnr.protocol.tools import MessageFeedback
 from cpartnr.sim.channel import (
+    DEFAULT_PRESET,
     EMPTY_TEXT,
     MODES,
     REASONS,
+    UNKNOWN_ROOM,
     Delivery,
     decide,
+    dropped,
+    effective_range,
+    estimated_room,
+    feedback_kind,
     feedback_text,
     feedback_texts,
     in_range,
     load_feedback_texts,
     message_line,
     rounded_distance,
+    same_room,
 )
 
 PRESETS = ("paper", "original")
@@ -56,8 +64,11 @@ def send(text: str = "hello", **overrides: Any) -> Delivery:
 
 @st.composite
 def deliveries(draw: st.DrawFn) -> Delivery:
-    """Any non-empty send, whatever its fate."""
+    """Any non-empty send, whatever its fate (a dropped one included)."""
     probability = draw(st.sampled_from([0.0, 0.3, 1.0]))
+    if draw(st.integers(0, 9)) == 0:
+        recipient = draw(st.sampled_from(["agent_0", "agent_1"]))
+        return dropped("hello", recipient=recipient, max_chars=None)
     return send(
         draw(st.text(min_size=1).filter(str.strip)),
         recipient=draw(st.sampled_from(["agent_0", "agent_1"])),
@@ -88,11 +99,57 @@ def test_rounding_to_two_decimals_decides_the_edge() -> None:
     assert send(distance_m=7.006).reason == "out_of_range"
 
 
-def test_range_zero_means_same_room_only() -> None:
-    assert in_range(True, 25.0, 0.0)
-    assert not in_range(False, 0.0, 0.0)
-    assert send(distance_m=0.0, range_m=0.0).reason == "out_of_range"
-    assert send(distance_m=9.0, range_m=0.0, recipient_room="kitchen_1").delivered
+def test_range_zero_means_any_distance_as_in_the_original() -> None:
+    # send_message_tool.py:55-56 turns a range of 0 into inf (the shipped yaml sets 0.0)
+    assert in_range(False, 25.0, 0.0)
+    assert send(distance_m=40.0, range_m=0.0).delivered
+    assert effective_range(0.0) == math.inf
+    assert effective_range(7.0) == 7.0
+
+
+def test_same_room_only_ignores_the_range() -> None:
+    assert in_range(True, 25.0, 7.0, same_room_only=True)
+    assert not in_range(False, 0.0, math.inf, same_room_only=True)
+    assert send(distance_m=0.0, same_room_only=True).reason == "out_of_range"
+    assert send(distance_m=9.0, same_room_only=True, recipient_room="kitchen_1").delivered
+    assert effective_range(7.0, same_room_only=True) == 0.0
+
+
+def test_unknown_is_never_the_same_room() -> None:
+    # send_message_tool.py:125-129: both rooms must be known
+    assert not same_room(UNKNOWN_ROOM, UNKNOWN_ROOM)
+    assert same_room("kitchen_1", "kitchen_1")
+    far = {"distance_m": 9.0, "sender_room": UNKNOWN_ROOM, "recipient_room": UNKNOWN_ROOM}
+    assert send(**far).reason == "out_of_range"
+    assert send(**{**far, "sender_room": "kitchen_1", "recipient_room": "kitchen_1"}).delivered
+
+
+# --- the robot's room estimate (dynamic_world_graph.py:423-455) --------------------------
+
+
+def test_the_five_nearest_entities_vote_and_objects_do_not() -> None:
+    kitchen = [((float(x), 0.0), "kitchen_1") for x in (1, 2, 3)]
+    hall = [((float(x), 0.0), "hallway_1") for x in (4, 5, 6, 7)]
+    assert estimated_room((0.0, 0.0), kitchen + hall) == "kitchen_1"  # 3 of the 5 nearest
+    assert estimated_room((8.0, 0.0), kitchen + hall) == "hallway_1"
+    # two objects next to the agent take two of the five places and vote for no room
+    objects: list[tuple[tuple[float, float], str | None]] = [((0.1, 0.0), None)] * 2
+    assert estimated_room((0.0, 0.0), objects + kitchen[:2] + hall) == "kitchen_1"
+    assert estimated_room((3.5, 0.0), objects + hall + kitchen) == "hallway_1"
+
+
+def test_a_tie_goes_to_the_room_seen_first_among_the_nearest() -> None:
+    entities = [((1.0, 0.0), "hallway_1"), ((2.0, 0.0), "kitchen_1"), ((3.0, 0.0), "kitchen_1")]
+    entities += [((4.0, 0.0), "hallway_1")]
+    assert estimated_room((0.0, 0.0), entities) == "hallway_1"
+    assert estimated_room((5.0, 0.0), entities) == "hallway_1"
+    assert estimated_room((1.9, 0.0), entities) == "kitchen_1"
+
+
+def test_no_voting_entity_is_unknown() -> None:
+    assert estimated_room((0.0, 0.0), []) == UNKNOWN_ROOM
+    objects: list[tuple[tuple[float, float], str | None]] = [((0.5, 0.0), None)] * 5
+    assert estimated_room((0.0, 0.0), [*objects, ((1.0, 0.0), "kitchen_1")]) == UNKNOWN_ROOM
 
 
 @given(distance=distances, range_m=ranges)
@@ -104,13 +161,14 @@ def test_same_room_always_in_range(distance: float, range_m: float) -> None:
 def test_a_larger_range_never_delivers_to_fewer(
     distance: float, small: float, extra: float
 ) -> None:
+    # 0 is the largest range there is (any distance)
     if in_range(False, distance, small):
-        assert in_range(False, distance, small + extra)
+        assert in_range(False, distance, effective_range(small) + extra)
 
 
 @given(distance=distances, range_m=ranges)
 def test_beyond_range_in_another_room_never_delivers(distance: float, range_m: float) -> None:
-    if round(distance, 2) > range_m:
+    if round(distance, 2) > effective_range(range_m):
         assert not in_range(False, distance, range_m)
         assert send(distance_m=distance, range_m=range_m).reason == "out_of_range"
 
@@ -127,7 +185,7 @@ def test_delivery_obeys_the_rule(
         sender_room=sender, recipient_room=recipient, distance_m=distance, range_m=range_m,
         recipient_done=done, wake_up=wake, loss_draw=draw, loss_probability=probability,
     )  # fmt: skip
-    hears = sender == recipient or (range_m > 0 and round(distance, 2) <= range_m)
+    hears = sender == recipient or round(distance, 2) <= (range_m or math.inf)
     expected = (not done or wake) and hears and not draw < probability
     assert d.delivered == expected
     assert d.delivered == (d.reason == "delivered")
@@ -144,7 +202,7 @@ def test_same_room_or_inf_range_delivers_unless_done_lost_or_empty(
     )  # fmt: skip
     assert wake.delivered
     assert wake.woken == done
-    same = send(sender_room=sender, recipient_room=sender, distance_m=distance, range_m=0.0)
+    same = send(sender_room=sender, recipient_room=sender, distance_m=distance, same_room_only=True)
     assert same.delivered
 
 
@@ -171,9 +229,13 @@ def test_done_partner_with_wake_up_is_delivered_and_woken() -> None:
 def test_empty_text_fails_in_every_mode(text: str) -> None:
     d = send(text, recipient_room="kitchen_1")
     assert (d.delivered, d.reason) == (False, "empty")
+    # the original (send_message_tool.py:175-181): no prefix, the example with causal
+    example = EMPTY_TEXT + " (ex. SendMessageTool[Message_content])"
+    expected = {"opaque": EMPTY_TEXT, "binary": EMPTY_TEXT, "causal": example, "traceable": example}
     for mode in MODES:
-        assert feedback_text(mode, d, range_m=7.0) == EMPTY_TEXT
-        assert feedback_text(mode, d, range_m=7.0, preset="original").startswith(EMPTY_TEXT)
+        assert feedback_text(mode, d, range_m=7.0) == expected[mode]
+        paper = feedback_text(mode, d, range_m=7.0, preset="paper")
+        assert paper == "Unexpected failure! - " + EMPTY_TEXT
 
 
 def test_loss_draw_below_probability_loses() -> None:
@@ -224,13 +286,15 @@ def test_paper_texts_word_for_word() -> None:
         ],
     }
     for mode, texts in expected.items():
-        assert [feedback_text(mode, d, range_m=7.0) for d in (ok, far, done)] == texts
+        got = [feedback_text(mode, d, range_m=7.0, preset="paper") for d in (ok, far, done)]
+        assert got == texts
 
 
 def test_original_texts_word_for_word() -> None:
     far = send(distance_m=8.31)
     done = send(recipient_done=True, wake_up=False)
-    texts = {mode: feedback_text(mode, far, range_m=7.0, preset="original") for mode in MODES}
+    assert DEFAULT_PRESET == "original"
+    texts = {mode: feedback_text(mode, far, range_m=7.0) for mode in MODES}
     assert texts == {
         "opaque": "Message sent done, but it's unclear if the other agent received it.",
         "binary": "Message send failed",
@@ -241,19 +305,71 @@ def test_original_texts_word_for_word() -> None:
     assert feedback_text("traceable", done, range_m=7.0, preset="original") == (
         "Message send failed (not in the same room or within 7.0 meters) [Agent 1: Done]"
     )
+    # causal: one reason for every failure, a Done partner included (:149-150)
+    assert feedback_text("causal", done, range_m=7.0) == texts["causal"]
     assert feedback_text("binary", send(), range_m=7.0, preset="original") == (
         "Successfully sent message: Agent 1"
     )
+    unknown = send(distance_m=8.31, recipient_room=UNKNOWN_ROOM)
+    assert feedback_text("traceable", unknown, range_m=7.0).endswith(
+        "[Agent 1 in unknown Distance: 8.31m]"
+    )
+
+
+def test_original_dropped_texts_have_no_detail() -> None:
+    # first_message_drop: the recipient loop ran over no agent (send_message_tool.py:184-188)
+    d = dropped("hi", recipient="agent_1", max_chars=None)
+    assert (d.delivered, d.reason) == (False, "dropped")
+    assert dropped(" ", recipient="agent_1", max_chars=None).reason == "empty"
+    texts = {mode: feedback_text(mode, d, range_m=7.0) for mode in MODES}
+    causal = "Message send failed (not in the same room or within 7.0 meters)"
+    assert texts == {
+        "opaque": "Message sent done, but it's unclear if the other agent received it.",
+        "binary": "Message send failed",
+        "causal": causal,
+        "traceable": causal + " ",  # " " + " ".join([]) (:160)
+    }
+    assert feedback_kind("traceable", d) == MessageFeedback("message_failed")
+    assert feedback_kind("opaque", d) == MessageFeedback("message_unconfirmed")
+
+
+def test_the_original_prints_an_infinite_range_as_inf() -> None:
+    # a range of 0 is inf there (:55-56), printed by str() (:150); with inf only a Done
+    # partner fails, and its causal text still names the range
+    done = send(recipient_done=True, wake_up=False, range_m=0.0)
+    assert feedback_text("causal", done, range_m=effective_range(0.0)) == (
+        "Message send failed (not in the same room or within inf meters)"
+    )
+    assert feedback_text("traceable", done, range_m=math.inf) == (
+        "Message send failed (not in the same room or within inf meters) [Agent 1: Done]"
+    )
+
+
+def test_the_paper_never_prints_inf() -> None:
+    far = send(distance_m=12.0, range_m=10.5)
+    assert "10.5" in feedback_text("causal", far, range_m=10.5, preset="paper")
+    for reason_delivery in (far, send(recipient_done=True, wake_up=False)):
+        for mode in MODES:
+            text = feedback_text(mode, reason_delivery, range_m=math.inf, preset="paper")
+            assert "inf" not in text
 
 
 @pytest.mark.parametrize("preset", PRESETS)
-def test_range_is_printed_as_configured_and_never_as_inf(preset: str) -> None:
+def test_a_configured_range_is_printed_as_configured(preset: str) -> None:
     far = send(distance_m=12.0, range_m=10.5)
     assert "10.5" in feedback_text("causal", far, range_m=10.5, preset=preset)
-    for reason_delivery in (far, send(recipient_done=True, wake_up=False)):
-        for mode in MODES:
-            text = feedback_text(mode, reason_delivery, range_m=math.inf, preset=preset)
-            assert "inf" not in text
+
+
+def test_feedback_kinds_of_the_original_preset() -> None:
+    done = send(recipient_done=True, wake_up=False)
+    far = send(distance_m=9.0)
+    assert feedback_kind("causal", done) == MessageFeedback("message_failed")
+    assert feedback_kind("traceable", done) == MessageFeedback("partner_done")
+    assert feedback_kind("traceable", far) == MessageFeedback("message_failed", "hallway_1")
+    assert feedback_kind("binary", send()) == MessageFeedback("message_delivered")
+    # "unknown" is printed, but it is not a room an agent could walk to
+    unknown = send(distance_m=9.0, recipient_room=UNKNOWN_ROOM)
+    assert feedback_kind("traceable", unknown) == MessageFeedback("message_failed")
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -306,7 +422,7 @@ def test_traceable_adds_room_and_distance_only(preset: str, a: Delivery, b: Deli
 
 def test_traceable_prints_distance_with_one_decimal() -> None:
     d = send(distance_m=8.26, range_m=7.0)
-    assert "approximately 8.3m away" in feedback_text("traceable", d, range_m=7.0)
+    assert "approximately 8.3m away" in feedback_text("traceable", d, range_m=7.0, preset="paper")
 
 
 def test_unknown_mode_is_rejected() -> None:
@@ -315,8 +431,11 @@ def test_unknown_mode_is_rejected() -> None:
 
 
 def test_message_line() -> None:
-    assert message_line("agent_0", "hi there") == 'Message from Agent_0: "hi there"'
-    assert message_line("agent_1", "x") == 'Message from Agent_1: "x"'
+    # the original (zero_shot_react_message.py:71, 123): integer uid, no quotes
+    assert message_line("agent_0", "hi there") == "Message from Agent 0: hi there"
+    assert message_line("agent_1", 'say "x"') == 'Message from Agent 1: say "x"'
+    assert message_line("agent_0", "hi there", "paper") == 'Message from Agent_0: "hi there"'
+    assert message_line("agent_1", "x", "paper") == 'Message from Agent_1: "x"'
 
 
 # --- the wording files ---------------------------------------------------------------------
@@ -352,6 +471,9 @@ def test_bad_wording_files_are_one_line_errors(tmp_path: Path) -> None:
         + paper[paper.index("[binary]") :],
         "binary.wrong: unknown field": paper.replace("[binary]", "[binary]\nwrong = 'x'"),
         "colour: unknown field": "colour = 'red'\n" + paper,
+        "message_line: field required": paper.replace("message_line = ", "# "),
+        "message_line: needs exactly": paper.replace('"{text}"', '"{txt}"'),
+        "causal.dropped: field required": paper.replace('dropped = "Message failed (no r', "#"),
     }
     for message, body in cases.items():
         with pytest.raises(InputFileError, match=message.replace("{", r"\{").replace("(", r"\(")):

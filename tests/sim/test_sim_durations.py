@@ -94,7 +94,7 @@ def test_in_place_durations(play, episode_with, tiny_episodes):
     human = ["Navigate[cup_0]", "Wait[]", "Navigate[bed_7]", "PowerOn[lamp_3]", "PowerOff[lamp_3]"]
     out = play(robot, human, episode=ep)
     spans = [_span(out, i) for i in range(len(robot))]
-    assert spans[0:2] == [2, 1]
+    assert spans[0:2] == [2, 0]  # a send takes no step (SEND_MESSAGE.steps)
     assert spans[3:9] == [3, 3, 2, 600, 1, 0]
     human_spans = [_span(out, i, "agent_1") for i in range(len(human))]
     assert human_spans[1] == 600

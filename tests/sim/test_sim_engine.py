@@ -122,7 +122,9 @@ def test_same_play_gives_the_same_event_log(tiny_scene, tiny_episodes):
     def once(seed: int) -> str:
         agents = {
             ROBOT: ScriptAgent(
-                ROBOT, ["Navigate[counter_0]", "Pick[cup_0]"] + ["SendMessageTool[x]"] * 45
+                # a send takes no step: a failed Pick (1 step) spreads them over the walk
+                ROBOT,
+                ["Navigate[counter_0]", "Pick[cup_0]"] + ["SendMessageTool[x]", "Pick[x]"] * 22,
             ),
             HUMAN: ScriptAgent(HUMAN, ["Navigate[counter_0]", "Wait[]"]),
         }

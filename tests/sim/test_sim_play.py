@@ -82,19 +82,20 @@ def test_play_feedback_by_condition():
     for condition in ("opaque", "binary", "causal", "traceable"):
         data = json.loads(_run(*BASE, *FETCH, "--condition", condition, "--json")[1])
         texts[condition] = [m["feedback"] for m in data["messages"]]
-    assert texts["opaque"] == ["Message sent. Delivery status unknown."] * 2
-    assert texts["binary"] == ["Message failed.", "Message delivered."]
-    assert (
-        texts["causal"][0] == "Message failed (partner not in the same room or beyond 7.0m range)."
-    )
-    assert texts["traceable"][0].startswith(
-        texts["causal"][0] + " Partner is in 'living_room_1', approximately"
-    )
+    # the original preset is the default (send_message_tool.py:135-161, 224-233)
+    unclear = "Message sent done, but it's unclear if the other agent received it."
+    assert texts["opaque"] == [unclear] * 2
+    assert texts["binary"] == ["Message send failed", "Successfully sent message: Agent 1"]
+    assert texts["causal"][0] == "Message send failed (not in the same room or within 7.0 meters)"
+    assert texts["traceable"][0].startswith(texts["causal"][0] + " [Agent 1 in living_room_1")
 
 
 def test_play_no_wake_up_and_range():
     data = json.loads(_run(*BASE, *FETCH, "--condition", "causal", "--no-wake-up", "--json")[1])
-    assert [m["feedback"] for m in data["messages"]][1] == "Message failed (partner is done)."
+    # causal: the original's one reason for every failure, a Done partner included
+    assert [m["feedback"] for m in data["messages"]][1] == (
+        "Message send failed (not in the same room or within 7.0 meters)"
+    )
     data = json.loads(_run(*BASE, *FETCH, "--condition", "binary", "--range", "inf", "--json")[1])
     assert [m["delivered_to"] for m in data["messages"]] == [["agent_1"], ["agent_1"]]
 
@@ -109,7 +110,7 @@ def test_play_agent_without_script_is_done():
 def test_play_table_output():
     code, out, _ = _run(*BASE, *FETCH, "--condition", "traceable")
     assert code == 0
-    assert "Navigate[counter_0]" in out and "sim_steps 198" in out
+    assert "Navigate[counter_0]" in out and "sim_steps 197" in out  # sends take no step
 
 
 def test_play_saves_events(tmp_path):

@@ -188,7 +188,8 @@ def test_random_episodes_obey_the_laws(
     steps = [e.step for e in out.events]
     assert steps == sorted(steps), "the event log goes back in time"
     for a in out.actions:
-        assert a.end_step >= a.start_step + (0 if a.action == "Done[]" else 1), a
+        free = a.action == "Done[]" or a.action.startswith("SendMessageTool[")
+        assert a.end_step >= a.start_step + (0 if free else 1), a
     scratch = evaluate_states(episode, laws.states)
     assert out.metrics.percent_complete == scratch.percent_complete
     assert out.metrics.success == scratch.success

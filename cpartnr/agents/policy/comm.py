@@ -46,7 +46,7 @@ _REQUEST = re.compile(
 _FINISHED = re.compile(r"\bI am finished\b")
 _MISSING = re.compile(rf"\bI cannot find {_NAME}")
 _LOCATION = re.compile(rf"\bI am in {_NAME}")
-_MESSAGE_LINE = re.compile(r'^Message from Agent_(\d+): "(.*)"$', re.S)
+_MESSAGE_LINE = re.compile(r'^Message from Agent(?:_(\d+): "(.*)"| (\d+): (.*))$', re.S)
 
 Reaction = Literal["none", "wait", "walk_last_seen", "walk_room"]
 NoteKind = Literal["claim", "placed", "state", "request", "finished", "missing", "location"]
@@ -135,11 +135,15 @@ def read_feedback(told: MessageFeedback | None) -> Feedback:
 
 
 def split_message_line(line: str) -> tuple[str, str] | None:
-    """``Message from Agent_0: "text"`` -> (``agent_0``, text); None for other lines."""
+    """``Message from Agent 0: text`` (or the paper's ``Agent_0: "text"``) -> (``agent_0``, text).
+
+    None for other lines.
+    """
     match = _MESSAGE_LINE.match(line.strip())
     if match is None:
         return None
-    return f"agent_{match.group(1)}", match.group(2)
+    number, text = (match.group(1), match.group(2)) if match.group(1) else match.group(3, 4)
+    return f"agent_{number}", text
 
 
 def parse_notes(text: str) -> list[Note]:
