@@ -172,6 +172,8 @@ def test_message_lines_split_into_sender_and_text() -> None:
         "I am taking cup_0.",
     )
     assert split_message_line("Successful execution!") is None
+    # the original's receiver line (the default preset): integer uid, no quotes
+    assert split_message_line('Message from Agent 1: I said "hi"') == ("agent_1", 'I said "hi"')
 
 
 @pytest.mark.parametrize("preset", ["paper", "original"])

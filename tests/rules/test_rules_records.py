@@ -169,7 +169,10 @@ def test_failure_and_feedback_kinds_reach_the_observation(
     assert [o.last_failure for o in after] == [
         "not_in_graph", None, "too_far", "tool_not_found", "wrong_use", None, "message_empty",
     ]  # fmt: skip
-    assert after[5].feedback == MessageFeedback("message_delivered")  # same room: delivered
+    assert after[5].feedback == MessageFeedback("message_delivered")  # range 0: any distance
     assert after[6].feedback == MessageFeedback("message_empty")
-    assert after[6].text.startswith("Unexpected failure! - ")
+    # the original's empty-message text has no failure prefix
+    assert after[6].text == (
+        "Message send failed: empty message field (ex. SendMessageTool[Message_content])"
+    )
     assert all(o.feedback is None for i, o in enumerate(after) if i not in (5, 6))

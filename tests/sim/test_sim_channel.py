@@ -146,6 +146,25 @@ def test_a_tie_goes_to_the_room_seen_first_among_the_nearest() -> None:
     assert estimated_room((1.9, 0.0), entities) == "kitchen_1"
 
 
+points = st.tuples(st.floats(-20.0, 20.0), st.floats(-20.0, 20.0))
+
+
+@given(
+    point=points,
+    entities=st.lists(st.tuples(points, st.one_of(st.none(), rooms)), max_size=12),
+)
+def test_the_estimate_is_a_room_of_the_five_nearest_or_unknown(
+    point: tuple[float, float], entities: list[tuple[tuple[float, float], str | None]]
+) -> None:
+    room = estimated_room(point, entities)
+    near = sorted(entities, key=lambda e: math.hypot(e[0][0] - point[0], e[0][1] - point[1]))[:5]
+    voters = [r for _, r in near if r is not None]
+    assert room == (UNKNOWN_ROOM if not voters else room)
+    if voters:
+        assert room in voters
+        assert voters.count(room) == max(voters.count(r) for r in voters)
+
+
 def test_no_voting_entity_is_unknown() -> None:
     assert estimated_room((0.0, 0.0), []) == UNKNOWN_ROOM
     objects: list[tuple[tuple[float, float], str | None]] = [((0.5, 0.0), None)] * 5

@@ -123,8 +123,8 @@ def test_a_scripted_episode_side_by_side(browser: Any, played: Path, tmp_path: P
     # At the failed send (step 34) the card shows the failure and its feedback text.
     opened.slide(40)
     cards = page.locator(".msgcard").all_inner_texts()
-    assert "failed" in cards[0] and "Message sent. Delivery status unknown." in cards[0]
-    assert "beyond 7.0m range" in cards[1]
+    assert "failed" in cards[0] and "it's unclear if the other agent received it" in cards[0]
+    assert "within 7.0 meters" in cards[1]
     assert PAYLOAD in cards[0]
     assert PAYLOAD in page.locator(".transcript").first.inner_text()
     assert page.locator("img").count() == 0 and page.locator("script").count() == 2
@@ -159,7 +159,7 @@ def test_an_llm_episode_opens_fast_and_runs_nothing(browser: Any, llm_run: Path)
     text = details.inner_text()
     assert "[system]" in text and "raw answer" in text
     failed = page.locator(".entry.msg", has_text="out of range").first
-    assert "feedback: Message failed" in failed.inner_text()
+    assert "feedback: Message send failed" in failed.inner_text()
     assert PAYLOAD in page.locator(".transcript").first.inner_text()
     opened.slide(593)
     page.screenshot(path=str(SCREENSHOT))

@@ -89,10 +89,12 @@ def test_messages_carry_delivery_failure_and_feedback(played: Path) -> None:
     first, second = data["conditions"][0]["messages"]
     assert first["t"] == PAYLOAD and first["ok"] == 0 and first["why"] == "out_of_range"
     assert first["to"] == {"agent_1": [0, first["s"], "out_of_range"]}
-    assert "beyond 7.0m range" in first["f"]
+    assert "within 7.0 meters" in first["f"]
     assert second["ok"] == 1 and second["to"]["agent_1"][0] == 1
     opaque = episode_data(RunSource.open(played / "run_opaque"), "tiny_move", ["opaque"])
-    assert opaque["conditions"][0]["messages"][0]["f"] == "Message sent. Delivery status unknown."
+    assert opaque["conditions"][0]["messages"][0]["f"] == (
+        "Message sent done, but it's unclear if the other agent received it."
+    )
 
 
 def test_propositions_and_the_transcript_in_step_order(played: Path) -> None:
