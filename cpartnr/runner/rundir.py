@@ -23,16 +23,23 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.runner.records import ResultRecord
 
+if TYPE_CHECKING:
+    from cpartnr.scene.models import Scene
+    from cpartnr.tasks.models import Episode
+
 RUN_FILE = "run.json"
 RESULTS_FILE = "results.jsonl"
 EVENTS_DIR = "episodes"
+DATASET_DIR = "dataset"
+"""The houses and tasks a run's event logs play in (written with the event logs), so a
+copied run directory can be viewed anywhere."""
 _PACKAGES = ("cpartnr", "pydantic", "simpy", "networkx", "typer", "rich", "httpx")
 FSYNC_INTERVAL_S = 1.0
 """How often results.jsonl is synced to disk (every line is flushed at once)."""
@@ -347,3 +354,24 @@ def load_results(path: Path) -> list[ResultRecord]:
 def pending(keys: Iterable[Key], finished: set[Key]) -> list[Key]:
     """The keys still to run, in their order."""
     return [k for k in keys if k not in finished]
+
+
+def save_dataset(root: Path, scenes: Iterable[Scene], episodes: Iterable[Episode]) -> None:
+    """Write ``dataset/scenes/<id>.json`` and ``dataset/episodes.jsonl`` into a run directory.
+
+    The viewer (``cpartnr view``) reads the houses from there first. Files already there
+    are replaced.
+
+    Raises:
+        InputFileError: the folder cannot be written.
+    """
+    folder = root / DATASET_DIR
+    try:
+        (folder / "scenes").mkdir(parents=True, exist_ok=True)
+        for scene in scenes:
+            text = scene.model_dump_json(indent=1) + "\n"
+            (folder / "scenes" / f"{scene.scene_id}.json").write_text(text, encoding="utf-8")
+        lines = "".join(episode.model_dump_json() + "\n" for episode in episodes)
+        _write_atomic(folder / "episodes.jsonl", lines)
+    except OSError as exc:
+        raise InputFileError(folder, "", f"cannot be written ({exc.strerror})") from None

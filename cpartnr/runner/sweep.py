@@ -28,7 +28,7 @@ from cpartnr.runner.episode import (
 )
 from cpartnr.runner.executor import AsyncExecutor, Executor, InlineExecutor, ProcessExecutor
 from cpartnr.runner.heap import frozen_heap
-from cpartnr.runner.rundir import RunDir, jsonable
+from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
 from cpartnr.sim.config import SimConfig
 from cpartnr.tasks.models import CATEGORIES, Episode
 
@@ -309,6 +309,9 @@ def sweep(
         todo = [t for t in planned if (t.episode_id, t.condition, label) not in finished]
         stats = SweepStats(total=len(planned), skipped=len(planned) - len(todo))
         events = rundir.events_dir if request.save_events else None
+        if events is not None:
+            scenes = {e.scene_id: dataset.scene_of(e) for e in episodes}
+            save_dataset(rundir.path, scenes.values(), episodes)
         executor = make_executor(request, episodes, dataset, rundir.run_id, events, len(todo))
         with frozen_heap():
             executor.start()

@@ -43,7 +43,7 @@ def write_play_dir(
     root: Path, scene: Scene, episode: Episode, config: SimConfig, outcome: EpisodeOutcome
 ) -> Path:
     """Write the run directory of one played episode (files already there are replaced)."""
-    from cpartnr.runner.rundir import jsonable
+    from cpartnr.runner.rundir import jsonable, save_dataset
 
     meta: dict[str, Any] = {
         "run_id": root.name,
@@ -57,19 +57,13 @@ def write_play_dir(
     }
     try:
         (root / "episodes" / config.condition).mkdir(parents=True, exist_ok=True)
-        (root / "dataset" / "scenes").mkdir(parents=True, exist_ok=True)
         (root / "run.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         line = _record(outcome, episode, root.name)
         (root / "results.jsonl").write_text(line + "\n", encoding="utf-8")
         outcome.events.write_jsonl(
             root / "episodes" / config.condition / f"{episode.episode_id}.jsonl"
         )
-        (root / "dataset" / "scenes" / f"{scene.scene_id}.json").write_text(
-            scene.model_dump_json(indent=1) + "\n", encoding="utf-8"
-        )
-        (root / "dataset" / "episodes.jsonl").write_text(
-            episode.model_dump_json() + "\n", encoding="utf-8"
-        )
     except OSError as exc:
         raise InputFileError(root, "", f"cannot be written ({exc.strerror})") from None
+    save_dataset(root, [scene], [episode])
     return root

@@ -1,11 +1,12 @@
 """What the viewer reads: a run directory and the dataset its episodes come from.
 
 A run directory holds ``run.json``, ``results.jsonl`` and the event logs
-``episodes/<condition>/<episode_id>.jsonl``. The houses and tasks are found, in order:
-in the run directory's own ``dataset/`` folder (``cpartnr play --save-events DIR`` copies
-the scene and the episode there), in the folder given with ``--dataset``, or from the
-``split`` that ``run.json`` names (a split shipped with cpartnr, such as ``val``, or a
-dataset folder). The views written embed everything they show, so they open anywhere.
+``episodes/<condition>/<episode_id>.jsonl``. The houses and tasks are found, in order: in
+the run directory's own ``dataset/`` folder (a sweep that saves its event logs, and
+``cpartnr play --save-events DIR``, copy the scenes and episodes there), in the folder
+given with ``--dataset``, or from the ``split`` that ``run.json`` names (a split shipped
+with cpartnr, such as ``val``, or a dataset folder). The views written embed everything
+they show, so they open anywhere.
 """
 
 from __future__ import annotations
@@ -18,13 +19,10 @@ from typing import Any
 
 from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
 from cpartnr.runner.records import ResultRecord
+from cpartnr.runner.rundir import DATASET_DIR, EVENTS_DIR, RESULTS_FILE, RUN_FILE
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 
-RUN_FILE = "run.json"
-RESULTS_FILE = "results.jsonl"
-EVENTS_DIR = "episodes"
-DATASET_DIR = "dataset"
 ORACLE = "oracle"
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -146,3 +147,21 @@ def test_a_run_without_its_dataset_asks_for_one(tmp_path: Path) -> None:
     (tmp_path / "run.json").write_text('{"config": {"split": "/nowhere/at/all"}}')
     with pytest.raises(CpartnrError, match="give --dataset"):
         RunSource.open(tmp_path).episode("val_0000")
+
+
+def test_a_copied_sweep_with_event_logs_is_viewed_without_its_split(tmp_path: Path) -> None:
+    from cpartnr.view import write_episode_view
+
+    from .conftest import invoke
+
+    out = tmp_path / "run"
+    invoke("run", "--limit", "2", "--save-events", "--condition", "causal", "--out", str(out))
+    copied = tmp_path / "elsewhere"
+    shutil.copytree(out, copied)
+    meta = json.loads((copied / "run.json").read_text())
+    meta["config"]["split"] = str(tmp_path / "no-such-split")
+    (copied / "run.json").write_text(json.dumps(meta))
+    assert len(list((copied / "dataset" / "scenes").iterdir())) >= 1
+    episode_id = json.loads((copied / "results.jsonl").read_text().splitlines()[0])["episode_id"]
+    view = write_episode_view(copied, episode_id, ("causal",))
+    assert episode_id in view.read_text(encoding="utf-8")
