@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from typing import Any
 
 import typer
 
@@ -45,12 +46,38 @@ for _name in COMMAND_MODULES:
 
 
 def main() -> None:
-    """Entry point of the console script."""
+    """Entry point of the console script.
+
+    A user mistake, whether the command found it (:class:`~cpartnr.errors.CpartnrError`)
+    or the option parser did (a value outside a flag's choices, an unknown option), is one
+    line on stderr and exit code 2.
+    """
+    usage_error = _usage_error_type()
     try:
-        app()
+        code = app(standalone_mode=False)
     except CpartnrError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+    except usage_error as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            print(exc.format_message(), file=sys.stderr)
+            sys.exit(2)
+        where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        message = " ".join(exc.format_message().split())
+        print(f"error: {message}{where}", file=sys.stderr)
+        sys.exit(2)
+    except typer.Abort:
+        print("aborted", file=sys.stderr)
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _usage_error_type() -> type[Any]:
+    """The option parser's usage-error class (typer vendors click in recent versions)."""
+    for cls in typer.BadParameter.__mro__:
+        if cls.__name__ == "UsageError":
+            return cls
+    return typer.BadParameter
 
 
 if __name__ == "__main__":

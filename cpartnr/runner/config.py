@@ -34,7 +34,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -125,11 +125,10 @@ class OracleConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
-    # Plain names: the planning package checks them, with its own one-sentence errors.
-    planner: str = "fast-downward"
-    """The PDDL planner: fast-downward or pyperplan."""
-    search: str = "lama-first"
-    """lama-first, wastar (cost-aware), or lmcut (optimal per stage)."""
+    planner: Literal["fast-downward", "pyperplan"] = "fast-downward"
+    """The PDDL planner."""
+    search: Literal["lama-first", "wastar", "lmcut"] = "lama-first"
+    """Fast Downward's search: lama-first, wastar (cost-aware), or lmcut (optimal per stage)."""
     time_limit: float = Field(default=60.0, gt=0.0)
     """Seconds per episode, all stages together."""
     workers: int = Field(default=1, ge=1)

@@ -97,7 +97,7 @@ def test_two_workers_give_the_rows_of_one(tmp_path: Path) -> None:
     ("args", "message"),
     [
         (["oracle", "val", *FILES], "give a dataset, or both --scene and --episodes"),
-        (["oracle", *FILES, "--planner", "ff"], "unknown planner 'ff'"),
+        (["oracle", *FILES, "--planner", "ff"], "'ff' is not one of"),
         (["oracle", *FILES, "--episode-id", "nope"], "no episode 'nope'"),
         (["oracle", "--scene", "missing.json", "--episodes", str(CATALOGUE)], "missing.json"),
     ],

@@ -126,3 +126,27 @@ def test_llm_agents_and_mixes_are_named_and_run_in_the_async_executor(tiny_split
     assert type(make_executor(scripted, dataset.episodes, dataset, "r", None, 60)).__name__ == (
         "ProcessExecutor"
     )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "--condition", "loud"], "'loud' is not one of"),
+        (["oracle", "val", "--search", "fast"], "'fast' is not one of"),
+        (["run", "--no-such-flag"], "No such option"),
+    ],
+)
+def test_a_parser_error_is_one_line_and_exit_code_2(
+    args: list[str],
+    message: str,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from cpartnr.cli.main import main
+
+    monkeypatch.setattr(sys, "argv", ["cpartnr", *args])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1
