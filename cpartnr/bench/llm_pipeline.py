@@ -21,14 +21,14 @@ import statistics
 import time
 from dataclasses import dataclass
 
-from cpartnr.protocol.agent import AGENT_IDS, Agent
 from cpartnr.agents.llm.agent import LLMAgent
+from cpartnr.agents.llm.prompt import PromptSet
 from cpartnr.bench.core import Figure, Target, summarize
 from cpartnr.bench.stub_server import StubProcess
 from cpartnr.bench.workload import Job, Workload, decisions
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
-from cpartnr.agents.llm.prompt import PromptSet
+from cpartnr.protocol.agent import AGENT_IDS, Agent
 from cpartnr.runner.heap import frozen_heap
 from cpartnr.sim.engine import run_episode
 

@@ -16,9 +16,9 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
+from cpartnr.agents.registry import make
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import AGENT_IDS, Agent, AgentUsage, EpisodeView, Observation
-from cpartnr.agents.registry import make
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import CONDITIONS, Condition, SimConfig
 from cpartnr.sim.engine import run_episode

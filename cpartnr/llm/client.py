@@ -30,6 +30,7 @@ from cpartnr.errors import LLMError
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
+from cpartnr.llm.tokens import TokenCounter
 from cpartnr.llm.transport import StreamTransport, needs_default_transport
 
 ChatMessage = dict[str, str]
@@ -106,6 +107,10 @@ class LLMClient:
         transport: an httpx transport (tests pass ``httpx.MockTransport``).
         cache: a response cache; by default one at ``options.cache_path`` if set.
         sleep: how to wait between attempts (tests pass a recorder).
+        health: called before every attempt and after a connection fault; it raises when
+            the server is known to be gone (the embedded server's
+            :meth:`~cpartnr.llm.server.LocalServer.check`), so no request waits for the
+            retries of a dead server.
     """
 
     def __init__(
@@ -115,8 +120,10 @@ class LLMClient:
         transport: httpx.AsyncBaseTransport | None = None,
         cache: ResponseCache | None = None,
         sleep: Callable[[float], Awaitable[None]] | None = None,
+        health: Callable[[], None] | None = None,
     ) -> None:
         self.options = options
+        self._health = health
         if cache is None and options.cache_path is not None:
             cache = ResponseCache(options.cache_path)
         self.cache = cache
@@ -149,6 +156,8 @@ class LLMClient:
         self._sleep = sleep or asyncio.sleep
         self._turn = 0
         self._inflight: dict[str, asyncio.Future[CachedResponse]] = {}
+        self.tokens = TokenCounter(options.urls[0], options.model, self._pools[0], health)
+        """The server's token counts (the agents' context budget)."""
 
     async def __aenter__(self) -> LLMClient:
         return self
@@ -275,6 +284,8 @@ class LLMClient:
         for attempt in range(tries):
             url = self._next_url()
             retry_after: float | None = None
+            if self._health is not None:
+                self._health()
             self.totals.attempts += 1
             try:
                 async with self._limit:
@@ -282,6 +293,9 @@ class LLMClient:
                     reply = await self._send(url, body)
                     latency = time.perf_counter() - t0
             except httpx.RequestError as exc:
+                if self._health is not None:
+                    await asyncio.sleep(0.05)  # the child's exit status arrives just after
+                    self._health()
                 fault = f"{type(exc).__name__} from {url}: {exc}".rstrip(": ")
             else:
                 if reply.status_code == 200:
@@ -364,22 +378,49 @@ def _snippet(text: str, limit: int = 200) -> str:
 
 
 @asynccontextmanager
-async def open_llm(options: LLMOptions) -> AsyncIterator[LLMClient]:
+async def open_llm(
+    options: LLMOptions, *, command: Callable[[int], list[str]] | None = None
+) -> AsyncIterator[LLMClient]:
     """The shared client of a run, as an async context manager.
 
     With ``options.local`` it starts the embedded server first, waits until it answers,
-    and stops it on exit. Use as ``async with open_llm(options) as client: ...``.
+    and stops it on exit. If the server dies meanwhile, the task that opened the client
+    (the sweep) is cancelled and this raises the one
+    :class:`~cpartnr.llm.server.ServerCrashed` sentence in its place: the sweep stops,
+    instead of every later episode failing on a connection error. Use as
+    ``async with open_llm(options) as client: ...``; ``command`` gives the embedded
+    server's command line for a port instead of the real one (tests).
     """
     if not options.local:
         async with LLMClient(options) as client:
             yield client
         return
-    from cpartnr.llm.server import LocalServer
+    from cpartnr.llm.server import LocalServer, free_port
 
-    async with LocalServer(model_alias=options.model, seed=options.seed) as server:
+    owner = asyncio.current_task()
+
+    def stop_owner(_crash: Exception) -> None:
+        if owner is not None:
+            owner.cancel()
+
+    port = free_port()
+    server = LocalServer(
+        port=port,
+        model_alias=options.model,
+        seed=options.seed,
+        command=command(port) if command is not None else None,
+        on_crash=stop_owner,
+    )
+    async with server:
         # The server answers one request at a time: the others wait here, where no HTTP
         # timeout runs, rather than in its queue.
         local = options.model_copy(update={"urls": [server.url], "max_in_flight": 1})
-        async with LLMClient(local) as client:
-            yield client
-
+        try:
+            async with LLMClient(local, health=server.check) as client:
+                yield client
+        except asyncio.CancelledError:
+            if server.failure is None:
+                raise
+            if owner is not None:
+                owner.uncancel()
+            raise server.failure from None

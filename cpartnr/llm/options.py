@@ -50,11 +50,16 @@ class LLMOptions(BaseModel):
         endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
         api_key_env: the environment variable that holds the API key (may be unset).
         seed: the base sampling seed (a request sends ``seed + sample_index``).
-        schema_format: how constrained mode sends its schema: ``json_object`` (llama.cpp:
-            ``{"type": "json_object", "schema": ...}``) or ``json_schema`` (OpenAI, vLLM).
-        context_chars: prompt budget in characters; above it the oldest history is
-            shortened (None: the whole history, the original's behaviour; ``local``
-            uses a budget that fits ``LOCAL_N_CTX``).
+        schema_format: how constrained mode sends its schema: ``json_schema`` (OpenAI,
+            vLLM), ``json_object`` (llama.cpp: ``{"type": "json_object", "schema": ...}``),
+            or ``auto``: ``json_object`` for the embedded server, else ``json_schema``
+            (:attr:`resolved_schema_format` says which).
+        context_tokens: the server's context length in tokens; the history is shortened
+            (oldest turns first) so that prompt plus ``max_tokens`` fit in it, counted
+            with the server's tokenizer (None: ``LOCAL_N_CTX`` with ``local``, else no
+            limit: the whole history, the original's behaviour).
+        context_chars: a prompt budget in characters instead (for a server whose length
+            is unknown); None: none.
         backoff_s: the first retry's mean back-off; it doubles per retry.
         max_backoff_s: the cap of one back-off (a longer Retry-After is still honoured).
     """
@@ -75,7 +80,17 @@ class LLMOptions(BaseModel):
     endpoint: Literal["chat", "completions"] = "chat"
     api_key_env: str = "OPENAI_API_KEY"
     seed: int = 0
-    schema_format: Literal["json_object", "json_schema"] = "json_object"
+    schema_format: Literal["auto", "json_object", "json_schema"] = Field(
+        default="auto",
+        description="constrained mode's schema dialect: json_schema (OpenAI, vLLM), "
+        "json_object (llama.cpp), or auto (json_object for the embedded server)",
+    )
+    context_tokens: int | None = Field(
+        default=None,
+        ge=256,
+        description="the server's context length in tokens (default: the embedded "
+        "server's, else none); the oldest history is shortened so prompt and answer fit",
+    )
     context_chars: int | None = Field(default=None, ge=1000)
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
@@ -99,12 +114,20 @@ class LLMOptions(BaseModel):
         return urls
 
     @property
-    def prompt_budget(self) -> int | None:
-        """The prompt budget in characters (a default that fits the embedded model)."""
-        if self.context_chars is not None:
-            return self.context_chars
-        if self.local:
-            # About 3 characters per token for this text, leaving room for the answer.
-            return (LOCAL_N_CTX - self.max_tokens - 256) * 3
-        return None
+    def resolved_schema_format(self) -> Literal["json_object", "json_schema"]:
+        """The schema dialect requests use (``auto`` resolved: the run summary shows it)."""
+        if self.schema_format != "auto":
+            return self.schema_format
+        return "json_object" if self.local else "json_schema"
 
+    @property
+    def context_limit(self) -> int | None:
+        """The context length in tokens, when known from the options."""
+        if self.context_tokens is not None:
+            return self.context_tokens
+        return LOCAL_N_CTX if self.local else None
+
+    @property
+    def prompt_budget(self) -> int | None:
+        """The prompt budget in characters (``context_chars``; None: counted in tokens)."""
+        return self.context_chars

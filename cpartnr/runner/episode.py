@@ -16,7 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
-from cpartnr.runner.records import LLMCounts, MessageCounts, PlanningCycles, ResultRecord
+from cpartnr.runner.records import (
+    LLM_EXTRAS,
+    LLMCounts,
+    MessageCounts,
+    PlanningCycles,
+    ResultRecord,
+)
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
@@ -128,6 +134,7 @@ async def run_one(
             completion_tokens=sum(u.completion_tokens for u in usage),
             cache_hits=sum(u.cache_hits for u in usage),
             parse_errors=sum(u.parse_errors for u in usage),
+            **{name: int(sum(u.extra.get(name, 0) for u in usage)) for name in LLM_EXTRAS},
         ),
     )
     return record, (outcome.events if record_events else None)

@@ -30,14 +30,27 @@ class MessageCounts(_Strict):
     failed_by_reason: dict[str, int] = Field(default_factory=dict)
 
 
+LLM_EXTRAS = ("history_cuts", "truncated_answers", "reused_prompt_tokens")
+"""The counts of :class:`LLMCounts` summed from the agents' ``AgentUsage.extra``."""
+
+
 class LLMCounts(_Strict):
-    """LLM accounting of both agents."""
+    """LLM accounting of both agents.
+
+    ``history_cuts``: times a history was shortened to fit the context;
+    ``truncated_answers``: answers cut by ``max_tokens`` (``finish_reason: length``);
+    ``reused_prompt_tokens``: prompt tokens the previous call's prompt began with (what a
+    prefix cache can reuse; over ``prompt_tokens``, the reused share).
+    """
 
     calls: int = 0
     prompt_tokens: int = 0
     completion_tokens: int = 0
     cache_hits: int = 0
     parse_errors: int = 0
+    history_cuts: int = 0
+    truncated_answers: int = 0
+    reused_prompt_tokens: int = 0
 
 
 class ResultRecord(_Strict):

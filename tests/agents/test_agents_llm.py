@@ -11,13 +11,13 @@ import httpx
 import pytest
 
 from cpartnr.agents import registry
-from cpartnr.protocol.actions import SYNTAX_ERROR
-from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
 from cpartnr.agents.llm.agent import LLMAgent, make_llm_agent
 from cpartnr.errors import LLMError
 from cpartnr.io import load_json_model
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
+from cpartnr.protocol.actions import SYNTAX_ERROR
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
@@ -127,7 +127,7 @@ async def test_drain_calls_gives_each_call_once() -> None:
 
 async def test_constrained_requests_carry_the_enum_and_messages_map_to_the_tool() -> None:
     def reply(body: dict[str, Any]) -> str:
-        enum = body["response_format"]["schema"]["properties"]["action"]["enum"]
+        enum = body["response_format"]["json_schema"]["schema"]["properties"]["action"]["enum"]
         assert "Explore[kitchen_1]" in enum and "SendMessageTool[<message>]" in enum
         return json.dumps(
             {"thought": "tell", "action": "SendMessageTool[<message>]", "message": "cup [here]"}
@@ -142,7 +142,13 @@ async def test_constrained_requests_carry_the_enum_and_messages_map_to_the_tool(
         "tell",
     )
     assert "stop" not in server.bodies[0]
-    assert server.bodies[0]["response_format"]["type"] == "json_object"
+    # A server not known to want llama.cpp's dialect gets OpenAI's (vLLM honours it).
+    assert server.bodies[0]["response_format"]["type"] == "json_schema"
+    assert agent.options.resolved_schema_format == "json_schema"
+    assert LLMOptions(local=True).resolved_schema_format == "json_object"
+    assert LLMOptions(local=True, schema_format="json_schema").resolved_schema_format == (
+        "json_schema"
+    )
 
 
 async def test_a_constrained_answer_that_is_not_json_is_a_parse_error() -> None:

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from cpartnr.protocol.actions import Action
-from cpartnr.protocol.agent import Observation
 from cpartnr.bench.profile import PARTS, _entered, profile
 from cpartnr.bench.workload import DecisionClock, Recorded, ReplayAgent, Workload, record, replay
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import Observation
 from cpartnr.scene.models import load_scene
 from cpartnr.sim.config import CONDITIONS
 from cpartnr.tasks.models import load_episodes

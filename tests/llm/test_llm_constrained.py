@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cpartnr.protocol.actions import parse_call
-from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
-from cpartnr.io import load_json_model
 from cpartnr.agents.llm.constrained import (
     MAX_CHOICES,
     action_choices,
     action_schema,
     response_format,
 )
+from cpartnr.io import load_json_model
+from cpartnr.protocol.actions import parse_call
+from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph

@@ -15,13 +15,12 @@ from typing import Any
 
 import pytest
 
-from cpartnr.protocol.agent import ROBOT
 from cpartnr.agents.llm.agent import LLMAgent, make_llm_agent
 from cpartnr.io import load_json_model
-from cpartnr.llm.client import LLMClient
-from cpartnr.llm.client import open_llm
+from cpartnr.llm.client import LLMClient, open_llm
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.server import free_port
+from cpartnr.protocol.agent import ROBOT
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import run_episode

@@ -8,8 +8,8 @@ import random
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cpartnr.protocol.actions import MESSAGE_TOOL, STOP_TOKEN, SYNTAX_ERROR, Action, parse_react
 from cpartnr.agents.llm.constrained import parse_constrained
+from cpartnr.protocol.actions import MESSAGE_TOOL, STOP_TOKEN, SYNTAX_ERROR, Action, parse_react
 
 CHOICE = "SendMessageTool[<message>]"
 ERROR = "bad json"

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
+from cpartnr.agents.llm.prompt import LOW_WATER, Budget, Cut, PromptSet, Turn, plan_cut
 from cpartnr.errors import InputFileError
 from cpartnr.io import load_json_model
-from cpartnr.agents.llm.prompt import PromptSet, Turn
+from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
@@ -164,29 +164,37 @@ def test_bad_prompt_folders_and_tables_are_one_line_errors(tmp_path: Path) -> No
         PromptSet.load(tmp_path)
 
 
-def test_the_budget_drops_old_worlds_first_then_the_oldest_turns() -> None:
+def test_a_cut_drops_old_worlds_first_then_the_oldest_turns() -> None:
     prompts = PromptSet.load()
     big_world = "Furniture:\n" + "x" * 2_000
     history = [Turn(f"Thought: {i}\nWait[]", f"result {i}", big_world) for i in range(10)]
     opening = prompts.opening(view(), "react", "W", "")
     full = prompts.chat(opening, history)
     assert sum(big_world in m["content"] for m in full) == 10
+    assert plan_cut(prompts, opening, history, Cut(), Budget(10**6), len) == Cut()
 
-    roomy = prompts.chat(opening, history, budget=9_000)
+    roomy_cut = plan_cut(prompts, opening, history, Cut(), Budget(9_000), len)
+    assert roomy_cut == Cut(0, 9)
+    roomy = prompts.chat(opening, history, roomy_cut)
     assert sum(big_world in m["content"] for m in roomy) == 1
     assert big_world in roomy[-1]["content"] and len(roomy) == len(full)
 
-    budget = 2_000 + len(opening) + 800
-    tight = prompts.chat(opening, history, budget=budget)
-    assert sum(len(m["content"]) for m in tight) <= budget
+    budget = Budget(2_000 + len(opening) + 800)
+    cut = plan_cut(prompts, opening, history, Cut(), budget, len)
+    tight = prompts.chat(opening, history, cut)
+    # The latest turn alone is above the low-water mark: everything older goes.
+    assert sum(len(m["content"]) for m in tight) <= budget.limit
     kept = (len(tight) - 2) // 2
-    assert 1 <= kept < 10
+    assert 1 <= kept < 10 and cut.dropped == 10 - kept
     assert tight[1]["content"].endswith(
         f"(The {10 - kept} earliest steps are left out here to fit the context.)"
     )
     assert tight[-1]["content"].startswith("result 9") and big_world in tight[-1]["content"]
     assert [m["role"] for m in tight[2:]] == ["assistant", "user"] * ((len(tight) - 2) // 2)
+    assert tight[0]["content"] == prompts.texts["system"] and tight[1]["content"].startswith(
+        opening
+    )
 
-    raw = prompts.completion(opening, history, budget=9_000, mode="react")
+    raw = prompts.completion(opening, history, roomy_cut, mode="react")
     assert raw.count(big_world) == 1 and raw.endswith("Thought:")
     assert not prompts.completion(opening, history, mode="constrained").endswith("Thought:")

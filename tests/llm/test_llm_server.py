@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from cpartnr.errors import LLMError
-from cpartnr.llm.local import LOCAL_MODEL
+from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 from cpartnr.llm.options import LOCAL_IN_FLIGHT, LOCAL_MAX_TOKENS, LLMOptions
 from cpartnr.llm.server import HOST, LocalServer, free_port, local_model_path, server_command
 
@@ -52,6 +52,7 @@ async def test_a_server_that_never_answers_times_out_and_is_stopped() -> None:
 def test_local_options_default_to_few_requests_and_short_answers() -> None:
     local = LLMOptions(local=True)
     assert (local.max_in_flight, local.max_tokens) == (LOCAL_IN_FLIGHT, LOCAL_MAX_TOKENS)
-    assert local.prompt_budget is not None and LLMOptions().prompt_budget is None
+    assert local.context_limit == LOCAL_N_CTX and LLMOptions().context_limit is None
+    assert LLMOptions(context_tokens=8192).context_limit == 8192
     chosen = LLMOptions(local=True, max_in_flight=9, max_tokens=10)
     assert (chosen.max_in_flight, chosen.max_tokens) == (9, 10)

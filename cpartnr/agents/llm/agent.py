@@ -7,25 +7,40 @@ parses the answer: free text with :func:`~cpartnr.protocol.actions.parse_react` 
 answer becomes an action carrying its parse error, which the engine reports back as an
 observation; only an infrastructure failure (:class:`~cpartnr.errors.LLMError`) escapes.
 
+The prompt fits the server's context exactly: its pieces are counted with the server's
+tokenizer (:mod:`cpartnr.llm.tokens`; each text once per episode) and the history is cut
+(:func:`~cpartnr.agents.llm.prompt.plan_cut`) so that prompt plus ``max_tokens`` fit.
+Between two cuts the prompt only grows, so the server's prefix cache evaluates only the
+new turn; each call records the share of its prompt that the previous call began with.
+
 Every call is recorded: the engine takes the records of the last ``act`` with
-:meth:`LLMAgent.drain_calls` and writes them to the event log.
+:meth:`LLMAgent.drain_calls` and writes them to the event log. The episode's usage
+counts, besides calls and tokens, ``history_cuts``, ``truncated_answers`` (answers cut
+by ``max_tokens``) and ``reused_prompt_tokens`` in its ``extra``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
-from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
-from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.agents.llm.constrained import (
     action_choices,
     action_schema,
     parse_constrained,
     response_format,
 )
+from cpartnr.agents.llm.prompt import Budget, Cut, PromptSet, Turn, plan_cut, prompt_size
+from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.llm.options import LLMOptions
-from cpartnr.agents.llm.prompt import PromptSet, Turn
+from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
+
+PIECE_TOKENS = 8
+"""Tokens a chat template adds around one message (ChatML adds 5) or a prompt piece."""
+MARGIN_TOKENS = 32
+"""Tokens of safety once per prompt: the template's start, the answer's cue, and the
+pieces' boundaries (counted apart, two texts can take a token more than joined)."""
+CHARS_MARGIN = 80
 
 
 @dataclass(frozen=True)
@@ -46,6 +61,10 @@ class LLMCallRecord:
         cached: whether the cache answered (not for the event log: a replay differs).
         action: the parsed action's text.
         parse_error: the observation text of a parse error, or None.
+        finish_reason: the server's (``length``: cut by ``max_tokens``).
+        reused_share: the share of this prompt (in characters) that the previous call's
+            prompt began with: what a prefix cache can reuse (0 on the first call).
+        history_cut: the new cut if this call shortened the history, else None.
     """
 
     agent_id: str
@@ -59,6 +78,9 @@ class LLMCallRecord:
     cached: bool
     action: str
     parse_error: str | None
+    finish_reason: str = ""
+    reused_share: float = 0.0
+    history_cut: Cut | None = None
 
 
 class LLMAgent:
@@ -88,20 +110,23 @@ class LLMAgent:
         self.sample_index = sample_index
         self.prompts = prompts if prompts is not None else PromptSet.load(self.options.prompts_dir)
         self._view: EpisodeView | None = None
+        self.reset_state()
+
+    def reset_state(self) -> None:
+        """Forget the episode's history, counts and calls."""
         self._opening = ""
         self._turns: list[Turn] = []
         self._pending: str | None = None
+        self._cut = Cut()
+        self._sizes: dict[str, int] = {}
+        self._last_prompt = ""
         self._usage = AgentUsage()
         self._calls: list[LLMCallRecord] = []
 
     def reset(self, view: EpisodeView) -> None:
         """Forget the previous episode and take this one's view."""
         self._view = view
-        self._opening = ""
-        self._turns = []
-        self._pending = None
-        self._usage = AgentUsage()
-        self._calls = []
+        self.reset_state()
 
     async def act(self, observation: Observation) -> Action:
         """One planning cycle: prompt, call, parse.
@@ -120,23 +145,62 @@ class LLMAgent:
             )
         elif self._pending is not None:
             self._turns.append(Turn(self._pending, observation.text, world))
+        cut = await self._next_cut()
+        new_cut = cut if cut != self._cut else None
+        self._cut = cut
         request, message_choice = self._request(view, observation)
         response = await self.client.complete(request)
         action = self._parse(response.text, message_choice)
-        self._account(response, action)
-        self._record(observation.step, request, response, action)
+        share = self._reuse(request)
+        self._account(response, action, share, new_cut is not None)
+        self._record(observation.step, request, response, action, share, new_cut)
         self._pending = self._history_text(response.text)
         return action
 
+    async def _budget(self) -> tuple[Budget, bool] | None:
+        """The prompt budget and whether it is in tokens (None: the whole history fits)."""
+        opts = self.options
+        note = self.prompts.omitted_note(9999)  # the longest note an episode needs
+        if opts.context_chars is not None:
+            return Budget(opts.context_chars, 0, CHARS_MARGIN, len(note)), False
+        context = opts.context_limit
+        if context is None:
+            return None
+        await self._measure([note])
+        limit = context - opts.max_tokens
+        return Budget(limit, PIECE_TOKENS, MARGIN_TOKENS, self._sizes[note]), True
+
+    async def _next_cut(self) -> Cut:
+        """The cut of this call: the last one while the prompt fits, else a new one."""
+        planned = await self._budget()
+        if planned is None:
+            return self._cut
+        budget, in_tokens = planned
+        measure = self._sizes.__getitem__ if in_tokens else len
+        if in_tokens:
+            await self._measure(self.prompts.pieces(self._opening, self._turns, self._cut))
+        size = prompt_size(self.prompts, self._opening, self._turns, self._cut, budget, measure)
+        if size <= budget.limit:
+            return self._cut
+        widest = Cut(self._cut.dropped, max(self._cut.bare, len(self._turns) - 1))
+        if in_tokens:
+            await self._measure(self.prompts.pieces(self._opening, self._turns, widest))
+        return plan_cut(self.prompts, self._opening, self._turns, self._cut, budget, measure)
+
+    async def _measure(self, texts: list[str]) -> None:
+        """Count the tokens of the texts not counted yet in this episode."""
+        for text in texts:
+            if text not in self._sizes:
+                self._sizes[text] = await self.client.tokens.count(text)
+
     def _request(self, view: EpisodeView, observation: Observation) -> tuple[LLMRequest, str]:
-        budget = self.options.prompt_budget
         messages: tuple[dict[str, str], ...] = ()
         prompt: str | None = None
         if self.options.endpoint == "chat":
-            messages = tuple(self.prompts.chat(self._opening, self._turns, budget))
+            messages = tuple(self.prompts.chat(self._opening, self._turns, self._cut))
         else:
             prompt = self.prompts.completion(
-                self._opening, self._turns, budget, self.options.action_mode
+                self._opening, self._turns, self._cut, self.options.action_mode
             )
         if self.options.action_mode == "react":
             return LLMRequest(
@@ -148,10 +212,23 @@ class LLMAgent:
         )
         with_message = message_choice in choices
         schema = action_schema(choices, with_message)
-        fmt = response_format(schema, self.options.schema_format)
+        fmt = response_format(schema, self.options.resolved_schema_format)
         # No stop string: it could cut the JSON short.
         request = LLMRequest(messages, prompt, fmt, stop=(), sample_index=self.sample_index)
         return request, message_choice
+
+    def _reuse(self, request: LLMRequest) -> float:
+        """The share of this prompt that the previous one began with (in characters)."""
+        text = request.prompt or "".join(
+            f"\x00{m['role']}\x01{m['content']}" for m in request.messages
+        )
+        previous, self._last_prompt = self._last_prompt, text
+        common = 0
+        for a, b in zip(previous, text, strict=False):
+            if a != b:
+                break
+            common += 1
+        return common / len(text) if text else 0.0
 
     def _parse(self, text: str, message_choice: str) -> Action:
         if self.options.action_mode == "react":
@@ -162,7 +239,7 @@ class LLMAgent:
             error=self.prompts.strings["constrained_parse_error"],
         )
 
-    def _account(self, response: LLMResponse, action: Action) -> None:
+    def _account(self, response: LLMResponse, action: Action, share: float, cut: bool) -> None:
         usage = self._usage
         usage.calls += 1
         usage.prompt_tokens += response.prompt_tokens
@@ -170,9 +247,22 @@ class LLMAgent:
         usage.cache_hits += int(response.cached)
         usage.parse_errors += int(action.error is not None)
         usage.llm_wall_s += response.wall_s
+        extra = usage.extra
+        for name, value in (
+            ("history_cuts", int(cut)),
+            ("truncated_answers", int(response.finish_reason == "length")),
+            ("reused_prompt_tokens", round(share * response.prompt_tokens)),
+        ):
+            extra[name] = extra.get(name, 0) + value
 
     def _record(
-        self, step: int, request: LLMRequest, response: LLMResponse, action: Action
+        self,
+        step: int,
+        request: LLMRequest,
+        response: LLMResponse,
+        action: Action,
+        share: float,
+        cut: Cut | None,
     ) -> None:
         chat = self.options.endpoint == "chat"
         prompt = [dict(m) for m in request.messages] if chat else (request.prompt or "")
@@ -189,6 +279,9 @@ class LLMAgent:
                 cached=response.cached,
                 action=action.text,
                 parse_error=action.error,
+                finish_reason=response.finish_reason,
+                reused_share=round(share, 4),
+                history_cut=cut,
             )
         )
 

@@ -7,20 +7,25 @@ agent's output, and the observation that followed it (result, messages, the worl
 description as it was then). Templates use :class:`string.Template` (``$name``; a literal
 dollar is ``$$``). A folder given with ``--prompts`` overrides the packaged files one by
 one; a file it lacks comes from the package.
+
+A prompt only grows between two calls of one agent (the server's prefix cache then
+evaluates only the new turn), except when it is shortened: a :class:`Cut` says which
+oldest turns are left out and which older observations lose their world description, and
+it stays as it is until the prompt no longer fits (:func:`plan_cut`).
 """
 
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from string import Template
 
-from cpartnr.protocol.actions import MESSAGE_TOOL
-from cpartnr.protocol.agent import EpisodeView
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
+from cpartnr.protocol.actions import MESSAGE_TOOL
+from cpartnr.protocol.agent import EpisodeView
 from cpartnr.sim.tools import DONE_TOOL, SPEC_BY_NAME
 
 TEXT_FILES = (
@@ -37,6 +42,40 @@ TEXT_FILES = (
 )
 TABLE_FILE = "llm.toml"
 _REQUIRED_TEXTS = ("constrained_parse_error", "history_omitted", "message_choice", "react_cue")
+LOW_WATER = 0.75
+"""A cut shortens the prompt to this share of the budget, so the next calls append again."""
+Measure = Callable[[str], int]
+
+
+@dataclass(frozen=True)
+class Cut:
+    """How an agent's history is shortened (the same from call to call until it no longer fits).
+
+    Attributes:
+        dropped: the oldest turns left out.
+        bare: turns with an index below this show their observation without the world
+            description (the latest turn always keeps it).
+    """
+
+    dropped: int = 0
+    bare: int = 0
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What a prompt may hold, in the unit of its measure (tokens, or characters).
+
+    Attributes:
+        limit: the most a prompt may measure.
+        per_piece: added per text piece (a chat message's template tokens).
+        margin: added once (the chat template's start and the answer's cue).
+        note: the measure of the "earlier steps left out" note, when turns are dropped.
+    """
+
+    limit: int
+    per_piece: int = 0
+    margin: int = 0
+    note: int = 0
 
 
 @dataclass(frozen=True)
@@ -143,74 +182,99 @@ class PromptSet:
             return turn.observation
         return self.fill("observation", observation=turn.observation, world=turn.world)
 
-    def chat(
-        self, opening: str, turns: Sequence[Turn], budget: int | None = None
-    ) -> list[dict[str, str]]:
-        """The chat messages of one call, shortened to ``budget`` characters if needed."""
-        kept, worlds, dropped = _fit(self, opening, turns, budget)
-        first = opening if not dropped else f"{opening}\n\n{self._omitted(dropped)}"
+    def chat(self, opening: str, turns: Sequence[Turn], cut: Cut = Cut()) -> list[dict[str, str]]:
+        """The chat messages of one call, with the history shortened as ``cut`` says."""
         messages = [
             {"role": "system", "content": self.texts["system"]},
-            {"role": "user", "content": first},
+            {"role": "user", "content": self._first(opening, cut)},
         ]
-        for index, turn in enumerate(kept):
-            messages.append({"role": "assistant", "content": turn.output})
-            messages.append({"role": "user", "content": self.observation(turn, index >= worlds)})
+        for index, turn in enumerate(turns):
+            if index >= cut.dropped:
+                messages.append({"role": "assistant", "content": turn.output})
+                messages.append(
+                    {"role": "user", "content": self.observation(turn, index >= cut.bare)}
+                )
         return messages
 
     def completion(
-        self, opening: str, turns: Sequence[Turn], budget: int | None = None, mode: str = "react"
+        self, opening: str, turns: Sequence[Turn], cut: Cut = Cut(), mode: str = "react"
     ) -> str:
         """The raw prompt of one call (completions endpoint), shortened like :meth:`chat`.
 
         In ``react`` mode it ends with the ``react_cue`` (``Thought:``) the model continues.
         """
-        kept, worlds, dropped = _fit(self, opening, turns, budget)
-        task = opening if not dropped else f"{opening}\n\n{self._omitted(dropped)}"
         history = "".join(
             self.fill(
                 "completion_turn",
                 output=turn.output,
-                observation=self.observation(turn, index >= worlds),
+                observation=self.observation(turn, index >= cut.bare),
             )
-            for index, turn in enumerate(kept)
+            for index, turn in enumerate(turns)
+            if index >= cut.dropped
         )
         cue = self.strings["react_cue"] if mode == "react" else ""
+        task = self._first(opening, cut)
         return self.fill(
             "completion", system=self.texts["system"], task=task, history=history, cue=cue
         ).rstrip()
 
-    def _omitted(self, count: int) -> str:
-        return Template(self.strings["history_omitted"]).safe_substitute(count=str(count))
+    def pieces(self, opening: str, turns: Sequence[Turn], cut: Cut) -> list[str]:
+        """The texts a prompt is made of under ``cut`` (without the dropped-turns note)."""
+        texts = [self.texts["system"], opening]
+        for index, turn in enumerate(turns):
+            if index >= cut.dropped:
+                texts += [turn.output, self.observation(turn, index >= cut.bare)]
+        return texts
+
+    def omitted_note(self, count: int) -> str:
+        """The note that stands for ``count`` dropped turns, as the first user turn ends."""
+        return "\n\n" + Template(self.strings["history_omitted"]).safe_substitute(count=str(count))
+
+    def _first(self, opening: str, cut: Cut) -> str:
+        return opening + self.omitted_note(cut.dropped) if cut.dropped else opening
 
 
-def _fit(
-    prompts: PromptSet, opening: str, turns: Sequence[Turn], budget: int | None
-) -> tuple[list[Turn], int, int]:
-    """Which turns to keep: (kept turns, index from which they keep their world, dropped).
+def prompt_size(
+    prompts: PromptSet,
+    opening: str,
+    turns: Sequence[Turn],
+    cut: Cut,
+    budget: Budget,
+    measure: Measure,
+) -> int:
+    """What the prompt measures under ``cut`` (an upper bound: see :class:`Budget`)."""
+    pieces = prompts.pieces(opening, turns, cut)
+    total = sum(measure(text) for text in pieces) + budget.per_piece * len(pieces) + budget.margin
+    return total + (budget.note if cut.dropped else 0)
 
-    Within the budget, everything is kept. Above it, older observations lose their world
-    description first (the latest one is always complete); then the oldest turns go.
+
+def plan_cut(
+    prompts: PromptSet,
+    opening: str,
+    turns: Sequence[Turn],
+    cut: Cut,
+    budget: Budget,
+    measure: Measure,
+) -> Cut:
+    """The cut of the next call: ``cut`` itself while the prompt fits, else a new one.
+
+    A new cut takes the world description from every observation but the latest, then
+    leaves out the oldest turns, until the prompt measures at most :data:`LOW_WATER` of
+    the budget (so that the following calls only append). The system text, the task and
+    the latest turn are never cut; ``measure`` must know every text of
+    ``prompts.pieces(opening, turns, Cut(cut.dropped, len(turns) - 1))``.
     """
-    turns = list(turns)
-    if budget is None:
-        return turns, 0, 0
-
-    def size(kept: list[Turn], worlds: int) -> int:
-        total = len(prompts.texts["system"]) + len(opening) + 80
-        for index, turn in enumerate(kept):
-            total += len(turn.output) + len(prompts.observation(turn, index >= worlds))
-        return total
-
-    worlds = 0
-    if size(turns, worlds) > budget:
-        worlds = max(len(turns) - 1, 0)
-    dropped = 0
-    while len(turns) > 1 and size(turns, worlds) > budget:
-        turns.pop(0)
+    if prompt_size(prompts, opening, turns, cut, budget, measure) <= budget.limit:
+        return cut
+    target = int(budget.limit * LOW_WATER)
+    bare = max(cut.bare, len(turns) - 1)
+    dropped = cut.dropped
+    while (
+        dropped < len(turns) - 1
+        and prompt_size(prompts, opening, turns, Cut(dropped, bare), budget, measure) > target
+    ):
         dropped += 1
-        worlds = max(worlds - 1, 0)
-    return turns, worlds, dropped
+    return Cut(dropped, bare)
 
 
 def _pick(folder: Path | None, name: str) -> Path:
