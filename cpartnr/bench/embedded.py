@@ -13,8 +13,8 @@ process's resident memory (psutil) every :data:`POLL_S`. The figures:
   began with (what the prefix cache can skip), over all calls;
 - ``peak_rss``: the server's peak resident memory, against :data:`TARGET` (2 GiB).
 
-The step limit keeps an episode near the paper's number of planning cycles (about 14 per
-agent); quick mode plays one episode in one condition with a short limit.
+Each agent plans at most 14 times, about the paper's mean (13.67 robot, 13.62 human);
+quick mode plays one episode in one condition, 3 cycles per agent.
 """
 
 from __future__ import annotations
@@ -39,14 +39,14 @@ POLL_S = 0.1
 
 @dataclass(frozen=True)
 class Plan:
-    """The size of one run: jobs (episode x condition) and the step limit."""
+    """The size of one run: jobs (episode x condition) and planning cycles per agent."""
 
     jobs: int
-    step_limit: int
+    cycles: int
 
 
-FULL = Plan(5, 6000)
-QUICK = Plan(1, 900)
+FULL = Plan(5, 14)
+QUICK = Plan(1, 3)
 
 
 @dataclass
@@ -125,7 +125,7 @@ async def _play(workload: Workload, jobs: list[Job], client: LLMClient) -> Total
 async def _measure(plan: Plan) -> tuple[Totals, int, dict[str, float | int | str]]:
     workload = Workload.load()
     workload.configs = {
-        name: config.model_copy(update={"step_limit": plan.step_limit})
+        name: config.model_copy(update={"max_planning_cycles": plan.cycles})
         for name, config in workload.configs.items()
     }
     jobs = workload.jobs(plan.jobs)

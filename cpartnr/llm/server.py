@@ -34,10 +34,11 @@ from cpartnr.errors import CpartnrError, LLMError
 from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
 MODEL_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
-CACHE_BYTES = 1 << 30
-"""The prompt cache's budget in bytes the saved states really hold (their KV data, logits
-and token ids, :class:`cpartnr.llm.statecache.TrueSizeRAMCache`): with the model, its
-context and the server itself (about 0.5 GiB) the process stays under 2 GiB."""
+CACHE_BYTES = 768 << 20
+"""The prompt cache's budget in bytes the saved states really hold
+(:class:`cpartnr.llm.statecache.TrueSizeRAMCache`: about 23 KB per token here, so some 16
+prompts of 2,000 tokens). With the model, its context, the server itself (0.55 GiB) and
+the copies a save makes (up to 0.3 GiB) the process stays under 2 GiB."""
 HOST = "127.0.0.1"
 REBUILD = "rm -rf ~/.cache/cpartnr/wheels && make install"
 """How to rebuild llama-cpp-python with the Makefile's portable CPU flags."""

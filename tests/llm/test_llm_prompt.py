@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cpartnr.agents.llm.prompt import LOW_WATER, Budget, Cut, PromptSet, Turn, plan_cut
+from cpartnr.agents.llm.prompt import Budget, Cut, PromptSet, Turn, plan_cut
 from cpartnr.errors import InputFileError
 from cpartnr.io import load_json_model
 from cpartnr.protocol.agent import HUMAN, ROBOT, EpisodeView
