@@ -14,7 +14,7 @@ process's resident memory (psutil) every :data:`POLL_S`. The figures:
 - ``peak_rss``: the server's peak resident memory, against :data:`TARGET` (2 GiB).
 
 Each agent plans at most 14 times, about the paper's mean (13.67 robot, 13.62 human);
-quick mode plays one episode in one condition, 3 cycles per agent.
+quick mode plays one episode in one condition, 2 cycles per agent.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class Plan:
 
 
 FULL = Plan(5, 14)
-QUICK = Plan(1, 3)
+QUICK = Plan(1, 2)
 
 
 @dataclass

@@ -34,9 +34,9 @@ from cpartnr.errors import CpartnrError, LLMError
 from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
 MODEL_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
-CACHE_BYTES = 768 << 20
+CACHE_BYTES = 512 << 20
 """The prompt cache's budget in bytes the saved states really hold
-(:class:`cpartnr.llm.statecache.TrueSizeRAMCache`: about 23 KB per token here, so some 16
+(:class:`cpartnr.llm.statecache.TrueSizeRAMCache`: about 23 KB per token here, so some 11
 prompts of 2,000 tokens). With the model, its context, the server itself (0.55 GiB) and
 the copies a save makes (up to 0.3 GiB) the process stays under 2 GiB."""
 HOST = "127.0.0.1"
@@ -60,18 +60,21 @@ class ServerCrashed(LLMError, CpartnrError):
 
 
 def crash_sentence(returncode: int, log_tail: str = "") -> str:
-    """One sentence on a dead server: what died, how, and how to rebuild."""
-    if returncode < 0:
-        try:
-            how = f"was killed by {signal.Signals(-returncode).name}"
-        except ValueError:
-            how = f"was killed by signal {-returncode}"
-    else:
-        how = f"exited with code {returncode}"
+    """One sentence on a dead server: what died, how, and (for a signal) how to rebuild.
+
+    A signal (SIGSEGV, SIGILL) on the first evaluation is what a llama.cpp compiled for
+    another CPU does; an exit code comes with the server's own last words instead.
+    """
     tail = f" (its last output: {log_tail})" if log_tail else ""
+    if returncode >= 0:
+        return f"the embedded LLM server (llama-cpp-python) exited with code {returncode}{tail}"
+    try:
+        name = signal.Signals(-returncode).name
+    except ValueError:
+        name = f"signal {-returncode}"
     return (
-        f"the embedded LLM server (llama-cpp-python) {how}{tail}; if llama-cpp-python was "
-        f"built for another CPU, rebuild it with portable flags: {REBUILD}"
+        f"the embedded LLM server (llama-cpp-python) was killed by {name}{tail}; if "
+        f"llama-cpp-python was built for another CPU, rebuild it with portable flags: {REBUILD}"
     )
 
 

@@ -26,7 +26,7 @@ def test_the_sentence_names_the_signal_and_the_rebuild_command() -> None:
     text = crash_sentence(-11, "llama_decode: about to crash")
     assert "killed by SIGSEGV" in text and REBUILD in text and "llama_decode" in text
     assert REBUILD == "rm -rf ~/.cache/cpartnr/wheels && make install"
-    assert "exited with code 3" in crash_sentence(3)
+    assert crash_sentence(3) == "the embedded LLM server (llama-cpp-python) exited with code 3"
     assert issubclass(ServerCrashed, LLMError) and issubclass(ServerCrashed, CpartnrError)
 
 

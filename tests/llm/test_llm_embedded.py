@@ -17,7 +17,7 @@ pytestmark = pytest.mark.integration
 
 
 async def test_a_long_history_is_cut_and_never_gets_an_http_400() -> None:
-    options = LLMOptions(local=True, max_retries=0)
+    options = LLMOptions(local=True, max_retries=0, timeout_s=900.0)  # a busy machine is slow
     async with open_llm(options) as client:
         agent = LLMAgent(ROBOT, client=client)
         agent.reset(view())

@@ -9,7 +9,7 @@ from typing import Any
 import httpx
 import pytest
 
-from cpartnr.agents.llm.agent import LLMAgent
+from cpartnr.agents.llm.agent import LLMAgent, common_prefix
 from cpartnr.agents.llm.prompt import LOW_WATER, Budget, Cut, PromptSet, Turn, plan_cut
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
@@ -173,3 +173,9 @@ async def test_a_character_budget_still_works_for_servers_of_unknown_length(char
         await agent.act(obs(f"result {step} " + "z" * 200, step))
     assert server.counts == 0 and agent.usage().extra["history_cuts"] >= 1
     assert sum(len(m["content"]) for m in server.chats[-1]) <= chars
+
+
+def test_the_common_prefix_is_found_by_halving() -> None:
+    assert common_prefix("", "abc") == 0 and common_prefix("abc", "abcdef") == 3
+    assert common_prefix("abXdef", "abcdef") == 2 and common_prefix("abc", "xbc") == 0
+    assert common_prefix("abcdef", "abc") == 3

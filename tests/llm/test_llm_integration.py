@@ -69,7 +69,11 @@ def summary(outcome: Any, agents: dict[str, LLMAgent]) -> dict[str, Any]:
 
 def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -> None:
     options = LLMOptions(
-        local=True, max_tokens=48, cache_path=tmp_path / "cache.sqlite", max_retries=1
+        local=True,
+        max_tokens=48,
+        cache_path=tmp_path / "cache.sqlite",
+        max_retries=1,
+        schema_format="json_object",  # the replay, not local, must send the same requests
     )
 
     async def live() -> dict[str, Any]:

@@ -36,7 +36,7 @@ def test_a_free_port_can_be_bound() -> None:
 async def test_a_server_that_exits_at_once_is_an_llm_error_with_its_log() -> None:
     server = LocalServer(port=free_port())
     server.command = [sys.executable, "-c", "import sys; print('no model here'); sys.exit(3)"]
-    with pytest.raises(LLMError, match="exited: no model here"):
+    with pytest.raises(LLMError, match=r"exited with code 3 \(its last output: no model here\)"):
         await server.start()
     await server.stop()
 

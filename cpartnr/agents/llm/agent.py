@@ -223,12 +223,7 @@ class LLMAgent:
             f"\x00{m['role']}\x01{m['content']}" for m in request.messages
         )
         previous, self._last_prompt = self._last_prompt, text
-        common = 0
-        for a, b in zip(previous, text, strict=False):
-            if a != b:
-                break
-            common += 1
-        return common / len(text) if text else 0.0
+        return common_prefix(previous, text) / len(text) if text else 0.0
 
     def _parse(self, text: str, message_choice: str) -> Action:
         if self.options.action_mode == "react":
@@ -306,6 +301,20 @@ class LLMAgent:
         """The calls made since the last drain (the last ``act``'s one), oldest first."""
         calls, self._calls = self._calls, []
         return calls
+
+
+def common_prefix(a: str, b: str) -> int:
+    """The length of the common start of two strings (string compares, not a char loop)."""
+    if b.startswith(a):
+        return len(a)
+    low, high = 0, min(len(a), len(b))
+    while low < high:
+        middle = (low + high + 1) // 2
+        if a[:middle] == b[:middle]:
+            low = middle
+        else:
+            high = middle - 1
+    return low
 
 
 def make_llm_agent(
