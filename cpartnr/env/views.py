@@ -1,0 +1,73 @@
+"""What an environment shows an agent: the LLM agent's text, and a structured ``info``.
+
+The text is the user turn an LLM agent reads (:class:`~cpartnr.agents.llm.prompt.PromptSet`):
+at the first decision the task text (role, instruction, world, tools, output format)
+with the first observation, after that the result and messages with the world as it is
+now. ``info`` holds the same in structured form, plus the calls that are well-formed now
+(:func:`~cpartnr.agents.llm.constrained.action_choices`), for masking.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from typing import Any
+
+from cpartnr.agents.llm.constrained import action_choices
+from cpartnr.agents.llm.prompt import PromptSet, Turn
+from cpartnr.protocol.agent import EpisodeView, Observation
+
+MESSAGE_CHOICE = "SendMessageTool[<message>]"
+"""How ``valid_actions`` lists SendMessageTool: any message text goes between the brackets."""
+VALID_ACTIONS_LIMIT = 10_000
+"""Enough for every call well-formed now in the houses of the dataset."""
+
+
+def snapshot(observation: Observation) -> Observation:
+    """The observation with a copy of its world graph (the engine's own keeps changing)."""
+    return dataclasses.replace(observation, world=copy.deepcopy(observation.world))
+
+
+def observation_text(
+    prompts: PromptSet, view: EpisodeView, observation: Observation, first: bool, list_states: bool
+) -> str:
+    """The user turn an LLM agent would read for this observation."""
+    world = observation.world.to_text(list_states)
+    if first:
+        return prompts.opening(view, "react", world, observation.text)
+    return prompts.observation(Turn("", observation.text, world))
+
+
+def observation_info(
+    view: EpisodeView, observation: Observation, percent_complete: float
+) -> dict[str, Any]:
+    """The structured view of one decision (a new dict, sharing nothing with earlier ones).
+
+    Keys: ``observation`` (the :class:`~cpartnr.protocol.agent.Observation`, with its own
+    copy of the world graph), ``world`` (that graph), ``result``, ``messages``,
+    ``step``, ``room``, ``last_action``, ``last_success``, ``woken``, ``failure`` (the
+    observation's failure kind where it has one, else None), ``valid_actions`` and
+    ``percent_complete``.
+    """
+    obs = snapshot(observation)
+    last = obs.last_action
+    return {
+        "observation": obs,
+        "world": obs.world,
+        "result": obs.result,
+        "messages": list(obs.messages),
+        "step": obs.step,
+        "room": obs.position_room,
+        "last_action": None if last is None else last.text,
+        "last_success": obs.last_success,
+        "woken": obs.woken,
+        "failure": getattr(obs, "failure", None),
+        "valid_actions": action_choices(
+            view,
+            obs.world,
+            room=obs.position_room,
+            message_choice=MESSAGE_CHOICE,
+            limit=VALID_ACTIONS_LIMIT,
+        ),
+        "percent_complete": percent_complete,
+    }
