@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("testing",),
     ("view",),
     ("report",),
-    ("env", "bench"),
+    ("env", "bench", "api"),
     ("cli",),
     ("__init__", "__main__"),
 )
