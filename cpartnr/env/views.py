@@ -45,8 +45,9 @@ def observation_info(
 
     Keys: ``observation`` (the :class:`~cpartnr.protocol.agent.Observation`, with its own
     copy of the world graph), ``world`` (that graph), ``result``, ``messages``,
-    ``step``, ``room``, ``last_action``, ``last_success``, ``woken``, ``failure`` (the
-    observation's failure kind where it has one, else None), ``valid_actions`` and
+    ``step``, ``room``, ``last_action``, ``last_success``, ``woken``, ``failure`` (why the
+    last action failed, a :data:`~cpartnr.protocol.tools.FailureKind`, else None),
+    ``feedback`` (what a send's feedback revealed, else None), ``valid_actions`` and
     ``percent_complete``.
     """
     obs = snapshot(observation)
@@ -61,7 +62,8 @@ def observation_info(
         "last_action": None if last is None else last.text,
         "last_success": obs.last_success,
         "woken": obs.woken,
-        "failure": getattr(obs, "failure", None),
+        "failure": obs.last_failure,
+        "feedback": obs.feedback,
         "valid_actions": action_choices(
             view,
             obs.world,

@@ -43,6 +43,7 @@ def test_a_bad_action_is_a_parse_error_observation() -> None:
     assert aec.agent_selection == first
     obs, _, terminated, _, info = aec.last()
     assert info["result"] == SYNTAX_ERROR and obs.startswith(SYNTAX_ERROR)
+    assert info["failure"] == "syntax_error"
     assert info["last_success"] is False and not terminated
     aec.close()
 
@@ -67,7 +68,7 @@ def test_the_structured_view_and_the_valid_actions() -> None:
     aec = env(episode_id="val_0003", condition="no_message")
     aec.reset()
     _, _, _, _, info = aec.last()
-    assert info["step"] == 0 and info["last_action"] is None
+    assert info["step"] == 0 and info["last_action"] is None and info["failure"] is None
     assert "SendMessageTool[<message>]" not in info["valid_actions"]
     assert "Done[]" in info["valid_actions"]
     assert info["world"] is info["observation"].world
