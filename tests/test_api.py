@@ -6,6 +6,7 @@ import asyncio
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +99,19 @@ def _raises(agent_id: str, **options: Any) -> _Raises:
     return _Raises()
 
 
+@pytest.fixture
+def own_registry(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """Kinds registered by a test are gone after it (other tests list the registry)."""
+    from cpartnr import api
+    from cpartnr.agents import registry
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    monkeypatch.setattr(api, "_CUSTOM", set())
+    yield
+    vars(api).pop("_agent_test_api_raises", None)
+
+
+@pytest.mark.usefixtures("own_registry")
 def test_an_agent_that_raises_leaves_no_directory(tmp_path: Path) -> None:
     cpartnr.register_agent("test_api_raises", _raises)
     cpartnr.register_agent("test_api_raises", _raises)  # a re-run cell replaces it
@@ -112,11 +126,15 @@ def test_an_agent_that_raises_leaves_no_directory(tmp_path: Path) -> None:
     assert kept.is_dir()  # it existed before the call
 
 
+@pytest.mark.usefixtures("own_registry")
 def test_register_agent_refuses_a_taken_name() -> None:
     with pytest.raises(CpartnrError, match="already registered"):
         cpartnr.register_agent("scripted", _raises)
     with pytest.raises(CpartnrError, match="agent kind"):
         cpartnr.register_agent("has space", _raises)
+    from cpartnr.agents import registry
+
+    assert "has space" not in registry.kinds()
 
 
 async def test_run_episode_and_play_episode_agree() -> None:
