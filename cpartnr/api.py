@@ -328,7 +328,8 @@ def load_events(
     """
     import pandas as pd
 
-    from cpartnr.report.load import EVENTS_DIR, read_events
+    from cpartnr.report.load import read_events
+    from cpartnr.runner.rundir import EVENTS_DIR
 
     root = Path(run_dir)
     if not root.is_dir():
