@@ -2,51 +2,186 @@
 
 A kind is registered as ``"module:attr"``; the module is imported only when an agent of
 that kind is made, so ``cpartnr --help`` stays fast. A factory is called as
-``factory(agent_id, **options)`` and returns an :class:`~cpartnr.protocol.agent.Agent`.
+``factory(agent_id, **options)`` and returns an :class:`~cpartnr.protocol.agent.Agent`;
+an Agent class is its own factory. The agent gets its episode through
+``reset(view)``, so a factory never needs the episode.
+
+Installed packages add kinds through the entry-point group ``cpartnr.agents``
+(``mykind = "mypkg.agents:make_agent"`` in their ``pyproject.toml``); the group is read
+once, when a kind is first looked up or listed. Where a kind is expected, a
+``"module:attr"`` that is not a registered name is taken as a factory on ``sys.path``.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+import inspect
+import json
+from collections.abc import Callable, Collection, Mapping
 from typing import Any
 
+from cpartnr.errors import CpartnrError, UnknownNameError
 from cpartnr.protocol.agent import Agent
-from cpartnr.errors import UnknownNameError
+
+ENTRY_POINT_GROUP = "cpartnr.agents"
+"""The entry-point group installed packages declare their agent kinds in."""
 
 _REGISTRY: dict[str, str] = {}
+_SOURCES: dict[str, str] = {}
+_discovered = False
 
 
-def register(name: str, entry_point: str) -> None:
-    """Register an agent kind; a duplicate name is an error."""
+def register(name: str, entry_point: str, *, source: str = "cpartnr") -> None:
+    """Register an agent kind; a duplicate name is an error.
+
+    Args:
+        name: the kind's name (``--robot NAME``).
+        entry_point: ``"module:attr"`` of its factory or Agent class.
+        source: who registered it (a distribution's name), for the duplicate error.
+    """
     if name in _REGISTRY:
-        raise ValueError(f"agent kind {name!r} is already registered")
+        raise ValueError(
+            f"agent kind {name!r} is already registered (by {_SOURCES.get(name, 'cpartnr')}); "
+            f"{source} cannot register it again"
+        )
     if ":" not in entry_point:
         raise ValueError(f"entry point {entry_point!r} must be 'module:attr'")
     _REGISTRY[name] = entry_point
+    _SOURCES[name] = source
+
+
+def discover() -> None:
+    """Read the ``cpartnr.agents`` entry points of the installed packages (once).
+
+    Raises:
+        CpartnrError: two installed packages (or one and a built-in kind) share a name.
+    """
+    global _discovered
+    if _discovered:
+        return
+    _discovered = True
+    from importlib.metadata import entry_points
+
+    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+        dist = ep.dist.name if ep.dist is not None else "an installed package"
+        if _REGISTRY.get(ep.name) == ep.value:
+            continue  # the same distribution seen twice on sys.path
+        try:
+            register(ep.name, ep.value, source=dist)
+        except ValueError as exc:
+            raise CpartnrError(f"entry point group {ENTRY_POINT_GROUP}: {exc}") from None
 
 
 def kinds() -> tuple[str, ...]:
-    """The registered agent kinds, sorted."""
+    """The registered agent kinds (built-in and installed), sorted."""
+    discover()
     return tuple(sorted(_REGISTRY))
 
 
-def factory(name: str) -> Callable[..., Agent]:
-    """The factory of a kind (imports its module now)."""
+def source(name: str) -> str:
+    """Who registered a kind (``cpartnr`` for the built-in ones)."""
+    discover()
+    return _SOURCES.get(name, "cpartnr")
+
+
+def is_entry_point(text: str) -> bool:
+    """Whether a kind is spelled as ``module:attr`` (and is not a registered name)."""
+    discover()
+    return text not in _REGISTRY and ":" in text
+
+
+def _load(entry: str, what: str) -> Callable[..., Agent]:
+    module, _, attr = entry.partition(":")
     try:
-        entry = _REGISTRY[name]
-    except KeyError:
-        raise UnknownNameError(
-            f"unknown agent kind {name!r}; known kinds: {', '.join(kinds())}"
-        ) from None
-    module, attr = entry.split(":", 1)
-    obj: Callable[..., Agent] = getattr(importlib.import_module(module), attr)
-    return obj
+        obj: Any = importlib.import_module(module)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except ImportError as exc:
+        raise CpartnrError(f"agent {what}: module {module!r} cannot be imported ({exc})") from None
+    except AttributeError:
+        raise CpartnrError(f"agent {what}: module {module!r} has no {attr!r}") from None
+    if not callable(obj):
+        raise CpartnrError(f"agent {what}: {entry} is not a factory or an Agent class")
+    factory: Callable[..., Agent] = obj
+    return factory
+
+
+def factory(name: str) -> Callable[..., Agent]:
+    """The factory of a kind, or of a ``module:attr`` (imports its module now).
+
+    Raises:
+        UnknownNameError: neither a registered kind nor ``module:attr``.
+        CpartnrError: the module cannot be imported or lacks the attribute.
+    """
+    discover()
+    entry = _REGISTRY.get(name)
+    if entry is None:
+        if ":" not in name:
+            raise UnknownNameError(
+                f"unknown agent kind {name!r}; known kinds: {', '.join(kinds())}, "
+                "or module:attr of a factory"
+            )
+        entry = name
+    return _load(entry, f"kind {name!r}")
 
 
 def make(name: str, agent_id: str, **options: Any) -> Agent:
-    """Make an agent of a registered kind."""
+    """Make an agent of a registered kind (or of a ``module:attr`` factory)."""
     return factory(name)(agent_id, **options)
+
+
+def check_options(
+    name: str, options: Mapping[str, Any], supplied: Collection[str] = (), agent_id: str = ""
+) -> None:
+    """Check that a kind's factory takes these options, before anything runs.
+
+    The factory's signature decides; a factory that takes ``**options`` is probed by
+    making one agent (so its own check, such as the scripted agents', speaks).
+
+    Args:
+        name: the kind.
+        options: the user's options.
+        supplied: the options the runner passes itself (an LLM agent's client).
+        agent_id: the agent a probe is made for.
+
+    Raises:
+        CpartnrError: an option the factory does not take, naming it and the kind.
+    """
+    make_agent = factory(name)
+    try:
+        sig = inspect.signature(make_agent)
+    except (TypeError, ValueError):
+        return  # a builtin without a signature: it will speak for itself
+    params = list(sig.parameters.values())
+    if params and params[0].kind in (params[0].POSITIONAL_ONLY, params[0].POSITIONAL_OR_KEYWORD):
+        params = params[1:]  # the agent id
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        if options:
+            try:
+                make_agent(agent_id or "agent_0", **options)
+            except TypeError as exc:
+                raise CpartnrError(f"agent kind {name!r}: {exc}") from None
+        return
+    named = {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    for option in options:
+        if option not in named or option in supplied:
+            takes = sorted(named - set(supplied))
+            known = f" (it takes: {', '.join(takes)})" if takes else " (it takes none)"
+            raise CpartnrError(f"agent kind {name!r} has no option {option!r}{known}")
+
+
+def parse_options(items: list[str]) -> dict[str, Any]:
+    """``key=value`` items as a dict: a value is JSON if it parses (``3``, ``true``,
+    ``[1, 2]``, ``"x"``), else the string as given; a later key wins."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, _, raw = item.partition("=")
+        try:
+            value: Any = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out[key.strip()] = value
+    return out
 
 
 # The built-in kinds. Their modules are imported only when used.

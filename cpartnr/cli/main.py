@@ -22,8 +22,34 @@ app = typer.Typer(
 )
 
 
+def version() -> str:
+    """The installed distribution's version, else the package's own ``__version__``."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("cpartnr")
+    except metadata.PackageNotFoundError:
+        import cpartnr
+
+        return str(getattr(cpartnr, "__version__", "unknown"))
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"cpartnr {version()}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    show_version: bool = typer.Option(
+        False,
+        "--version",
+        is_eager=True,
+        callback=_show_version,
+        help="Print the version and exit.",
+    ),
+) -> None:
     """A fast, symbolic testbed for human-robot collaboration with messages."""
 
 

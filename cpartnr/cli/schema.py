@@ -1,11 +1,19 @@
-"""``cpartnr schema scene|episode|results``: the JSON Schema of a file format."""
+"""``cpartnr schema scene|episode|results|events|run``: the JSON Schema of a file format.
+
+Each schema is JSON Schema draft 2020-12 (pydantic's dialect), and says so in ``$schema``.
+``events`` is one line of an event log (any event; its ``kind`` says which), ``run`` is a
+run directory's ``run.json``.
+"""
 
 from __future__ import annotations
 
 import json
 from enum import StrEnum
+from typing import Any
 
 import typer
+
+DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
 class SchemaName(StrEnum):
@@ -14,21 +22,54 @@ class SchemaName(StrEnum):
     scene = "scene"
     episode = "episode"
     results = "results"
+    events = "events"
+    run = "run"
+
+
+TITLES = {
+    SchemaName.events: "cpartnr event log line",
+    SchemaName.run: "cpartnr run.json",
+}
+
+
+def json_schema(name: SchemaName) -> dict[str, Any]:
+    """The JSON Schema of one file format, with ``$schema`` first."""
+    from pydantic import TypeAdapter
+
+    adapter: TypeAdapter[Any]
+    if name is SchemaName.scene:
+        from cpartnr.scene.models import Scene
+
+        adapter = TypeAdapter(Scene)
+    elif name is SchemaName.episode:
+        from cpartnr.tasks.models import Episode
+
+        adapter = TypeAdapter(Episode)
+    elif name is SchemaName.results:
+        from cpartnr.runner.records import ResultRecord
+
+        adapter = TypeAdapter(ResultRecord)
+    elif name is SchemaName.events:
+        from cpartnr.sim.events import event_adapter
+
+        adapter = event_adapter()
+    else:
+        from cpartnr.runner.rundir import RunRecord
+
+        adapter = TypeAdapter(RunRecord)
+    schema = adapter.json_schema()
+    title = TITLES.get(name)
+    if title is not None and "title" not in schema:
+        schema = {"title": title, **schema}
+    return {"$schema": DIALECT, **schema}
 
 
 def register(app: typer.Typer) -> None:
     """Add ``schema`` to the app."""
 
     @app.command()
-    def schema(name: SchemaName = typer.Argument(..., help="scene, episode or results")) -> None:
-        """Print the JSON Schema of a file format (schemas.md)."""
-        from pydantic import BaseModel
-
-        model: type[BaseModel]
-        if name is SchemaName.scene:
-            from cpartnr.scene.models import Scene as model
-        elif name is SchemaName.episode:
-            from cpartnr.tasks.models import Episode as model
-        else:
-            from cpartnr.runner.records import ResultRecord as model
-        typer.echo(json.dumps(model.model_json_schema(), indent=2))
+    def schema(
+        name: SchemaName = typer.Argument(..., help="scene, episode, results, events or run"),
+    ) -> None:
+        """Print the JSON Schema (draft 2020-12) of a file format."""
+        typer.echo(json.dumps(json_schema(name), indent=2))

@@ -9,6 +9,7 @@ directory, a log or a cache key.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,6 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
+BASE_URL_ENV = "OPENAI_BASE_URL"
+"""The environment variable whose URL is the default server (as in OpenAI's own clients)."""
 LOCAL_IN_FLIGHT = 4
 """Episodes in flight by default with the embedded server: it answers one request at a time,
 and its prompt cache holds the recent prompts of only a few episodes' agents."""
@@ -26,13 +29,20 @@ action (a constrained answer takes about 40 tokens); a small model that rambles 
 early instead of writing 256 tokens of nothing on every call."""
 
 
+def default_urls() -> list[str]:
+    """``[$OPENAI_BASE_URL]`` when it is set and not empty, else ``[DEFAULT_URL]``."""
+    url = os.environ.get(BASE_URL_ENV, "").strip()
+    return [url or DEFAULT_URL]
+
+
 class LLMOptions(BaseModel):
     """How LLM agents reach their model.
 
     Attributes:
         urls: base URLs of OpenAI-compatible servers (``http://host:8000/v1``; a URL
             without ``/v1`` gets it appended); requests are shared round-robin, and a
-            retry goes to the next URL. Ignored when ``local``.
+            retry goes to the next URL. Ignored when ``local``. By default
+            ``$OPENAI_BASE_URL`` if it is set, else ``DEFAULT_URL``.
         model: the model name sent with every request (and shown as ``llm:<model>``).
         local: start the embedded llama.cpp server with SmolLM2-135M-Instruct.
         action_mode: ``react`` (free text) or ``constrained`` (JSON schema whose action
@@ -48,7 +58,9 @@ class LLMOptions(BaseModel):
         cache_path: the SQLite response cache (None: no cache).
         prompts_dir: a folder of prompt templates replacing the packaged ones.
         endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
-        api_key_env: the environment variable that holds the API key (may be unset).
+        api_key_env: the environment variable that holds the API key (may be unset;
+            ``OPENAI_API_KEY`` by default, as in OpenAI's own clients). The key itself is
+            read when the client opens and goes only into the ``Authorization`` header.
         seed: the base sampling seed (a request sends ``seed + sample_index``).
         schema_format: how constrained mode sends its schema: ``json_object`` (llama.cpp:
             ``{"type": "json_object", "schema": ...}``) or ``json_schema`` (OpenAI, vLLM).
@@ -61,7 +73,7 @@ class LLMOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    urls: list[str] = Field(default_factory=lambda: [DEFAULT_URL])
+    urls: list[str] = Field(default_factory=lambda: default_urls())
     model: str = LOCAL_MODEL
     local: bool = False
     action_mode: Literal["react", "constrained"] = "react"

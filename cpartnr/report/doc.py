@@ -28,13 +28,18 @@ class Para:
 
 @dataclass
 class Table:
-    """A table of text cells, with an optional caption and the CSV file it was saved as."""
+    """A table of text cells, with an optional caption and the CSV file it was saved as.
+
+    A ``folded`` table is reference material: HTML shows it closed (``<details>``) where it
+    stands; markdown puts it at the end under a heading of its caption.
+    """
 
     headers: list[str]
     rows: list[list[str]]
     caption: str = ""
     csv: str | None = None
     kind: Literal["table"] = "table"
+    folded: bool = False
 
 
 @dataclass

@@ -60,7 +60,7 @@ def _new(width: float, height: float, rows: int = 1, *, sharex: bool = False) ->
 
 
 def save(fig: Any, name: str, caption: str, out_dir: Path) -> Figure:
-    """Write ``figures/<name>.png`` and ``.svg`` under ``out_dir``; the PNG bytes are kept."""
+    """Write ``figures/<name>.png``, ``.svg`` and ``.pdf`` under ``out_dir``; keep the PNG."""
     folder = out_dir / "figures"
     folder.mkdir(parents=True, exist_ok=True)
     # Lay the figure out once, then freeze it: both formats reuse the same layout.
@@ -71,7 +71,10 @@ def save(fig: Any, name: str, caption: str, out_dir: Path) -> Figure:
     png = buf.getvalue()
     (folder / f"{name}.png").write_bytes(png)
     fig.savefig(folder / f"{name}.svg", format="svg", metadata={"Date": None})
-    return Figure(name, caption, png, [f"figures/{name}.png", f"figures/{name}.svg"])
+    # No creation date: the same run gives the same bytes.
+    fig.savefig(folder / f"{name}.pdf", format="pdf", metadata={"CreationDate": None})
+    files = [f"figures/{name}.{ext}" for ext in ("png", "svg", "pdf")]
+    return Figure(name, caption, png, files)
 
 
 def _short(text: str, width: int = 40) -> str:

@@ -17,6 +17,7 @@ from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
 from cpartnr.report import comm, figures, tables
 from cpartnr.report.compare import compare_runs, comparison_section
 from cpartnr.report.doc import Figure, Para, Section, Table
+from cpartnr.report.latex import write_latex
 from cpartnr.report.load import (
     ORACLE,
     events_path,
@@ -97,10 +98,28 @@ def render_html(title: str, sections: list[Section]) -> str:
     return str(template.render(title=title, sections=sections))
 
 
+def unfold(sections: list[Section]) -> list[Section]:
+    """The sections with their folded tables moved to the end, each under its own heading.
+
+    Markdown has no folding: reference tables (the run's configuration) go last.
+    """
+    kept: list[Section] = []
+    moved: list[Section] = []
+    for section in sections:
+        blocks = [b for b in section.blocks if not (isinstance(b, Table) and b.folded)]
+        for block in section.blocks:
+            if isinstance(block, Table) and block.folded:
+                name = "configuration" if not moved else f"{section.id}-folded-{len(moved)}"
+                title = block.caption.rstrip(".") or "Reference"
+                moved.append(Section(name, title, [Table(block.headers, block.rows, "", block.csv)]))
+        kept.append(Section(section.id, section.title, blocks))
+    return kept + moved
+
+
 def render_markdown(title: str, sections: list[Section]) -> str:
-    """The markdown report (cells escaped by :func:`md_cell`)."""
+    """The markdown report (cells escaped by :func:`md_cell`; folded tables at the end)."""
     template = _environment(autoescape=False).get_template("report.md.j2")
-    text = str(template.render(title=title, sections=sections))
+    text = str(template.render(title=title, sections=unfold(sections)))
     while "\n\n\n" in text:
         text = text.replace("\n\n\n", "\n\n")
     return text
@@ -169,7 +188,9 @@ def _view_link(root: Path, episode: str, out: Path) -> Para:
     return Para("The episode on the floor plan:", href=path.relative_to(out).as_posix())
 
 
-def _analysis_sections(df: pd.DataFrame, out: Path, seed: int) -> tuple[list[Section], Any]:
+def _analysis_sections(
+    df: pd.DataFrame, out: Path, seed: int, config: dict[str, Any]
+) -> tuple[list[Section], Any]:
     t1 = tables.table1(df, seed=seed)
     fig3 = tables.figure3_data(df, seed=seed)
     gap_eps = tables.oracle_gap_episodes(df)
@@ -203,7 +224,7 @@ def _analysis_sections(df: pd.DataFrame, out: Path, seed: int) -> tuple[list[Sec
         caption = "Dialogue length distribution per feedback mode."
         dist_fig = figures.save(figures.dialogue_chart(dist, bins), "dialogue_length", caption, out)
     sections = [
-        table1_section(t1, df),
+        table1_section(t1, df, config),
         figure3_section(fig3, fig3_fig),
         oracle_gap_section(gap, gap_fig),
         communication_section(by_cond, by_cat, dist, comm.failure_reasons(df), dist_fig),
@@ -222,8 +243,8 @@ def build_report(
 ) -> Path:
     """Write the report of a run and return the path of its ``report.html``.
 
-    Writes ``report.md``, ``report.html``, ``tables/*.csv`` and ``figures/*.png|svg`` into
-    ``out_dir`` (default ``RUN_DIR/report``).
+    Writes ``report.md``, ``report.html``, ``tables/*.csv|tex`` (LaTeX, booktabs) and
+    ``figures/*.png|svg|pdf`` into ``out_dir`` (default ``RUN_DIR/report``).
 
     Args:
         run_dir: the run directory (``results.jsonl``, ``run.json``, ``episodes/``).
@@ -250,7 +271,7 @@ def build_report(
     out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
     out.mkdir(parents=True, exist_ok=True)
     sections = [overview_section(df, config, str(root))]
-    analysis, t1 = _analysis_sections(df, out, seed)
+    analysis, t1 = _analysis_sections(df, out, seed, config)
     sections.extend(analysis)
     if timelines is not None:
         sections.append(_timeline_section(*timelines, out, asked=episode is not None))
@@ -271,6 +292,7 @@ def build_report(
         sections.append(comparison_section(cmp, str(root), str(vs)))
     sections.append(method_section(seed, N_RESAMPLES))
     title = f"cpartnr report: {', '.join(sorted(df['run_id'].unique()))}"
+    write_latex(sections, out)
     (out / "report.md").write_text(render_markdown(title, sections), encoding="utf-8")
     html_path = out / "report.html"
     html_path.write_text(render_html(title, sections), encoding="utf-8")

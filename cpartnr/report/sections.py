@@ -56,11 +56,18 @@ def overview_section(df: pd.DataFrame, config: dict[str, Any], run_dir: str) -> 
         f"{', '.join(sorted(agents['agents'].unique())) or DASH}"
         f"{'; oracle bounds included' if (df['agents'] == ORACLE).any() else ''}."
     )
-    rows = [[k, v] for k, v in _flatten_config(config)]
     blocks: list[Block] = [Para(text), Para(error_note(df))]
-    if rows:
-        blocks.append(Table(["run.json", "value"], rows, "The run's configuration (run.json)."))
+    if config:
+        blocks.append(Para("The run's configuration (run.json) is folded below Table 1."))
     return Section("overview", "Run", blocks)
+
+
+def config_table(config: dict[str, Any]) -> Table | None:
+    """The run's configuration (run.json) as a folded table; None without a run.json."""
+    rows = [[k, v] for k, v in _flatten_config(config)]
+    if not rows:
+        return None
+    return Table(["run.json", "value"], rows, "The run's configuration (run.json).", folded=True)
 
 
 def _flatten_config(
@@ -137,8 +144,10 @@ def _oracle_note(t1: pd.DataFrame) -> list[Block]:
     ]
 
 
-def table1_section(t1: pd.DataFrame, df: pd.DataFrame) -> Section:
-    """Table 1 with its footnotes."""
+def table1_section(
+    t1: pd.DataFrame, df: pd.DataFrame, config: dict[str, Any] | None = None
+) -> Section:
+    """Table 1 with its footnotes, then the run's configuration (folded)."""
     pairs = t1.loc[t1["condition"] != BASELINE, "n_pairs"].dropna() if "n_pairs" in t1 else []
     paired_note = (
         f"Each p tests the condition against {BASELINE} on the episodes both finished "
@@ -159,7 +168,9 @@ def table1_section(t1: pd.DataFrame, df: pd.DataFrame) -> Section:
         Para(error_note(df)),
     ]
     table = Table(TABLE1_HEADERS, table1_rows(t1), "Table 1 of this run.", "tables/table1.csv")
-    return Section("table1", "Table 1: performance by condition", [table, *notes])
+    folded = config_table(config or {})
+    more: list[Block] = [folded] if folded is not None else []
+    return Section("table1", "Table 1: performance by condition", [table, *notes, *more])
 
 
 def figure3_section(data: pd.DataFrame, figure: Figure | None) -> Section:

@@ -41,7 +41,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from cpartnr.errors import CpartnrError
 
 SWEEP_KINDS = ("scripted", "llm")
-"""Agent kinds that can play a sweep (the others need per-episode inputs)."""
+"""The built-in agent kinds that can play a sweep (the others need per-episode inputs)."""
+NOT_SWEEP_KINDS = ("script", "oracle")
+"""Registered kinds that cannot play a sweep: a script file or a plan per episode."""
 SIM_PANEL = "Simulator"
 LLM_PANEL = "LLM agents"
 ORACLE_PANEL = "Oracle"
@@ -56,11 +58,16 @@ class RunConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
     agents: str = "scripted"
-    """Kind of both agents: scripted or llm."""
+    """Kind of both agents: a registered kind or module:attr of a factory or Agent class."""
     robot: str | None = None
-    """Kind of the robot (agent_0), for mixes."""
+    """Kind of the robot (agent_0), for mixes: a kind or module:attr."""
     human: str | None = None
-    """Kind of the human (agent_1), for mixes."""
+    """Kind of the human (agent_1), for mixes: a kind or module:attr."""
+    robot_option: list[str] = Field(default_factory=list)
+    """An option of the robot's factory as key=value (the value is JSON if it parses, else
+    a string); repeat for several."""
+    human_option: list[str] = Field(default_factory=list)
+    """An option of the human's factory as key=value; repeat for several."""
     split: str = "val"
     """A split under tasks/ (val) or a dataset folder."""
     limit: int | None = Field(default=None, ge=1)
@@ -85,11 +92,46 @@ class RunConfig(BaseModel):
     @field_validator("agents", "robot", "human")
     @classmethod
     def _sweep_kind(cls, kind: str | None) -> str | None:
-        if kind is not None and kind not in SWEEP_KINDS:
+        if kind is None or kind in SWEEP_KINDS:
+            return kind
+        from cpartnr.agents import registry
+
+        if kind in NOT_SWEEP_KINDS or not (kind in registry.kinds() or ":" in kind):
             raise ValueError(
-                f"kind {kind!r} cannot play a sweep; use one of {', '.join(SWEEP_KINDS)}"
+                f"kind {kind!r} cannot play a sweep; use one of {', '.join(sweep_kinds())} "
+                "or module:attr of a factory"
             )
         return kind
+
+    @field_validator("robot_option", "human_option")
+    @classmethod
+    def _key_values(cls, items: list[str]) -> list[str]:
+        for item in items:
+            key, sep, _ = item.partition("=")
+            if not sep or not key.strip().isidentifier():
+                raise ValueError(f"{item!r} is not key=value (the key a Python name)")
+        return items
+
+    @classmethod
+    def field_help(cls, name: str) -> str:
+        """More help for a field, known only at run time: the installed agent kinds."""
+        if name != "agents":
+            return ""
+        return f"Installed kinds: {', '.join(sweep_kinds(with_source=True))}."
+
+    @property
+    def robot_options(self) -> dict[str, Any]:
+        """``--robot-option`` as a dict (values parsed as JSON where they parse)."""
+        from cpartnr.agents.registry import parse_options
+
+        return parse_options(self.robot_option)
+
+    @property
+    def human_options(self) -> dict[str, Any]:
+        """``--human-option`` as a dict (values parsed as JSON where they parse)."""
+        from cpartnr.agents.registry import parse_options
+
+        return parse_options(self.human_option)
 
     @property
     def robot_kind(self) -> str:
@@ -142,6 +184,19 @@ class OracleConfig(BaseModel):
     """Solve again; store nothing."""
     replay: bool = True
     """Replay each plan in the simulator."""
+
+
+def sweep_kinds(*, with_source: bool = False) -> list[str]:
+    """The registered kinds that can play a sweep (an installed one with its package)."""
+    from cpartnr.agents import registry
+
+    out = []
+    for kind in registry.kinds():
+        if kind in NOT_SWEEP_KINDS:
+            continue
+        where = registry.source(kind)
+        out.append(f"{kind} ({where})" if with_source and where != "cpartnr" else kind)
+    return out
 
 
 def split_list(text: str | None) -> tuple[str, ...]:
@@ -245,6 +300,9 @@ def description(model: type[BaseModel], name: str) -> str:
     text = model.model_fields[name].description
     if not text:
         text = _attributes(model.__doc__ or "").get(name, "")
+    extra = getattr(model, "field_help", None)
+    if callable(extra):
+        text = f"{text} {extra(name)}"
     return " ".join(text.replace("``", "'").split())
 
 
@@ -380,12 +438,36 @@ def sweep_config(
     """
     cli = cli or {}
     run: RunConfig = validated(sections["run"], values.get("run", {}), file, cli.get("run"))
+    check_agents(run)
     sim_values = {**values.get("sim", {}), "seed": run.seed}
     sim = validated(sections["sim"], sim_values, file, cli.get("sim"))
     llm = None
     if run.uses_llm:
         llm = llm_options(run, values.get("llm", {}), sections["llm"], file, cli.get("llm"))
     return SweepConfig(run, sim, llm)
+
+
+RUNNER_SUPPLIED = {"llm": ("client", "options", "list_states"), "scripted": ("goal_cache",)}
+"""Options the runner passes to a kind's factory itself (users cannot set them)."""
+
+
+def check_agents(run: RunConfig) -> None:
+    """Check that both agents' factories exist and take their options, before a sweep.
+
+    Raises:
+        CpartnrError: a kind cannot be loaded, or an option its factory does not take.
+    """
+    from cpartnr.agents import registry
+    from cpartnr.protocol.agent import HUMAN, ROBOT
+
+    for agent_id, kind, options, flag in (
+        (ROBOT, run.robot_kind, run.robot_options, "--robot-option"),
+        (HUMAN, run.human_kind, run.human_options, "--human-option"),
+    ):
+        try:
+            registry.check_options(kind, options, RUNNER_SUPPLIED.get(kind, ()), agent_id)
+        except CpartnrError as exc:
+            raise CpartnrError(f"{flag}: {exc}" if options else str(exc)) from None
 
 
 def llm_options(

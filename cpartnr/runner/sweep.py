@@ -90,8 +90,8 @@ class SweepRequest:
         return cls(
             split=run.split,
             conditions=conditions,
-            robot=AgentSpec(run.robot_kind),
-            human=AgentSpec(run.human_kind),
+            robot=AgentSpec(run.robot_kind, run.robot_options),
+            human=AgentSpec(run.human_kind, run.human_options),
             sim=cfg.sim,
             limit=run.limit,
             episode_ids=run.episode_ids,
