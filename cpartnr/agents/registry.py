@@ -171,8 +171,11 @@ def check_options(
 
 
 def parse_options(items: list[str]) -> dict[str, Any]:
-    """``key=value`` items as a dict: a value is JSON if it parses (``3``, ``true``,
-    ``[1, 2]``, ``"x"``), else the string as given; a later key wins."""
+    """``key=value`` items as a dict; a later key wins.
+
+    A value is JSON if it parses (``3``, ``true``, ``[1, 2]``, ``"x"``), else the string
+    as given.
+    """
     out: dict[str, Any] = {}
     for item in items:
         key, _, raw = item.partition("=")

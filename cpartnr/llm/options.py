@@ -119,4 +119,3 @@ class LLMOptions(BaseModel):
             # About 3 characters per token for this text, leaving room for the answer.
             return (LOCAL_N_CTX - self.max_tokens - 256) * 3
         return None
-

@@ -1,7 +1,7 @@
-"""The report's tables as LaTeX (booktabs), for a paper: ``tables/<name>.tex``.
+r"""The report's tables as LaTeX (booktabs), for a paper: ``tables/<name>.tex``.
 
-Each file is one ``table`` float with ``\\toprule``/``\\midrule``/``\\bottomrule``
-(``\\usepackage{booktabs}``); every cell is escaped, so a task text or an agent kind with
+Each file is one ``table`` float with ``\toprule``/``\midrule``/``\bottomrule``
+(``\usepackage{booktabs}``); every cell is escaped, so a task text or an agent kind with
 ``_``, ``%`` or ``&`` cannot break the document. The few non-ASCII signs the report
 prints become their LaTeX commands, so the files compile with pdfLaTeX too.
 """
@@ -38,7 +38,7 @@ _ESCAPES = {
     "…": r"\dots{}",
 }
 _SPECIAL = re.compile("|".join(re.escape(c) for c in _ESCAPES))
-_NUMERIC = re.compile(r"^[-+–]?[\d.,]+(\s|$)|^–$|^<0\.001$")
+_NUMERIC = re.compile(r"^[-+–]?[\d.,]+%?(\s|$)|^–$|^<0\.001$")
 
 
 def escape(text: object) -> str:

@@ -111,7 +111,8 @@ def unfold(sections: list[Section]) -> list[Section]:
             if isinstance(block, Table) and block.folded:
                 name = "configuration" if not moved else f"{section.id}-folded-{len(moved)}"
                 title = block.caption.rstrip(".") or "Reference"
-                moved.append(Section(name, title, [Table(block.headers, block.rows, "", block.csv)]))
+                table = Table(block.headers, block.rows, "", block.csv)
+                moved.append(Section(name, title, [table]))
         kept.append(Section(section.id, section.title, blocks))
     return kept + moved
 
