@@ -59,15 +59,11 @@ def _installed_plugin(folder: Path, name: str = "waiter", dist: str = "plugpkg")
     info = folder / f"{dist}-0.1.dist-info"
     info.mkdir()
     (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        f"[cpartnr.agents]\n{name} = mypkg.agents:make_waiter\n"
-    )
+    (info / "entry_points.txt").write_text(f"[cpartnr.agents]\n{name} = mypkg.agents:make_waiter\n")
     return folder
 
 
-def _cli(
-    args: list[str], cwd: Path, path: Path | None = None
-) -> subprocess.CompletedProcess[str]:
+def _cli(args: list[str], cwd: Path, path: Path | None = None) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, COLUMNS="200", NO_COLOR="1")
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(path or ""), str(ROOT)) if p)
     return subprocess.run(

@@ -1,4 +1,4 @@
-"""The report's tables as LaTeX (booktabs, escaped), its figures as PDF, the folded configuration."""
+"""LaTeX tables (booktabs, escaped), PDF figures, the configuration folded below Table 1."""
 
 from __future__ import annotations
 
