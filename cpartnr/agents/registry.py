@@ -3,8 +3,10 @@
 A kind is registered as ``"module:attr"``; the module is imported only when an agent of
 that kind is made, so ``cpartnr --help`` stays fast. A factory is called as
 ``factory(agent_id, **options)`` and returns an :class:`~cpartnr.protocol.agent.Agent`;
-an Agent class is its own factory. The agent gets its episode through
-``reset(view)``, so a factory never needs the episode.
+an Agent class is its own factory. Agents are made before their episode and get it
+through ``reset(view)``; a factory that needs the episode to build the agent (a plan, a
+per-house model) takes a ``view`` parameter and is then called at each reset, with the
+:class:`~cpartnr.protocol.agent.EpisodeView`.
 
 Installed packages add kinds through the entry-point group ``cpartnr.agents``
 (``mykind = "mypkg.agents:make_agent"`` in their ``pyproject.toml``); the group is read
@@ -17,11 +19,19 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
 from cpartnr.errors import CpartnrError, UnknownNameError
-from cpartnr.protocol.agent import Agent
+from cpartnr.protocol.actions import Action
+from cpartnr.protocol.agent import (
+    Agent,
+    AgentUsage,
+    CallRecord,
+    EpisodeView,
+    LogsCalls,
+    Observation,
+)
 
 ENTRY_POINT_GROUP = "cpartnr.agents"
 """The entry-point group installed packages declare their agent kinds in."""
@@ -127,7 +137,53 @@ def factory(name: str) -> Callable[..., Agent]:
 
 def make(name: str, agent_id: str, **options: Any) -> Agent:
     """Make an agent of a registered kind (or of a ``module:attr`` factory)."""
-    return factory(name)(agent_id, **options)
+    make_agent = factory(name)
+    if takes_view(make_agent):
+        return PerEpisode(name, make_agent, agent_id, options)
+    return make_agent(agent_id, **options)
+
+
+def takes_view(make_agent: Callable[..., Agent]) -> bool:
+    """Whether a factory wants the episode's view (a parameter named ``view``)."""
+    try:
+        return "view" in inspect.signature(make_agent).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+class PerEpisode:
+    """An agent whose factory needs the episode: made anew at each ``reset(view)``."""
+
+    def __init__(
+        self, kind: str, make_agent: Callable[..., Agent], agent_id: str, options: Mapping[str, Any]
+    ) -> None:
+        self.kind = kind
+        self.agent_id = agent_id
+        self._make = make_agent
+        self._options = dict(options)
+        self._agent: Agent | None = None
+
+    def reset(self, view: EpisodeView) -> None:
+        """Make this episode's agent, then reset it."""
+        self._agent = self._make(self.agent_id, view=view, **self._options)
+        self.kind = self._agent.kind
+        self._agent.reset(view)
+
+    async def act(self, observation: Observation) -> Action:
+        """The episode's agent's action."""
+        if self._agent is None:
+            raise RuntimeError(f"{self.kind}: act called before reset")
+        return await self._agent.act(observation)
+
+    def usage(self) -> AgentUsage:
+        """The episode's agent's usage (zeros before the first reset)."""
+        return self._agent.usage() if self._agent is not None else AgentUsage()
+
+    def drain_calls(self) -> Sequence[CallRecord]:
+        """The model calls of the episode's agent, if it logs any."""
+        if isinstance(self._agent, LogsCalls):
+            return self._agent.drain_calls()
+        return []
 
 
 def check_options(
@@ -152,11 +208,11 @@ def check_options(
         sig = inspect.signature(make_agent)
     except (TypeError, ValueError):
         return  # a builtin without a signature: it will speak for itself
-    params = list(sig.parameters.values())
+    params = [p for p in sig.parameters.values() if p.name != "view"]
     if params and params[0].kind in (params[0].POSITIONAL_ONLY, params[0].POSITIONAL_OR_KEYWORD):
         params = params[1:]  # the agent id
     if any(p.kind is p.VAR_KEYWORD for p in params):
-        if options:
+        if options and not takes_view(make_agent):
             try:
                 make_agent(agent_id or "agent_0", **options)
             except TypeError as exc:

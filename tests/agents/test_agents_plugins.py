@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -202,3 +203,44 @@ def test_option_values_are_json_when_they_parse() -> None:
         "f": "",
         "g": "k=v",
     }
+
+
+PER_EPISODE = """
+from mypkg.agents import MyAgent
+
+MADE = []
+
+
+def make_for(agent_id, view, patience=1):
+    MADE.append((agent_id, view.episode_id))
+    agent = MyAgent(agent_id, patience=patience)
+    agent.kind = "per-" + view.episode_id
+    return agent
+"""
+
+
+def test_a_factory_taking_the_view_is_called_at_each_reset(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny_scene: Any, tiny_episodes: Any
+) -> None:
+    from cpartnr.sim.config import SimConfig
+    from cpartnr.sim.engine import play_episode
+
+    lib = _user_module(tmp_path / "lib")
+    (lib / "mypkg" / "per_episode.py").write_text(PER_EPISODE)
+    monkeypatch.syspath_prepend(str(lib))
+    entry = "mypkg.per_episode:make_for"
+    registry.check_options(entry, {"patience": 2})
+    with pytest.raises(CpartnrError, match="has no option 'view'"):
+        registry.check_options(entry, {"view": 2})
+    robot = registry.make(entry, "agent_0", patience=2)
+    assert isinstance(robot, registry.PerEpisode) and robot.kind == entry
+    human = registry.make("scripted", "agent_1")
+    module = sys.modules["mypkg.per_episode"]
+    for episode_id in ("tiny_move", "tiny_move"):
+        episode = tiny_episodes[episode_id]
+        outcome = play_episode(
+            tiny_scene, episode, {"agent_0": robot, "agent_1": human}, SimConfig()
+        )
+        assert outcome.error is None
+    assert module.MADE == [("agent_0", "tiny_move"), ("agent_0", "tiny_move")]
+    assert robot.kind == "per-tiny_move"
