@@ -29,9 +29,9 @@ def version() -> str:
     try:
         return metadata.version("cpartnr")
     except metadata.PackageNotFoundError:
-        import cpartnr
-
-        return str(getattr(cpartnr, "__version__", "unknown"))
+        # The package is loaded already (this module is in it): read it, do not import it.
+        package = sys.modules[__name__.partition(".")[0]]
+        return str(getattr(package, "__version__", "unknown"))
 
 
 def _show_version(value: bool) -> None:
