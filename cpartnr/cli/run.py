@@ -95,24 +95,23 @@ def _print_summary(path: Path, console: Any) -> None:
 def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> str:
     """Add the oracle's lines for these episodes to the run directory, if the oracle exists.
 
-    The oracle caches its plans by episode checksum, so a second ablation costs little.
+    The oracle caches its plans by episode checksum (in the user cache folder), so a
+    second ablation costs little.
     """
     try:
-        importlib.import_module("cpartnr.planning")
-        command = importlib.import_module("cpartnr.cli.oracle").oracle
-    except (ImportError, AttributeError):
+        oracle = importlib.import_module("cpartnr.runner.oracle")
+        cache = importlib.import_module("cpartnr.planning.cache")
+    except ImportError:
         return "oracle: not installed here; no oracle row"
-    try:
-        command(
-            dataset=split, scene=None, episodes=None,
-            episode_id=[e.episode_id for e in episodes], planner="fast-downward",
-            search="lama-first", time_limit=60.0, workers=workers, out=path,
-            cache=Path(".cache/oracle"), no_cache=False, replay=True, as_json=False,
-        )  # fmt: skip
-    except typer.Exit as exc:
-        if exc.exit_code:
-            return "oracle: some episodes were not solved or not replayed (see above)"
-    return "oracle: rows added"
+    ids = [e.episode_id for e in episodes]
+    pairs, checksum = oracle.load_pairs(split, None, None, ids)
+    options = oracle.OracleOptions(cache=cache.default_cache_dir())
+    request = oracle.OracleRequest(pairs, checksum, options, workers, path, tuple(sys.argv))
+    rows = oracle.run_oracle(request)
+    failed = [r["episode_id"] for r in rows if not oracle.row_ok(r)]
+    if failed:
+        return f"oracle: {len(failed)} episodes not solved or not replayed, e.g. {failed[0]}"
+    return f"oracle: {len(rows)} rows added"
 
 
 def _build_report(path: Path) -> str:

@@ -158,7 +158,6 @@ class Runtime:
         object_type: each object's type.
         on_change: called with the actor and the objects concerned after every change of
             ``state`` (the engine's evaluator update).
-        interrupts: per agent, an event a delivered message triggers (interrupt_on_message).
         probe: an optional observer called on every change and look (tests use it).
         version: counts the changes of ``state`` (a look repeated at the same instant,
             place and version sees nothing new and is skipped).
@@ -176,7 +175,6 @@ class Runtime:
     held: dict[str, str | None]
     object_type: dict[str, str]
     on_change: ChangeHook = field(default=lambda actor, objects: None)
-    interrupts: dict[str, simpy.Event | None] = field(default_factory=dict)
     probe: Callable[[str, Runtime, str], None] | None = None
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
@@ -203,7 +201,7 @@ class Runtime:
             geo=geo,
             episode=episode,
             config=config,
-            state=WorldState.initial(scene, episode),
+            state=WorldState.initial(scene, episode, {a: b.room for a, b in bodies.items()}),
             bodies=bodies,
             graphs=graphs,
             held={agent_id: None for agent_id in bodies},
@@ -260,6 +258,13 @@ class Runtime:
             self.on_change(actor, objects)
         if self.probe is not None:
             self.probe("change", self, actor)
+
+    def entered(self, agent_id: str, room: str) -> None:
+        """An agent entered a room: what it holds is there now (``is_in_room`` re-checks)."""
+        self.state.agent_room[agent_id] = room
+        held = self.held[agent_id]
+        if held is not None:
+            self.on_change(agent_id, (held,))
 
     def notify(self, kind: str, agent_id: str) -> None:
         """Tell the probe (if any) about a non-state event such as a look."""

@@ -21,25 +21,21 @@ if TYPE_CHECKING:
 
 
 def _record(outcome: EpisodeOutcome, episode: Episode, run_id: str) -> str:
-    from cpartnr.runner.records import MessageCounts, PlanningCycles, ResultRecord
+    from cpartnr.runner.records import ResultRecord
 
-    m = outcome.metrics
-    record = ResultRecord(
-        run_id=run_id, episode_id=episode.episode_id, scene_id=episode.scene_id,
-        condition=outcome.condition, agents="script", categories=list(episode.categories),
-        status="ok" if outcome.error is None else "error", error=outcome.error,
-        success=m.success, percent_complete=m.percent_complete, sim_steps=m.sim_steps,
-        truncated=m.truncated,
-        planning_cycles=PlanningCycles(
-            agent_0=m.planning_cycles.get("agent_0", 0),
-            agent_1=m.planning_cycles.get("agent_1", 0),
-        ),
-        messages=MessageCounts(
-            attempted=m.messages_attempted, delivered=m.messages_delivered,
-            failed=m.messages_failed, failed_by_reason=dict(sorted(m.failed_by_reason.items())),
-        ),
-        dialogue_length=m.dialogue_length, wake_ups=m.wake_ups, robot_share=m.robot_share,
-    )  # fmt: skip
+    record = ResultRecord.of_episode(
+        outcome.metrics,
+        usage=(),
+        wall_s=0.0,
+        run_id=run_id,
+        episode_id=episode.episode_id,
+        scene_id=episode.scene_id,
+        condition=outcome.condition,
+        agents="script",
+        categories=list(episode.categories),
+        status="ok" if outcome.error is None else "error",
+        error=outcome.error,
+    )
     return record.model_dump_json()
 
 
@@ -47,7 +43,7 @@ def write_play_dir(
     root: Path, scene: Scene, episode: Episode, config: SimConfig, outcome: EpisodeOutcome
 ) -> Path:
     """Write the run directory of one played episode (files already there are replaced)."""
-    from cpartnr.runner.rundir import jsonable
+    from cpartnr.runner.rundir import jsonable, save_dataset
 
     meta: dict[str, Any] = {
         "run_id": root.name,
@@ -61,19 +57,13 @@ def write_play_dir(
     }
     try:
         (root / "episodes" / config.condition).mkdir(parents=True, exist_ok=True)
-        (root / "dataset" / "scenes").mkdir(parents=True, exist_ok=True)
         (root / "run.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         line = _record(outcome, episode, root.name)
         (root / "results.jsonl").write_text(line + "\n", encoding="utf-8")
         outcome.events.write_jsonl(
             root / "episodes" / config.condition / f"{episode.episode_id}.jsonl"
         )
-        (root / "dataset" / "scenes" / f"{scene.scene_id}.json").write_text(
-            scene.model_dump_json(indent=1) + "\n", encoding="utf-8"
-        )
-        (root / "dataset" / "episodes.jsonl").write_text(
-            episode.model_dump_json() + "\n", encoding="utf-8"
-        )
     except OSError as exc:
         raise InputFileError(root, "", f"cannot be written ({exc.strerror})") from None
+    save_dataset(root, [scene], [episode])
     return root

@@ -11,7 +11,7 @@ from cpartnr.report import build_report
 from cpartnr.report.doc import Para, Section, Table
 from cpartnr.report.latex import escape, latex_table, table_names
 from cpartnr.report.render import render_html, render_markdown, unfold
-from cpartnr.report.synthetic import write_synthetic_run
+from tests.report.synthetic import write_synthetic_run
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ from typing import Any
 
 import pytest
 
-from cpartnr.protocol.agent import Agent
 from cpartnr.agents.script import ScriptAgent
+from cpartnr.protocol.agent import Agent
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import EpisodeOutcome, play_episode

@@ -8,6 +8,7 @@ import pytest
 
 from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.rules import FAILURE_PREFIX, SUCCESS, TURN_STEPS, walk_steps
+from cpartnr.rules.skills import WAIT
 from cpartnr.sim.channel import WAKE_UP_TEXT
 from cpartnr.sim.config import CONDITIONS
 from cpartnr.sim.runtime import SceneGeometry
@@ -43,9 +44,9 @@ def test_a_message_reaches_a_walking_partner_exactly_when_the_rule_holds(
     delivered = [m for m in out.messages if m.delivered_to]
     failed = [m for m in out.messages if not m.delivered_to]
     assert delivered and failed  # the walk crosses the 7 m line
-    assert out.metrics.messages_attempted == len(out.messages) == out.metrics.dialogue_length
-    assert out.metrics.messages_delivered == len(delivered)
-    assert out.metrics.failed_by_reason == {"out_of_range": len(failed)}
+    assert out.metrics.messages.attempted == len(out.messages) == out.metrics.dialogue_length
+    assert out.metrics.messages.delivered == len(delivered)
+    assert out.metrics.messages.failed_by_reason == {"out_of_range": len(failed)}
 
 
 @pytest.mark.parametrize(("metric", "delivered"), [("euclidean", True), ("geodesic", False)])
@@ -125,7 +126,7 @@ def test_wake_up_off(play):
     assert [a.action for a in out.actions if a.agent == HUMAN] == ["Done[]"]
     assert out.messages[0].delivered_to == []
     assert out.messages[0].feedback == "Message failed (partner is done). Partner is done."
-    assert out.metrics.failed_by_reason == {"partner_done": 1}
+    assert out.metrics.messages.failed_by_reason == {"partner_done": 1}
     assert out.metrics.wake_ups == 0
 
 
@@ -156,13 +157,13 @@ def test_no_message_condition_has_no_tool(play):
     assert [a.result for a in out.actions][:2] == [
         FAILURE_PREFIX + 'Tool "SendMessageTool" not found'
     ] * 2
-    assert out.metrics.messages_attempted == 0 and out.messages == []
+    assert out.metrics.messages.attempted == 0 and out.messages == []
 
 
 def test_empty_message(play):
     out = play(["SendMessageTool[   ]"], condition="traceable")
     assert out.actions[0].result == "Unexpected failure! - Message send failed: empty message field"
-    assert out.metrics.failed_by_reason == {"empty": 1}
+    assert out.metrics.messages.failed_by_reason == {"empty": 1}
     assert out.actions[0].end_step == 1
 
 
@@ -208,6 +209,35 @@ def test_interrupt_on_message_ends_explore(play, episode_with, tiny_episodes):
     assert explore.observation.endswith('Message from Agent_0: "stop"')
 
 
+def test_a_message_cuts_an_action_no_earlier_than_its_first_step(play):
+    # Both decide at step 0; the robot's Wait starts first, the human's message reaches it
+    # in that same instant: the cut waits for the Wait's first step.
+    out = play(["Wait[]"], ["SendMessageTool[now]"], interrupt_on_message=True, range=math.inf)
+    wait = next(a for a in out.actions if a.agent == ROBOT)
+    assert (wait.start_step, wait.end_step, wait.result) == (0, 1, SUCCESS)
+    assert wait.observation.endswith('Message from Agent_1: "now"')
+
+
+def test_a_message_that_comes_before_the_action_starts_does_not_cut_it(play):
+    # The robot's message is delivered at step 0 before the human's Wait has started.
+    out = play(["SendMessageTool[now]"], ["Wait[]"], interrupt_on_message=True, range=math.inf)
+    wait = next(a for a in out.actions if a.agent == HUMAN)
+    assert wait.end_step == WAIT.steps
+    assert wait.observation.endswith('Message from Agent_0: "now"')
+
+
+def test_a_message_cuts_a_wait_late_through_latency(play):
+    out = play(
+        ["SendMessageTool[later]"],
+        ["Pick[counter_0]", "Wait[]"],
+        interrupt_on_message=True,
+        range=math.inf,
+        latency=5,
+    )
+    wait = [a for a in out.actions if a.agent == HUMAN][1]
+    assert (wait.start_step, wait.end_step) == (1, 5)
+
+
 def test_latency_delays_delivery(play, episode_with, tiny_episodes):
     ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
     out = play(
@@ -233,7 +263,7 @@ def test_loss_probability_one_loses_everything(play, episode_with, tiny_episodes
         loss_probability=1.0,
         condition="causal",
     )
-    assert out.metrics.failed_by_reason == {"lost": 2}
+    assert out.metrics.messages.failed_by_reason == {"lost": 2}
     assert _human_obs(out)[0] == "Successful execution!"
 
 

@@ -6,9 +6,9 @@ import random
 
 import pytest
 
+from cpartnr.agents.registry import kinds, make
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
-from cpartnr.agents.registry import kinds, make
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 from cpartnr.testing import ConformanceError, check_agent, check_task
