@@ -215,7 +215,7 @@ def check_options(
         if options and not takes_view(make_agent):
             try:
                 make_agent(agent_id or "agent_0", **options)
-            except TypeError as exc:
+            except (TypeError, ValueError) as exc:
                 raise CpartnrError(f"agent kind {name!r}: {exc}") from None
         return
     named = {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
