@@ -33,6 +33,8 @@ COMMAND_MODULES = (
     "cpartnr.cli.play",
     "cpartnr.cli.run",
     "cpartnr.cli.oracle",
+    "cpartnr.cli.merge",
+    "cpartnr.cli.grid",
     "cpartnr.cli.report",
     "cpartnr.cli.llm",
     "cpartnr.cli.schema",

@@ -215,7 +215,8 @@ def build_report(
     ``out_dir`` (default ``RUN_DIR/report``).
 
     Args:
-        run_dir: the run directory (``results.jsonl``, ``run.json``, ``episodes/``).
+        run_dir: the run directory (``results.jsonl``, ``run.json``, ``episodes/``), or a
+            grid root (``grid.json``), whose report is the grid view.
         out_dir: where to write; created if missing.
         episode: an episode id to draw as a timeline (default: the logged episode with the
             most messages, if the run saved event logs).
@@ -228,6 +229,10 @@ def build_report(
         UnknownNameError: ``episode`` is not in the run.
     """
     root = Path(run_dir)
+    if (root / "grid.json").is_file() and not (root / "results.jsonl").exists():
+        from cpartnr.report.grid import build_grid_report
+
+        return build_grid_report(root, out_dir, seed=seed)
     df = load_results(root)
     if df.empty:
         raise InputFileError(results_path(root), "", "holds no result lines")

@@ -10,7 +10,8 @@ order, and is closed. The sweep driver writes each line as it arrives.
 - :class:`AsyncExecutor`: LLM agents; many episodes in flight in one process, so the
   only limit is the server.
 
-A Ray executor can be added behind the same three methods.
+- :class:`~cpartnr.runner.ray_executor.RayExecutor` (its own module, so that ``ray`` is
+  imported only when used): the same three methods over the actors of a Ray cluster.
 """
 
 from __future__ import annotations

@@ -1,0 +1,99 @@
+"""One writer per run directory: an advisory lock that dies with its process.
+
+:class:`RunLock` takes a POSIX record lock (``fcntl.lockf``, exclusive, non-blocking) on
+``.lock`` in the run directory. The kernel drops it when the process ends however it
+ends, so a ``kill -9`` leaves nothing to clean up: the file stays, the lock does not.
+Record locks belong to the process, not to the open file: the worker processes a sweep
+forks do not inherit it, so workers orphaned by a killed sweep cannot keep the directory
+locked (an ``flock`` lock would be shared with them). The other side of that rule is
+that two locks of one process never conflict, so the lock also keeps a set of the
+directories this process holds.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+from types import TracebackType
+
+from cpartnr.errors import CpartnrError
+
+LOCK_FILE = ".lock"
+
+_HELD: set[Path] = set()
+"""The run directories this process has locked."""
+
+
+class RunLockedError(CpartnrError):
+    """Another process (or another sweep of this one) is writing the run directory."""
+
+
+def _holder(path: Path) -> str:
+    try:
+        text = path.read_text(encoding="utf-8").strip()
+    except OSError:
+        return ""
+    return f" (pid {text})" if text.isdigit() else ""
+
+
+class RunLock:
+    """An exclusive lock on a run directory, as a context manager.
+
+    Args:
+        path: the run directory (created if missing).
+
+    Raises:
+        RunLockedError: on entry, when another process holds the lock.
+    """
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        self._fd: int | None = None
+
+    @property
+    def lock_path(self) -> Path:
+        """``<run dir>/.lock``."""
+        return self.path / LOCK_FILE
+
+    def acquire(self) -> None:
+        """Take the lock now, or refuse at once."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        key = self.path.resolve()
+        busy = RunLockedError(
+            f"{self.path} is being written by another sweep{_holder(self.lock_path)}; "
+            "wait for it to finish or choose another --out"
+        )
+        if key in _HELD:
+            raise busy
+        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise busy from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        self._fd = fd
+        _HELD.add(key)
+
+    def release(self) -> None:
+        """Give the lock back (the file stays); safe to call twice."""
+        if self._fd is None:
+            return
+        _HELD.discard(self.path.resolve())
+        # Closing the only descriptor of the file releases the record lock.
+        os.close(self._fd)
+        self._fd = None
+
+    def __enter__(self) -> RunLock:
+        self.acquire()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.release()

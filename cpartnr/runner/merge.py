@@ -1,0 +1,228 @@
+"""Merging the run directories of one sweep's shards into one run directory.
+
+:func:`merge` checks that the runs are parts of one sweep (their configurations agree
+once the options that cannot change results and the shard are left out, see
+:mod:`cpartnr.runner.resume_key`), then writes a new run directory: the result lines of
+every part (a key seen twice is kept once, and two copies that disagree on anything but
+their wall time and run id stop the merge), the event logs, and a run.json made from the
+first part's with the shard removed. The result lines get the merged run's id, the id a
+resume of the merged directory writes too. The sources are only read.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import shutil
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
+from cpartnr.runner.lock import RunLock
+from cpartnr.runner.records import ResultRecord
+from cpartnr.runner.resume_key import first_difference, resume_key, without_shard
+
+RUN_FILE = "run.json"
+RESULTS_FILE = "results.jsonl"
+EVENTS_DIR = "episodes"
+IGNORED_FIELDS = ("wall_s", "run_id")
+"""Fields two copies of one result line may differ in (timing, and the directory's id)."""
+
+Key = tuple[str, str, str]
+
+
+class MergeConflictError(CpartnrError):
+    """Two runs hold different results for one (episode, condition, agents)."""
+
+
+@dataclass(frozen=True)
+class MergeOutcome:
+    """What a merge wrote."""
+
+    path: Path
+    lines: int
+    duplicates: int
+    event_logs: int
+
+
+def read_run(path: Path) -> dict[str, Any]:
+    """A part's run.json (it must hold ``config``).
+
+    Raises:
+        InputFileError: no run.json, not JSON, or no ``config`` object.
+    """
+    file = path / RUN_FILE
+    if not file.is_file():
+        raise InputFileError(file, "", "no such file (is this a run directory?)")
+    try:
+        data = json.loads(file.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputFileError(
+            file, "", f"cannot be read as JSON ({exc.__class__.__name__})"
+        ) from None
+    if not isinstance(data, dict) or not isinstance(data.get("config"), dict):
+        raise InputFileError(file, "config", "is missing or not an object")
+    return data
+
+
+def result_lines(path: Path) -> list[dict[str, Any]]:
+    """A part's complete, valid result lines as dicts (a cut last line is left out).
+
+    Raises:
+        InputFileError: a complete line that is not a valid record.
+    """
+    file = path / RESULTS_FILE
+    if not file.exists():
+        return []
+    raw = file.read_bytes().split(b"\n")
+    out: list[dict[str, Any]] = []
+    for number, line in enumerate(raw[:-1], start=1):
+        if not line.strip():
+            continue
+        try:
+            ResultRecord.model_validate_json(line)
+        except ValidationError as exc:
+            reason = exc.errors(include_url=False)[0]["msg"]
+            raise InputFileError(file, f"line {number}", reason) from None
+        out.append(json.loads(line))
+    return out
+
+
+def check_parts(runs: Sequence[tuple[Path, dict[str, Any]]]) -> None:
+    """Refuse runs that are not parts of one sweep.
+
+    Raises:
+        ConfigMismatchError: two configurations (or dataset checksums) differ.
+    """
+    first_path, first = runs[0]
+    want = resume_key(first["config"])
+    for path, meta in runs[1:]:
+        diff = first_difference(want, resume_key(meta["config"]))
+        if diff is None and "dataset_checksum" in first and "dataset_checksum" in meta:
+            diff = first_difference(first["dataset_checksum"], meta["dataset_checksum"], "dataset")
+        if diff is not None:
+            raise ConfigMismatchError(
+                f"{path} and {first_path} are not parts of one sweep ({diff}); "
+                "merge only the shards of one command"
+            )
+
+
+def _key(line: dict[str, Any]) -> Key:
+    return (str(line["episode_id"]), str(line["condition"]), str(line["agents"]))
+
+
+def _comparable(line: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in line.items() if k not in IGNORED_FIELDS}
+
+
+def merge_lines(
+    parts: Sequence[tuple[Path, list[dict[str, Any]]]],
+) -> tuple[list[dict[str, Any]], int]:
+    """The lines of every part, each key once; returns them and the duplicates dropped.
+
+    An ``ok`` line replaces an earlier ``error`` line of its key (the error would run again
+    on a resume anyway); two ``ok`` lines must agree on everything but wall time and run id.
+
+    Raises:
+        MergeConflictError: two ``ok`` lines of one key disagree.
+    """
+    kept: dict[Key, tuple[Path, dict[str, Any]]] = {}
+    duplicates = 0
+    for path, lines in parts:
+        for line in lines:
+            key = _key(line)
+            seen = kept.get(key)
+            if seen is None:
+                kept[key] = (path, line)
+                continue
+            duplicates += 1
+            old_path, old = seen
+            if old.get("status") != "ok":
+                kept[key] = (path, line)
+            elif line.get("status") == "ok" and _comparable(old) != _comparable(line):
+                diff = first_difference(_comparable(old), _comparable(line))
+                raise MergeConflictError(
+                    f"{old_path} and {path} disagree on {'/'.join(key)} ({diff}); "
+                    "they are not shards of one deterministic sweep"
+                )
+    return [line for _, line in kept.values()], duplicates
+
+
+def copy_events(sources: Sequence[Path], out: Path) -> int:
+    """Copy every event log (``episodes/<condition>/<id>.jsonl``); the first copy wins."""
+    copied = 0
+    for src in sources:
+        root = src / EVENTS_DIR
+        if not root.is_dir():
+            continue
+        for log in sorted(root.glob("*/*.jsonl")):
+            dest = out / EVENTS_DIR / log.parent.name / log.name
+            if dest.exists():
+                continue
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(log, dest)
+            copied += 1
+    return copied
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
+def merged_meta(
+    runs: Sequence[tuple[Path, dict[str, Any]]], run_id: str, command: Sequence[str]
+) -> dict[str, Any]:
+    """The merged run.json: the first part's, with the shard gone and the parts listed."""
+    meta = dict(runs[0][1])
+    meta.pop("resumed", None)
+    meta["run_id"] = run_id
+    meta["config"] = without_shard(meta["config"])
+    meta["started_at"] = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    meta["command"] = list(command)
+    meta["merged_from"] = [{"path": str(p), "run_id": m.get("run_id", p.name)} for p, m in runs]
+    return meta
+
+
+def merge(
+    dirs: Sequence[Path | str], out: Path | str, *, command: Sequence[str] = ()
+) -> MergeOutcome:
+    """Merge the run directories ``dirs`` (shards of one sweep) into the new ``out``.
+
+    Raises:
+        CpartnrError: no directory given, or ``out`` already holds a run or is a source.
+        InputFileError: a part without a valid run.json or with a broken result line.
+        ConfigMismatchError: the parts are not of one sweep.
+        MergeConflictError: two parts disagree on one result.
+    """
+    sources = [Path(d) for d in dirs]
+    target = Path(out)
+    if not sources:
+        raise CpartnrError("merge needs at least one run directory")
+    if any(s.resolve() == target.resolve() for s in sources):
+        raise CpartnrError(f"--out {target} is one of the runs to merge; choose a new directory")
+    if (target / RUN_FILE).exists() or (target / RESULTS_FILE).exists():
+        raise CpartnrError(f"{target} already holds a run; choose another --out")
+    runs = [(s, read_run(s)) for s in sources]
+    check_parts(runs)
+    lines, duplicates = merge_lines([(s, result_lines(s)) for s in sources])
+    with RunLock(target):
+        run_id = target.name
+        text = "".join(
+            ResultRecord.model_validate({**line, "run_id": run_id}).model_dump_json() + "\n"
+            for line in lines
+        )
+        _write_atomic(target / RESULTS_FILE, text)
+        logs = copy_events(sources, target)
+        meta = merged_meta(runs, run_id, command)
+        _write_atomic(target / RUN_FILE, json.dumps(meta, indent=2) + "\n")
+    return MergeOutcome(target, len(lines), duplicates, logs)

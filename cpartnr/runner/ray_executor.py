@@ -1,0 +1,285 @@
+"""A Ray executor: the episodes of one sweep over the CPUs of a Ray cluster (or this machine).
+
+:class:`RayExecutor` fits the :class:`~cpartnr.runner.executor.Executor` protocol. It
+starts one actor per CPU; each actor builds its
+:class:`~cpartnr.runner.episode.EpisodeRunner` once, from a picklable factory (a
+:class:`RunnerSpec`: the split's name and the sweep's options, so every actor loads the
+split itself instead of receiving it through the object store). Tasks go out in chunks,
+two per actor so that none waits for its next chunk, and results come back to the one
+writer (the caller) as each chunk finishes. ``ray`` is imported only when the executor
+starts, so the rest of cpartnr never pays for it.
+
+LLM agents: each actor owns one LLM client. The client's ``max_in_flight`` is a limit per
+client, so ``--max-in-flight M`` is divided across the actors (each gets ``M // A``, the
+first ``M % A`` one more, and there are never more actors than ``M``): the cluster as a
+whole keeps at most ``M`` requests in flight, as one process would.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+from collections import deque
+from collections.abc import AsyncIterator, Sequence
+from contextlib import AsyncExitStack
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cpartnr.errors import InfrastructureError
+from cpartnr.runner.episode import AgentSpec, EpisodeRunner, Finished, Task, registry_factory
+from cpartnr.runner.executor import AsyncExecutor, RunnerFactory
+from cpartnr.sim.config import SimConfig
+
+if TYPE_CHECKING:
+    from cpartnr.tasks.models import Episode
+
+PREFETCH = 2
+"""Chunks queued per actor: one playing, one waiting, so an actor never idles on a round trip."""
+QUIET_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_DISABLE_USAGE_STATS": "1"}
+"""Set before ``import ray``: no usage statistics leave the machine."""
+
+
+@dataclass(frozen=True)
+class RunnerSpec:
+    """A picklable recipe of a sweep's runner: what an actor needs to build it.
+
+    Calling it (no arguments) builds the runner of a scripted sweep; :meth:`build` with
+    a client builds an LLM sweep's. The split is loaded where the runner is built, so the
+    split must be readable there (a packaged split, or a folder on a shared file system).
+    """
+
+    split: str
+    episode_ids: tuple[str, ...]
+    sim: SimConfig
+    robot: AgentSpec
+    human: AgentSpec
+    run_id: str
+    label: str
+    events_dir: Path | None = None
+    llm: Any = None
+    """The LLMOptions when an agent is an LLM agent (its ``max_in_flight`` is per actor)."""
+
+    @classmethod
+    def for_sweep(
+        cls, request: Any, episodes: Sequence[Episode], run_id: str, events_dir: Path | None
+    ) -> RunnerSpec:
+        """The spec of a :class:`~cpartnr.runner.sweep.SweepRequest`'s runner."""
+        return cls(
+            split=str(request.split),
+            episode_ids=tuple(e.episode_id for e in episodes),
+            sim=request.sim,
+            robot=request.robot,
+            human=request.human,
+            run_id=run_id,
+            label=request.label,
+            events_dir=events_dir,
+            llm=request.llm if request.uses_llm else None,
+        )
+
+    def build(self, client: Any = None) -> EpisodeRunner:
+        """Load the split and build the runner (as the sweep's fork workers do)."""
+        from cpartnr.agents.policy.goals import GoalCache
+        from cpartnr.tasks.dataset import load_dataset
+
+        dataset = load_dataset(self.split)
+        wanted = set(self.episode_ids)
+        by_id = {e.episode_id: e for e in dataset.episodes if e.episode_id in wanted}
+        llm_shared = {} if client is None else {"client": client, "options": self.llm}
+        shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
+        make = registry_factory(self.robot, self.human, shared)
+        return EpisodeRunner(
+            dataset.scenes, by_id, self.sim, make, self.run_id, self.label, self.events_dir
+        )
+
+    def __call__(self) -> EpisodeRunner:
+        """The runner of a scripted sweep."""
+        return self.build()
+
+
+def split_in_flight(total: int, actors: int) -> list[int]:
+    """``total`` in-flight slots dealt over at most ``actors`` actors (every share >= 1)."""
+    count = max(1, min(actors, total))
+    base, extra = divmod(max(total, 1), count)
+    return [base + (1 if i < extra else 0) for i in range(count)]
+
+
+class _Worker:
+    """The body of a Ray actor: one runner, chunks of tasks played in its event loop."""
+
+    def __init__(self, factory: RunnerFactory | RunnerSpec, in_flight: int) -> None:
+        self._factory = factory
+        self._in_flight = max(1, in_flight)
+        self._stack = AsyncExitStack()
+        llm = isinstance(factory, RunnerSpec) and factory.llm is not None
+        # Scripted runners are built now, while the driver still plans; an LLM client
+        # needs the actor's event loop, so it is opened with the first chunk.
+        self._runner: EpisodeRunner | None = None if llm else factory()
+
+    async def _ensure(self) -> EpisodeRunner:
+        if self._runner is None:
+            from cpartnr.llm.client import open_llm
+
+            spec = self._factory
+            assert isinstance(spec, RunnerSpec)
+            client = await self._stack.enter_async_context(open_llm(spec.llm))
+            self._runner = spec.build(client)
+        return self._runner
+
+    def ready(self) -> bool:
+        """Answers once the actor is built (the runner of a scripted sweep loaded)."""
+        return True
+
+    async def play(self, chunk: list[Task]) -> list[Finished]:
+        """Play one chunk, up to ``in_flight`` episodes at once."""
+        runner = await self._ensure()
+        if self._in_flight == 1:
+            return [await runner.run(task) for task in chunk]
+        inner = AsyncExecutor(lambda _: runner, self._in_flight)
+        return [item async for item in inner.results(chunk)]
+
+    async def close(self) -> None:
+        """Close the LLM client, if one was opened."""
+        await self._stack.aclose()
+
+
+def _import_ray() -> Any:
+    for name, value in QUIET_ENV.items():
+        os.environ.setdefault(name, value)
+    try:
+        import ray
+    except ImportError:
+        from cpartnr.errors import CpartnrError
+
+        raise CpartnrError("the Ray executor needs ray (pip install 'cpartnr[ray]')") from None
+    return ray
+
+
+class RayExecutor:
+    """Plays tasks on Ray actors, one per CPU of the cluster.
+
+    Args:
+        make_runner: a picklable runner factory: a :class:`RunnerSpec`, or any zero-argument
+            callable Ray can pickle (one that closes over the whole dataset works, but ships
+            it to every actor).
+        address: a running cluster (``ray://host:10001`` or ``host:6379``); None starts a
+            local instance with ``num_cpus`` CPUs and stops it on :meth:`close`.
+        num_cpus: actors to start (default: every CPU of the cluster).
+        chunk_size: tasks per chunk (0: as the fork executor chooses).
+    """
+
+    def __init__(
+        self,
+        make_runner: RunnerFactory | RunnerSpec,
+        address: str | None = None,
+        num_cpus: int | None = None,
+        chunk_size: int = 0,
+    ) -> None:
+        self._make_runner = make_runner
+        self._address = address
+        self._num_cpus = num_cpus
+        self._chunk = chunk_size
+        self._ray: Any = None
+        self._started_ray = False
+        self._actors: list[Any] = []
+
+    def _init_ray(self) -> Any:
+        ray = _import_ray()
+        if ray.is_initialized():
+            return ray
+        quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        if self._address is None:
+            ray.init(num_cpus=self._num_cpus or os.cpu_count() or 1, **quiet)
+        else:
+            ray.init(address=self._address, log_to_driver=False, configure_logging=False)
+        self._started_ray = True
+        return ray
+
+    def _shares(self, cpus: int) -> list[int]:
+        spec = self._make_runner
+        if isinstance(spec, RunnerSpec) and spec.llm is not None:
+            return split_in_flight(int(spec.llm.max_in_flight), cpus)
+        return [1] * cpus
+
+    def start(self) -> None:
+        """Connect to (or start) Ray and build the actors; returns once they are ready."""
+        if self._actors:
+            return
+        ray = self._ray = self._init_ray()
+        cpus = self._num_cpus or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        actor = ray.remote(num_cpus=1, max_concurrency=1)(_Worker)
+        spec = self._make_runner
+        for share in self._shares(cpus):
+            factory = spec
+            if isinstance(spec, RunnerSpec) and spec.llm is not None:
+                factory = replace(spec, llm=spec.llm.model_copy(update={"max_in_flight": share}))
+            self._actors.append(actor.remote(factory, share))
+        self._wait([a.ready.remote() for a in self._actors])
+
+    @property
+    def actors(self) -> int:
+        """How many actors play (0 before :meth:`start`)."""
+        return len(self._actors)
+
+    def _wait(self, refs: list[Any]) -> list[Any]:
+        ray = self._ray
+        try:
+            return list(ray.get(refs))
+        except ray.exceptions.RayActorError as exc:
+            raise InfrastructureError(f"a Ray actor died ({exc.__class__.__name__})") from None
+        except ray.exceptions.RayTaskError as exc:
+            raise RuntimeError(f"a Ray worker failed:\n{exc}") from None
+
+    def _chunks(self, tasks: Sequence[Task]) -> deque[list[Task]]:
+        workers = max(1, len(self._actors))
+        size = self._chunk or max(1, min(25, len(tasks) // (workers * 8) or 1))
+        return deque(list(tasks[i : i + size]) for i in range(0, len(tasks), size))
+
+    async def results(self, tasks: Sequence[Task]) -> AsyncIterator[Finished]:
+        """Yield results chunk by chunk as the actors finish them."""
+        self.start()
+        ray, todo = self._ray, self._chunks(tasks)
+        running: dict[Any, Any] = {}
+        for _ in range(PREFETCH):
+            for actor in self._actors:
+                if todo:
+                    running[actor.play.remote(todo.popleft())] = actor
+        while running:
+            done, _ = await asyncio.to_thread(ray.wait, list(running), num_returns=1)
+            actor = running.pop(done[0])
+            if todo:
+                running[actor.play.remote(todo.popleft())] = actor
+            for finished in self._wait(done)[0]:
+                yield finished
+
+    def close(self) -> None:
+        """Close the actors' clients, stop the actors, and stop Ray if this executor started it."""
+        ray = self._ray
+        if ray is None:
+            return
+        if self._actors:
+            # A dead actor has nothing left to close.
+            with contextlib.suppress(Exception):
+                ray.get([a.close.remote() for a in self._actors], timeout=30)
+            for actor in self._actors:
+                ray.kill(actor)
+        self._actors = []
+        if self._started_ray:
+            ray.shutdown()
+            self._started_ray = False
+        self._ray = None
+
+
+def ray_executor_for(
+    request: Any,
+    episodes: Sequence[Episode],
+    run_id: str,
+    events_dir: Path | None,
+    *,
+    address: str | None = None,
+    num_cpus: int | None = None,
+) -> RayExecutor:
+    """The Ray executor of a sweep (what ``make_executor`` returns for ``--executor ray``)."""
+    spec = RunnerSpec.for_sweep(request, episodes, run_id, events_dir)
+    return RayExecutor(spec, address=address, num_cpus=num_cpus)

@@ -1,0 +1,82 @@
+"""The part of a run's configuration that decides its results (what a resume must repeat).
+
+A run's ``config`` (run.json) also records options that change how a run goes but not
+what it finds: where the LLM server is, how many requests are in flight, timeouts and
+retries, how many workers, which executor, the Ray address, which shard. A resume that
+changes only these plays the same episodes to the same results, so :func:`resume_key`
+drops them and the resume check compares what is left. Everything else is kept, including
+options whose effect is only probable (the model name, the response cache, ``local``).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from typing import Any
+
+VOLATILE: tuple[str, ...] = (
+    "workers",
+    "executor",
+    "ray_address",
+    "shard",
+    "selection.shard",
+    "max_in_flight",
+    "llm.urls",
+    "llm.max_in_flight",
+    "llm.timeout_s",
+    "llm.max_retries",
+    "llm.backoff_s",
+    "llm.max_backoff_s",
+    "llm.api_key_env",
+)
+"""Dotted paths of the configuration options that cannot change a result line.
+
+``llm.urls``: the same model behind another host answers the same; ``api_key_env`` names
+the variable that holds the key, not the model. Paths absent from a configuration are
+ignored, so the key also fits configurations written before an option existed.
+"""
+
+
+def _drop(tree: dict[str, Any], path: str) -> None:
+    head, _, rest = path.partition(".")
+    if not rest:
+        tree.pop(head, None)
+        return
+    child = tree.get(head)
+    if isinstance(child, dict):
+        _drop(child, rest)
+
+
+def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
+    """The configuration without the options of :data:`VOLATILE` (a deep copy).
+
+    Two runs whose keys are equal give the same result lines (wall times aside), so one
+    may resume or be merged with the other.
+    """
+    key: dict[str, Any] = copy.deepcopy(dict(config))
+    for path in VOLATILE:
+        _drop(key, path)
+    return key
+
+
+def without_shard(config: Mapping[str, Any]) -> dict[str, Any]:
+    """The configuration of a whole run from one of its shards' (the shard removed)."""
+    out: dict[str, Any] = copy.deepcopy(dict(config))
+    for path in ("shard", "selection.shard"):
+        _drop(out, path)
+    return out
+
+
+def first_difference(old: Any, new: Any, where: str = "") -> str | None:
+    """The dotted path of the first value that differs, with both values; None if equal."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for name in sorted(set(old) | set(new)):
+            found = first_difference(
+                old.get(name), new.get(name), f"{where}.{name}" if where else name
+            )
+            if found is not None:
+                return found
+        return None
+    if old != new:
+        return f"{where or 'config'}: {old!r} against {new!r}"
+    return None
