@@ -280,6 +280,17 @@ def ray_executor_for(
     address: str | None = None,
     num_cpus: int | None = None,
 ) -> RayExecutor:
-    """The Ray executor of a sweep (what ``make_executor`` returns for ``--executor ray``)."""
+    """The Ray executor of a sweep (what ``make_executor`` returns for ``--executor ray``).
+
+    Raises:
+        CpartnrError: LLM agents on the embedded server (``--llm local``).
+    """
     spec = RunnerSpec.for_sweep(request, episodes, run_id, events_dir)
+    if spec.llm is not None and spec.llm.local:
+        from cpartnr.errors import CpartnrError
+
+        raise CpartnrError(
+            "--executor ray needs LLM servers given by URL (--llm http://...); "
+            "--llm local would start one embedded server per actor"
+        )
     return RayExecutor(spec, address=address, num_cpus=num_cpus)

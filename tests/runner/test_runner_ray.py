@@ -106,3 +106,18 @@ def test_llm_agents_on_ray_keep_the_cluster_wide_in_flight_limit(ray_instance: A
     assert len(got) == 6 and all(f.ok for f in got)
     assert stats["answered"] > 0 and stats["max_in_flight"] <= 3
     assert {json.loads(f.line)["llm"]["calls"] > 0 for f in got} == {True}
+
+
+def test_the_embedded_llm_server_is_refused_on_ray() -> None:
+    from cpartnr.errors import CpartnrError
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.runner.ray_executor import ray_executor_for
+
+    llm = AgentSpec("llm")
+    request = SweepRequest("val", ("opaque",), llm, llm, llm=LLMOptions(local=True))
+    episodes = load_dataset("val").episodes[:2]
+    with pytest.raises(CpartnrError, match="--llm local would start one embedded server"):
+        ray_executor_for(request, episodes, "r", None)
+    scripted = SweepRequest("val", ("opaque",), SCRIPTED, SCRIPTED)
+    executor = ray_executor_for(scripted, episodes, "r", None, num_cpus=1)
+    assert isinstance(executor, RayExecutor) and executor.actors == 0  # nothing started yet
