@@ -36,6 +36,7 @@ COMMAND_MODULES = (
     "cpartnr.cli.merge",
     "cpartnr.cli.grid",
     "cpartnr.cli.report",
+    "cpartnr.cli.view",
     "cpartnr.cli.llm",
     "cpartnr.cli.schema",
     "cpartnr.cli.bench",

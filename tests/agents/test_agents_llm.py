@@ -11,19 +11,19 @@ import httpx
 import pytest
 
 from cpartnr.agents import registry
-from cpartnr.protocol.actions import SYNTAX_ERROR
-from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
 from cpartnr.agents.llm.agent import LLMAgent, make_llm_agent
 from cpartnr.errors import LLMError
 from cpartnr.io import load_json_model
 from cpartnr.llm.client import LLMClient
 from cpartnr.llm.options import LLMOptions
+from cpartnr.protocol.actions import SYNTAX_ERROR
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, Observation
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import run_episode
-from cpartnr.sim.tools import tool_names
+from cpartnr.sim.tools import tool_specs
 from cpartnr.tasks.models import Episode, load_episodes
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -47,7 +47,7 @@ def view(agent_id: str = ROBOT, condition: str = "opaque") -> EpisodeView:
         agent_id,
         e.instruction,
         e.evaluation,
-        tool_names(agent_id, condition),
+        tool_specs(agent_id, condition),
         condition,
         s,
         Geometry(s),
