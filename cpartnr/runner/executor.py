@@ -9,7 +9,6 @@ order, and is closed. The sweep driver writes each line as it arrives.
   tasks go out in small chunks, each worker plays its chunk in one event loop.
 - :class:`AsyncExecutor`: LLM agents; many episodes in flight in one process, so the
   only limit is the server.
-
 - :class:`~cpartnr.runner.ray_executor.RayExecutor` (its own module, so that ``ray`` is
   imported only when used): the same three methods over the actors of a Ray cluster.
 """

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import AgentSpec, EpisodeRunner, Finished, Task, registry_factory
-from cpartnr.runner.executor import AsyncExecutor, RunnerFactory
+from cpartnr.runner.executor import AsyncExecutor, RunnerFactory, TaskRunner
 from cpartnr.sim.config import SimConfig
 
 if TYPE_CHECKING:
@@ -86,7 +86,13 @@ class RunnerSpec:
         dataset = load_dataset(self.split)
         wanted = set(self.episode_ids)
         by_id = {e.episode_id: e for e in dataset.episodes if e.episode_id in wanted}
-        llm_shared = {} if client is None else {"client": client, "options": self.llm}
+        llm_shared: dict[str, Any] = {}
+        if client is not None:
+            llm_shared = {
+                "client": client,
+                "options": self.llm,
+                "list_states": self.sim.list_states,
+            }
         shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
         make = registry_factory(self.robot, self.human, shared)
         return EpisodeRunner(
@@ -115,9 +121,9 @@ class _Worker:
         llm = isinstance(factory, RunnerSpec) and factory.llm is not None
         # Scripted runners are built now, while the driver still plans; an LLM client
         # needs the actor's event loop, so it is opened with the first chunk.
-        self._runner: EpisodeRunner | None = None if llm else factory()
+        self._runner: TaskRunner | None = None if llm else factory()
 
-    async def _ensure(self) -> EpisodeRunner:
+    async def _ensure(self) -> TaskRunner:
         if self._runner is None:
             from cpartnr.llm.client import open_llm
 
