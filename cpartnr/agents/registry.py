@@ -11,8 +11,8 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
-from cpartnr.protocol.agent import Agent
 from cpartnr.errors import UnknownNameError
+from cpartnr.protocol.agent import Agent
 
 _REGISTRY: dict[str, str] = {}
 

@@ -55,6 +55,7 @@ def walk(
         if not done.success:
             body.stop_walk(env.now, arrived=False)
             return INTERRUPTED
+        rt.entered(agent_id, path.rooms[i])
         look(rt, agent_id, path.points[i], path.rooms[i])
     done = yield from T.hold(rt, agent_id, int(start + cut - env.now), interruptible)
     if not done.success:
@@ -97,25 +98,20 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
         return (yield from T.failed_check(rt, EXPLORE.reason("not_a_room", name=room)))
     env = rt.env
     interruptible = rt.config.interrupt_on_message
-    if interruptible:
-        rt.interrupts[agent_id] = env.event()
-    try:
-        start = env.now
-        body = rt.bodies[agent_id]
-        for furniture in rt.scene.furniture_of_room[room]:
-            point = rt.geo.furniture_point[furniture]
-            path = rt.geo.path(body.position, point, body.room, room)
-            end = yield from walk(
-                rt, agent_id, path, int(start + EXPLORE_LIMIT - env.now), interruptible
-            )
-            if end == INTERRUPTED:
-                return T.OK
-            if end == CUT:
-                return T.fail(EXPLORE.reason("timeout"))
-            look(rt, agent_id)
-        return T.OK
-    finally:
-        rt.interrupts[agent_id] = None
+    start = env.now
+    body = rt.bodies[agent_id]
+    for furniture in rt.scene.furniture_of_room[room]:
+        point = rt.geo.furniture_point[furniture]
+        path = rt.geo.path(body.position, point, body.room, room)
+        end = yield from walk(
+            rt, agent_id, path, int(start + EXPLORE_LIMIT - env.now), interruptible
+        )
+        if end == INTERRUPTED:
+            return T.OK
+        if end == CUT:
+            return T.fail(EXPLORE.reason("timeout"))
+        look(rt, agent_id)
+    return T.OK
 
 
 def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:

@@ -1,6 +1,6 @@
 """Table 1, Figure 3, the oracle gap, communication, paper directions and --vs on known data.
 
-The synthetic run (cpartnr.report.synthetic) has closed-form values: no_message succeeds
+The synthetic run (tests.report.synthetic) has closed-form values: no_message succeeds
 where i % 4 != 0; a mode also succeeds on the first GAINS[mode] of every 4 of those
 (opaque 3, binary 2, causal and traceable 1); the oracle solves every episode but i % 10 == 9.
 """
@@ -15,7 +15,7 @@ import pytest
 from cpartnr.report import comm, load_results, tables
 from cpartnr.report.compare import compare_runs
 from cpartnr.report.paper import agreement, directions, load_paper_table
-from cpartnr.report.synthetic import CATEGORY_CYCLE, succeeds, write_synthetic_run
+from tests.report.synthetic import CATEGORY_CYCLE, succeeds, write_synthetic_run
 
 N = 40
 

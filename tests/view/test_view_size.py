@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cpartnr.report.synthetic import write_synthetic_run
 from cpartnr.view import write_episode_view, write_index
+from tests.report.synthetic import write_synthetic_run
 
 from .conftest import LLM_CYCLES, invoke
 

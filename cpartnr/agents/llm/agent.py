@@ -15,17 +15,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
-from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
-from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.agents.llm.constrained import (
     action_choices,
     action_schema,
     parse_constrained,
     response_format,
 )
-from cpartnr.llm.options import LLMOptions
 from cpartnr.agents.llm.prompt import PromptSet, Turn
+from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
+from cpartnr.llm.options import LLMOptions
+from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
+from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 
 
 @dataclass(frozen=True)
