@@ -84,9 +84,9 @@ def grid_command(
     )
     typer.echo(f"grid: {root}")
     if report:
-        from cpartnr.report.grid import build_grid_report
+        from cpartnr.report import build_report
 
-        typer.echo(f"report: {build_grid_report(root)}")
+        typer.echo(f"report: {build_report(root)}")
 
 
 def _base_request(

@@ -5,8 +5,9 @@ A grid root (``cpartnr grid``) holds ``grid.json`` and one run directory per cel
 with the success rate and the mean sim steps over the episodes that ended ``ok``, each
 with its seeded percentile bootstrap interval (:mod:`cpartnr.report.stats`). With exactly
 two axes of more than one value, :func:`heatmap_chart` draws them as heat maps, one column
-per condition (success on top, sim steps below). :func:`build_grid_report` writes the
-table, the figure, ``report.md`` and ``report.html`` into ``ROOT/report``.
+per condition (success on top, sim steps below). :func:`grid_report_sections` gives the
+report's sections; :func:`cpartnr.report.build_report` writes them, with the table and the
+figure, into ``ROOT/report`` when it is given a grid root.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ if TYPE_CHECKING:
     import pandas as pd
 
 GRID_FILE = "grid.json"
-REPORT_DIR = "report"
 
 
 def is_grid(root: Path | str) -> bool:
@@ -184,22 +184,22 @@ def grid_section(frame: pd.DataFrame, document: dict[str, Any], figure: Figure |
     return Section("grid", "Parameter grid", blocks)
 
 
-def build_grid_report(
-    root: Path | str, out_dir: Path | str | None = None, *, seed: int = 0
-) -> Path:
-    """Write the grid report of a grid root and return its ``report.html``.
+def grid_report_sections(
+    root: Path | str, out: Path, *, seed: int = 0
+) -> tuple[str, list[Section]]:
+    """The grid report's title and sections; writes its table and figure under ``out``.
+
+    :func:`cpartnr.report.build_report` renders them when it is given a grid root.
 
     Raises:
         CpartnrError: ``root`` holds no readable grid.json.
         InputFileError: a cell's results.jsonl has a bad line.
     """
-    from cpartnr.report.render import render_html, render_markdown
     from cpartnr.runner.grid import read_grid
 
     top = Path(root)
     document = read_grid(top)
     frame = grid_frame(top, document, seed=seed)
-    out = Path(out_dir) if out_dir is not None else top / REPORT_DIR
     (out / "tables").mkdir(parents=True, exist_ok=True)
     frame.to_csv(out / "tables" / "grid.csv", index=False, float_format="%.6g")
     figure = None
@@ -210,9 +210,4 @@ def build_grid_report(
         chart = heatmap_chart(frame, x, y, values[x], values[y])
         caption = f"Success rate and mean sim steps over {x} and {y}, per condition."
         figure = figures.save(chart, "grid_heatmap", caption, out)
-    sections = [grid_section(frame, document, figure)]
-    title = f"cpartnr grid report: {top.name}"
-    (out / "report.md").write_text(render_markdown(title, sections), encoding="utf-8")
-    html = out / "report.html"
-    html.write_text(render_html(title, sections), encoding="utf-8")
-    return html
+    return f"cpartnr grid report: {top.name}", [grid_section(frame, document, figure)]

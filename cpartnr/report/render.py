@@ -241,9 +241,10 @@ def build_report(
     """
     root = Path(run_dir)
     if (root / "grid.json").is_file() and not (root / "results.jsonl").exists():
-        from cpartnr.report.grid import build_grid_report
+        from cpartnr.report.grid import grid_report_sections
 
-        return build_grid_report(root, out_dir, seed=seed)
+        out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
+        return _write(out, *grid_report_sections(root, out, seed=seed))
     df = load_results(root)
     if df.empty:
         raise InputFileError(results_path(root), "", "holds no result lines")
@@ -275,7 +276,12 @@ def build_report(
         _write_csv(cmp, out, "comparison")
         sections.append(comparison_section(cmp, str(root), str(vs)))
     sections.append(method_section(seed, N_RESAMPLES))
-    title = f"cpartnr report: {', '.join(sorted(df['run_id'].unique()))}"
+    return _write(out, f"cpartnr report: {', '.join(sorted(df['run_id'].unique()))}", sections)
+
+
+def _write(out: Path, title: str, sections: list[Section]) -> Path:
+    """Write ``report.md`` and ``report.html`` into ``out``; returns the HTML's path."""
+    out.mkdir(parents=True, exist_ok=True)
     (out / "report.md").write_text(render_markdown(title, sections), encoding="utf-8")
     html_path = out / "report.html"
     html_path.write_text(render_html(title, sections), encoding="utf-8")
