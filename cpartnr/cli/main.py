@@ -60,6 +60,8 @@ COMMAND_MODULES = (
     "cpartnr.cli.play",
     "cpartnr.cli.run",
     "cpartnr.cli.oracle",
+    "cpartnr.cli.merge",
+    "cpartnr.cli.grid",
     "cpartnr.cli.report",
     "cpartnr.cli.view",
     "cpartnr.cli.llm",

@@ -248,7 +248,8 @@ def build_report(
     ``figures/*.png|svg|pdf`` into ``out_dir`` (default ``RUN_DIR/report``).
 
     Args:
-        run_dir: the run directory (``results.jsonl``, ``run.json``, ``episodes/``).
+        run_dir: the run directory (``results.jsonl``, ``run.json``, ``episodes/``), or a
+            grid root (``grid.json``), whose report is the grid view.
         out_dir: where to write; created if missing.
         episode: an episode id to draw as a timeline (default: the logged episode with the
             most messages, if the run saved event logs).
@@ -261,6 +262,11 @@ def build_report(
         UnknownNameError: ``episode`` is not in the run.
     """
     root = Path(run_dir)
+    if (root / "grid.json").is_file() and not (root / "results.jsonl").exists():
+        from cpartnr.report.grid import grid_report_sections
+
+        out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
+        return _write(out, *grid_report_sections(root, out, seed=seed))
     df = load_results(root)
     if df.empty:
         raise InputFileError(results_path(root), "", "holds no result lines")
@@ -292,7 +298,12 @@ def build_report(
         _write_csv(cmp, out, "comparison")
         sections.append(comparison_section(cmp, str(root), str(vs)))
     sections.append(method_section(seed, N_RESAMPLES))
-    title = f"cpartnr report: {', '.join(sorted(df['run_id'].unique()))}"
+    return _write(out, f"cpartnr report: {', '.join(sorted(df['run_id'].unique()))}", sections)
+
+
+def _write(out: Path, title: str, sections: list[Section]) -> Path:
+    """Write ``report.md`` and ``report.html`` into ``out``; returns the HTML's path."""
+    out.mkdir(parents=True, exist_ok=True)
     write_latex(sections, out)
     (out / "report.md").write_text(render_markdown(title, sections), encoding="utf-8")
     html_path = out / "report.html"
