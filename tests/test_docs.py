@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = [*sorted((ROOT / "docs").glob("*.md")), ROOT / "README.md"]
 NO_RUN = {
     ("llm.md", "starts the embedded llama.cpp server and plays a whole LLM episode"),
+    ("env.md", "reads the keyboard"),
 }
 """Every block that is not run, with its reason."""
 _MARK = re.compile(r"<!--\s*(no-run|needs|file|run):\s*(.*?)\s*-->")
