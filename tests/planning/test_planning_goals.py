@@ -142,16 +142,24 @@ def constrained(draw: st.DrawFn) -> tuple[list[dict[str, Any]], list[dict[str, A
 
 @SETTINGS
 @given(data=st.data())
-def test_same_and_different_arg_goals_match_the_evaluator(
+def test_same_and_different_arg_goals_hold_wherever_the_evaluator_succeeds(
     tiny_scene: Scene, data: st.DataObject
 ) -> None:
+    """The goal is necessary for success, not sufficient.
+
+    PARTNR judges Same/DifferentArg by the value each proposition was first satisfied
+    with, the (handle, target) pair where its count is reached in the listed order; the
+    planner's goal asks only that some common (or distinct) value exists. A state the
+    evaluator accepts therefore satisfies the goal; a plan the goal accepts is checked
+    by the evaluator when it is replayed (the oracle's rows say so).
+    """
     props, constraints = data.draw(constrained())
     episode = _episode(props, constraints)
     task = compile_task(tiny_scene, episode)
     world = data.draw(worlds(tiny_scene, episode, task.furniture))
     goal = conj(task.spec.stage_goal(0, {}))
     success = evaluate_states(episode, [(0, world, None)]).success
-    assert evaluate(goal, _truth(task, world)) == success
+    assert evaluate(goal, _truth(task, world)) or not success
 
 
 def test_formula_constructors_simplify() -> None:
