@@ -22,7 +22,12 @@ STEPS_PER_METRE = 12
 """An agent walks 1/12 m per step (linear speed 10 over control rate 120)."""
 _EPS = 1e-9
 FAILED_STEPS = 1
-"""A failed precondition still takes one step (every action but Done takes at least one)."""
+"""A skill that fails while running takes one step: the original reports the failure from
+the act that found it, and that act is an env step (O tools/motor_skills/skill.py:162-173)."""
+CALL_STEPS = 0
+"""A call that cannot start (unknown tool, wrong arguments, a name not in the graph) takes
+no step: the original answers it before any env step (O tools/motor_skills/
+motor_skill_tool.py:109-140, agent/agent.py:196-199)."""
 REACH = 2.0
 """Pick, Place, Open and Close need the agent within this many metres of the furniture."""
 STATE_REACH = 1.5
@@ -48,6 +53,8 @@ class Reason:
 
     kind: FailureKind
     text: str
+    runtime: bool = True
+    """A skill-runtime failure (prefixed, one step) or a call failure (bare, no step)."""
 
 
 @dataclass(frozen=True)
@@ -56,25 +63,50 @@ class Failure:
 
     kind: FailureKind
     text: str
+    key: str = ""
+    """The name a record looks it up by, where two failures of one record share a kind."""
+    runtime: bool = True
+    """Whether it is a skill-runtime failure (``Unexpected failure! - `` prefix, 1 step)
+    rather than a call failure (no prefix, 0 steps: original-behaviour of O skill.py:171)."""
+
+    @property
+    def name(self) -> str:
+        """The lookup name: ``key``, else the kind."""
+        return self.key or self.kind
 
     def reason(self, **fields: object) -> Reason:
         """The failure with its template filled (unused fields are ignored)."""
-        return Reason(self.kind, self.text.format(**fields))
+        return Reason(self.kind, self.text.format(**fields), self.runtime)
 
 
-TOOL_NOT_FOUND = Failure("tool_not_found", 'Tool "{name}" not found')
-WRONG_USE = Failure("wrong_use", "Wrong use of API for {tool}. Please use {usage}")
+TOOL_NOT_FOUND = Failure("tool_not_found", 'Tool "{name}" not found', runtime=False)
+"""The original's text, without prefix (O agent/agent.py:196-199)."""
+WRONG_USE = Failure("wrong_use", "Wrong use of API for {tool}. Please use {usage}", runtime=False)
 """Ours: a wrong argument count for any tool but Place and Rearrange."""
 PLACE_API = Failure(
     "wrong_use",
     "Wrong use of API for place or rearrange. Please use [<object_to_be_moved>, "
     "<spatial_relation>, <furniture/floor to be placed>, <spatial_constraint> "
     "(Optional - None otherwise), <reference_object> (Optional - None otherwise)]",
+    runtime=False,
 )
+"""The original's Place text (a set_target ValueError, O place/oracle_place_skill.py)."""
+REARRANGE_API = Failure(
+    "wrong_use",
+    "Wrong use of API for rearrange tool, Please rearrange[<object_to_be_moved>, "
+    "<spatial_relation>, <furniture_to_be_placed>, <spatial_constraint>, <reference_object>]",
+    runtime=False,
+)
+"""The original's Rearrange text (O rearrange/oracle_rearrange_skill.py:141-144)."""
 NOT_IN_GRAPH = Failure(
     "not_in_graph",
     "Node with name {name} not present in the graph. Use the appropriate tool to get a valid name.",
+    runtime=False,
 )
+"""The original's text with our fixed hint in place of its random one (O motor_skill_tool.py:
+109-140)."""
+TIMEOUT = "Skill took too long to finish."
+"""The original's text of a skill past its limit (O tools/motor_skills/skill.py:184-194)."""
 CALL_FAILURES = (TOOL_NOT_FOUND, WRONG_USE, NOT_IN_GRAPH)
 """The checks of every call, in order: the tool exists for the agent, its argument count
 (or shape, see each record's ``wrong_use``), every name is in the agent's world graph."""

@@ -8,7 +8,11 @@ condition but ``no_message``. Descriptions are in our own words.
 
 A record's ``failures`` are its preconditions in checking order; the call checks of
 :data:`~cpartnr.rules.common.CALL_FAILURES` come first for every tool. A walk takes
-:func:`~cpartnr.rules.common.walk_steps`; ``limit`` cuts Navigate, Explore and Rearrange.
+:func:`~cpartnr.rules.common.walk_steps`; ``limit`` cuts Navigate, Explore and Rearrange:
+the original counts its acts and fails when the count *exceeds* the limit, checked after
+the act (``_cur_skill_step > max_skill_steps``, O tools/motor_skills/skill.py:162-194), so
+a skill that needs at most ``limit`` steps succeeds and a longer one fails at step
+``limit + 1`` (:attr:`Skill.cut`) with ``Unexpected failure! - Skill took too long to finish.``
 """
 
 from __future__ import annotations
@@ -19,8 +23,16 @@ from typing import Literal
 
 from cpartnr.protocol.actions import MESSAGE_TOOL
 from cpartnr.protocol.agent import HUMAN, ROBOT
-from cpartnr.protocol.tools import FailureKind, ToolSpec
-from cpartnr.rules.common import PLACE_API, WRONG_USE, Failure, Reason, place_args_ok
+from cpartnr.protocol.tools import ToolSpec
+from cpartnr.rules.common import (
+    PLACE_API,
+    REARRANGE_API,
+    TIMEOUT,
+    WRONG_USE,
+    Failure,
+    Reason,
+    place_args_ok,
+)
 
 Execution = Literal["navigate", "explore", "rearrange", "wait", "hold", "in_place", "engine"]
 """How the simulator runs a skill: a walk, Explore's tour, Rearrange's four parts, an
@@ -77,12 +89,17 @@ class Skill:
         """What an agent is told of the tool."""
         return ToolSpec(self.name, self.usage, self.description, self.min_args, self.max_args)
 
-    def reason(self, kind: FailureKind, **fields: object) -> Reason:
-        """This skill's failure of ``kind``, its template filled (``limit`` is always given)."""
+    @property
+    def cut(self) -> int | None:
+        """The step at which the limit fails the skill: ``limit + 1`` (None: no limit)."""
+        return None if self.limit is None else self.limit + 1
+
+    def reason(self, failure_key: str, **fields: object) -> Reason:
+        """This skill's failure by key (or kind), filled (``limit`` is always given)."""
         for failure in self.failures:
-            if failure.kind == kind:
+            if failure.name == failure_key:
                 return failure.reason(limit=self.limit, **fields)
-        raise KeyError(f"{self.name} has no failure {kind!r}")
+        raise KeyError(f"{self.name} has no failure {failure_key!r}")
 
     def args_fit(self, args: tuple[str, ...]) -> bool:
         """Whether the arguments have the right count (and shape, where it has one)."""
@@ -93,8 +110,8 @@ class Skill:
 
 HELD_BY_OTHER = Failure("held_by_other", "Failed! This object is held by another agent.")
 NOT_AFFORDED = Failure("not_afforded", "The targeted object does not afford the state: {state}")
-TIMEOUT_NAVIGATE = "Failed to navigate! The walk takes longer than {limit} steps."
-"""Ours: the original's Navigate fails with a timeout past 600 steps; this is our wording."""
+TIMED_OUT = Failure("timeout", TIMEOUT)
+"""Past the limit (O skill.py:184-194); the same text for every limited skill."""
 
 
 def _state_too_far(verb: str) -> Failure:
@@ -102,7 +119,14 @@ def _state_too_far(verb: str) -> Failure:
 
 
 def _articulated(verb: str, past: str) -> tuple[Failure, ...]:
+    """Open's or Close's failures in the original's order and words.
+
+    O art_obj/oracle_open_close_skill.py:108-157 (``Closed`` where the original, by a
+    slip, prints ``Closeed``).
+    """
     return (
+        Failure("not_articulated", f"Failed to {verb}! You can't {verb} a {{name}}.",
+                key="not_furniture"),
         Failure("not_articulated",
                 f"Failed to {verb}! {{name}} is not articulated - and cannot be {past}."),
         Failure("too_far",
@@ -112,12 +136,12 @@ def _articulated(verb: str, past: str) -> tuple[Failure, ...]:
 
 def _place_like(
     name: str, description: str, execution: Execution, steps: int, limit: int | None,
-    failures: tuple[Failure, ...],
+    failures: tuple[Failure, ...], wrong_use: Failure,
 ) -> Skill:  # fmt: skip
     args = "<object>, <on/within>, <furniture>, <next_to or None>, <reference object or None>"
     return Skill(
         name, f"{name}[{args}]", description, 5, 5, execution, name_args=(0, 2, 4),
-        optional_args=(4,), steps=steps, limit=limit, failures=failures, wrong_use=PLACE_API,
+        optional_args=(4,), steps=steps, limit=limit, failures=failures, wrong_use=wrong_use,
         args_ok=place_args_ok,
     )  # fmt: skip
 
@@ -126,33 +150,37 @@ NAVIGATE = Skill(
     "Navigate", "Navigate[<room, furniture or object>]",
     "Walk to a room, a furniture, or the furniture an object stands on.",
     1, 1, "navigate", name_args=(0,), limit=600,
-    failures=(Failure("timeout", TIMEOUT_NAVIGATE), HELD_BY_OTHER),
+    failures=(HELD_BY_OTHER, TIMED_OUT),
 )  # fmt: skip
+"""Toward an object the other agent holds it fails on its first step, and on arrival if
+the other agent took it meanwhile (O nav/oracle_nav_skill.py:210-215, 416-444)."""
 EXPLORE = Skill(
     "Explore", "Explore[<room>]",
     "Walk past every furniture of a room and look at what is on and in it.",
-    1, 1, "explore", name_args=(0,), limit=2_400,
-    failures=(
-        Failure("not_a_room", "Failed to explore! {name} is not a room."),  # ours
-        Failure("timeout",
-                "Explore was cut after {limit} steps, before it visited every furniture."),
-    ),
+    1, 1, "explore", name_args=(0,), steps=2, limit=2_400, failures=(TIMED_OUT,),
 )  # fmt: skip
+"""The room's furniture in the agent's graph order, floor first, ending at the last one
+(O explore/oracle_explore_skill.py:92, perception/perception_sim.py:89-95). A known name
+that is not a room gives an empty queue: success after one act and the report, ``steps``
+(O oracle_explore_skill.py:163-177). Its inner walks have no Navigate limit."""
 PICK = Skill(
     "Pick", "Pick[<object>]",
     "Take an object into the gripper; stand at its furniture; one object at a time.",
     1, 1, "in_place", name_args=(0,), steps=2,
     failures=(
+        Failure("already_held", "The arm is already grasping {obj}. Make the agent place the "
+                "{obj} either on the floor or at its target location using the place action."),
         Failure("gripper_full", "Failed to pick {obj}! The arm is currently grasping {other}. "
                 "Make the agent place the grasped object first."),
         Failure("not_movable", "Failed to pick! This is not a movable object."),
-        Failure("already_held", "Failed! This object is already held by this agent."),
         HELD_BY_OTHER,
         Failure("inside_closed", "Failed to pick! Object is in a closed furniture, "
                 "you need to open the furniture first."),
         Failure("too_far", "Failed to pick! Not close enough to the object."),
     ),
 )  # fmt: skip
+"""The gripper is checked first, the held object included (O pick/oracle_pick_skill.py:
+113-170, utils/sim.py:259-411)."""
 _NO_PLACEMENT = Failure("no_placement", "No valid placements found for entity {furniture}.")
 PLACE = _place_like(
     "Place",
@@ -160,23 +188,33 @@ PLACE = _place_like(
     "in_place", 2, None,
     (
         Failure("not_holding", "Failed to place! The agent is not holding any object."),
-        Failure("holding_other", "Failed to place! The agent is not holding {obj}."),  # ours
-        _NO_PLACEMENT,  # the furniture is unknown, or (after reach) lacks the relation
+        # Ours (the quirk place_any_held drops it): another object than the held one.
+        Failure("holding_other", "Failed to place! The agent is not holding {obj}."),
+        Failure("no_placement", "Failed to place! Place receptacle is not furniture or floor.",
+                key="not_furniture"),
         Failure("too_far", "Failed to place! Not close enough to {furniture} or occluded."),
+        _NO_PLACEMENT,  # the furniture lacks the relation
         # Ours, worded like Pick's: within a closed articulated furniture (place_checks_open).
         Failure("closed_furniture", "Failed to place! Furniture is closed, "
                 "you need to open the furniture first."),
-        # Ours: a next_to whose reference is not on that furniture.
-        Failure("bad_reference", "Failed to place! {ref} is not on {furniture}, "
-                "so nothing can be next to it."),
+        Failure("bad_reference", "No valid placements found for entity {furniture}. It looks "
+                "like the spatial constraint {constraint} is not feasible because the reference "
+                "object {ref} either does not exist or has not yet been placed on the "
+                "{furniture}. Try placing the grasped object {obj} on {furniture} without the "
+                "spatial constraint {constraint}."),
     ),
+    PLACE_API,
 )  # fmt: skip
+"""The original checks the grasp, the furniture type, the reach and the sampling, never
+open or closed (O place/oracle_place_skill.py:230-330; the next_to text :319)."""
 REARRANGE = _place_like(
     "Rearrange", "Go to an object, pick it, carry it to a furniture and place it there.",
     "rearrange", 0, 1_000,
-    (Failure("timeout", "Rearrange was cut after {limit} steps."),),  # ours
+    (TIMED_OUT,), REARRANGE_API,
 )  # fmt: skip
-"""Navigate, Pick, Navigate, Place as one action: it fails with a part's reason."""
+"""Navigate, Pick, Navigate, Place as one action: it fails with a part's reason. Only the
+outer limit applies: its walks have no Navigate limit (O rearrange/
+oracle_rearrange_skill.py:215-223)."""
 OPEN = Skill(
     "Open", "Open[<furniture>]", "Open an articulated furniture you stand at.",
     1, 1, "in_place", name_args=(0,), steps=3, failures=_articulated("Open", "Opened"),
@@ -189,29 +227,36 @@ CLEAN = Skill(
     "Clean", "Clean[<object>]", "Clean an object within reach (some need a faucet).",
     1, 1, "in_place", HUMAN_ONLY, (0,), steps=2, state=("is_clean", True),
     failures=(
-        NOT_AFFORDED, _state_too_far("clean"),
+        NOT_AFFORDED,
         Failure("needs_faucet", "Object {obj} requires faucet to clean, "
                 "but agent is not near faucet."),
+        _state_too_far("clean"),
     ),
 )  # fmt: skip
+"""Affordance, faucet, then distance (O object_states/oracle_clean_skills.py:84-107); the
+original names the object by its numeric sim id, we by its name."""
 FILL = Skill(
     "Fill", "Fill[<object>]", "Fill an object with water at a furniture with a faucet.",
     1, 1, "in_place", HUMAN_ONLY, (0,), steps=2, state=("is_filled", True),
     failures=(
-        NOT_AFFORDED, _state_too_far("fill"),
+        NOT_AFFORDED,
         Failure("no_water", "The object is not close enough to a water source"),
+        _state_too_far("fill"),
     ),
 )  # fmt: skip
+"""Affordance, faucet, then distance (O object_states/oracle_fill_skills.py:70-90)."""
 POUR = Skill(
     "Pour", "Pour[<object>]", "Pour from the held, filled object into another one.",
     1, 1, "in_place", HUMAN_ONLY, (0,), steps=2, state=("is_filled", True),
     failures=(
-        NOT_AFFORDED, _state_too_far("pour"),
+        NOT_AFFORDED,
         Failure("not_holding", "Unable to pour: Agent is not holding an object"),
         Failure("not_filled", "Unable to pour: The held object is not filled"),
+        _state_too_far("pour"),
     ),
 )  # fmt: skip
-"""Pour fills the target and leaves the held object filled (faithful)."""
+"""Affordance, holding, filled, then distance (O object_states/oracle_pour_skills.py:76-105).
+Pour fills the target and leaves the held object filled (O agent/env/actions.py:700-738)."""
 POWER_ON = Skill(
     "PowerOn", "PowerOn[<object>]", "Switch on an object within reach.",
     1, 1, "in_place", HUMAN_ONLY, (0,), steps=3, state=("is_powered_on", True),
@@ -223,9 +268,13 @@ POWER_OFF = Skill(
     failures=(NOT_AFFORDED, _state_too_far("power off")),
 )  # fmt: skip
 WAIT = Skill(
-    "Wait", "Wait[]", "Do nothing for a while.", 0, 0, "wait", steps=600
+    "Wait", "Wait[]", "Do nothing for a while.", 0, 0, "wait", steps=602,
+    args_ok=lambda args: True,
 )  # fmt: skip
-"""A delivered message ends it early with ``interrupt_on_message``."""
+"""600 is the threshold, done when the count exceeds it: 601 acts and the report, 602 steps
+(O wait/wait_skill.py:28, 65-73). Any arguments are ignored: the original turns every Wait
+call into ``Wait[]`` (O llm/instruct/utils.py:449-450). A delivered message ends it early
+with ``interrupt_on_message``."""
 SEND_MESSAGE = Skill(
     MESSAGE_TOOL, "SendMessageTool[<message>]",
     "Send a message in natural language to the other agent.",

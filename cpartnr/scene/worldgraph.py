@@ -1,15 +1,18 @@
 """One agent's belief about the house, and its text for prompts (semantics.md).
 
-At the start a world graph holds every room and every furniture and no objects. The
-simulator's perception writes into it; agents only read it. Object states enter it only
-through the owner's own actions (or, for the robot, the human's: ``robot_sees_human``).
+At the start a world graph holds every room and every furniture and no objects (O
+perception/perception_sim.py:730-761). A room's furniture is listed with its floor first,
+as the original's graph groups it (O perception_sim.py:89-95): Explore visits them in
+that order and the world text prints them so. The simulator's perception writes into it;
+agents only read it. An object enters with its true states when first seen; later, states
+change through the owner's own actions (or, for the robot, the human's).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cpartnr.scene.models import Scene
+from cpartnr.scene.models import FLOOR_PREFIX, Scene
 
 
 @dataclass
@@ -17,7 +20,9 @@ class ObjectBelief:
     """What an agent believes about one object.
 
     ``furniture``/``relation`` are set while it is believed placed, ``held_by`` while held;
-    all three None with ``unknown`` True when it should be in view but is not there.
+    all three None with ``unknown`` True only for an object the graph heard of (a state the
+    human set, ``robot_sees_human``) but never saw. A belief stays where the object was last
+    seen: the original has no "location unknown" (O world_model/graph.py:307-347).
     """
 
     type: str
@@ -44,7 +49,9 @@ class WorldGraph:
         """The graph at the start of an episode: the house, no objects."""
         return cls(
             owner=owner,
-            furniture_of_room=dict(scene.furniture_of_room),
+            furniture_of_room={
+                room: _floor_first(furniture) for room, furniture in scene.furniture_of_room.items()
+            },
             furniture_room={f.id: f.room for f in scene.all_furniture},
             faucets=tuple(f.id for f in scene.all_furniture if f.has_faucet),
         )
@@ -56,19 +63,29 @@ class WorldGraph:
         )
 
     def to_text(self, list_states: bool = False) -> str:
-        """The world description in the original's layout."""
+        """The world description in the original's layout (O llm/instruct/utils.py:32-66).
+
+        ``Furniture:``, one line per room (floor first), a blank line, the faucet line (also
+        when no furniture has one), ``Objects:`` and the objects in the order they were first
+        seen, or ``No objects found yet``.
+        """
         lines = ["Furniture:"]
         for room, furniture in self.furniture_of_room.items():
             lines.append(f"{room}: {', '.join(furniture)}")
-        if self.faucets:
-            lines.append(f"The following furnitures have a faucet: {', '.join(self.faucets)}")
+        lines.append("")
+        lines.append(f"The following furnitures have a faucet: {', '.join(self.faucets)}")
         lines.append("Objects:")
-        if not self.objects:
-            lines.append("No objects found yet")
-        for name in sorted(self.objects):
-            belief = self.objects[name]
-            lines.append(f"{name}: {self._where(belief)}{_states(belief, list_states)}")
+        lines.append(self.objects_text(list_states))
         return "\n".join(lines)
+
+    def objects_text(self, list_states: bool = False) -> str:
+        """The object lines in discovery order, or ``No objects found yet`` (O utils.py:84-145)."""
+        if not self.objects:
+            return "No objects found yet"
+        return "\n".join(
+            f"{name}: {self._where(belief)}{_states(belief, list_states)}"
+            for name, belief in self.objects.items()
+        )
 
     def _where(self, belief: ObjectBelief) -> str:
         if belief.held_by is not None:
@@ -76,8 +93,14 @@ class WorldGraph:
                 "held by the agent" if belief.held_by == self.owner else ("held by the other agent")
             )
         if belief.furniture is None:
-            return "location unknown"
+            # Heard of but never seen: the original's words for an object without a place.
+            return "unknown in an unknown room"
         return f"{belief.furniture} in {self.furniture_room[belief.furniture]}"
+
+
+def _floor_first(furniture: tuple[str, ...]) -> tuple[str, ...]:
+    floors = tuple(f for f in furniture if f.startswith(FLOOR_PREFIX))
+    return floors + tuple(f for f in furniture if not f.startswith(FLOOR_PREFIX))
 
 
 def _states(belief: ObjectBelief, list_states: bool) -> str:

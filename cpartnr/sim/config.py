@@ -5,9 +5,9 @@ The original's behaviour is the default; every option beyond it is off by defaul
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_serializer, field_validator
 
 Condition = Literal["no_message", "opaque", "binary", "causal", "traceable"]
 CONDITIONS: tuple[Condition, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
@@ -17,6 +17,30 @@ STEP_LIMIT = 20_000
 MAX_PLANNING_CYCLES = 50
 DEFAULT_RANGE = 7.0
 DEFAULT_VIEW_RADIUS = 4.0
+
+Quirk = Literal["place_any_held", "wait_substring", "uncapped_after_wake"]
+"""The original's evident coding slips, each reproducible on demand (off by default).
+
+- ``place_any_held``: Place puts down whatever the agent holds, whatever object it names
+  (the original's oracle Place never reads the name, O place/oracle_place_skill.py:230-330).
+- ``wait_substring``: any call whose text contains ``Wait`` is ``Wait[]``, so
+  ``SendMessageTool[Wait for me]`` waits (O llm/instruct/utils.py:449-450).
+- ``uncapped_after_wake``: an agent made Done by the planning-cycle cap and then woken by a
+  message is never capped again (the original's strict ``==``, O planner/llm_planner.py:662).
+"""
+QUIRKS: tuple[Quirk, ...] = get_args(Quirk)
+
+
+def parse_quirks(value: Any) -> frozenset[str]:
+    """``"all"``, a comma-separated string or a list of quirk names, as a set of names."""
+    if value is None:
+        return frozenset()
+    if isinstance(value, str):
+        value = [part.strip() for part in value.split(",") if part.strip()]
+    names = frozenset(str(v) for v in value)
+    if "all" in names:
+        return frozenset(QUIRKS) | (names - {"all"})
+    return names
 
 
 class SimConfig(BaseModel):
@@ -41,8 +65,12 @@ class SimConfig(BaseModel):
     """The episode's seed (message loss draws)."""
     robot_sees_human: bool = True
     """The robot's graph gets what the human sees and does."""
-    place_checks_open: bool = True
-    """Placing within a closed furniture fails."""
+    quirks: frozenset[Quirk] = frozenset()
+    """Quirks of the original code to reproduce: all, or a comma-separated list."""
+    place_checks_open: bool = False
+    """Placing within a closed furniture fails (the original's oracle Place does not check)."""
+    look_at_start: bool = False
+    """Agents look before their first decision (the original's first look follows a step)."""
     interrupt_on_message: bool = False
     """A message cuts Wait and Explore short."""
     loss_probability: float = Field(default=0.0, ge=0.0, le=1.0)
@@ -61,6 +89,20 @@ class SimConfig(BaseModel):
     """List object states (is_clean, is_filled, ...) in the LLM agents' world texts."""
     full_observability: bool = False
     """Every world graph starts with every object (the oracle's view); off in experiments."""
+
+    @field_validator("quirks", mode="before")
+    @classmethod
+    def _quirk_names(cls, value: Any) -> frozenset[str]:
+        return parse_quirks(value)
+
+    @field_serializer("quirks")
+    def _quirks_sorted(self, quirks: frozenset[str]) -> list[str]:
+        # Sorted: a set's order changes with the hash seed, run.json must not.
+        return sorted(quirks)
+
+    def quirk(self, name: Quirk) -> bool:
+        """Whether the original's quirk ``name`` is reproduced."""
+        return name in self.quirks
 
     @property
     def has_channel(self) -> bool:

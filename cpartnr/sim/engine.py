@@ -10,16 +10,19 @@ at the step limit.
 
 Choices where semantics.md leaves room (documented here, tested in ``tests/sim``):
 
-- Preconditions are checked when an action starts; a failed check costs one step. An
-  in-place skill's effect happens at its start, then the agent is busy for its duration.
+- Preconditions are checked when an action starts; a skill's failed check costs one step,
+  a call that cannot start (and a parse error) none. An in-place skill's effect happens at
+  its start, then the agent is busy for its duration.
 - ``Done[]`` takes no time; its :class:`ActionRecord` ends at the step a message wakes the
   agent (then its ``observation`` is the wake-up text), else at its start.
 - A parse error's observation is the parser's text (no ``Unexpected failure!`` prefix);
   ``SendMessageTool`` answers with the feedback text; an empty message fails with
   ``Unexpected failure! - Message send failed: empty message field``.
 - An agent without a policy (``agents`` lacks its id) is Done from step 0, after one look;
-  a message can wake it and it then answers ``Done[]``. An agent that used its planning
-  cycles is Done for good: messages to it fail as ``partner_done``.
+  a message can wake it and it then answers ``Done[]``. An agent is capped as the original
+  counts: its call number ``max_planning_cycles + 1`` is made and counted, its output
+  discarded, and the agent is Done (O planner/llm_planner.py:661-667); a message can wake
+  it, and each later call is capped again (quirk ``uncapped_after_wake``: never again).
 - Messages still in flight (``latency``) when both agents are Done are lost; a message
   that interrupts a Wait or Explore (``interrupt_on_message``) ends it with success, but
   never before the action's first step.
@@ -51,7 +54,7 @@ from cpartnr.sim.events import DoneReason, EventLog
 from cpartnr.sim.outcome import ActionRecord, EpisodeMetrics, EpisodeOutcome, MessageRecord
 from cpartnr.sim.perception import look, reveal_all
 from cpartnr.sim.runtime import Runtime, scene_geometry
-from cpartnr.sim.skills import check_call, planned_steps, run_action
+from cpartnr.sim.skills import as_called, check_call, planned_steps, run_action
 from cpartnr.sim.skills_base import SkillResult
 from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, tool_names, tool_specs
 from cpartnr.tasks.evaluation import Evaluator
@@ -102,7 +105,6 @@ class _Slot:
     logs_calls: bool = False
     """Whether the agent hands over its model calls (checked once: a Protocol check is slow)."""
     done: bool = False
-    exhausted: bool = False
     wake: simpy.Event | None = None
     cycles: int = 0
     inbox: list[str] = field(default_factory=list)
@@ -184,13 +186,13 @@ class _Run:
             result, woken = channel.WAKE_UP_TEXT, True
         while True:
             obs = self._observe(slot, result, last, success, woken, told)
-            if slot.cycles >= self.config.max_planning_cycles:
-                slot.exhausted = True
-                yield from self._done(slot, "max_cycles")
-                return
             request = self.env.event()
             self.pending.append((slot, obs, request))
             action: Action = yield request
+            if self._capped(slot):
+                yield from self._done(slot, "max_cycles")
+                result, success, woken, told = channel.WAKE_UP_TEXT, True, True, None
+                continue
             record = self._start(slot, action)
             if self._is_done(slot, action):
                 yield from self._done_action(slot, action, record)
@@ -206,6 +208,15 @@ class _Run:
                 )
             result, last, success, woken = outcome.text, action, outcome.success, False
             told = outcome
+
+    def _capped(self, slot: _Slot) -> bool:
+        """Whether this call's output is discarded and the agent made Done.
+
+        The original tests the count before the call against the threshold (``==``), then
+        counts it (O planner/llm_planner.py:661-667).
+        """
+        before, cap = slot.cycles - 1, self.config.max_planning_cycles
+        return before == cap if self.config.quirk("uncapped_after_wake") else before >= cap
 
     def _start(self, slot: _Slot, action: Action) -> ActionRecord:
         record = ActionRecord(slot.agent_id, action.text, self.rt.now)
@@ -257,8 +268,9 @@ class _Run:
         )  # fmt: skip
 
     def _act(self, slot: _Slot, action: Action) -> Generator[simpy.Event, Any, SkillResult]:
+        action = as_called(self.config, action)
         if action.error is not None:
-            yield self.env.timeout(1)
+            # No step: the original answers a parse error before any env step.
             return SkillResult(action.error, False, "syntax_error")
         if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in slot.tools:
             outcome = self._send(slot, action.args[0] if action.args else "")
@@ -273,8 +285,6 @@ class _Run:
             self.log.agent_done(self.rt.now, slot.agent_id, reason)
         if all(s.done for s in self.slots.values()):
             self.finished = True
-        if slot.exhausted:
-            return
         slot.wake = self.env.event()
         yield slot.wake
         slot.wake = None
@@ -302,7 +312,7 @@ class _Run:
                 distance_m=self._distance(sender, other.agent_id),
                 range_m=cfg.range,
                 recipient_done=other.done,
-                wake_up=cfg.wake_up and not other.exhausted,
+                wake_up=cfg.wake_up,
                 loss_draw=self.rng.random() if cfg.loss_probability > 0 else None,
                 loss_probability=cfg.loss_probability,
                 max_chars=cfg.max_chars,

@@ -4,11 +4,21 @@ The rules of docs/semantics.md, "Partial observability".
 
 An agent sees the objects in its own room, within ``view_radius`` of it, and not inside a
 closed articulated furniture, plus what it holds, plus what an agent it can see holds.
-What it sees replaces what it believed about those objects; a believed object that should
-be in view but is not there becomes "location unknown". Looking never reveals states
-(clean, filled, on): those reach a graph only through :func:`record_state`, called by the
-agent's own successful actions. With ``robot_sees_human`` the robot's graph receives
-everything the human sees and the states the human's actions set.
+What it sees replaces what it believed about those objects; an object out of view stays
+where it was last seen, as the original's merge replaces only the edges of the objects in
+view (O world_model/graph.py:307-347). An object seen for the first time enters with its
+true states, as the original's new node is the ground truth's copy (O graph.py:316-327);
+after that, states reach a graph only through :func:`record_state`, called by the agent's
+own successful actions. With ``robot_sees_human`` the robot's graph receives everything
+the human sees and the states the human's actions set.
+
+No agent looks at step 0: the original updates its graphs only in ``env.step`` (O
+agent/env/environment_interface.py:745-765), and its first planner call comes before any
+step (O evaluation/evaluation_runner.py:596-617), so every first decision sees
+``No objects found yet``. Here an agent's first look is the first one after step 0: a room
+entered on the way, an Explore stop, or the decision after its first action that took a
+step (a call failure takes none, so the decision after it sees nothing either).
+``look_at_start`` restores a look before the first decision.
 
 Looking costs a pass over the episode's objects (a dozen or so), no geometry beyond one
 distance per object of the room.
@@ -72,52 +82,29 @@ def _sees_agent(rt: Runtime, other: str, point: Point, room: str, now: float) ->
     return distance(point, body.position_at(now)) <= rt.config.view_radius
 
 
-def _should_see(
-    rt: Runtime, looker: str, belief: ObjectBelief, point: Point, room: str, view: frozenset[str]
-) -> bool:
-    """Whether a believed object would be in view if the belief were true."""
-    furniture = belief.furniture
-    if furniture is not None:
-        if furniture not in view:
-            return False
-        return not (belief.relation == "within" and rt.state.is_open.get(furniture) is False)
-    holder = belief.held_by
-    if holder is None:
-        return False
-    return holder == looker or _sees_agent(rt, holder, point, room, rt.env.now)
-
-
-def _apply(
-    rt: Runtime,
-    graph: WorldGraph,
-    looker: str,
-    point: Point,
-    room: str,
-    seen: dict[str, Sighting],
-    view: frozenset[str],
-) -> None:
+def _apply(rt: Runtime, graph: WorldGraph, seen: dict[str, Sighting]) -> None:
     step = rt.now
     objects = graph.objects
     for obj, (furniture, relation, holder) in seen.items():
         belief = objects.get(obj)
         if belief is None:
+            states = dict(rt.state.states[obj])
             objects[obj] = ObjectBelief(
-                rt.object_type[obj], furniture, relation, holder, False, {}, step
+                rt.object_type[obj], furniture, relation, holder, False, states, step
             )
             continue
         belief.furniture, belief.relation, belief.held_by = furniture, relation, holder
         belief.unknown = False
         belief.last_seen = step
-    for obj, belief in objects.items():
-        if belief.unknown or obj in seen:
-            continue
-        if _should_see(rt, looker, belief, point, room, view):
-            belief.furniture = belief.relation = belief.held_by = None
-            belief.unknown = True
 
 
 def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | None = None) -> None:
-    """The agent looks around from ``point`` in ``room`` (default: where it stands now)."""
+    """The agent looks around from ``point`` in ``room`` (default: where it stands now).
+
+    Never at step 0 unless ``look_at_start`` (see the module's docstring).
+    """
+    if rt.env.now == 0 and not rt.config.look_at_start:
+        return
     if point is None or room is None:
         point, room = rt.position(agent_id), rt.room(agent_id)
     key = (rt.env.now, point, room, rt.version)
@@ -128,7 +115,7 @@ def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | Non
     view = _view(rt, point, room)
     seen = _visible(rt, agent_id, point, room, view)
     for graph in _listeners(rt, agent_id):
-        _apply(rt, graph, agent_id, point, room, seen, view)
+        _apply(rt, graph, seen)
     rt.notify("look", agent_id)
 
 

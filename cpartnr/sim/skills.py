@@ -6,8 +6,11 @@ returning a :class:`~cpartnr.sim.skills_base.SkillResult`) and says how long it 
 (:func:`planned_steps`), so the two never disagree. Checks come in this order: the tool
 exists for this agent (``Tool "X" not found``), the argument count or shape (``Wrong use
 of API ...``), every name is in the agent's own world graph (the fixed hint), then the
-skill's own preconditions. ``Done[]`` and ``SendMessageTool`` belong to the engine, which
-owns the agent's life cycle and the channel.
+skill's own preconditions. These call failures come without the ``Unexpected failure! - ``
+prefix and take no step, as the original answers them before any env step (O
+tools/motor_skills/motor_skill_tool.py:109-140, agent/agent.py:196-199); a skill's own
+failures are prefixed and take one step. ``Done[]`` and ``SendMessageTool`` belong to the
+engine, which owns the agent's life cycle and the channel.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 
 from cpartnr.protocol.actions import Action
 from cpartnr.rules import (
+    CALL_STEPS,
     FAILED_STEPS,
     MESSAGE_TOOL,
     NOT_IN_GRAPH,
@@ -30,6 +34,7 @@ from cpartnr.rules import (
 )
 from cpartnr.scene.geometry import Point
 from cpartnr.sim import skills_base as T
+from cpartnr.sim.config import SimConfig
 from cpartnr.sim.runtime import Runtime
 from cpartnr.sim.skills_move import explore, navigate, rearrange, target_of
 from cpartnr.sim.skills_state import IN_PLACE, run_in_place
@@ -56,8 +61,22 @@ def check_call(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]
     return None
 
 
+def as_called(config: SimConfig, action: Action) -> Action:
+    """The action the simulator runs: the call itself, but for the quirk ``wait_substring``.
+
+    With it every call whose text contains ``Wait`` is ``Wait[]`` (O llm/instruct/
+    utils.py:449-450, before its bracket check), so ``SendMessageTool[Wait for me]`` waits.
+    """
+    if not config.quirk("wait_substring") or action.tool == WAIT.name:
+        return action
+    line = action.text if action.error is None else action.raw.strip().split("\n")[-1]
+    if "Wait" in line:
+        return Action(WAIT.name, (), raw=action.raw, thought=action.thought)
+    return action
+
+
 def wait(rt: Runtime, agent_id: str) -> T.SkillGen:
-    """Do nothing for 600 steps (a message ends it early with ``interrupt_on_message``)."""
+    """Do nothing for 602 steps (a message ends it early with ``interrupt_on_message``)."""
     interruptible = rt.config.interrupt_on_message
     if interruptible:
         rt.interrupts[agent_id] = rt.env.event()
@@ -79,18 +98,24 @@ def _here(rt: Runtime, agent_id: str) -> tuple[Point, str]:
 
 
 def _limited(steps: int, skill: Skill) -> int:
-    return steps if skill.limit is None else min(steps, skill.limit)
+    """A skill of ``steps`` steps that fits its limit, or the step its limit cuts it at."""
+    if skill.limit is None or skill.cut is None or steps <= skill.limit:
+        return steps
+    return skill.cut
 
 
 def _plan_navigate(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
+    holder = rt.state.holder.get(args[0])
+    if holder is not None and holder != agent_id:
+        return FAILED_STEPS
     return _limited(_walk_from(rt, _here(rt, agent_id), args[0])[0], skill)
 
 
 def _plan_explore(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
     if args[0] not in rt.geo.room_centre:
-        return FAILED_STEPS
+        return skill.steps
     here, total = _here(rt, agent_id), 0
-    for furniture in rt.scene.furniture_of_room[args[0]]:
+    for furniture in rt.graphs[agent_id].furniture_of_room[args[0]]:
         steps, here = _walk_from(rt, here, furniture)
         total += steps
     return _limited(total, skill)
@@ -103,8 +128,8 @@ def _plan_rearrange(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int
 
 
 def _plan_in_place(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
-    failed = IN_PLACE[skill.name].check(rt, agent_id, args) is not None
-    return FAILED_STEPS if failed else skill.steps
+    reason = IN_PLACE[skill.name].check(rt, agent_id, args)
+    return skill.steps if reason is None else T.failed_steps(reason)
 
 
 def _plan_fixed(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
@@ -144,6 +169,7 @@ EXECUTORS: dict[Execution, Executor] = {
 
 def run_action(rt: Runtime, agent_id: str, action: Action, tools: frozenset[str]) -> T.SkillGen:
     """Run one action of an agent that has the tools ``tools``; returns its SkillResult."""
+    action = as_called(rt.config, action)
     reason = check_call(rt, agent_id, action, tools)
     if reason is not None:
         return (yield from T.failed_check(rt, reason))
@@ -156,12 +182,14 @@ def planned_steps(rt: Runtime, agent_id: str, action: Action, tools: frozenset[s
 
     The event log's ``action_started.duration``; the action's end is in ``action_ended``.
     """
+    action = as_called(rt.config, action)
     if action.error is not None:
-        return FAILED_STEPS
+        return CALL_STEPS
     if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in tools:
         # The engine sends whatever the call holds (an empty message fails in the channel).
         return SKILLS[MESSAGE_TOOL].steps
-    if check_call(rt, agent_id, action, tools) is not None:
-        return FAILED_STEPS
+    reason = check_call(rt, agent_id, action, tools)
+    if reason is not None:
+        return T.failed_steps(reason)
     skill = SKILLS[action.tool]
     return EXECUTORS[skill.execution].planned(rt, agent_id, action.args, skill)

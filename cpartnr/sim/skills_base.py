@@ -13,7 +13,7 @@ from typing import Any
 import simpy
 
 from cpartnr.protocol.tools import FailureKind, MessageFeedback
-from cpartnr.rules import FAILED_STEPS, FAILURE_PREFIX, SUCCESS, Reason
+from cpartnr.rules import CALL_STEPS, FAILED_STEPS, FAILURE_PREFIX, SUCCESS, Reason
 from cpartnr.sim.runtime import Runtime
 
 SkillGen = Generator[simpy.Event, Any, "SkillResult"]
@@ -40,8 +40,13 @@ OK = SkillResult(SUCCESS, True)
 
 
 def fail(reason: Reason) -> SkillResult:
-    """A failed action: ``Unexpected failure! - <reason>``, with the reason's kind."""
-    return SkillResult(FAILURE_PREFIX + reason.text, False, reason.kind)
+    """A failed action with the reason's kind.
+
+    ``Unexpected failure! - <reason>`` for a skill-runtime failure, the bare text for a call
+    failure (O tools/motor_skills/skill.py:171, motor_skill_tool.py:109-140).
+    """
+    text = FAILURE_PREFIX + reason.text if reason.runtime else reason.text
+    return SkillResult(text, False, reason.kind)
 
 
 def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) -> SkillGen:
@@ -65,6 +70,12 @@ def hold(rt: Runtime, agent_id: str, steps: int, interruptible: bool = False) ->
 
 
 def failed_check(rt: Runtime, reason: Reason) -> SkillGen:
-    """A precondition failed: the action still takes one step."""
-    yield rt.env.timeout(FAILED_STEPS)
+    """A precondition failed: one step for a skill-runtime failure, none for a call failure."""
+    if reason.runtime:
+        yield rt.env.timeout(FAILED_STEPS)
     return fail(reason)
+
+
+def failed_steps(reason: Reason) -> int:
+    """The steps a failed precondition takes (:func:`failed_check`)."""
+    return FAILED_STEPS if reason.runtime else CALL_STEPS

@@ -2,11 +2,17 @@
 
 A walk takes ``ceil(10 + 12 * metres)`` steps (10 of turning, then 1/12 m per step). The
 agent looks when it enters a room (at the door point), Explore also at each furniture it
-reaches. Limits (the records' ``limit``, :mod:`cpartnr.rules`, docs/semantics.md): a
-Navigate longer than 600 steps walks for 600 and fails; Explore is cut at 2,400 steps,
-Rearrange at 1,000. Navigate to an object goes to where the object is
-when the walk starts (its furniture, or its holder) and fails if the other agent holds it
-when the walk ends.
+reaches. Limits (the records' ``limit``, :mod:`cpartnr.rules`, docs/semantics.md): a skill
+that needs at most its limit succeeds; a longer one walks one step past it and fails with
+``Skill took too long to finish.`` at step ``limit + 1``: the original counts its acts and
+tests ``_cur_skill_step > max_skill_steps`` after the act (O tools/motor_skills/
+skill.py:162-194), so Navigate fails with its 601st step, Explore with its 2,401st,
+Rearrange with its 1,001st. Explore's and Rearrange's walks have no Navigate limit of their
+own: they run the walk's inner act (O explore/oracle_explore_skill.py:196-210,
+rearrange/oracle_rearrange_skill.py:215-223). Navigate toward an object the other agent
+holds fails on its first step (O nav/oracle_nav_skill.py:210-215); otherwise it goes to
+where the object is when the walk starts and fails if the other agent holds it on arrival
+(the original checks every step, O :416-444; we check at the ends).
 """
 
 from __future__ import annotations
@@ -34,16 +40,17 @@ REARRANGE_LIMIT = REARRANGE.limit or 0
 def walk(
     rt: Runtime, agent_id: str, path: WalkPath, limit: int, interruptible: bool = False
 ) -> WalkGen:
-    """Walk ``path`` for at most ``limit`` steps, looking at each room entered.
+    """Walk ``path``, looking at each room entered; a walk longer than ``limit`` is cut.
 
-    Returns ``arrived``, ``cut`` (the limit came first: the agent stops on the way) or
+    Returns ``arrived`` (it took at most ``limit`` steps), ``cut`` (it needed more: the agent
+    stops on the way after ``limit + 1`` steps, the act that exceeds the limit) or
     ``interrupted`` (a message arrived during an interruptible walk).
     """
     env = rt.env
     body = rt.bodies[agent_id]
     start = env.now
     total = walk_steps(path.length)
-    cut = min(total, limit)
+    cut = total if total <= limit else max(limit, 0) + 1
     body.start_walk(path, start)
     for i in range(1, len(path.points) - 1):
         if path.rooms[i] == path.rooms[i - 1]:
@@ -74,27 +81,35 @@ def target_of(rt: Runtime, name: str) -> tuple[Point, str]:
     return rt.object_point(name), rt.object_room(name)
 
 
+def _held_by_other(rt: Runtime, agent_id: str, target: str) -> bool:
+    holder = rt.state.holder.get(target)
+    return holder is not None and holder != agent_id
+
+
 def navigate(rt: Runtime, agent_id: str, target: str, budget: int = NAVIGATE_LIMIT) -> T.SkillGen:
-    """Walk to a room, furniture or object; ``budget`` < 600 only inside Rearrange."""
+    """Walk to a room, furniture or object; inside Rearrange ``budget`` is what is left of it."""
+    if _held_by_other(rt, agent_id, target):
+        return (yield from T.failed_check(rt, NAVIGATE.reason("held_by_other")))
     point, room = target_of(rt, target)
     body = rt.bodies[agent_id]
     path = rt.geo.path(body.position, point, body.room, room)
-    limit = min(NAVIGATE_LIMIT, budget)
-    end = yield from walk(rt, agent_id, path, limit)
+    end = yield from walk(rt, agent_id, path, budget)
     if end != ARRIVED:
-        # Cut by Navigate's own limit, or by what is left of a Rearrange.
-        cut_by = NAVIGATE if limit == NAVIGATE_LIMIT else REARRANGE
-        return T.fail(cut_by.reason("timeout"))
-    holder = rt.state.holder.get(target)
-    if holder is not None and holder != agent_id:
+        return T.fail(NAVIGATE.reason("timeout"))
+    if _held_by_other(rt, agent_id, target):
         return T.fail(NAVIGATE.reason("held_by_other"))
     return T.OK
 
 
 def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
-    """Visit every furniture of a room in the scene's order (floor last), looking at each."""
+    """Visit every furniture of a room in the agent's graph order (floor first), looking at each.
+
+    A known name that is not a room has no furniture: an empty queue, which succeeds after
+    one act and the report (O explore/oracle_explore_skill.py:92, 163-177).
+    """
     if room not in rt.geo.room_centre:
-        return (yield from T.failed_check(rt, EXPLORE.reason("not_a_room", name=room)))
+        yield rt.env.timeout(EXPLORE.steps)
+        return T.OK
     env = rt.env
     interruptible = rt.config.interrupt_on_message
     if interruptible:
@@ -102,7 +117,7 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
     try:
         start = env.now
         body = rt.bodies[agent_id]
-        for furniture in rt.scene.furniture_of_room[room]:
+        for furniture in rt.graphs[agent_id].furniture_of_room[room]:
             point = rt.geo.furniture_point[furniture]
             path = rt.geo.path(body.position, point, body.room, room)
             end = yield from walk(
@@ -121,7 +136,8 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
 def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
     """Navigate to the object, Pick it, Navigate to the furniture, Place it: one action.
 
-    Fails at the first failing part with that part's reason; cut at 1,000 steps.
+    Fails at the first failing part with that part's reason; its walks have no limit but
+    its own, 1,000 steps (it fails at the 1,001st).
     """
     env = rt.env
     start = env.now
@@ -143,7 +159,8 @@ def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
         else:
             skill = IN_PLACE[tool]
             if budget() < skill.steps:
-                yield env.timeout(max(budget(), 0))
+                # The act that exceeds the limit is the last (O skill.py:184-194).
+                yield env.timeout(max(budget(), 0) + 1)
                 return T.fail(REARRANGE.reason("timeout"))
             outcome = yield from run_in_place(rt, agent_id, skill, part_args)
         if not outcome.success:

@@ -1,11 +1,11 @@
 """Skills that act in place: Pick, Place, Open, Close and the human's state skills.
 
 Each is a check (the failure reason, or None) and an effect; the texts, kinds, order
-and durations are the skill records' (:mod:`cpartnr.rules`). Checks run, in
-docs/semantics.md's order, at the instant the action starts; if one fails the action takes one
-step and changes nothing; otherwise the effect happens at once and the agent is busy for
-the skill's duration. Two agents deciding at one step act in id order (agent_0 first), so
-the second of two Picks of one object finds it held.
+and durations are the skill records' (:mod:`cpartnr.rules`). Checks run, in the records'
+order (the original's, cited there), at the instant the action starts; if one fails the
+action takes one step and changes nothing; otherwise the effect happens at once and the
+agent is busy for the skill's duration. Two agents deciding at one step act in id order
+(agent_0 first), so the second of two Picks of one object finds it held.
 """
 
 from __future__ import annotations
@@ -59,16 +59,19 @@ def _near_furniture(rt: Runtime, agent_id: str, furniture: str) -> bool:
 
 
 def check_pick(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
-    """Why ``Pick[obj]`` cannot happen now, or None."""
+    """Why ``Pick[obj]`` cannot happen now, or None.
+
+    The gripper first, the object in it included (O pick/oracle_pick_skill.py:113-170).
+    """
     obj = args[0]
     held = rt.held[agent_id]
-    if held is not None and held != obj:
+    if held is not None:
+        if held == obj:
+            return PICK.reason("already_held", obj=obj)
         return PICK.reason("gripper_full", obj=obj, other=held)
     if obj not in rt.object_type:
         return PICK.reason("not_movable")
     holder = rt.state.holder[obj]
-    if holder == agent_id:
-        return PICK.reason("already_held")
     if holder is not None:
         return PICK.reason("held_by_other")
     if rt.in_closed(obj):
@@ -94,16 +97,22 @@ def do_pick(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> None:
 
 
 def check_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
-    """Why ``Place[obj, relation, furniture, constraint, ref]`` cannot happen now, or None."""
+    """Why ``Place[obj, relation, furniture, constraint, ref]`` cannot happen now, or None.
+
+    The original checks the grasp, that the target is furniture or floor, the reach, then
+    samples a placement (O place/oracle_place_skill.py:230-330). It never reads the object's
+    name, which the quirk ``place_any_held`` reproduces; by default another name than the
+    held object's fails. It never checks open or closed: ``place_checks_open`` adds that.
+    """
     obj, relation, furniture, constraint, ref = args
     held = rt.held[agent_id]
     if held is None:
         return PLACE.reason("not_holding")
-    if held != obj:
+    if held != obj and not rt.config.quirk("place_any_held"):
         return PLACE.reason("holding_other", obj=obj)
     spec = rt.scene.furniture_by_id.get(furniture)
     if spec is None:
-        return PLACE.reason("no_placement", furniture=furniture)
+        return PLACE.reason("not_furniture")
     if not _near_furniture(rt, agent_id, furniture):
         return PLACE.reason("too_far", furniture=furniture)
     if relation not in spec.supports:
@@ -114,14 +123,18 @@ def check_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | N
         and rt.state.is_open.get(furniture) is False
     ):
         return PLACE.reason("closed_furniture")
-    if not is_none(constraint) and (ref == obj or rt.state.furniture.get(ref) != furniture):
-        return PLACE.reason("bad_reference", ref=ref, furniture=furniture)
+    if not is_none(constraint) and (ref == held or rt.state.furniture.get(ref) != furniture):
+        return PLACE.reason(
+            "bad_reference", ref=ref, furniture=furniture, obj=obj, constraint=constraint
+        )
     return None
 
 
 def do_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> None:
     """The held object goes on or into the furniture, next to ``ref`` if one is given."""
-    obj, relation, furniture, constraint, ref = args
+    _, relation, furniture, constraint, ref = args
+    obj = rt.held[agent_id]
+    assert obj is not None
     rt.state.place(obj, furniture, "on" if relation == "on" else "within")
     rt.held[agent_id] = None
     if is_none(constraint):
@@ -135,8 +148,11 @@ def do_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> None:
 
 
 def _check_articulated(rt: Runtime, agent_id: str, name: str, skill: Skill) -> Reason | None:
+    """Furniture, articulated, within reach (O art_obj/oracle_open_close_skill.py:108-157)."""
     spec = rt.scene.furniture_by_id.get(name)
-    if spec is None or not spec.articulated:
+    if spec is None:
+        return skill.reason("not_furniture", name=name)
+    if not spec.articulated:
         return skill.reason("not_articulated", name=name)
     if not _near_furniture(rt, agent_id, name):
         return skill.reason("too_far", name=name)
@@ -172,12 +188,17 @@ def _near_faucet(rt: Runtime, agent_id: str) -> bool:
     return any(distance(here, point[f]) <= REACH for f in rt.graphs[agent_id].faucets)
 
 
-def _state_base(rt: Runtime, agent_id: str, skill: Skill, obj: str) -> Reason | None:
-    """The checks every state skill starts with: the object affords the state, and is near."""
+def _affords(rt: Runtime, skill: Skill, obj: str) -> Reason | None:
+    """The first check of every state skill: the object affords the state."""
     assert skill.state is not None
     state = skill.state[0]
     if obj not in rt.object_type or state not in rt.state.states[obj]:
         return skill.reason("not_afforded", state=state)
+    return None
+
+
+def _near(rt: Runtime, agent_id: str, skill: Skill, obj: str) -> Reason | None:
+    """The last check of every state skill: the object is within reach."""
     dist = rt.distance_to(agent_id, rt.object_point(obj))
     if dist > STATE_REACH:
         return skill.reason("too_far", distance=round(dist, 2))
@@ -186,31 +207,34 @@ def _state_base(rt: Runtime, agent_id: str, skill: Skill, obj: str) -> Reason | 
 
 def _state_only(skill: Skill) -> Check:
     def check(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
-        return _state_base(rt, agent_id, skill, args[0])
+        return _affords(rt, skill, args[0]) or _near(rt, agent_id, skill, args[0])
 
     return check
 
 
 def check_clean(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
-    """Why ``Clean[obj]`` cannot happen now, or None."""
+    """Why ``Clean[obj]`` cannot happen now: affordance, faucet, distance (O clean:84-107)."""
     obj = args[0]
-    reason = _state_base(rt, agent_id, CLEAN, obj)
+    reason = _affords(rt, CLEAN, obj)
     if reason is None and rt.object_type[obj] in FAUCET_TYPES and not _near_faucet(rt, agent_id):
         return CLEAN.reason("needs_faucet", obj=obj)
-    return reason
+    return reason or _near(rt, agent_id, CLEAN, obj)
 
 
 def check_fill(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
-    """Why ``Fill[obj]`` cannot happen now, or None."""
-    reason = _state_base(rt, agent_id, FILL, args[0])
+    """Why ``Fill[obj]`` cannot happen now: affordance, faucet, distance (O fill:70-90)."""
+    reason = _affords(rt, FILL, args[0])
     if reason is None and not _near_faucet(rt, agent_id):
         return FILL.reason("no_water")
-    return reason
+    return reason or _near(rt, agent_id, FILL, args[0])
 
 
 def check_pour(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | None:
-    """Why ``Pour[target]`` cannot happen now, or None."""
-    reason = _state_base(rt, agent_id, POUR, args[0])
+    """Why ``Pour[target]`` cannot happen now, or None.
+
+    Affordance, holding, filled, distance (O object_states/oracle_pour_skills.py:76-105).
+    """
+    reason = _affords(rt, POUR, args[0])
     if reason is not None:
         return reason
     held = rt.held[agent_id]
@@ -218,7 +242,7 @@ def check_pour(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | No
         return POUR.reason("not_holding")
     if not rt.state.states[held].get("is_filled", False):
         return POUR.reason("not_filled")
-    return None
+    return _near(rt, agent_id, POUR, args[0])
 
 
 def _set_state(skill: Skill) -> Effect:

@@ -13,7 +13,7 @@ from cpartnr.planning.steps import KINDS, NAVIGATE_LIMIT
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import AGENT_IDS, HUMAN, ROBOT, Observation
 from cpartnr.protocol.tools import FAILURE_KINDS, MessageFeedback
-from cpartnr.rules import CALL_FAILURES, PLACE_API, SKILLS, Skill, skills, walk_steps
+from cpartnr.rules import CALL_FAILURES, PLACE_API, REARRANGE_API, SKILLS, Skill, skills, walk_steps
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import CONDITIONS, SimConfig
 from cpartnr.sim.engine import play_episode
@@ -25,26 +25,34 @@ from cpartnr.tasks.models import Episode
 
 SAMPLE: dict[str, Any] = dict(
     name="x_1", obj="cup_0", other="plate_1", furniture="table_5", ref="book_2",
-    state="is_clean", distance=2.5, tool="Pick", usage="Pick[<object>]",
+    state="is_clean", distance=2.5, tool="Pick", usage="Pick[<object>]", constraint="next_to",
 )  # fmt: skip
-OLD_TEXTS = (
+TEXTS = (
     "Node with name x_1 not present in the graph. Use the appropriate tool to get a valid name.",
     'Tool "x_1" not found',
     PLACE_API.text,
+    REARRANGE_API.text,
     "Wrong use of API for Pick. Please use Pick[<object>]",
     "Failed! This object is held by another agent.",
     "Failed to pick cup_0! The arm is currently grasping plate_1. "
     "Make the agent place the grasped object first.",
     "Failed to pick! This is not a movable object.",
-    "Failed! This object is already held by this agent.",
+    "The arm is already grasping cup_0. Make the agent place the cup_0 either on the floor or "
+    "at its target location using the place action.",
     "Failed to pick! Object is in a closed furniture, you need to open the furniture first.",
     "Failed to pick! Not close enough to the object.",
     "Failed to place! The agent is not holding any object.",
     "Failed to place! The agent is not holding cup_0.",
     "Failed to place! Not close enough to table_5 or occluded.",
     "No valid placements found for entity table_5.",
+    "Failed to place! Place receptacle is not furniture or floor.",
     "Failed to place! Furniture is closed, you need to open the furniture first.",
-    "Failed to place! book_2 is not on table_5, so nothing can be next to it.",
+    "No valid placements found for entity table_5. It looks like the spatial constraint next_to "
+    "is not feasible because the reference object book_2 either does not exist or has not yet "
+    "been placed on the table_5. Try placing the grasped object cup_0 on table_5 without the "
+    "spatial constraint next_to.",
+    "Failed to Open! You can't Open a x_1.",
+    "Failed to Close! You can't Close a x_1.",
     "Failed to Open! x_1 is not articulated - and cannot be Opened.",
     "Failed to Close! x_1 is not articulated - and cannot be Closed.",
     "Failed to Open! x_1 is occluded or too far from agent to Open.",
@@ -56,12 +64,10 @@ OLD_TEXTS = (
     "The object is not close enough to a water source",
     "Unable to pour: Agent is not holding an object",
     "Unable to pour: The held object is not filled",
-    "Failed to explore! x_1 is not a room.",
-    "Failed to navigate! The walk takes longer than 600 steps.",
-    "Explore was cut after 2400 steps, before it visited every furniture.",
-    "Rearrange was cut after 1000 steps.",
+    "Skill took too long to finish.",
 )  # fmt: skip
-"""Every failure text the simulator produced before the records (filled with SAMPLE)."""
+"""Every failure text the simulator produces (filled with SAMPLE): the original's, and ours
+where it has none (holding_other, closed_furniture, the generic wrong use)."""
 
 
 def _records() -> Iterator[Skill]:
@@ -85,20 +91,27 @@ def test_roles_and_conditions_come_from_the_records() -> None:
 
 
 def test_every_old_text_is_still_produced_with_a_kind() -> None:
-    produced = {f.reason(**SAMPLE).text for f in (*CALL_FAILURES, PLACE_API)}
+    produced = {f.reason(**SAMPLE).text for f in (*CALL_FAILURES, PLACE_API, REARRANGE_API)}
     for skill in SKILLS.values():
         for failure in skill.failures:
-            reason = skill.reason(failure.kind, **SAMPLE)
+            reason = skill.reason(failure.name, **SAMPLE)
             assert reason.kind in FAILURE_KINDS
+            assert reason.runtime  # a skill's own failures are prefixed and take a step
             produced.add(reason.text)
-    assert set(OLD_TEXTS) <= produced
-    assert len(produced) == len(set(OLD_TEXTS))  # and no text beyond them
+    assert set(TEXTS) <= produced
+    assert len(produced) == len(set(TEXTS))  # and no text beyond them
 
 
-def test_kinds_are_unique_within_a_record() -> None:
+def test_call_failures_are_bare_and_instant() -> None:
+    assert not any(f.runtime for f in (*CALL_FAILURES, PLACE_API, REARRANGE_API))
+    assert SKILLS["Place"].wrong_use == PLACE_API
+    assert SKILLS["Rearrange"].wrong_use == REARRANGE_API
+
+
+def test_keys_are_unique_within_a_record() -> None:
     for skill in SKILLS.values():
-        kinds = [f.kind for f in skill.failures]
-        assert len(kinds) == len(set(kinds)), skill.name
+        keys = [f.name for f in skill.failures]
+        assert len(keys) == len(set(keys)), skill.name
 
 
 SCRIPT = (
@@ -163,7 +176,8 @@ def test_failure_and_feedback_kinds_reach_the_observation(
     lines = ["Pick[plate_1]", "Navigate[table_5]", "Pick[cup_0]", "Foo[]", "Pick[]",
              "SendMessageTool[hi]", "SendMessageTool[ ]", "Done[]"]  # fmt: skip
     robot = _Watching(ROBOT, lines)
-    config = SimConfig(condition="causal", range=0.0)
+    # It looks at the start, so that the cup is known at once (the first look has its tests).
+    config = SimConfig(condition="causal", range=0.0, look_at_start=True)
     play_episode(tiny_scene, tiny_episodes["tiny_move"], {ROBOT: robot}, config)
     after = robot.seen[1:]
     assert [o.last_failure for o in after] == [

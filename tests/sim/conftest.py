@@ -7,8 +7,8 @@ from typing import Any
 
 import pytest
 
-from cpartnr.protocol.agent import Agent
 from cpartnr.agents.script import ScriptAgent
+from cpartnr.protocol.agent import Agent
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import EpisodeOutcome, play_episode
@@ -136,6 +136,9 @@ def play_scripts(
         agents["agent_0"] = ScriptAgent("agent_0", list(robot))
     if human is not None:
         agents["agent_1"] = ScriptAgent("agent_1", list(human))
+    # Most scripts name an object at their first decision: they look at the start, and the
+    # default (no look before the first step) has its own tests (test_sim_fidelity.py).
+    options.setdefault("look_at_start", True)
     return play_episode(
         scene, episode, agents, SimConfig(**options), record_events=record_events, probe=probe
     )

@@ -95,9 +95,10 @@ def test_in_place_durations(play, episode_with, tiny_episodes):
     out = play(robot, human, episode=ep)
     spans = [_span(out, i) for i in range(len(robot))]
     assert spans[0:2] == [2, 1]
-    assert spans[3:9] == [3, 3, 2, 600, 1, 0]
+    # Wait: 601 acts past the 600 threshold, then the report (the original's wait skill).
+    assert spans[3:9] == [3, 3, 2, 602, 1, 0]
     human_spans = [_span(out, i, "agent_1") for i in range(len(human))]
-    assert human_spans[1] == 600
+    assert human_spans[1] == 602
     assert human_spans[3:5] == [3, 2]
 
 
@@ -123,11 +124,13 @@ def test_explore_visits_every_furniture_in_order(play, tiny_geometry: SceneGeome
     start, room = (2.0, 2.5), "kitchen_1"
     expected = 0
     here = start
-    for furniture in tiny_scene.furniture_of_room[room]:
+    order = out.world_graphs["agent_0"].furniture_of_room[room]
+    for furniture in order:
         point = tiny_geometry.furniture_point[furniture]
         expected += walk_steps(tiny_geometry.path_length(here, point, room, room))
         here = point
-    assert [f for f in tiny_scene.furniture_of_room[room]][-1] == "floor_kitchen_1"
+    # The agent's graph order, floor first; it ends at the last furniture.
+    assert order == ("floor_kitchen_1", *tiny_scene.furniture_of_room[room][:-1])
     assert out.actions[0].result == SUCCESS
     assert _span(out) == expected
     # It saw the cup on the counter; the closed cabinet and fridge hid their contents.
@@ -152,9 +155,10 @@ def test_navigate_longer_than_600_steps_times_out(play, corridor):
     out = play(["Navigate[table_5]", "Navigate[table_5]"], episode=episode, scene=scene)
     first, second = [a for a in out.actions if a.agent == "agent_0"][:2]
     assert first.result == FAIL + SKILLS["Navigate"].reason("timeout").text
-    assert (first.start_step, first.end_step) == (0, 600)
-    # It stopped on the way after 590 steps of walking (10 of turning), and goes on from there.
-    rest = path.length - 590 / 12
+    # It fails with the act that exceeds the limit: the 601st (the original's `> 600`).
+    assert (first.start_step, first.end_step) == (0, 601)
+    # It stopped on the way after 591 steps of walking (10 of turning), and goes on from there.
+    rest = path.length - 591 / 12
     assert second.result == SUCCESS
     assert second.end_step - second.start_step == walk_steps(rest)
 
@@ -171,8 +175,8 @@ def test_navigate_just_under_the_limit(play, corridor):
 def test_explore_is_cut_at_2400(play, corridor):
     scene, episode = corridor(25)  # hall_24's table at x = 241: the first leg alone is 2,890 steps
     out = play(["Explore[hall_24]"], episode=episode, scene=scene)
-    assert out.actions[0].result == FAIL + SKILLS["Explore"].reason("timeout").text
-    assert _span(out) == 2400
+    assert out.actions[0].result == FAIL + "Skill took too long to finish."
+    assert _span(out) == 2401
 
 
 def test_rearrange_is_cut_at_1000(play, corridor):
@@ -185,8 +189,8 @@ def test_rearrange_is_cut_at_1000(play, corridor):
         robot_sees_human=True,
         full_observability=True,
     )
-    assert out.actions[0].result == FAIL + SKILLS["Rearrange"].reason("timeout").text
-    assert _span(out) == 1000
+    assert out.actions[0].result == FAIL + "Skill took too long to finish."
+    assert _span(out) == 1001
     assert out.final_state.holder["cup_0"] == "agent_0"
 
 
@@ -202,27 +206,29 @@ def test_step_limit_truncates(play):
     assert out.metrics.truncated
     assert out.metrics.sim_steps == 1000
     assert not out.metrics.success
-    assert [a.end_step for a in out.actions if a.agent == "agent_0"] == [600]
+    assert [a.end_step for a in out.actions if a.agent == "agent_0"] == [602]
 
 
 def test_episode_ends_when_both_are_done(play):
     out = play(["Wait[]", "Done[]"], ["Done[]"])
-    assert out.metrics.sim_steps == 600
+    assert out.metrics.sim_steps == 602
     assert not out.metrics.truncated
 
 
 def test_planning_cycle_limit_makes_the_agent_done(play):
     out = play(["Pick[counter_0]"] * 60, max_planning_cycles=50)
-    assert out.metrics.planning_cycles["agent_0"] == 50
+    # As the original counts: 51 calls, the 51st output discarded, 51 reported.
+    assert out.metrics.planning_cycles["agent_0"] == 51
+    assert len([a for a in out.actions if a.agent == "agent_0"]) == 50
     assert out.metrics.sim_steps == 50
     assert not out.metrics.truncated
     events = [e for e in out.events if e.kind == "agent_done" and e.agent == "agent_0"]
     assert [e.reason for e in events] == ["max_cycles"]
 
 
-def test_every_action_but_done_takes_a_step(play):
+def test_skill_failures_take_a_step_and_call_failures_none(play):
     out = play(["Pick[counter_0]", "Navigate counter", "Fly[x]", "Navigate[kitchen_1]", "Done[]"])
     spans = [_span(out, i) for i in range(5)]
-    assert spans[:3] == [1, 1, 1]
+    assert spans[:3] == [1, 0, 0]
     assert spans[3] >= 10
     assert spans[4] == 0

@@ -148,7 +148,7 @@ def test_episodes_run_concurrently(tiny_scene, tiny_episodes):
         ]
         return [o.metrics.sim_steps for o in await asyncio.gather(*runs)]
 
-    assert asyncio.run(many()) == [1800] * 8
+    assert asyncio.run(many()) == [1806] * 8
 
 
 def test_without_events_the_log_is_empty(tiny_scene, tiny_episodes):
@@ -159,7 +159,7 @@ def test_without_events_the_log_is_empty(tiny_scene, tiny_episodes):
         SimConfig(),
         record_events=False,
     )
-    assert len(out.events) == 0 and out.actions[0].end_step == 600
+    assert len(out.events) == 0 and out.actions[0].end_step == 602
 
 
 def test_metrics_of_a_helped_task(play, episode_with, tiny_episodes):

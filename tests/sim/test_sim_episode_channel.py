@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import pytest
 
@@ -78,7 +79,7 @@ def test_inbox_order_and_no_early_reading(play, episode_with, tiny_episodes):
     )
     waits = [a for a in out.actions if a.agent == HUMAN]
     # Nothing interrupts the running Wait; the messages come with its end, in order.
-    assert waits[0].end_step == 600
+    assert waits[0].end_step == 602
     assert waits[0].observation == "\n".join(
         [
             "Successful execution!",
@@ -136,26 +137,45 @@ def test_an_agent_without_a_script_can_be_woken(play, episode_with, tiny_episode
     assert out.metrics.planning_cycles == {ROBOT: 2, HUMAN: 1}
 
 
-def test_a_cycle_exhausted_agent_is_not_woken(play, episode_with, tiny_episodes):
-    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
-    out = play(
+def _capped_human(play: Any, episode: Any, **options: Any) -> Any:
+    return play(
         ["Wait[]", "SendMessageTool[hello]"],
         ["Pick[counter_0]"] * 5,
-        episode=ep,
+        episode=episode,
         max_planning_cycles=3,
         condition="causal",
+        **options,
     )
-    assert out.messages[0].feedback == "Message failed (partner is done)."
-    assert out.metrics.wake_ups == 0
+
+
+def test_a_capped_agent_is_woken_and_capped_again(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = _capped_human(play, ep)
+    # Calls 1-3 act, the 4th is discarded (Done); the message wakes it, the 5th is discarded.
+    assert out.messages[0].feedback == "Message delivered."
+    assert out.metrics.wake_ups == 1
+    assert out.metrics.planning_cycles[HUMAN] == 5
+    assert [a.action for a in out.actions if a.agent == HUMAN] == ["Pick[counter_0]"] * 3
+    events = [e for e in out.events if e.kind == "agent_done" and e.agent == HUMAN]
+    assert [e.reason for e in events] == ["max_cycles", "max_cycles"]
+
+
+def test_quirk_uncapped_after_wake(play, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
+    out = _capped_human(play, ep, quirks="uncapped_after_wake")
+    # The original's strict ==: once woken it is never capped again and plays on.
+    assert out.metrics.wake_ups == 1
+    assert [a.action for a in out.actions if a.agent == HUMAN] == ["Pick[counter_0]"] * 4 + [
+        "Done[]"
+    ]
+    assert out.metrics.planning_cycles[HUMAN] == 6
 
 
 def test_no_message_condition_has_no_tool(play):
     assert "SendMessageTool" not in tool_names(ROBOT, "no_message")
     assert "SendMessageTool" in tool_names(HUMAN, "opaque")
     out = play(["SendMessageTool[hi]"], ["SendMessageTool[hi]"], condition="no_message")
-    assert [a.result for a in out.actions][:2] == [
-        FAILURE_PREFIX + 'Tool "SendMessageTool" not found'
-    ] * 2
+    assert [a.result for a in out.actions][:2] == ['Tool "SendMessageTool" not found'] * 2
     assert out.metrics.messages_attempted == 0 and out.messages == []
 
 
@@ -178,7 +198,7 @@ def test_opaque_feedback_hides_delivery(play, episode_with, tiny_episodes, condi
 def test_interrupt_on_message_ends_wait(play, episode_with, tiny_episodes):
     ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
     out = play(["Wait[]", "Wait[]", "SendMessageTool[now]"], ["Wait[]", "Wait[]"], episode=ep)
-    assert [a.end_step for a in out.actions if a.agent == HUMAN][:2] == [600, 1200]
+    assert [a.end_step for a in out.actions if a.agent == HUMAN][:2] == [602, 1204]
     out = play(
         ["Navigate[counter_0]", "SendMessageTool[now]"],
         ["Wait[]", "Explore[bedroom_1]"],
@@ -191,11 +211,11 @@ def test_interrupt_on_message_ends_wait(play, episode_with, tiny_episodes):
 
 
 def test_interrupt_on_message_ends_explore(play, episode_with, tiny_episodes):
-    # The human explores the bedroom (147 steps); the robot calls at step 40.
+    # The human explores the bedroom (117 steps, floor first); the robot calls at step 40.
     ep = episode_with(tiny_episodes["tiny_move"], human=(3.0, 3.0))
     robot = ["Pick[counter_0]"] * 40 + ["SendMessageTool[stop]"]
     out = play(robot, ["Explore[bedroom_1]", "Done[]"], episode=ep, range=math.inf)
-    assert next(a for a in out.actions if a.agent == HUMAN).end_step == 147
+    assert next(a for a in out.actions if a.agent == HUMAN).end_step == 117
     out = play(
         robot,
         ["Explore[bedroom_1]", "Done[]"],

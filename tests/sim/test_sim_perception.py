@@ -54,7 +54,7 @@ def test_opening_reveals_and_closing_keeps_the_belief(play):
     assert (plate.furniture, plate.relation, plate.unknown) == ("cabinet_2", "within", False)
 
 
-def test_what_is_seen_replaces_the_belief(play, episode_with, tiny_episodes):
+def test_a_stale_belief_stays_where_last_seen(play, episode_with, tiny_episodes):
     # The human starts in the kitchen, takes the cup and carries it to the living room.
     ep = episode_with(tiny_episodes["tiny_move"], human=(1.5, 2.0))
     out = play(
@@ -64,8 +64,10 @@ def test_what_is_seen_replaces_the_belief(play, episode_with, tiny_episodes):
         robot_sees_human=False,
     )
     cup = out.world_graphs["agent_0"].objects["cup_0"]
-    # The counter is in view at the robot's next look and the cup is not there.
-    assert cup.unknown and cup.furniture is None and cup.held_by is None
+    # The counter is in view at the robot's next look and the cup is not there: the robot
+    # still believes it where it last saw it (the original has no "location unknown").
+    assert (cup.furniture, cup.held_by, cup.unknown) == ("counter_0", None, False)
+    assert "cup_0: counter_0 in kitchen_1" in out.world_graphs["agent_0"].to_text()
     human_cup = out.world_graphs["agent_1"].objects["cup_0"]
     assert (human_cup.furniture, human_cup.unknown) == ("table_5", False)
 
@@ -95,12 +97,14 @@ def test_states_come_only_from_own_actions(play, episode_with, tiny_episodes):
         "Place[cup_0, on, sink_1, None, None]",
     ]
     out = play(["Wait[]"], human, episode=ep, robot_sees_human=False)
-    assert out.world_graphs["agent_1"].objects["cup_0"].states == {"is_clean": True}
+    # A first sighting brings the true states; later ones only the place.
+    washed, dirty = {"is_clean": True, "is_filled": False}, {"is_clean": False, "is_filled": False}
+    assert out.world_graphs["agent_1"].objects["cup_0"].states == washed
     robot_cup = out.world_graphs["agent_0"].objects["cup_0"]
     assert robot_cup.furniture == "sink_1"  # it saw the cup move ...
-    assert robot_cup.states == {}  # ... but not that it was washed
+    assert robot_cup.states == dirty  # ... but not that it was washed
     out = play(["Wait[]"], human, episode=ep, robot_sees_human=True)
-    assert out.world_graphs["agent_0"].objects["cup_0"].states == {"is_clean": True}
+    assert out.world_graphs["agent_0"].objects["cup_0"].states == washed
 
 
 def test_robot_sees_what_the_human_sees(play):

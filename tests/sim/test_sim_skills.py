@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from cpartnr.protocol.actions import SYNTAX_ERROR
-from cpartnr.rules import FAILURE_PREFIX, NOT_IN_GRAPH, PLACE_API, SKILLS, SUCCESS
+from cpartnr.rules import FAILURE_PREFIX, NOT_IN_GRAPH, PLACE_API, REARRANGE_API, SKILLS, SUCCESS
 
 FAIL = FAILURE_PREFIX
 OK = SUCCESS
@@ -55,9 +55,11 @@ def test_pick_furniture_is_not_movable(play, results_of):
 
 def test_pick_twice(play, results_of):
     out = play(["Pick[cup_0]", "Pick[cup_0]"])
+    # The gripper is checked first, the held object included (the original's text).
     assert results_of(out, "agent_0")[:2] == [
         OK,
-        FAIL + "Failed! This object is already held by this agent.",
+        FAIL + "The arm is already grasping cup_0. Make the agent place the cup_0 either on "
+        "the floor or at its target location using the place action.",
     ]
 
 
@@ -99,7 +101,9 @@ def test_pick_at_two_metres_works(play, results_of, episode_with, tiny_episodes)
 
 def test_place_wrong_argument_count(play, results_of):
     out = play(["Pick[cup_0]", "Place[cup_0, on, counter_0]"])
-    assert results_of(out, "agent_0")[1] == FAIL + (
+    # A call failure: no prefix, no step.
+    assert out.actions[1].end_step == out.actions[1].start_step
+    assert results_of(out, "agent_0")[1] == (
         "Wrong use of API for place or rearrange. Please use [<object_to_be_moved>, "
         "<spatial_relation>, <furniture/floor to be placed>, <spatial_constraint> "
         "(Optional - None otherwise), <reference_object> (Optional - None otherwise)]"
@@ -116,7 +120,7 @@ def test_place_wrong_argument_count(play, results_of):
     ],
 )
 def test_place_malformed_arguments(play, results_of, call):
-    assert results_of(play(["Pick[cup_0]", call]), "agent_0")[1] == FAIL + PLACE_API.text
+    assert results_of(play(["Pick[cup_0]", call]), "agent_0")[1] == PLACE_API.text
 
 
 def test_place_without_holding(play, results_of):
@@ -149,17 +153,20 @@ def test_place_unsupported_relation(play, results_of):
 
 def test_place_on_a_room_is_not_a_placement(play, results_of):
     out = play(["Pick[cup_0]", "Place[cup_0, on, kitchen_1, None, None]"])
-    assert results_of(out, "agent_0")[1] == FAIL + "No valid placements found for entity kitchen_1."
+    assert results_of(out, "agent_0")[1] == (
+        FAIL + "Failed to place! Place receptacle is not furniture or floor."
+    )
 
 
 def test_place_within_closed_furniture(play, results_of):
     script = ["Pick[cup_0]", "Navigate[cabinet_2]", "Place[cup_0, within, cabinet_2, None, None]"]
+    # The original's oracle Place never checks open or closed: by default it succeeds.
     out = play(script)
-    assert results_of(out, "agent_0")[2] == FAIL + PLACE_CLOSED
-    assert out.final_state.holder["cup_0"] == "agent_0"
-    out = play(script, place_checks_open=False)
     assert results_of(out, "agent_0")[2] == OK
     assert out.final_state.furniture["cup_0"] == "cabinet_2"
+    out = play(script, place_checks_open=True)
+    assert results_of(out, "agent_0")[2] == FAIL + PLACE_CLOSED
+    assert out.final_state.holder["cup_0"] == "agent_0"
 
 
 def test_place_within_open_furniture(play, results_of):
@@ -177,7 +184,10 @@ def test_place_within_open_furniture(play, results_of):
 def test_place_next_to_reference_elsewhere(play, results_of):
     out = play(["Pick[cup_0]", "Place[cup_0, on, counter_0, next_to, book_2]"])
     assert results_of(out, "agent_0")[1] == FAIL + (
-        "Failed to place! book_2 is not on counter_0, so nothing can be next to it."
+        "No valid placements found for entity counter_0. It looks like the spatial constraint "
+        "next_to is not feasible because the reference object book_2 either does not exist or "
+        "has not yet been placed on the counter_0. Try placing the grasped object cup_0 on "
+        "counter_0 without the spatial constraint next_to."
     )
 
 
@@ -245,13 +255,31 @@ def test_state_not_afforded(play, results_of):
 
 
 def test_state_too_far(play, results_of, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_clean"], human=(3.0, 0.5))
+    out = play(human=["Clean[cup_0]", "Fill[cup_0]"], episode=ep)
+    # At the sink; counter_0 (1, 1) is 2.06 m away: beyond the 1.5 m reach.
+    assert results_of(out, "agent_1")[:2] == [
+        FAIL + "Agent too far from object to clean: Distance 2.06",
+        FAIL + "Agent too far from object to fill: Distance 2.06",
+    ]
+
+
+def test_state_skills_check_the_faucet_before_the_distance(
+    play, results_of, episode_with, tiny_episodes
+):
     ep = episode_with(tiny_episodes["tiny_clean"], human=HUMAN_IN_KITCHEN)
     out = play(human=["Clean[cup_0]", "Fill[cup_0]"], episode=ep)
-    # counter_0 (1, 1) is 1.80 m from (2, 2.5): beyond the 1.5 m reach.
+    # 1.80 m from the cup (too far) and 2.24 m from the sink: the faucet fails first.
     assert results_of(out, "agent_1")[:2] == [
-        FAIL + "Agent too far from object to clean: Distance 1.8",
-        FAIL + "Agent too far from object to fill: Distance 1.8",
+        FAIL + "Object cup_0 requires faucet to clean, but agent is not near faucet.",
+        FAIL + "The object is not close enough to a water source",
     ]
+
+
+def test_pour_checks_holding_before_the_distance(play, results_of, episode_with, tiny_episodes):
+    ep = episode_with(tiny_episodes["tiny_fill_pour"], human=(3.0, 0.5))
+    out = play(human=["Pour[cup_0]"], episode=ep)
+    assert results_of(out, "agent_1")[0] == FAIL + "Unable to pour: Agent is not holding an object"
 
 
 def test_clean_needs_faucet_for_dishes(play, results_of, episode_with, tiny_episodes):
@@ -321,7 +349,7 @@ def test_power_on_and_off(play, results_of):
     out = play(human=["PowerOn[lamp_3]", "Navigate[bed_7]", "PowerOn[lamp_3]", "PowerOff[lamp_3]"])
     # The human sees the lamp only once it stands at the bed.
     assert results_of(out, "agent_1")[:4] == [
-        FAIL + NOT_IN_GRAPH.reason(name="lamp_3").text,
+        NOT_IN_GRAPH.reason(name="lamp_3").text,
         OK,
         OK,
         OK,
@@ -334,8 +362,7 @@ def test_power_on_and_off(play, results_of):
 def test_robot_lacks_the_state_skills(play, results_of):
     out = play(["Clean[cup_0]", "Fill[cup_0]", "Pour[cup_0]", "PowerOn[cup_0]", "PowerOff[cup_0]"])
     assert results_of(out, "agent_0")[:5] == [
-        FAIL + f'Tool "{name}" not found'
-        for name in ("Clean", "Fill", "Pour", "PowerOn", "PowerOff")
+        f'Tool "{name}" not found' for name in ("Clean", "Fill", "Pour", "PowerOn", "PowerOff")
     ]
 
 
@@ -344,43 +371,48 @@ def test_robot_lacks_the_state_skills(play, results_of):
 
 def test_name_not_in_own_graph(play, results_of):
     out = play(["Navigate[lamp_3]", "Pick[apple_4]", "Navigate[garage_9]"])
+    # Call failures: no prefix, no step (the original answers them before any env step).
     assert results_of(out, "agent_0")[:3] == [
-        FAIL
-        + f"Node with name {n} not present in the graph. "
+        f"Node with name {n} not present in the graph. "
         + "Use the appropriate tool to get a valid name."
         for n in ("lamp_3", "apple_4", "garage_9")
     ]
+    assert [a.end_step for a in out.actions[:3]] == [0, 0, 0]
 
 
 def test_unknown_tool(play, results_of):
     out = play(["Fly[kitchen_1]"])
-    assert results_of(out, "agent_0")[0] == FAIL + 'Tool "Fly" not found'
+    assert results_of(out, "agent_0")[0] == 'Tool "Fly" not found'
+    assert out.actions[0].end_step == 0
 
 
 def test_no_message_tool_in_no_message(play, results_of):
     out = play(["SendMessageTool[hello]"], condition="no_message")
-    assert results_of(out, "agent_0")[0] == FAIL + 'Tool "SendMessageTool" not found'
+    assert results_of(out, "agent_0")[0] == 'Tool "SendMessageTool" not found'
     assert out.messages == []
 
 
 def test_syntax_error_is_the_observation(play, results_of):
     out = play(["Navigate counter_0"])
     assert results_of(out, "agent_0")[0] == SYNTAX_ERROR
-    assert out.actions[0].end_step == 1
+    assert out.actions[0].end_step == 0
 
 
 def test_wrong_argument_count(play, results_of):
     out = play(["Navigate[]", "Pick[cup_0, plate_1]", "Wait[now]"])
     assert results_of(out, "agent_0")[:3] == [
-        FAIL + "Wrong use of API for Navigate. Please use Navigate[<room, furniture or object>]",
-        FAIL + "Wrong use of API for Pick. Please use Pick[<object>]",
-        FAIL + "Wrong use of API for Wait. Please use Wait[]",
+        "Wrong use of API for Navigate. Please use Navigate[<room, furniture or object>]",
+        "Wrong use of API for Pick. Please use Pick[<object>]",
+        OK,  # Wait ignores its arguments, as the original turns every Wait call into Wait[]
     ]
+    assert out.actions[2].end_step - out.actions[2].start_step == 602
 
 
 def test_explore_a_furniture(play, results_of):
+    # A known name that is not a room has no furniture: an empty tour that succeeds.
     out = play(["Explore[counter_0]"])
-    assert results_of(out, "agent_0")[0] == FAIL + "Failed to explore! counter_0 is not a room."
+    assert results_of(out, "agent_0")[0] == OK
+    assert out.actions[0].end_step == 2
 
 
 def test_navigate_to_an_object_the_other_agent_takes(play, results_of):
@@ -409,6 +441,6 @@ def test_rearrange_fails_at_the_first_failing_part(play, results_of):
     assert out.final_state.holder["cup_0"] == "agent_0"
     out = play(["Rearrange[plate_1, on, table_5, None, None]", "Rearrange[cup_0, on, table_5]"])
     assert results_of(out, "agent_0")[:2] == [
-        FAIL + NOT_IN_GRAPH.reason(name="plate_1").text,
-        FAIL + PLACE_API.text,
+        NOT_IN_GRAPH.reason(name="plate_1").text,
+        REARRANGE_API.text,
     ]

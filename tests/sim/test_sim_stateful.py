@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cpartnr.agents.script import ScriptAgent
+from cpartnr.rules import FAILURE_PREFIX
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode
@@ -188,7 +189,11 @@ def test_random_episodes_obey_the_laws(
     steps = [e.step for e in out.events]
     assert steps == sorted(steps), "the event log goes back in time"
     for a in out.actions:
-        assert a.end_step >= a.start_step + (0 if a.action == "Done[]" else 1), a
+        # A call failure and a parse error take no step; every other action at least one.
+        instant = a.action == "Done[]" or (
+            not a.success and not a.result.startswith(FAILURE_PREFIX)
+        )
+        assert a.end_step >= a.start_step + (0 if instant else 1), a
     scratch = evaluate_states(episode, laws.states)
     assert out.metrics.percent_complete == scratch.percent_complete
     assert out.metrics.success == scratch.success
