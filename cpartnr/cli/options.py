@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import inspect
 import math
+import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,7 +65,7 @@ class Given:
 
 
 def _shown(value: Any) -> str | bool:
-    if value is None or value == []:
+    if value is None or value == [] or value == frozenset():
         return False
     if isinstance(value, bool):
         return "on" if value else "off"
@@ -80,14 +81,20 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
     params = []
     for name in section.fields():
         info = model.model_fields[name]
+        annotation: Any = info.annotation
+        help_text = description(model, name)
+        if typing.get_origin(annotation) is frozenset:
+            # A set of names is given as one comma-separated word; the model parses it.
+            names = typing.get_args(typing.get_args(annotation)[0])
+            help_text += f" Choices: all, {', '.join(names)}."
+            annotation = str
         option = typer.Option(
             None,
             section.flag(name),
-            help=description(model, name).replace("[", "\\["),
+            help=help_text.replace("[", "\\["),
             show_default=_shown(info.get_default(call_default_factory=True)),
             rich_help_panel=section.panels.get(name, section.panel),
         )
-        annotation: Any = info.annotation
         params.append(
             inspect.Parameter(
                 f"{section.key}__{name}",

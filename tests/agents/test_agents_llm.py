@@ -231,7 +231,8 @@ async def test_the_replanning_threshold_stops_an_llm_agent() -> None:
     async with LLMClient(options, transport=httpx.MockTransport(server)) as client:
         agents = {ROBOT: make_llm_agent(ROBOT, client=client, options=options)}
         outcome = await run_episode(scene(), episode(), agents, SimConfig(max_planning_cycles=4))
-    assert outcome.metrics.planning_cycles[ROBOT] == 4 == agents[ROBOT].usage().calls
+    # As the original counts: threshold + 1 calls, the last output discarded.
+    assert outcome.metrics.planning_cycles[ROBOT] == 5 == agents[ROBOT].usage().calls
 
 
 async def test_every_call_is_in_the_event_log_with_prompt_output_and_tokens() -> None:

@@ -50,9 +50,12 @@ def episodes(tiny_episodes: dict[str, Episode]) -> dict[str, Episode]:
     return tiny_episodes
 
 
-def play(scene: Scene, episode: Episode, condition: str, human: object = None) -> EpisodeOutcome:
+def play(
+    scene: Scene, episode: Episode, condition: str, human: object = None, **options: object
+) -> EpisodeOutcome:
     agents = {ROBOT: make_scripted(ROBOT), HUMAN: human or make_scripted(HUMAN)}
-    return play_episode(scene, episode, agents, SimConfig(condition=condition))  # type: ignore[arg-type]
+    config = SimConfig(condition=condition, **options)  # type: ignore[arg-type]
+    return play_episode(scene, episode, agents, config)  # type: ignore[arg-type]
 
 
 def actions_of(outcome: EpisodeOutcome, agent: str) -> list[str]:
@@ -292,8 +295,9 @@ def test_without_a_channel_the_human_checks_the_goal_before_it_stops(
 def test_a_delivered_finish_lets_the_human_stop_without_looking(
     scene: Scene, episodes: dict[str, Episode]
 ) -> None:
-    silent = play(scene, episodes["tiny_move"], "no_message")
-    told = play(scene, episodes["tiny_move"], "causal")
+    # Both look at the start: the robot knows the cup at once and tells before it moves it.
+    silent = play(scene, episodes["tiny_move"], "no_message", look_at_start=True)
+    told = play(scene, episodes["tiny_move"], "causal", look_at_start=True)
     assert told.metrics.planning_cycles[HUMAN] < silent.metrics.planning_cycles[HUMAN]
 
 
@@ -304,10 +308,11 @@ def robot_after_failed_request(scene: Scene, episode: Episode, condition: str) -
     """The robot's actions when its first message cannot reach a human who stays put.
 
     In tiny_clean the robot starts in the kitchen, sees the dirty cup and asks the human,
-    who waits in the living room 10 m away (out of range); the human never moves.
+    who waits in the living room 10 m away (out of range); the human never moves. The robot
+    looks at the start, so that the request is its first action.
     """
     human = ScriptAgent(HUMAN, ["Wait[]"] * 6)
-    outcome = play(scene, episode, condition, human=human)
+    outcome = play(scene, episode, condition, human=human, look_at_start=True)
     return actions_of(outcome, ROBOT)
 
 

@@ -104,9 +104,9 @@ def test_furniture_of_the_agents_room_comes_first_among_navigate() -> None:
         c for c in choices if c.startswith("Navigate[") and c[9:-1] in view().scene.furniture_by_id
     ]
     assert navigate_furniture[:3] == [
+        "Navigate[floor_bedroom_1]",
         "Navigate[bed_7]",
         "Navigate[chest_of_drawers_8]",
-        "Navigate[floor_bedroom_1]",
     ]
 
 

@@ -91,7 +91,7 @@ def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -
         assert run["error"] is None, key
         assert run["calls"], key
         cycles = run["play"]["metrics"]["planning_cycles"]
-        assert len(run["calls"]) == cycles[ROBOT] and 1 <= cycles[ROBOT] <= CYCLES
+        assert len(run["calls"]) == cycles[ROBOT] and 1 <= cycles[ROBOT] <= CYCLES + 1
         assert all(c["output"] is not None for c in run["calls"])
         assert run["tokens"] > 0
         assert not any(run["cached"]), key

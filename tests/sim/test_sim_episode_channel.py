@@ -8,7 +8,7 @@ from typing import Any
 import pytest
 
 from cpartnr.protocol.agent import HUMAN, ROBOT
-from cpartnr.rules import FAILURE_PREFIX, SUCCESS, TURN_STEPS, walk_steps
+from cpartnr.rules import SUCCESS, TURN_STEPS, walk_steps
 from cpartnr.sim.channel import WAKE_UP_TEXT
 from cpartnr.sim.config import CONDITIONS
 from cpartnr.sim.runtime import SceneGeometry
