@@ -7,7 +7,8 @@
 ; Clean/Fill/Pour/PowerOff 2, PowerOn 3. Plans minimize total-cost.
 ;
 ; Locations are furniture (rooms' floors included) and the agents' start points.
-; One object per gripper. A closed articulated furniture blocks Pick and Place within;
+; One object per gripper. A closed articulated furniture blocks Pick within, not Place within
+; (the original's oracle Place never checks it; the simulator's place_checks_open is off);
 ; (accessible ?f) holds for every furniture that is not closed. A recorded next-to pair
 ; ends when either object is picked, so (next-to ?a ?b) holds exactly while both stay on
 ; one furniture (the reference of a next-to placement is on or inside that furniture).
@@ -85,7 +86,7 @@
 
   (:action place-within
     :parameters (?a - agent ?o - item ?f - furniture)
-    :precondition (and (at ?a ?f) (holding ?a ?o) (supports-within ?f) (accessible ?f))
+    :precondition (and (at ?a ?f) (holding ?a ?o) (supports-within ?f))
     :effect (and (inside ?o ?f) (hand-empty ?a) (not (holding ?a ?o))
                  (increase (total-cost) 2)))
 
@@ -99,7 +100,7 @@
 
   (:action place-within-next-to
     :parameters (?a - agent ?o - item ?f - furniture ?r - item)
-    :precondition (and (at ?a ?f) (holding ?a ?o) (supports-within ?f) (accessible ?f)
+    :precondition (and (at ?a ?f) (holding ?a ?o) (supports-within ?f)
                        (next-to-goal ?o ?r) (or (on ?r ?f) (inside ?r ?f)))
     :effect (and (inside ?o ?f) (hand-empty ?a) (not (holding ?a ?o))
                  (next-to ?o ?r) (next-to ?r ?o)

@@ -100,6 +100,17 @@ class SimConfig(BaseModel):
         # Sorted: a set's order changes with the hash seed, run.json must not.
         return sorted(quirks)
 
+    def capped(self, calls: int) -> bool:
+        """Whether an agent's call number ``calls`` is discarded and the agent made Done.
+
+        The original tests its count before the call against the threshold, then counts
+        the call (O planner/llm_planner.py:661-667): with 50, the 51st call is made, its
+        output discarded, and 51 reported. By design every later call is capped too; the
+        quirk ``uncapped_after_wake`` keeps the original's strict ``==``.
+        """
+        before, cap = calls - 1, self.max_planning_cycles
+        return before == cap if self.quirk("uncapped_after_wake") else before >= cap
+
     def quirk(self, name: Quirk) -> bool:
         """Whether the original's quirk ``name`` is reproduced."""
         return name in self.quirks

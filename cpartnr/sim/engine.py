@@ -11,18 +11,15 @@ at the step limit.
 Choices where semantics.md leaves room (documented here, tested in ``tests/sim``):
 
 - Preconditions are checked when an action starts; a skill's failed check costs one step,
-  a call that cannot start (and a parse error) none. An in-place skill's effect happens at
-  its start, then the agent is busy for its duration.
+  a call failure or parse error none. An in-place skill's effect happens at its start.
 - ``Done[]`` takes no time; its :class:`ActionRecord` ends at the step a message wakes the
   agent (then its ``observation`` is the wake-up text), else at its start.
 - A parse error's observation is the parser's text (no ``Unexpected failure!`` prefix);
   ``SendMessageTool`` answers with the feedback text; an empty message fails with
   ``Unexpected failure! - Message send failed: empty message field``.
-- An agent without a policy (``agents`` lacks its id) is Done from step 0, after one look;
-  a message can wake it and it then answers ``Done[]``. An agent is capped as the original
-  counts: its call number ``max_planning_cycles + 1`` is made and counted, its output
-  discarded, and the agent is Done (O planner/llm_planner.py:661-667); a message can wake
-  it, and each later call is capped again (quirk ``uncapped_after_wake``: never again).
+- An agent without a policy (``agents`` lacks its id) is Done from step 0;
+  a message can wake it and it then answers ``Done[]``. A capped agent (``SimConfig.capped``)
+  is Done; a message can wake it, and it is capped again at its next call.
 - Messages still in flight (``latency``) when both agents are Done are lost; a message
   that interrupts a Wait or Explore (``interrupt_on_message``) ends it with success, but
   never before the action's first step.
@@ -180,7 +177,7 @@ class _Run:
         result, last, success, woken = "", None, None, False
         told: SkillResult | None = None  # the last result, for its failure and feedback kinds
         if start_done:
-            # Even an agent nobody plays looks once: it stands in the house from step 0.
+            # It stands in the house from step 0 (it looks there with look_at_start).
             look(self.rt, slot.agent_id)
             yield from self._done(slot, "done")
             result, woken = channel.WAKE_UP_TEXT, True
@@ -189,7 +186,7 @@ class _Run:
             request = self.env.event()
             self.pending.append((slot, obs, request))
             action: Action = yield request
-            if self._capped(slot):
+            if self.config.capped(slot.cycles):
                 yield from self._done(slot, "max_cycles")
                 result, success, woken, told = channel.WAKE_UP_TEXT, True, True, None
                 continue
@@ -208,15 +205,6 @@ class _Run:
                 )
             result, last, success, woken = outcome.text, action, outcome.success, False
             told = outcome
-
-    def _capped(self, slot: _Slot) -> bool:
-        """Whether this call's output is discarded and the agent made Done.
-
-        The original tests the count before the call against the threshold (``==``), then
-        counts it (O planner/llm_planner.py:661-667).
-        """
-        before, cap = slot.cycles - 1, self.config.max_planning_cycles
-        return before == cap if self.config.quirk("uncapped_after_wake") else before >= cap
 
     def _start(self, slot: _Slot, action: Action) -> ActionRecord:
         record = ActionRecord(slot.agent_id, action.text, self.rt.now)
