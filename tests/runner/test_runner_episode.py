@@ -50,7 +50,7 @@ def one(
 def test_known_answer_move_with_a_lost_message(scene: Scene, episodes: dict[str, Episode]) -> None:
     # Robot: message at step 0 (1 step), then Rearrange: 1.80 m to counter_0 (32 steps),
     # Pick 2, 11.22 m through both doors to table_5 (145 steps), Place 2 -> ends at 182.
-    # The human Waits 600 steps in the living room, 10 m away: the message is out of range.
+    # The human Waits 602 steps in the living room, 10 m away: the message is out of range.
     agents: dict[str, Agent] = {
         ROBOT: ScriptAgent(ROBOT, ["SendMessageTool[hello]", REARRANGE]),
         HUMAN: ScriptAgent(HUMAN, ["Wait[]"]),
@@ -64,7 +64,7 @@ def test_known_answer_move_with_a_lost_message(scene: Scene, episodes: dict[str,
     )
     assert record.agents == "script" and record.categories == ["constraint_free"]
     assert record.success and record.percent_complete == 1.0 and not record.truncated
-    assert record.sim_steps == 600  # both Done: the human after its 600-step Wait
+    assert record.sim_steps == 602  # both Done: the human after its 602-step Wait
     assert (record.planning_cycles.agent_0, record.planning_cycles.agent_1) == (3, 2)
     assert record.messages.attempted == 1 and record.messages.delivered == 0
     assert record.messages.failed == 1 and record.messages.failed_by_reason == {"out_of_range": 1}
@@ -78,7 +78,10 @@ def test_known_answer_truncated_at_the_step_limit(
     scene: Scene, episodes: dict[str, Episode]
 ) -> None:
     agents: dict[str, Agent] = {ROBOT: ScriptAgent(ROBOT, [REARRANGE])}
-    record, _ = one(scene, episodes["tiny_move"], agents, condition="opaque", step_limit=100)
+    # It looks at the start, so that the Rearrange of the cup it sees can start at once.
+    record, _ = one(
+        scene, episodes["tiny_move"], agents, condition="opaque", step_limit=100, look_at_start=True
+    )
     assert record.truncated and not record.success
     assert record.sim_steps == 100 and record.percent_complete == 0.0
 
