@@ -50,7 +50,7 @@ class WorldGraph:
         return cls(
             owner=owner,
             furniture_of_room={
-                room: _floor_first(furniture) for room, furniture in scene.furniture_of_room.items()
+                room: floor_first(furniture) for room, furniture in scene.furniture_of_room.items()
             },
             furniture_room={f.id: f.room for f in scene.all_furniture},
             faucets=tuple(f.id for f in scene.all_furniture if f.has_faucet),
@@ -98,7 +98,8 @@ class WorldGraph:
         return f"{belief.furniture} in {self.furniture_room[belief.furniture]}"
 
 
-def _floor_first(furniture: tuple[str, ...]) -> tuple[str, ...]:
+def floor_first(furniture: tuple[str, ...]) -> tuple[str, ...]:
+    """A room's furniture with its floor first: the original's graph order, Explore's tour."""
     floors = tuple(f for f in furniture if f.startswith(FLOOR_PREFIX))
     return floors + tuple(f for f in furniture if not f.startswith(FLOOR_PREFIX))
 

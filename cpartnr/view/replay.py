@@ -3,10 +3,10 @@
 The log records each action's call, start and end, not positions; positions follow from
 the scene's geometry exactly as the engine moves a body (docs/semantics.md, "Agents and
 skills"): a walk turns for 10 steps, then moves at 1/12 m per step along the shortest
-path through door points; Explore walks to each furniture of the room in the scene's
-order; Rearrange walks to the object, picks, walks to the furniture and places. An
-action that ends early (a failed check, a cut walk, an interrupt) stops the agent where
-it is at the end step. The result is a compact trajectory per agent: keyframes
+path through door points; Explore walks to each furniture of the room, floor first;
+Rearrange walks to the object, picks, walks to the furniture and places. An action that
+ends early (a failed check, a cut walk, an interrupt) stops the agent where it is at the
+end step. The result is a compact trajectory per agent: keyframes
 ``[step, x, y]`` at path corners, between which the viewer interpolates linearly.
 """
 
@@ -21,6 +21,7 @@ from cpartnr.rules import STEPS_PER_METRE, TURN_STEPS, walk_steps
 from cpartnr.rules.skills import PICK
 from cpartnr.scene.geometry import Geometry, Point, WalkPath
 from cpartnr.scene.models import Scene
+from cpartnr.scene.worldgraph import floor_first
 from cpartnr.tasks.models import Episode
 
 Frame = tuple[float, float, float]
@@ -124,7 +125,7 @@ class Replay:
             if goal is not None:
                 self._walk(body, t, here, goal)
         elif tool == "Explore" and args and args[0] in self.room_centre:
-            for furniture in self.scene.furniture_of_room[args[0]]:
+            for furniture in floor_first(self.scene.furniture_of_room[args[0]]):
                 goal = (self.furniture_point[furniture], args[0])
                 t += self._walk(body, t, here, goal)
                 here = goal

@@ -31,8 +31,10 @@ def test_the_index_of_5000_result_lines_is_under_5_mb(tmp_path: Path) -> None:
 
 def test_a_100_cycle_llm_episode_view_is_under_2_mb(llm_run: Path) -> None:
     record = json.loads((llm_run / "results.jsonl").read_text().splitlines()[0])
-    assert record["planning_cycles"] == {"agent_0": LLM_CYCLES, "agent_1": LLM_CYCLES}
-    assert record["llm"]["calls"] == 2 * LLM_CYCLES
+    # Both reach the cap: LLM_CYCLES + 1 calls each, and one more per wake-up after it.
+    cycles = record["planning_cycles"]
+    assert min(cycles.values()) >= LLM_CYCLES + 1
+    assert record["llm"]["calls"] == sum(cycles.values())
     log = llm_run / "episodes" / "traceable" / "val_0000.jsonl"
     view = write_episode_view(llm_run, "val_0000", ("traceable",))
     assert view.stat().st_size < 2 * MB, view.stat().st_size
