@@ -136,6 +136,9 @@ def play_scripts(
         agents["agent_0"] = ScriptAgent("agent_0", list(robot))
     if human is not None:
         agents["agent_1"] = ScriptAgent("agent_1", list(human))
+    # Most scripts name an object at their first decision: they look at the start, and the
+    # default (no look before the first step) has its own tests (test_sim_fidelity.py).
+    options.setdefault("look_at_start", True)
     return play_episode(
         scene, episode, agents, SimConfig(**options), record_events=record_events, probe=probe
     )
