@@ -195,7 +195,9 @@ class Session:
     def _probe(self, kind: str, rt: Runtime, agent_id: str) -> None:
         # Our own evaluator follows the true state, for the reward between decisions.
         if self.evaluator is None:
-            self.evaluator = Evaluator(self.episode, rt.state, rt.now)
+            self.evaluator = Evaluator(
+                self.episode, rt.state, rt.now, rules=rt.config.evaluation_rules
+            )
         if kind == "change":
             self.evaluator.update(rt.state, rt.now, agent_id)
 

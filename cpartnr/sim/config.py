@@ -9,6 +9,8 @@ from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_serializer, field_validator
 
+from cpartnr.tasks.unroll import EvaluationRules
+
 Condition = Literal["no_message", "opaque", "binary", "causal", "traceable"]
 CONDITIONS: tuple[Condition, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
 FEEDBACK_MODES: tuple[Condition, ...] = ("opaque", "binary", "causal", "traceable")
@@ -18,7 +20,14 @@ MAX_PLANNING_CYCLES = 50
 DEFAULT_RANGE = 7.0
 DEFAULT_VIEW_RADIUS = 4.0
 
-Quirk = Literal["place_any_held", "wait_substring", "uncapped_after_wake"]
+Quirk = Literal[
+    "place_any_held",
+    "wait_substring",
+    "uncapped_after_wake",
+    "samearg_char_sets",
+    "unroll_index",
+    "last_pair_result",
+]
 """The original's evident coding slips, each reproducible on demand (off by default).
 
 - ``place_any_held``: Place puts down whatever the agent holds, whatever object it names
@@ -27,6 +36,8 @@ Quirk = Literal["place_any_held", "wait_substring", "uncapped_after_wake"]
   ``SendMessageTool[Wait for me]`` waits (O llm/instruct/utils.py:449-450).
 - ``uncapped_after_wake``: an agent made Done by the planning-cycle cap and then woken by a
   message is never capped again (the original's strict ``==``, O planner/llm_planner.py:662).
+- ``samearg_char_sets``, ``unroll_index``, ``last_pair_result``: PARTNR's evaluation slips
+  (:class:`cpartnr.tasks.EvaluationRules` says what each does).
 """
 QUIRKS: tuple[Quirk, ...] = get_args(Quirk)
 
@@ -114,6 +125,12 @@ class SimConfig(BaseModel):
     def quirk(self, name: Quirk) -> bool:
         """Whether the original's quirk ``name`` is reproduced."""
         return name in self.quirks
+
+    @property
+    def evaluation_rules(self) -> EvaluationRules:
+        """The evaluator's options: the evaluation quirks in force."""
+        fields = EvaluationRules.model_fields
+        return EvaluationRules(**{name: True for name in self.quirks if name in fields})
 
     @property
     def has_channel(self) -> bool:

@@ -133,7 +133,7 @@ class _Run:
         if config.full_observability:
             reveal_all(self.rt)
         self.log: EventLog = EventLog() if record_events else NullEventLog()
-        self.evaluator = Evaluator(episode, self.rt.state)
+        self.evaluator = Evaluator(episode, self.rt.state, rules=config.evaluation_rules)
         self.rt.on_change = self._on_change
         self.actions: list[ActionRecord] = []
         self.metrics = EpisodeMetrics()

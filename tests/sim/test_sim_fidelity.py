@@ -10,6 +10,7 @@ from cpartnr.rules import FAILURE_PREFIX, NOT_IN_GRAPH, SKILLS, SUCCESS, walk_st
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief, WorldGraph
 from cpartnr.sim.config import QUIRKS, SimConfig
+from cpartnr.tasks.models import Episode, Evaluation
 
 FAIL = FAILURE_PREFIX
 HELD_BY_OTHER = SKILLS["Navigate"].reason("held_by_other").text
@@ -145,3 +146,44 @@ def test_quirk_wait_substring(play, episode_with, tiny_episodes):
     # Any call that contains "Wait" is Wait[] in the original: nothing is sent.
     assert out.messages == []
     assert _span(out, "agent_0", 0) == SKILLS["Wait"].steps
+
+
+def test_the_evaluation_quirks_reach_the_engine_s_evaluator() -> None:
+    from cpartnr.sim.config import SimConfig
+
+    plain = SimConfig().evaluation_rules
+    shipped = SimConfig(quirks="all").evaluation_rules
+    assert not (plain.samearg_char_sets or plain.unroll_index or plain.last_pair_result)
+    assert shipped.samearg_char_sets and shipped.unroll_index and shipped.last_pair_result
+    only = SimConfig(quirks="samearg_char_sets,place_any_held").evaluation_rules
+    assert only.samearg_char_sets and not only.unroll_index
+
+
+def test_a_quirk_of_the_evaluation_changes_the_engine_s_score(
+    tiny_scene: Scene, tiny_episodes: dict[str, Episode]
+) -> None:
+    """SameArg on two objects already in place on different furniture at step 0.
+
+    PARTNR's rule: the pivot is counter_0 (the first listed unit), so the book on table_5
+    is invalid (0.5). With ``samearg_char_sets`` the two handles share characters, so
+    nothing is invalid (1.0), as PARTNR's shipped code scores it.
+    """
+    from cpartnr.sim.config import SimConfig
+    from cpartnr.sim.engine import play_episode
+
+    base = tiny_episodes["tiny_move"]
+    furniture = ["counter_0", "table_5"]
+    props = [
+        {"function": "is_on_top", "args": {"object_handles": [o], "receptacle_handles": furniture}}
+        for o in ("cup_0", "book_2")
+    ]
+    same = {
+        "type": "SameArgConstraint",
+        "args": {"proposition_indices": [0, 1], "arg_names": ["receptacle_handles"] * 2},
+    }
+    evaluation = {"propositions": props, "dependencies": [], "constraints": [same]}
+    episode = base.model_copy(update={"evaluation": Evaluation.model_validate(evaluation)})
+    plain = play_episode(tiny_scene, episode, {}, SimConfig())
+    shipped = play_episode(tiny_scene, episode, {}, SimConfig(quirks="samearg_char_sets"))
+    assert plain.metrics.percent_complete == 0.5
+    assert shipped.metrics.percent_complete == 1.0
