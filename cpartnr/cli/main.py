@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from typing import Any
 
 import typer
 
@@ -22,8 +23,34 @@ app = typer.Typer(
 )
 
 
+def version() -> str:
+    """The installed distribution's version, else the package's own ``__version__``."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("cpartnr")
+    except metadata.PackageNotFoundError:
+        # The package is loaded already (this module is in it): read it, do not import it.
+        package = sys.modules[__name__.partition(".")[0]]
+        return str(getattr(package, "__version__", "unknown"))
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"cpartnr {version()}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    show_version: bool = typer.Option(
+        False,
+        "--version",
+        is_eager=True,
+        callback=_show_version,
+        help="Print the version and exit.",
+    ),
+) -> None:
     """A fast, symbolic testbed for human-robot collaboration with messages."""
 
 
@@ -33,6 +60,8 @@ COMMAND_MODULES = (
     "cpartnr.cli.play",
     "cpartnr.cli.run",
     "cpartnr.cli.oracle",
+    "cpartnr.cli.merge",
+    "cpartnr.cli.grid",
     "cpartnr.cli.report",
     "cpartnr.cli.view",
     "cpartnr.cli.llm",
@@ -45,12 +74,38 @@ for _name in COMMAND_MODULES:
 
 
 def main() -> None:
-    """Entry point of the console script."""
+    """Entry point of the console script.
+
+    A user mistake, whether the command found it (:class:`~cpartnr.errors.CpartnrError`)
+    or the option parser did (a value outside a flag's choices, an unknown option), is one
+    line on stderr and exit code 2.
+    """
+    usage_error = _usage_error_type()
     try:
-        app()
+        code = app(standalone_mode=False)
     except CpartnrError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+    except usage_error as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            print(exc.format_message(), file=sys.stderr)
+            sys.exit(2)
+        where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        message = " ".join(exc.format_message().split())
+        print(f"error: {message}{where}", file=sys.stderr)
+        sys.exit(2)
+    except typer.Abort:
+        print("aborted", file=sys.stderr)
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _usage_error_type() -> type[Any]:
+    """The option parser's usage-error class (typer vendors click in recent versions)."""
+    for cls in typer.BadParameter.__mro__:
+        if cls.__name__ == "UsageError":
+            return cls
+    return typer.BadParameter
 
 
 if __name__ == "__main__":

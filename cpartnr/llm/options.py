@@ -9,6 +9,7 @@ directory, a log or a cache key.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,6 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
+BASE_URL_ENV = "OPENAI_BASE_URL"
+"""The environment variable whose URL is the default server (as in OpenAI's own clients)."""
 LOCAL_IN_FLIGHT = 4
 """Episodes in flight by default with the embedded server: it answers one request at a time,
 and its prompt cache holds the recent prompts of only a few episodes' agents."""
@@ -26,13 +29,20 @@ action (a constrained answer takes about 40 tokens); a small model that rambles 
 early instead of writing 256 tokens of nothing on every call."""
 
 
+def default_urls() -> list[str]:
+    """``[$OPENAI_BASE_URL]`` when it is set and not empty, else ``[DEFAULT_URL]``."""
+    url = os.environ.get(BASE_URL_ENV, "").strip()
+    return [url or DEFAULT_URL]
+
+
 class LLMOptions(BaseModel):
     """How LLM agents reach their model.
 
     Attributes:
         urls: base URLs of OpenAI-compatible servers (``http://host:8000/v1``; a URL
             without ``/v1`` gets it appended); requests are shared round-robin, and a
-            retry goes to the next URL. Ignored when ``local``.
+            retry goes to the next URL. Ignored when ``local``. By default
+            ``$OPENAI_BASE_URL`` if it is set, else ``DEFAULT_URL``.
         model: the model name sent with every request (and shown as ``llm:<model>``).
         local: start the embedded llama.cpp server with SmolLM2-135M-Instruct.
         action_mode: ``react`` (free text) or ``constrained`` (JSON schema whose action
@@ -48,20 +58,27 @@ class LLMOptions(BaseModel):
         cache_path: the SQLite response cache (None: no cache).
         prompts_dir: a folder of prompt templates replacing the packaged ones.
         endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
-        api_key_env: the environment variable that holds the API key (may be unset).
+        api_key_env: the environment variable that holds the API key (may be unset;
+            ``OPENAI_API_KEY`` by default, as in OpenAI's own clients). The key itself is
+            read when the client opens and goes only into the ``Authorization`` header.
         seed: the base sampling seed (a request sends ``seed + sample_index``).
-        schema_format: how constrained mode sends its schema: ``json_object`` (llama.cpp:
-            ``{"type": "json_object", "schema": ...}``) or ``json_schema`` (OpenAI, vLLM).
-        context_chars: prompt budget in characters; above it the oldest history is
-            shortened (None: the whole history, the original's behaviour; ``local``
-            uses a budget that fits ``LOCAL_N_CTX``).
+        schema_format: how constrained mode sends its schema: ``json_schema`` (OpenAI,
+            vLLM), ``json_object`` (llama.cpp: ``{"type": "json_object", "schema": ...}``),
+            or ``auto``: ``json_object`` for the embedded server, else ``json_schema``
+            (:attr:`resolved_schema_format` says which).
+        context_tokens: the server's context length in tokens; the history is shortened
+            (oldest turns first) so that prompt plus ``max_tokens`` fit in it, counted
+            with the server's tokenizer (None: ``LOCAL_N_CTX`` with ``local``, else no
+            limit: the whole history, the original's behaviour).
+        context_chars: a prompt budget in characters instead (for a server whose length
+            is unknown); None: none.
         backoff_s: the first retry's mean back-off; it doubles per retry.
         max_backoff_s: the cap of one back-off (a longer Retry-After is still honoured).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    urls: list[str] = Field(default_factory=lambda: [DEFAULT_URL])
+    urls: list[str] = Field(default_factory=lambda: default_urls())
     model: str = LOCAL_MODEL
     local: bool = False
     action_mode: Literal["react", "constrained"] = "react"
@@ -75,7 +92,17 @@ class LLMOptions(BaseModel):
     endpoint: Literal["chat", "completions"] = "chat"
     api_key_env: str = "OPENAI_API_KEY"
     seed: int = 0
-    schema_format: Literal["json_object", "json_schema"] = "json_object"
+    schema_format: Literal["auto", "json_object", "json_schema"] = Field(
+        default="auto",
+        description="constrained mode's schema dialect: json_schema (OpenAI, vLLM), "
+        "json_object (llama.cpp), or auto (json_object for the embedded server)",
+    )
+    context_tokens: int | None = Field(
+        default=None,
+        ge=256,
+        description="the server's context length in tokens (default: the embedded "
+        "server's, else none); the oldest history is shortened so prompt and answer fit",
+    )
     context_chars: int | None = Field(default=None, ge=1000)
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
@@ -99,11 +126,20 @@ class LLMOptions(BaseModel):
         return urls
 
     @property
+    def resolved_schema_format(self) -> Literal["json_object", "json_schema"]:
+        """The schema dialect requests use (``auto`` resolved: the run summary shows it)."""
+        if self.schema_format != "auto":
+            return self.schema_format
+        return "json_object" if self.local else "json_schema"
+
+    @property
+    def context_limit(self) -> int | None:
+        """The context length in tokens, when known from the options."""
+        if self.context_tokens is not None:
+            return self.context_tokens
+        return LOCAL_N_CTX if self.local else None
+
+    @property
     def prompt_budget(self) -> int | None:
-        """The prompt budget in characters (a default that fits the embedded model)."""
-        if self.context_chars is not None:
-            return self.context_chars
-        if self.local:
-            # About 3 characters per token for this text, leaving room for the answer.
-            return (LOCAL_N_CTX - self.max_tokens - 256) * 3
-        return None
+        """The prompt budget in characters (``context_chars``; None: counted in tokens)."""
+        return self.context_chars

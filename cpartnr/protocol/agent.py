@@ -100,13 +100,21 @@ class Observation:
 
 @dataclass
 class AgentUsage:
-    """LLM accounting of one agent over one episode (zeros for non-LLM agents)."""
+    """LLM accounting of one agent over one episode (zeros for non-LLM agents).
+
+    ``history_cuts``: times the history was shortened to fit the context;
+    ``truncated_answers``: answers cut by ``max_tokens``; ``reused_prompt_tokens``: prompt
+    tokens the previous call's prompt began with (what a prefix cache can reuse).
+    """
 
     calls: int = 0
     prompt_tokens: int = 0
     completion_tokens: int = 0
     cache_hits: int = 0
     parse_errors: int = 0
+    history_cuts: int = 0
+    truncated_answers: int = 0
+    reused_prompt_tokens: int = 0
     llm_wall_s: float = 0.0
     extra: dict[str, float] = field(default_factory=dict)
 

@@ -5,9 +5,11 @@ The original's behaviour is the default; every option beyond it is off by defaul
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_serializer, field_validator
+
+from cpartnr.tasks.unroll import EvaluationRules
 
 Condition = Literal["no_message", "opaque", "binary", "causal", "traceable"]
 CONDITIONS: tuple[Condition, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
@@ -17,6 +19,43 @@ STEP_LIMIT = 20_000
 MAX_PLANNING_CYCLES = 50
 DEFAULT_RANGE = 7.0
 DEFAULT_VIEW_RADIUS = 4.0
+
+Quirk = Literal[
+    "place_any_held",
+    "wait_substring",
+    "uncapped_after_wake",
+    "samearg_char_sets",
+    "unroll_index",
+    "last_pair_result",
+    "first_message_drop",
+]
+"""The original's evident coding slips, each reproducible on demand (off by default).
+
+- ``place_any_held``: Place puts down whatever the agent holds, whatever object it names
+  (the original's oracle Place never reads the name, O place/oracle_place_skill.py:230-330).
+- ``wait_substring``: any call whose text contains ``Wait`` is ``Wait[]``, so
+  ``SendMessageTool[Wait for me]`` waits (O llm/instruct/utils.py:449-450).
+- ``uncapped_after_wake``: an agent made Done by the planning-cycle cap and then woken by a
+  message is never capped again (the original's strict ``==``, O planner/llm_planner.py:662).
+- ``first_message_drop``: a message sent by an agent's first action finds no recipient (the
+  original's recipient loop runs over the empty action history of its first loop iteration,
+  O tools/perception/send_message_tool.py:184-188, evaluation/evaluation_runner.py:677-680).
+- ``samearg_char_sets``, ``unroll_index``, ``last_pair_result``: PARTNR's evaluation slips
+  (:class:`cpartnr.tasks.EvaluationRules` says what each does).
+"""
+QUIRKS: tuple[Quirk, ...] = get_args(Quirk)
+
+
+def parse_quirks(value: Any) -> frozenset[str]:
+    """``"all"``, a comma-separated string or a list of quirk names, as a set of names."""
+    if value is None:
+        return frozenset()
+    if isinstance(value, str):
+        value = [part.strip() for part in value.split(",") if part.strip()]
+    names = frozenset(str(v) for v in value)
+    if "all" in names:
+        return frozenset(QUIRKS) | (names - {"all"})
+    return names
 
 
 class SimConfig(BaseModel):
@@ -41,8 +80,12 @@ class SimConfig(BaseModel):
     """The episode's seed (message loss draws)."""
     robot_sees_human: bool = True
     """The robot's graph gets what the human sees and does."""
-    place_checks_open: bool = True
-    """Placing within a closed furniture fails."""
+    quirks: frozenset[Quirk] = frozenset()
+    """Quirks of the original code to reproduce: all, or a comma-separated list."""
+    place_checks_open: bool = False
+    """Placing within a closed furniture fails (the original's oracle Place does not check)."""
+    look_at_start: bool = False
+    """Agents look before their first decision (the original's first look follows a step)."""
     interrupt_on_message: bool = False
     """A message cuts Wait and Explore short."""
     loss_probability: float = Field(default=0.0, ge=0.0, le=1.0)
@@ -66,8 +109,37 @@ class SimConfig(BaseModel):
     partner's true room) instead of the robot's world-graph estimate."""
     same_room_only: bool = False
     """Improvement: only a partner in the same room hears a message; the range is ignored."""
-    first_message_drop: bool = False
-    """Quirk of the original: a message sent by an agent's first action finds no recipient."""
+
+    @field_validator("quirks", mode="before")
+    @classmethod
+    def _quirk_names(cls, value: Any) -> frozenset[str]:
+        return parse_quirks(value)
+
+    @field_serializer("quirks")
+    def _quirks_sorted(self, quirks: frozenset[str]) -> list[str]:
+        # Sorted: a set's order changes with the hash seed, run.json must not.
+        return sorted(quirks)
+
+    def capped(self, calls: int) -> bool:
+        """Whether an agent's call number ``calls`` is discarded and the agent made Done.
+
+        The original tests its count before the call against the threshold, then counts
+        the call (O planner/llm_planner.py:661-667): with 50, the 51st call is made, its
+        output discarded, and 51 reported. By design every later call is capped too; the
+        quirk ``uncapped_after_wake`` keeps the original's strict ``==``.
+        """
+        before, cap = calls - 1, self.max_planning_cycles
+        return before == cap if self.quirk("uncapped_after_wake") else before >= cap
+
+    def quirk(self, name: Quirk) -> bool:
+        """Whether the original's quirk ``name`` is reproduced."""
+        return name in self.quirks
+
+    @property
+    def evaluation_rules(self) -> EvaluationRules:
+        """The evaluator's options: the evaluation quirks in force."""
+        fields = EvaluationRules.model_fields
+        return EvaluationRules(**{name: True for name in self.quirks if name in fields})
 
     @property
     def has_channel(self) -> bool:

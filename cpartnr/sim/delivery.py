@@ -104,7 +104,7 @@ class Courier:
         cfg, sender_id = self.config, sender.agent_id
         delivered_to: list[str] = []
         others = [p for p in self.parties.values() if p is not sender]
-        if cfg.first_message_drop and sender.actions_started == 1:
+        if cfg.quirk("first_message_drop") and sender.actions_started == 1:
             fates = [
                 channel.dropped(text, recipient=p.agent_id, max_chars=cfg.max_chars) for p in others
             ]

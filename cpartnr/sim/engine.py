@@ -12,16 +12,16 @@ machinery (latency, inboxes, wake-ups, cuts, message records) is
 
 Choices where docs/semantics.md leaves room (documented here, tested in ``tests/sim``):
 
-- Preconditions are checked when an action starts; a failed check costs one step. An
-  in-place skill's effect happens at its start, then the agent is busy for its duration.
+- Preconditions are checked when an action starts; a skill's failed check costs one step,
+  a call failure or parse error none. An in-place skill's effect happens at its start.
 - ``Done[]`` takes no time; its :class:`ActionRecord` ends at the step a message wakes the
   agent (then its ``observation`` is the wake-up text), else at its start.
 - A parse error's observation is the parser's text (no ``Unexpected failure!`` prefix);
   ``SendMessageTool`` takes no sim step and answers with the feedback text, an empty
   message with the preset's failure text (the original's has no prefix).
-- An agent without a policy (``agents`` lacks its id) is Done from step 0, after one look;
-  a message can wake it and it then answers ``Done[]``. An agent that used its planning
-  cycles is Done for good: messages to it fail as ``partner_done``.
+- An agent without a policy (``agents`` lacks its id) is Done from step 0;
+  a message can wake it and it then answers ``Done[]``. A capped agent (``SimConfig.capped``)
+  is Done; a message can wake it, and it is capped again at its next call.
 - Messages still in flight (``latency``) when both agents are Done are lost; a message
   that interrupts a Wait or Explore (``interrupt_on_message``) ends it with success, but
   never before the action's first step. An action runs in its agent's process, and the
@@ -53,7 +53,7 @@ from cpartnr.sim.events import DoneReason, EventLog, NullEventLog
 from cpartnr.sim.outcome import ActionRecord, EpisodeMetrics, EpisodeOutcome, MessageRecord
 from cpartnr.sim.perception import look, reveal_all
 from cpartnr.sim.runtime import Runtime, scene_geometry
-from cpartnr.sim.skills import check_call, planned_steps, run_action
+from cpartnr.sim.skills import as_called, check_call, planned_steps, run_action
 from cpartnr.sim.skills_base import SkillResult
 from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, tool_names, tool_specs
 from cpartnr.tasks.evaluation import Evaluator
@@ -133,7 +133,7 @@ class _Run:
         if config.full_observability:
             reveal_all(self.rt)
         self.log: EventLog = EventLog() if record_events else NullEventLog()
-        self.evaluator = Evaluator(episode, self.rt.state)
+        self.evaluator = Evaluator(episode, self.rt.state, rules=config.evaluation_rules)
         self.rt.on_change = self._on_change
         self.actions: list[ActionRecord] = []
         self.metrics = EpisodeMetrics()
@@ -180,19 +180,19 @@ class _Run:
         """The agent's process: observe, ask for a decision, act; until Done for good."""
         after = _After()
         if start_done:
-            # Even an agent nobody plays looks once: it stands in the house from step 0.
+            # It stands in the house from step 0 (it looks there with look_at_start).
             look(self.rt, slot.agent_id)
             yield from self._done(slot, "done")
             after = _After(WAKE_UP_TEXT, woken=True)
         while True:
             obs = self._observe(slot, after)
-            if slot.cycles >= self.config.max_planning_cycles:
-                slot.exhausted = True
-                yield from self._done(slot, "max_cycles")
-                return
             request = self.env.event()
             self.pending.append((slot, obs, request))
             action: Action = yield request
+            if self.config.capped(slot.cycles):
+                yield from self._done(slot, "max_cycles")
+                after = _After(WAKE_UP_TEXT, last=after.last, success=True, woken=True)
+                continue
             record = self._start(slot, action)
             if self._is_done(slot, action):
                 yield from self._done_action(slot, action, record)
@@ -260,8 +260,9 @@ class _Run:
 
     def _act(self, slot: _Slot, action: Action) -> Generator[simpy.Event, Any, SkillResult]:
         """Run the action for its duration in the agent's process; its outcome."""
+        action = as_called(self.config, action)
         if action.error is not None:
-            yield self.env.timeout(1)
+            # No step: the original answers a parse error before any env step.
             return SkillResult(action.error, False, "syntax_error")
         if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in slot.tools:
             outcome = self.courier.send(slot, action.args[0] if action.args else "")
@@ -270,13 +271,11 @@ class _Run:
         return (yield from run_action(self.rt, slot.agent_id, action, slot.tools))
 
     def _done(self, slot: _Slot, reason: DoneReason) -> ProcGen:
-        """Stay Done until a message wakes the agent (never, once it has used its cycles)."""
+        """Stay Done until a message wakes the agent."""
         slot.done = True
         self.log.agent_done(step=self.rt.now, agent=slot.agent_id, reason=reason)
         if all(s.done for s in self.slots.values()):
             self.finished = True
-        if slot.exhausted:
-            return
         slot.wake = self.env.event()
         yield slot.wake
         slot.wake = None

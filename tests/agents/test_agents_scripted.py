@@ -50,9 +50,12 @@ def episodes(tiny_episodes: dict[str, Episode]) -> dict[str, Episode]:
     return tiny_episodes
 
 
-def play(scene: Scene, episode: Episode, condition: str, human: object = None) -> EpisodeOutcome:
+def play(
+    scene: Scene, episode: Episode, condition: str, human: object = None, **options: object
+) -> EpisodeOutcome:
     agents = {ROBOT: make_scripted(ROBOT), HUMAN: human or make_scripted(HUMAN)}
-    return play_episode(scene, episode, agents, SimConfig(condition=condition))  # type: ignore[arg-type]
+    config = SimConfig(condition=condition, **options)  # type: ignore[arg-type]
+    return play_episode(scene, episode, agents, config)  # type: ignore[arg-type]
 
 
 def actions_of(outcome: EpisodeOutcome, agent: str) -> list[str]:
@@ -294,8 +297,9 @@ def test_without_a_channel_the_human_checks_the_goal_before_it_stops(
 def test_a_delivered_finish_lets_the_human_stop_without_looking(
     scene: Scene, episodes: dict[str, Episode]
 ) -> None:
-    silent = play(scene, episodes["tiny_move"], "no_message")
-    told = play(scene, episodes["tiny_move"], "causal")
+    # Both look at the start: the robot knows the cup at once and tells before it moves it.
+    silent = play(scene, episodes["tiny_move"], "no_message", look_at_start=True)
+    told = play(scene, episodes["tiny_move"], "causal", look_at_start=True)
     assert told.metrics.planning_cycles[HUMAN] < silent.metrics.planning_cycles[HUMAN]
 
 
@@ -306,10 +310,11 @@ def robot_after_failed_request(scene: Scene, episode: Episode, condition: str) -
     """The robot's actions when its first message cannot reach a human who stays put.
 
     In tiny_clean the robot starts in the kitchen, sees the dirty cup and asks the human,
-    who waits in the living room 10 m away (out of range); the human never moves.
+    who waits in the living room 10 m away (out of range); the human never moves. The robot
+    looks at the start, so that the request is its first action.
     """
     human = ScriptAgent(HUMAN, ["Wait[]"] * 6)
-    outcome = play(scene, episode, condition, human=human)
+    outcome = play(scene, episode, condition, human=human, look_at_start=True)
     return actions_of(outcome, ROBOT)
 
 
@@ -431,9 +436,12 @@ def test_the_comm_policy_reacts_to_kinds_in_every_wording(
     tiny_scene: Scene, tiny_episodes: dict[str, Episode], preset: str
 ) -> None:
     # Same room only: the robot's messages from the kitchen fail (a send takes no step, so
-    # the Wait starts at the failed send's step), in the original's wording
+    # the Wait starts at the failed send's step; both look at the start, so that the robot's
+    # request is its first action), in the original's wording
     # "Message send failed" as in the paper's "Message failed.". Binary retries after a Wait.
-    config = SimConfig(condition="binary", same_room_only=True, feedback_preset=preset)
+    config = SimConfig(
+        condition="binary", same_room_only=True, feedback_preset=preset, look_at_start=True
+    )
     agents = {a: make_scripted(a, retry_claims=True) for a in (ROBOT, HUMAN)}
     out = play_episode(tiny_scene, tiny_episodes["tiny_clean"], agents, config)
     failed = [m for m in out.messages if not m.delivered_to]
@@ -450,7 +458,9 @@ def test_the_comm_policy_reacts_to_kinds_in_every_wording(
 def test_opaque_feedback_is_never_retried_in_the_original_wording(
     tiny_scene: Scene, tiny_episodes: dict[str, Episode]
 ) -> None:
-    config = SimConfig(condition="opaque", same_room_only=True, feedback_preset="original")
+    config = SimConfig(
+        condition="opaque", same_room_only=True, feedback_preset="original", look_at_start=True
+    )
     agents = {a: make_scripted(a, retry_claims=True) for a in (ROBOT, HUMAN)}
     out = play_episode(tiny_scene, tiny_episodes["tiny_clean"], agents, config)
     assert any(not m.delivered_to for m in out.messages)

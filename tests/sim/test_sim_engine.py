@@ -124,7 +124,8 @@ def test_same_play_gives_the_same_event_log(tiny_scene, tiny_episodes):
             ROBOT: ScriptAgent(
                 # a send takes no step: a failed Pick (1 step) spreads them over the walk
                 ROBOT,
-                ["Navigate[counter_0]", "Pick[cup_0]"] + ["SendMessageTool[x]", "Pick[x]"] * 22,
+                ["Navigate[counter_0]", "Pick[cup_0]"]
+                + ["SendMessageTool[x]", "Pick[counter_0]"] * 22,
             ),
             HUMAN: ScriptAgent(HUMAN, ["Navigate[counter_0]", "Wait[]"]),
         }
@@ -151,7 +152,7 @@ def test_episodes_run_concurrently(tiny_scene, tiny_episodes):
         ]
         return [o.metrics.sim_steps for o in await asyncio.gather(*runs)]
 
-    assert asyncio.run(many()) == [1800] * 8
+    assert asyncio.run(many()) == [1806] * 8
 
 
 def test_without_events_the_log_is_empty(tiny_scene, tiny_episodes):
@@ -162,7 +163,7 @@ def test_without_events_the_log_is_empty(tiny_scene, tiny_episodes):
         SimConfig(),
         record_events=False,
     )
-    assert len(out.events) == 0 and out.actions[0].end_step == 600
+    assert len(out.events) == 0 and out.actions[0].end_step == 602
     assert isinstance(out.events, NullEventLog)
 
 

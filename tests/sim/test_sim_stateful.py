@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cpartnr.agents.script import ScriptAgent
+from cpartnr.rules import FAILURE_PREFIX
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode
@@ -188,8 +189,13 @@ def test_random_episodes_obey_the_laws(
     steps = [e.step for e in out.events]
     assert steps == sorted(steps), "the event log goes back in time"
     for a in out.actions:
-        free = a.action == "Done[]" or a.action.startswith("SendMessageTool[")
-        assert a.end_step >= a.start_step + (0 if free else 1), a
+        # A call failure, a parse error, a send and Done take no step; every other at least one.
+        instant = (
+            a.action == "Done[]"
+            or a.action.startswith("SendMessageTool[")
+            or (not a.success and not a.result.startswith(FAILURE_PREFIX))
+        )
+        assert a.end_step >= a.start_step + (0 if instant else 1), a
     scratch = evaluate_states(episode, laws.states)
     assert out.metrics.percent_complete == scratch.percent_complete
     assert out.metrics.success == scratch.success
