@@ -1,6 +1,6 @@
 """The original's rules that the fidelity pass made the default, and the quirks beside them.
 
-Each test pins one rule of docs/semantics-skills.md on a handmade episode in the tiny house
+Each test pins one rule of docs/semantics.md on a handmade episode in the tiny house
 (see test_sim_skills.py for its map) or a corridor house.
 """
 
