@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "oracle": "cpartnr.bench.oracle",
     "memory": "cpartnr.bench.memory",
     "startup": "cpartnr.bench.startup",
+    "ray-sweep": "cpartnr.bench.ray_sweep",
 }
 """Name -> module with ``run(quick: bool) -> list[Figure]`` (imported only when run)."""
 

@@ -84,6 +84,12 @@ class RunConfig(BaseModel):
     """Worker processes (default: the number of cores)."""
     resume: bool = False
     """Run only what results.jsonl lacks."""
+    executor: Literal["auto", "ray"] = "auto"
+    """auto: worker processes (LLM agents: one process); ray: Ray actors, see docs/scale.md."""
+    ray_address: str | None = None
+    """The Ray cluster of --executor ray, as host:port (default: start a local instance)."""
+    shard: str | None = None
+    """Play only shard K of N of the selection, as K/N (join the shards with cpartnr merge)."""
     save_events: bool | None = None
     """Write episodes/<condition>/<id>.jsonl (default: on for LLM agents only)."""
     llm: list[str] = Field(default_factory=list)

@@ -60,22 +60,25 @@ class RunLock:
         """Take the lock now, or refuse at once."""
         self.path.mkdir(parents=True, exist_ok=True)
         key = self.path.resolve()
-        busy = RunLockedError(
-            f"{self.path} is being written by another sweep{_holder(self.lock_path)}; "
-            "wait for it to finish or choose another --out"
-        )
         if key in _HELD:
-            raise busy
+            # Not _holder(): opening and closing .lock here would drop this process's lock.
+            raise self._busy(f" (pid {os.getpid()})")
         fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             os.close(fd)
-            raise busy from None
+            raise self._busy(_holder(self.lock_path)) from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode("ascii"))
         self._fd = fd
         _HELD.add(key)
+
+    def _busy(self, holder: str) -> RunLockedError:
+        return RunLockedError(
+            f"{self.path} is being written by another sweep{holder}; "
+            "wait for it to finish or choose another --out"
+        )
 
     def release(self) -> None:
         """Give the lock back (the file stays); safe to call twice."""

@@ -67,6 +67,17 @@ def without_shard(config: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def differences(old: Any, new: Any, where: str = "") -> dict[str, Any]:
+    """Every value of ``new`` that differs from ``old``: dotted path -> new value."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out: dict[str, Any] = {}
+        for name in sorted(set(old) | set(new)):
+            path = f"{where}.{name}" if where else name
+            out.update(differences(old.get(name), new.get(name), path))
+        return out
+    return {} if old == new else {where or "config": new}
+
+
 def first_difference(old: Any, new: Any, where: str = "") -> str | None:
     """The dotted path of the first value that differs, with both values; None if equal."""
     if isinstance(old, dict) and isinstance(new, dict):

@@ -7,7 +7,10 @@ second's lines, never a line half written (resume drops a truncated last line). 
 ``--resume`` the existing lines are read back: a truncated last line (the kill came in
 the middle of a write) is dropped, lines with ``status: error`` are dropped so that those
 episodes run again, and the rest are skipped by their key (episode, condition, agents).
-A resume whose configuration differs from ``run.json`` is refused.
+A resume whose configuration differs from ``run.json`` in anything that can change a
+result (:func:`cpartnr.runner.resume_key.resume_key`) is refused; one that changes only
+the rest (LLM servers, in-flight limit, timeouts, workers, executor, shard) runs, and its
+entry in ``resumed`` lists what it changed.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.runner.records import ResultRecord
+from cpartnr.runner.resume_key import differences, resume_key
 
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
@@ -114,6 +118,9 @@ class Resumed(BaseModel):
 
     at: str
     command: list[str]
+    changed: dict[str, Any] = Field(default_factory=dict)
+    """What this resume ran with that run.json's ``config`` and ``options`` do not say:
+    dotted path -> value (only options that cannot change a result line differ)."""
 
 
 class RunRecord(BaseModel):
@@ -232,15 +239,19 @@ class RunDir:
                 )
             meta = _read_run_json(run_file)
             diff = _first_difference(
-                {"config": meta.config, "dataset_checksum": meta.dataset_checksum},
-                {"config": wanted, "dataset_checksum": dataset_checksum},
+                {"config": resume_key(meta.config), "dataset_checksum": meta.dataset_checksum},
+                {"config": resume_key(wanted), "dataset_checksum": dataset_checksum},
             )
             if diff is not None:
                 raise ConfigMismatchError(
                     f"{root} was made with a different configuration ({diff}); "
                     "resume with the same options or choose another --out"
                 )
-            meta.resumed.append(Resumed(at=_now(), command=redact_argv(command)))
+            now = {"config": wanted, "options": jsonable(dict(options or {}))}
+            changed = differences({"config": meta.config, "options": meta.options or {}}, now)
+            if options is None:
+                changed = {k: v for k, v in changed.items() if not k.startswith("options.")}
+            meta.resumed.append(Resumed(at=_now(), command=redact_argv(command), changed=changed))
             meta.write(run_file)
             return cls(root, meta.run_id, load_results(root / RESULTS_FILE))
         if (root / RESULTS_FILE).exists():

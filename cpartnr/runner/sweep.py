@@ -28,7 +28,9 @@ from cpartnr.runner.episode import (
 )
 from cpartnr.runner.executor import AsyncExecutor, Executor, InlineExecutor, ProcessExecutor
 from cpartnr.runner.heap import frozen_heap
+from cpartnr.runner.lock import RunLock
 from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
+from cpartnr.runner.shard import ShardSpec, parse_shard, select_shard
 from cpartnr.sim.config import SimConfig
 from cpartnr.tasks.models import CATEGORIES, Episode
 
@@ -66,8 +68,10 @@ class NullProgress:
 class SweepRequest:
     """Everything a sweep is asked to do; its :meth:`config` goes to run.json.
 
-    ``workers`` and ``save_events`` are not part of the configuration: they change how
-    fast a run goes and what it keeps, not its results.
+    ``workers``, ``save_events``, the executor and the Ray address are not part of the
+    configuration: they change how fast a run goes and what it keeps, not its results.
+    The shard is (``selection.shard``), but a resume or a merge leaves it out of the
+    comparison (:mod:`cpartnr.runner.resume_key`).
     """
 
     split: str
@@ -82,6 +86,14 @@ class SweepRequest:
     workers: int = 1
     llm: Any = None
     """The run's LLMOptions when an agent is an LLM agent."""
+    executor: str = "auto"
+    """``auto`` (processes, or one async process for LLM agents) or ``ray``."""
+    ray_address: str | None = None
+    """The Ray cluster of the ``ray`` executor (None: a local instance of ``workers`` CPUs)."""
+    ray_cpus: int | None = None
+    """Actors on a Ray cluster (``--workers`` when given; None: one per CPU of the cluster)."""
+    shard: ShardSpec | None = None
+    """Only this shard of the selection (:mod:`cpartnr.runner.shard`)."""
 
     @classmethod
     def of(cls, cfg: SweepConfig, conditions: tuple[str, ...]) -> SweepRequest:
@@ -99,6 +111,10 @@ class SweepRequest:
             save_events=run.uses_llm if run.save_events is None else run.save_events,
             workers=run.workers or default_workers(),
             llm=cfg.llm,
+            executor=run.executor,
+            ray_address=run.ray_address,
+            ray_cpus=run.workers,
+            shard=None if run.shard is None else parse_shard(run.shard),
         )
 
     @property
@@ -128,6 +144,7 @@ class SweepRequest:
                     "limit": self.limit,
                     "episodes": list(self.episode_ids),
                     "categories": list(self.categories),
+                    "shard": None if self.shard is None else str(self.shard),
                 },
                 "conditions": list(self.conditions),
                 "agents": {
@@ -163,6 +180,8 @@ def options_record(request: SweepRequest, options: SweepConfig | None) -> dict[s
     """Every option in force, for run.json's ``options`` (also those a resume may change)."""
     run = options.run.model_dump() if options is not None else {}
     run.update(workers=request.workers, save_events=request.save_events)
+    shard = None if request.shard is None else str(request.shard)
+    run.update(executor=request.executor, ray_address=request.ray_address, shard=shard)
     llm = None if request.llm is None else request.llm.model_dump(mode="json")
     record: dict[str, Any] = jsonable({"run": run, "sim": request.sim.model_dump(), "llm": llm})
     return record
@@ -219,7 +238,19 @@ def make_executor(
     events_dir: Path | None,
     tasks: int,
 ) -> Executor:
-    """The executor for this sweep: async for LLM agents, processes for scripted ones."""
+    """The executor for this sweep: async for LLM agents, processes for scripted ones.
+
+    ``executor="ray"``: Ray actors (not for a sweep with nothing left to run, which need
+    not wait for Ray to start).
+    """
+    if request.executor == "ray" and tasks > 0:
+        from cpartnr.runner.ray_executor import ray_executor_for
+
+        cpus = request.workers if request.ray_address is None else request.ray_cpus
+        address = request.ray_address
+        return ray_executor_for(
+            request, episodes, run_id, events_dir, address=address, num_cpus=cpus
+        )
     scenes = dataset.scenes
     by_id = {e.episode_id: e for e in episodes}
     label = request.label
@@ -287,6 +318,9 @@ def sweep(
     """Run a sweep into ``out`` (or finish it, with ``resume``).
 
     ``options``, the options the request was made of, go to run.json's ``options``.
+
+    Raises:
+        RunLockedError: another sweep is writing ``out``.
     """
     from cpartnr.tasks.dataset import dataset_checksum, load_dataset
 
@@ -294,15 +328,20 @@ def sweep(
     episodes = select_episodes(
         dataset.episodes, request.limit, request.episode_ids, request.categories
     )
+    episodes = select_shard(episodes, request.shard)
     checksum = dataset_checksum(request.split)
-    with RunDir.open(
-        out,
-        request.config(),
-        resume=resume,
-        dataset_checksum=checksum,
-        command=command,
-        options=options_record(request, options),
-    ) as rundir:
+    # One writer per run directory: a second sweep on it is refused before it reads anything.
+    with (
+        RunLock(out),
+        RunDir.open(
+            out,
+            request.config(),
+            resume=resume,
+            dataset_checksum=checksum,
+            command=command,
+            options=options_record(request, options),
+        ) as rundir,
+    ):
         finished = rundir.finished()
         planned = plan_tasks(episodes, request.conditions)
         label = request.label
