@@ -17,7 +17,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import typer
 
@@ -43,6 +43,12 @@ def oracle_command(
     episodes: Path | None = typer.Option(None, help="An episodes file (with --scene)."),
     episode_id: list[str] = typer.Option([], help="Only these episodes (repeatable)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object per episode."),
+    executor: Literal["auto", "ray"] = typer.Option(
+        "auto", help="auto: this process or forked workers; ray: --workers Ray actors."
+    ),
+    ray_address: str | None = typer.Option(
+        None, help="The Ray cluster of --executor ray, as host:port (default: a local one)."
+    ),
     given: Given | None = None,
 ) -> None:
     """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
@@ -51,6 +57,7 @@ def oracle_command(
     oracle(
         dataset, scene, episodes, episode_id, cfg.planner, cfg.search, cfg.time_limit,
         cfg.workers, cfg.out, cfg.cache, cfg.no_cache, cfg.replay, as_json,
+        ray=(executor, ray_address),
     )  # fmt: skip
 
 
@@ -68,6 +75,7 @@ def oracle(
     no_cache: bool,
     replay: bool,
     as_json: bool,
+    ray: tuple[str, str | None] = ("auto", None),
 ) -> None:
     """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
     from rich.progress import Progress
@@ -78,7 +86,7 @@ def oracle(
     folder = None if no_cache else (cache if cache is not None else default_cache_dir())
     opts = OracleOptions(planner, search, time_limit, folder, replay)
     pairs, checksum = load_pairs(dataset, scene, episodes, episode_id)
-    request = OracleRequest(pairs, checksum, opts, workers, out, tuple(sys.argv))
+    request = OracleRequest(pairs, checksum, opts, workers, out, tuple(sys.argv), *ray)
     started = time.perf_counter()
     with Progress(transient=True, disable=as_json or not sys.stderr.isatty()) as bar:
         job = bar.add_task("oracle", total=len(pairs))

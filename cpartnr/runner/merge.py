@@ -187,6 +187,9 @@ def merged_meta(
     meta.pop("resumed", None)
     meta["run_id"] = run_id
     meta["config"] = without_shard(meta["config"])
+    options = meta.get("options")
+    if isinstance(options, dict) and isinstance(options.get("run"), dict):
+        meta["options"] = {**options, "run": {**options["run"], "shard": None}}
     meta["started_at"] = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     meta["command"] = list(command)
     meta["merged_from"] = [{"path": str(p), "run_id": m.get("run_id", p.name)} for p, m in runs]

@@ -5,8 +5,8 @@ episode is solved by :func:`cpartnr.planning.solve_episode` (cached in the user 
 folder, :func:`cpartnr.planning.cache.default_cache_dir`), scheduled for the two agents
 (:func:`cpartnr.planning.build_schedule`) and played in the simulator by two
 :class:`~cpartnr.agents.oracle.OracleAgent` with full observability
-(:func:`replay_schedule`). Episodes run on the runner's executors (inline, or forked
-worker processes); rows come back in the given order. With a run directory, the oracle's
+(:func:`replay_schedule`). Episodes run on the runner's executors (inline, forked worker
+processes, or Ray actors); rows come back in the given order. With a run directory, the oracle's
 lines follow a sweep's resume rules (:mod:`cpartnr.runner.oracle_rundir`).
 
 ``makespan_steps`` is the schedule's length, the oracle's bound on ``sim_steps``; the
@@ -211,6 +211,8 @@ class OracleRequest:
         workers: worker processes (1: this process).
         out: a run directory to add the oracle's lines to (None: none).
         command: the command line, for run.json.
+        executor: ``auto`` (inline or forked workers) or ``ray`` (``workers`` Ray actors).
+        ray_address: the Ray cluster (None: a local instance).
     """
 
     pairs: Sequence[Pair]
@@ -219,6 +221,8 @@ class OracleRequest:
     workers: int = 1
     out: Path | None = None
     command: Sequence[str] = ()
+    executor: str = "auto"
+    ray_address: str | None = None
 
 
 def run_oracle(
@@ -262,16 +266,14 @@ def run_oracle(
             on_row(row)
 
     try:
-        _play(pairs, request.options, request.workers, emit)
+        _play(pairs, request, emit)
     finally:
         if rundir is not None:
             rundir.close()
     return rows
 
 
-def _play(
-    pairs: list[Pair], opts: OracleOptions, workers: int, emit: Callable[[Row], None]
-) -> None:
+def _play(pairs: list[Pair], request: OracleRequest, emit: Callable[[Row], None]) -> None:
     """Emit every pair's row in the given order (workers finish them in any order)."""
     import json
 
@@ -280,7 +282,7 @@ def _play(
     tasks = [Task(e.episode_id, ORACLE) for _, e in pairs]
     order = {e.episode_id: i for i, (_, e) in enumerate(pairs)}
     ready: dict[int, Row] = {}
-    executor = _executor(pairs, opts, workers)
+    executor = _executor(pairs, request)
 
     async def drive() -> None:
         following = 0
@@ -297,8 +299,30 @@ def _play(
         executor.close()
 
 
-def _executor(pairs: list[Pair], opts: OracleOptions, workers: int) -> Executor:
-    """Inline for one worker (or one episode), else forked workers sharing the domain."""
+@dataclass(frozen=True)
+class OracleRunnerFactory:
+    """A picklable recipe of an oracle runner, for Ray actors: the pairs and the options.
+
+    The pairs travel with it (the oracle also plays scene and episode files, which need
+    not be readable where the actors run).
+    """
+
+    pairs: tuple[Pair, ...]
+    opts: OracleOptions
+
+    def __call__(self) -> OracleRunner:
+        """The runner."""
+        return OracleRunner(self.pairs, self.opts)
+
+
+def _executor(pairs: list[Pair], request: OracleRequest) -> Executor:
+    """Inline for one worker (or one episode), forked workers sharing the domain, or Ray."""
+    opts, workers = request.options, request.workers
+    if request.executor == "ray":
+        from cpartnr.runner.ray_executor import RayExecutor
+
+        factory = OracleRunnerFactory(tuple(pairs), opts)
+        return RayExecutor(factory, address=request.ray_address, num_cpus=workers)
 
     def make() -> OracleRunner:
         return OracleRunner(pairs, opts)

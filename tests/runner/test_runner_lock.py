@@ -78,3 +78,14 @@ def test_the_same_process_cannot_lock_twice_and_release_reopens(tmp_path: Path) 
     first.release()
     with RunLock(tmp_path):
         pass
+
+
+def test_a_refused_second_lock_in_this_process_keeps_the_first(tmp_path: Path) -> None:
+    probe = "import sys; from cpartnr.runner.lock import RunLock; RunLock(sys.argv[1]).acquire()"
+    with RunLock(tmp_path / "run"):
+        with pytest.raises(RunLockedError, match=f"pid {os.getpid()}"):
+            RunLock(tmp_path / "run").acquire()
+        other = subprocess.run(
+            [sys.executable, "-c", probe, str(tmp_path / "run")], capture_output=True, text=True
+        )
+        assert other.returncode == 1 and "RunLockedError" in other.stderr

@@ -10,14 +10,13 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-import cpartnr.runner.sweep as sweep_module
 from cpartnr.cli.main import app
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.runner.episode import AgentSpec
 from cpartnr.runner.merge import MergeConflictError, merge
 from cpartnr.runner.resume_key import resume_key, without_shard
 from cpartnr.runner.rundir import RESULTS_FILE, RUN_FILE
-from cpartnr.runner.shard import ShardSpec, select_shard
+from cpartnr.runner.shard import ShardSpec
 from cpartnr.runner.sweep import SweepRequest, sweep
 from cpartnr.sim.config import CONDITIONS, SimConfig
 
@@ -38,20 +37,6 @@ def rows(path: Path) -> list[str]:
     return sorted(out)
 
 
-def sharded_sweep(
-    monkeypatch: pytest.MonkeyPatch, req: SweepRequest, out: Path, spec: ShardSpec
-) -> None:
-    """A sweep of one shard, wired as the sweep will be: the shard cuts the selection."""
-    select = sweep_module.select_episodes
-
-    def selected(*args: Any, **kw: Any) -> Any:
-        return select_shard(select(*args, **kw), spec)
-
-    with monkeypatch.context() as patch:
-        patch.setattr(sweep_module, "select_episodes", selected)
-        sweep(req, out)
-
-
 @pytest.fixture(scope="module")
 def whole(mini_split: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("whole") / "run"
@@ -62,13 +47,9 @@ def whole(mini_split: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def shards(mini_split: Path, tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     root = tmp_path_factory.mktemp("shards")
-    patch = pytest.MonkeyPatch()
-    try:
-        dirs = [root / f"x-{k}" for k in (1, 2)]
-        for k, out in enumerate(dirs, start=1):
-            sharded_sweep(patch, request(mini_split, save_events=True), out, ShardSpec(k, 2))
-    finally:
-        patch.undo()
+    dirs = [root / f"x-{k}" for k in (1, 2)]
+    for k, out in enumerate(dirs, start=1):
+        sweep(request(mini_split, save_events=True, shard=ShardSpec(k, 2)), out)
     return dirs
 
 

@@ -15,8 +15,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from cpartnr.bench.stub_server import StubProcess
 from cpartnr.runner.rundir import RESULTS_FILE, RUN_FILE
 
@@ -63,13 +61,7 @@ def ray_equals_default(tmp_path: Path, limit: int) -> None:
 
 
 def test_ablate_on_ray_gives_the_default_executors_results(tmp_path: Path) -> None:
-    ray_equals_default(tmp_path, 20)
-
-
-@pytest.mark.slow
-def test_ablate_on_ray_gives_the_default_executors_results_on_200_episodes(
-    tmp_path: Path,
-) -> None:
+    # About 20 s here, most of it Ray's start-up: not slow enough to mark.
     ray_equals_default(tmp_path, 200)
 
 
@@ -163,3 +155,25 @@ def test_a_grid_of_six_cells_runs_every_condition_and_reports_the_grid(tmp_path:
     report = (root / "report" / "report.md").read_text()
     assert "6 cells (6 with results) over range: 3, 7, 15; loss_probability: 0, 0.3." in report
     assert (root / "report" / "tables" / "grid.csv").read_text().count("\n") == 1 + 6 * 5
+
+
+def test_the_oracle_on_ray_gives_the_inline_oracles_rows() -> None:
+    from cpartnr.tasks.dataset import load_dataset
+
+    ids = [e.episode_id for e in load_dataset("val").episodes[:4]]
+    args = ["oracle", "val", "--json", "--no-cache", *(f"--episode-id={i}" for i in ids)]
+    inline = cpartnr(*args)
+    ray = cpartnr(*args, "--executor", "ray", "--workers", "2")
+    assert ray.returncode == inline.returncode == 0, ray.stderr
+
+    def same(text: str) -> list[dict[str, object]]:
+        out = []
+        for row in map(json.loads, text.splitlines()):
+            for timing in ("wall_s", "solve_s"):
+                del row[timing]
+            out.append(row)
+        return out
+
+    got = same(ray.stdout)
+    assert [r["episode_id"] for r in got] == ids  # in the given order
+    assert got == same(inline.stdout)
