@@ -108,8 +108,15 @@ def _shell(code: str, cwd: Path) -> None:
 def test_every_python_block_runs(
     path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    import cpartnr.api
+    from cpartnr.agents import registry
+
     monkeypatch.chdir(tmp_path)
     monkeypatch.syspath_prepend(str(tmp_path))
+    # A block may register an agent kind; it must not outlive the block's file.
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    monkeypatch.setattr(registry, "_SOURCES", dict(registry._SOURCES))
+    monkeypatch.setattr(cpartnr.api, "_CUSTOM", set(cpartnr.api._CUSTOM))
     namespace: dict[str, object] = {"__name__": "__docs__"}
     for block in blocks(path):
         name = f"{path.name}:{block.line}"
