@@ -1,9 +1,9 @@
 """What an environment shows an agent: the LLM agent's text, and a structured ``info``.
 
 The text is the user turn an LLM agent reads (:class:`~cpartnr.agents.llm.prompt.PromptSet`):
-at the first decision the task text (role, instruction, world, tools, output format)
-with the first observation, after that the result and messages with the world as it is
-now. ``info`` holds the same in structured form, plus the calls that are well-formed now
+at the first decision the task text (instruction, world, tools, output format) with
+the first observation, after that the result, the objects as they are now and the
+messages. ``info`` holds the same in structured form, plus the calls that are well-formed now
 (:func:`~cpartnr.agents.llm.constrained.action_choices`), for masking.
 """
 
@@ -14,7 +14,7 @@ import dataclasses
 from typing import Any
 
 from cpartnr.agents.llm.constrained import action_choices
-from cpartnr.agents.llm.prompt import PromptSet, Turn
+from cpartnr.agents.llm.prompt import PromptSet
 from cpartnr.protocol.agent import EpisodeView, Observation
 
 MESSAGE_CHOICE = "SendMessageTool[<message>]"
@@ -34,8 +34,8 @@ def observation_text(
     """The user turn an LLM agent would read for this observation."""
     world = observation.world.to_text(list_states)
     if first:
-        return prompts.opening(view, "react", world, observation.text)
-    return prompts.observation(Turn("", observation.text, world))
+        return prompts.opening(view, "react", world, observation.text).task
+    return prompts.observation(prompts.turn("", observation, list_states))
 
 
 def observation_info(

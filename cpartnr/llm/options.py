@@ -74,6 +74,10 @@ class LLMOptions(BaseModel):
             is unknown); None: none.
         backoff_s: the first retry's mean back-off; it doubles per retry.
         max_backoff_s: the cap of one back-off (a longer Retry-After is still honoured).
+        lenient_parser: read a ReAct answer by our lenient rules instead of the original's:
+            the tool name is the identifier right before a ``[`` anywhere on the last line,
+            arguments are stripped, and only a last line ``Done[]`` ends the agent
+            (docs/semantics-prompt.md). Off by default.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -106,6 +110,7 @@ class LLMOptions(BaseModel):
     context_chars: int | None = Field(default=None, ge=1000)
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
+    lenient_parser: bool = False
 
     @model_validator(mode="before")
     @classmethod

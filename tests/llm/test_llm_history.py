@@ -127,7 +127,7 @@ def test_the_cut_takes_old_worlds_first_then_the_oldest_turns_never_the_task() -
     cut = plan_cut(prompts, opening, turns, Cut(), budget, len)
     assert cut.bare == 5 and 0 < cut.dropped < 5
     kept = prompts.pieces(opening, turns, cut)
-    assert kept[:2] == [prompts.texts["system"], opening]
+    assert kept[:2] == [opening.system, opening.task]
     assert kept[-1] == prompts.observation(turns[-1]) and world in kept[-1]
     assert sum(len(t) for t in kept) <= budget.limit * LOW_WATER
     # The same cut while the prompt fits (append-only), a deeper one when it does not.

@@ -29,7 +29,7 @@ from cpartnr.agents.llm.constrained import (
     parse_constrained,
     response_format,
 )
-from cpartnr.agents.llm.prompt import Budget, Cut, PromptSet, Turn, plan_cut, prompt_size
+from cpartnr.agents.llm.prompt import Budget, Cut, Opening, PromptSet, Turn, plan_cut, prompt_size
 from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.llm.options import LLMOptions
 from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
@@ -117,7 +117,7 @@ class LLMAgent:
 
     def reset_state(self) -> None:
         """Forget the episode's history, counts and calls."""
-        self._opening = ""
+        self._opening = Opening()
         self._turns: list[Turn] = []
         self._pending: str | None = None
         self._cut = Cut()
@@ -147,7 +147,7 @@ class LLMAgent:
                 view, self.options.action_mode, world, observation.text
             )
         elif self._pending is not None:
-            self._turns.append(Turn(self._pending, observation.text, world))
+            self._turns.append(self.prompts.turn(self._pending, observation, self.list_states))
         cut = await self._next_cut()
         new_cut = cut if cut != self._cut else None
         self._cut = cut
@@ -200,7 +200,8 @@ class LLMAgent:
         messages: tuple[dict[str, str], ...] = ()
         prompt: str | None = None
         if self.options.endpoint == "chat":
-            messages = tuple(self.prompts.chat(self._opening, self._turns, self._cut))
+            mode = self.options.action_mode
+            messages = tuple(self.prompts.chat(self._opening, self._turns, self._cut, mode))
         else:
             prompt = self.prompts.completion(
                 self._opening, self._turns, self._cut, self.options.action_mode
@@ -230,7 +231,7 @@ class LLMAgent:
 
     def _parse(self, text: str, message_choice: str) -> Action:
         if self.options.action_mode == "react":
-            return parse_react(text)
+            return parse_react(text, self.options.lenient_parser)
         return parse_constrained(
             text,
             message_choice=message_choice,
@@ -280,17 +281,10 @@ class LLMAgent:
         )
 
     def _history_text(self, output: str) -> str:
-        """The output as later prompts show it.
-
-        ReAct text is cut at the stop token; on the completions endpoint the ``Thought:``
-        cue the raw prompt ended with is put back in front.
-        """
-        if self.options.action_mode != "react":
-            return output.strip()
-        text = output.split(STOP_TOKEN, 1)[0].strip()
-        if self.options.endpoint == "completions":
-            text = f"{self.prompts.strings['react_cue']} {text}"
-        return text
+        """The output as later prompts show it (:meth:`PromptSet.answer_text`)."""
+        cued = self.options.endpoint == "completions" and bool(self._turns)
+        opts = self.options
+        return self.prompts.answer_text(output, opts.action_mode, cued, opts.lenient_parser)
 
     def usage(self) -> AgentUsage:
         """Calls, tokens, cache hits, parse errors and LLM wall time of this episode."""
