@@ -1,9 +1,10 @@
 """What an environment shows an agent: the LLM agent's text, and a structured ``info``.
 
 The text is the user turn an LLM agent reads (:class:`~cpartnr.agents.llm.prompt.PromptSet`):
-at the first decision the task text (instruction, world, tools, output format) with
-the first observation, after that the result, the objects as they are now and the
-messages. ``info`` holds the same in structured form, plus the calls that are well-formed now
+at the first decision the system text (with the agent's role) and the task text
+(instruction, world, tools, output format) with the first observation, after that the
+result, the objects as they are now and the messages. ``info`` holds the same in
+structured form, plus the calls that are well-formed now
 (:func:`~cpartnr.agents.llm.constrained.action_choices`), for masking.
 """
 
@@ -34,7 +35,8 @@ def observation_text(
     """The user turn an LLM agent would read for this observation."""
     world = observation.world.to_text(list_states)
     if first:
-        return prompts.opening(view, "react", world, observation.text).task
+        opening = prompts.opening(view, "react", world, observation.text)
+        return f"{opening.system}\n\n{opening.task}"
     return prompts.observation(prompts.turn("", observation, list_states))
 
 

@@ -42,7 +42,7 @@ def test_a_bad_action_is_a_parse_error_observation() -> None:
     aec.step("Wait[]")
     assert aec.agent_selection == first
     obs, _, terminated, _, info = aec.last()
-    assert info["result"] == SYNTAX_ERROR and obs.startswith(SYNTAX_ERROR)
+    assert info["result"] == SYNTAX_ERROR and obs.startswith(f"Result: {SYNTAX_ERROR}")
     assert info["failure"] == "syntax_error"
     assert info["last_success"] is False and not terminated
     aec.close()
@@ -120,7 +120,7 @@ def test_close_and_garbage_collection_end_the_thread() -> None:
 async def test_the_env_works_inside_a_running_loop() -> None:
     single = single_agent_env(role="human", partner="scripted", episode_id="val_0003")
     obs, _ = single.reset()
-    assert obs.startswith("You are the human")
+    assert "You are the task giver." in obs
     total = 0.0
     for _ in range(400):
         obs, reward, terminated, truncated, _ = single.step("Done[]")

@@ -301,7 +301,11 @@ class PromptSet:
         ).rstrip() + (f"\n{cue}" if cue else "")
 
     def pieces(self, opening: Opening, turns: Sequence[Turn], cut: Cut) -> list[str]:
-        """The texts a prompt is made of under ``cut`` (without the dropped-turns note)."""
+        """The texts a prompt is made of under ``cut`` (without the dropped-turns note).
+
+        Every observation is counted with the ``react_cue``: exact for a ReAct chat, an
+        upper bound otherwise (a raw prompt holds the cue once, a constrained chat never).
+        """
         texts = [opening.system, opening.task]
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
