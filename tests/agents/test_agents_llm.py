@@ -93,8 +93,10 @@ async def test_a_react_answer_becomes_the_action_and_the_history_grows() -> None
     await agent.act(obs("Successful execution!", 40))
     roles = [m["role"] for m in server.bodies[1]["messages"]]
     assert roles == ["system", "user", "assistant", "user"]
-    assert server.bodies[1]["messages"][2]["content"] == "Thought: look around\nExplore[kitchen_1]"
-    assert server.bodies[1]["messages"][3]["content"].startswith("Successful execution!\n")
+    assert server.bodies[1]["messages"][2]["content"] == (
+        "Thought: look around\nExplore[kitchen_1]\nAssigned!"
+    )
+    assert server.bodies[1]["messages"][3]["content"].startswith("Result: Successful execution!\n")
     assert server.bodies[0]["stop"] == ["Assigned!"] and "response_format" not in server.bodies[0]
     assert isinstance(agent, Agent) and agent.kind == "llm:m"
 
@@ -160,14 +162,15 @@ async def test_a_constrained_answer_that_is_not_json_is_a_parse_error() -> None:
 
 
 async def test_the_completions_endpoint_sends_one_growing_prompt() -> None:
-    agent, server = agent_for(lambda body: " go\nNavigate[hallway_1]", endpoint="completions")
+    answer = "Thought: go\nNavigate[hallway_1]"
+    agent, server = agent_for(lambda body: answer, endpoint="completions")
     agent.reset(view())
     action = await agent.act(obs())
     await agent.act(obs("Successful execution!", 30))
     assert action.tool == "Navigate" and action.thought == "go"
     first, second = server.bodies[0]["prompt"], server.bodies[1]["prompt"]
-    assert first.endswith("Thought:") and second.startswith(first[: -len("Thought:")].rstrip())
-    assert "\nThought: go\nNavigate[hallway_1]\nAssigned!\n\nSuccessful execution!" in second
+    assert second.startswith(first)  # no cue by default (docs/semantics-prompt.md)
+    assert f"\n{answer}\nAssigned!\n\nResult: Successful execution!" in second
 
 
 async def test_a_server_that_never_answers_raises_llm_error_from_act() -> None:
