@@ -4,8 +4,8 @@ The parsers never raise: any text becomes an :class:`Action`, either a tool call
 that carries a parse error, which the engine turns into an observation (docs/semantics.md,
 "Planning cycles and the agent loop"). An LLM's ReAct answer is read by the original's rule
 by default (:func:`parse_react`, docs/semantics.md, "The ReAct prompt"); :func:`parse_call`
-is our lenient reader of one call, used for scripts, the environment API, the oracle, and LLM answers
-with the option ``lenient_parser``.
+is our lenient reader of one call, used for scripts, the environment API, the oracle, and
+LLM answers with the option ``lenient_parser``.
 """
 
 from __future__ import annotations
