@@ -2,11 +2,11 @@
 
 The layout is the original's (docs/semantics.md, "The ReAct prompt"), in our own words: a
 system text with the agent's role in it (O planner/llm_planner.py:266-273); a first user
-turn with the task, the whole world description, the agent's tools (``- Name:
-description``, sorted by name, ``Done`` last; O agent/agent.py:109-117,
-conf/instruct/zero_shot_prompt.yaml:11-30) and the answer format; then every earlier turn: the agent's answer stored with
-a line ``Assigned!`` after it (O llm_planner.py:650-655), and the observation after it,
-``Result: <result>``, ``Objects: <objects>``, then the messages (O
+turn with the task, the whole world description, the agent's tools (``- Name: description``,
+sorted by name, ``Done`` last; O agent/agent.py:109-117,
+conf/instruct/zero_shot_prompt.yaml:11-30) and the answer format; then every earlier turn:
+the agent's answer stored with a line ``Assigned!`` after it (O llm_planner.py:650-655), and
+the observation after it, ``Result: <result>``, ``Objects: <objects>``, then the messages (O
 planner/zero_shot_react_message.py:98-150). Templates use :class:`string.Template`
 (``$name``; a literal dollar is ``$$``). A folder given with ``--prompts`` overrides the
 packaged files one by one; a file it lacks comes from the package.
