@@ -60,11 +60,13 @@ def register(app: typer.Typer) -> None:
 def _execute(
     command: str, conditions: tuple[str, ...], cfg: Any, *, oracle: bool, report: bool
 ) -> None:
-    from cpartnr.runner.progress import RichProgress
+    from cpartnr.runner.progress import LineProgress, RichProgress
     from cpartnr.runner.sweep import run_sweep
 
     console = output.console()
-    outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=RichProgress(command))
+    every = cfg.run.progress_every
+    progress = RichProgress(command) if sys.stderr.isatty() else LineProgress(command, every)
+    outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=progress)
     stats, request = outcome.stats, outcome.request
     assert request is not None
     how = (
@@ -76,20 +78,48 @@ def _execute(
         f"{stats.ran} episodes run ({stats.skipped} already done) in {stats.wall_s:.2f} s "
         f"({stats.rate:,.1f} episodes/s, {how}); {stats.errors} errors"
     )
+    if request.uses_llm:
+        console.print(_llm_line(request, stats))
     if oracle:
         console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))
-    _print_summary(outcome.path, console)
+    records = _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
     if report:
         console.print(_build_report(outcome.path))
+    _check_errors(records, cfg.run.max_error_rate)
 
 
-def _print_summary(path: Path, console: Any) -> None:
+def _llm_line(request: Any, stats: Any) -> str:
+    """The LLM side of the summary: models, schema dialect, how tokens were counted."""
+    agents = request.agent_llm()
+    models = ", ".join(f"{a} {o.model}" for a, o in agents.items())
+    schema = "/".join(sorted({o.resolved_schema_format for o in agents.values()}))
+    mode = "/".join(sorted({o.action_mode for o in agents.values()}))
+    counted = ", ".join(stats.token_methods) or "not counted (no context limit)"
+    return f"llm: {models}; {mode} answers, schema dialect {schema}; prompt tokens: {counted}"
+
+
+def _check_errors(records: list[Any], limit: float) -> None:
+    """Exit 1 with one sentence when the share of ``error`` lines is above ``limit``."""
+    errors = [r for r in records if r.status == "error"]
+    share = len(errors) / len(records) if records else 0.0
+    if share > limit:
+        print(
+            f"error: {len(errors)} of {len(records)} episodes failed ({share:.1%}, above "
+            f"--max-error-rate {limit:g}), e.g. {errors[0].episode_id}: {errors[0].error}; "
+            "the results are kept, and --resume reruns the failed ones",
+            file=sys.stderr,
+        )
+        raise typer.Exit(1)
+
+
+def _print_summary(path: Path, console: Any) -> list[Any]:
     from cpartnr.runner.rundir import RESULTS_FILE, read_results
     from cpartnr.runner.summary import render
 
     records = [record for record, _ in read_results(path / RESULTS_FILE)[0]]
     render(records, console, title=f"{path.name}: Table 1 shape")
+    return records
 
 
 def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> str:

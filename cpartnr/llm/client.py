@@ -13,6 +13,7 @@ from the environment applies).
 from __future__ import annotations
 
 import asyncio
+import copy
 import functools
 import json
 import os
@@ -199,7 +200,24 @@ class LLMClient:
             params["stop"] = list(request.stop)
         if request.response_format is not None:
             params["response_format"] = request.response_format
+        params.update(self.options.extra_fields)
         return params
+
+    def view(self, **changes: Any) -> LLMClient:
+        """This client with other options (one agent's model, servers, temperature).
+
+        The view shares the connections, the bound on requests in flight, the cache and
+        the totals: both agents of a run stay one client. Closing the view closes nothing.
+        """
+        if not changes:
+            return self
+        view = copy.copy(self)
+        view.options = self.options.model_copy(update=changes)
+        view.aclose = _nothing  # type: ignore[method-assign]
+        if {"urls", "model"} & set(changes):
+            opts = view.options
+            view.tokens = TokenCounter(opts.urls[0], opts.model, self._pools[0], self._health)
+        return view
 
     def key(self, request: LLMRequest) -> str:
         """The cache key: model, messages or prompt, sampling parameters, sample index."""
@@ -370,6 +388,10 @@ def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: in
         attempts=attempts,
         finish_reason=answer.finish_reason,
     )
+
+
+async def _nothing() -> None:
+    """A view's close: the client it views owns the connections."""
 
 
 def _snippet(text: str, limit: int = 200) -> str:

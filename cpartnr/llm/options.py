@@ -9,6 +9,7 @@ directory, a log or a cache key.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any, Literal
@@ -74,6 +75,10 @@ class LLMOptions(BaseModel):
             is unknown); None: none.
         backoff_s: the first retry's mean back-off; it doubles per retry.
         max_backoff_s: the cap of one back-off (a longer Retry-After is still honoured).
+        extra: a JSON object of extra request fields, merged into every request body
+            (and so into the cache key); kept as canonical JSON text.
+        robot_urls, robot_model, robot_temperature: the robot's own servers, model and
+            temperature (None or empty: the shared ones); likewise ``human_*``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -106,6 +111,25 @@ class LLMOptions(BaseModel):
     context_chars: int | None = Field(default=None, ge=1000)
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
+    extra: str | None = Field(
+        default=None,
+        description="a JSON object of extra fields merged into every request body "
+        "(part of the cache key and of the resume check), e.g. '{\"top_p\": 0.9}'",
+    )
+    robot_urls: list[str] = Field(
+        default_factory=list, description="the robot's own server URL (default: --llm)"
+    )
+    robot_model: str | None = Field(default=None, description="the robot's own model")
+    robot_temperature: float | None = Field(
+        default=None, ge=0.0, le=2.0, description="the robot's own sampling temperature"
+    )
+    human_urls: list[str] = Field(
+        default_factory=list, description="the human's own server URL (default: --llm)"
+    )
+    human_model: str | None = Field(default=None, description="the human's own model")
+    human_temperature: float | None = Field(
+        default=None, ge=0.0, le=2.0, description="the human's own sampling temperature"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -124,6 +148,49 @@ class LLMOptions(BaseModel):
             if not url.startswith(("http://", "https://")):
                 raise ValueError(f"{url!r} is not an http(s) URL")
         return urls
+
+    @field_validator("robot_urls", "human_urls")
+    @classmethod
+    def _check_agent_urls(cls, urls: list[str]) -> list[str]:
+        if "local" in urls:
+            raise ValueError("the embedded server is shared by both agents: use --llm local")
+        return cls._check_urls(urls) if urls else urls
+
+    @field_validator("extra")
+    @classmethod
+    def _check_extra(cls, text: str | None) -> str | None:
+        if text is None:
+            return None
+        try:
+            fields = json.loads(text)
+        except ValueError as exc:
+            raise ValueError(f"{text!r} is not JSON ({exc})") from None
+        if not isinstance(fields, dict):
+            raise ValueError(f"{text!r} is not a JSON object")
+        return json.dumps(fields, sort_keys=True, separators=(",", ":"))
+
+    @property
+    def extra_fields(self) -> dict[str, Any]:
+        """``extra`` as a dict (empty when unset)."""
+        fields: dict[str, Any] = json.loads(self.extra) if self.extra else {}
+        return fields
+
+    def role_overrides(self, role: Literal["robot", "human"]) -> dict[str, Any]:
+        """What one agent changes of the shared options: its servers, model, temperature."""
+        own = {
+            "urls": getattr(self, f"{role}_urls") or None,
+            "model": getattr(self, f"{role}_model"),
+            "temperature": getattr(self, f"{role}_temperature"),
+        }
+        changes = {k: v for k, v in own.items() if v is not None}
+        if "urls" in changes:
+            changes["local"] = False
+        return changes
+
+    def for_role(self, role: Literal["robot", "human"]) -> LLMOptions:
+        """The options one agent uses (the shared ones with its own overrides)."""
+        changes = self.role_overrides(role)
+        return self.model_copy(update=changes) if changes else self
 
     @property
     def resolved_schema_format(self) -> Literal["json_object", "json_schema"]:

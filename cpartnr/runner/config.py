@@ -88,6 +88,13 @@ class RunConfig(BaseModel):
     """Write episodes/<condition>/<id>.jsonl (default: on for LLM agents only)."""
     llm: list[str] = Field(default_factory=list)
     """'local' (embedded server) or a server URL; repeat for several."""
+    samples: int = Field(default=1, ge=1)
+    """Play each episode K times with K LLM sampling seeds (lines carry 'sample' when K > 1)."""
+    max_error_rate: float = Field(default=0.0, ge=0.0, le=1.0)
+    """Exit 1 when the share of 'error' lines is above this (results are kept; --resume
+    reruns them)."""
+    progress_every: float = Field(default=30.0, gt=0.0)
+    """Seconds between progress lines when stderr is not a terminal."""
 
     @field_validator("agents", "robot", "human")
     @classmethod
@@ -278,6 +285,9 @@ LLM = Section(
         "prompts_dir": "--prompts",
         "timeout_s": "--llm-timeout",
         "max_retries": "--llm-retries",
+        "extra": "--llm-extra",
+        "robot_urls": "--robot-llm",
+        "human_urls": "--human-llm",
     },
 )
 """The LLM options (the servers are ``run.llm``, the seed ``run.seed``)."""

@@ -17,15 +17,16 @@ from pathlib import Path
 from typing import Any
 
 from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
-from cpartnr.runner.records import ResultRecord
+from cpartnr.runner.records import ResultKey, ResultRecord
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.events import EventLog
 from cpartnr.tasks.models import Episode
 
-AgentFactory = Callable[[], dict[str, Agent]]
-"""Makes a fresh pair of agents (``agent_0``, ``agent_1``) for one episode."""
+AgentFactory = Callable[..., dict[str, Agent]]
+"""Makes a fresh pair of agents (``agent_0``, ``agent_1``) for one episode; LLM agents take
+the episode's ``sample`` index (the seed of their sampling) when it is given."""
 
 
 @dataclass(frozen=True)
@@ -45,22 +46,27 @@ def registry_factory(
     robot: AgentSpec,
     human: AgentSpec,
     per_kind: Mapping[str, Mapping[str, Any]] | None = None,
+    per_agent: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> AgentFactory:
     """A factory that makes both agents from the registry.
 
-    ``per_kind`` adds options to every agent of a kind (the LLM client for ``llm``).
+    ``per_kind`` adds options to every agent of a kind (the LLM client for ``llm``);
+    ``per_agent`` (by agent id) overrides them for one agent (its own model). The
+    factory's ``sample`` goes to LLM agents as their ``sample_index``.
     """
     from cpartnr.agents import registry
 
     extra = per_kind or {}
+    own = per_agent or {}
 
-    def make() -> dict[str, Agent]:
-        return {
-            agent_id: registry.make(
-                spec.kind, agent_id, **{**extra.get(spec.kind, {}), **spec.options}
-            )
-            for agent_id, spec in ((ROBOT, robot), (HUMAN, human))
-        }
+    def make(sample: int | None = None) -> dict[str, Agent]:
+        agents: dict[str, Agent] = {}
+        for agent_id, spec in ((ROBOT, robot), (HUMAN, human)):
+            options = {**extra.get(spec.kind, {}), **own.get(agent_id, {}), **spec.options}
+            if sample is not None and spec.kind == "llm":
+                options["sample_index"] = sample
+            agents[agent_id] = registry.make(spec.kind, agent_id, **options)
+        return agents
 
     return make
 
@@ -75,6 +81,7 @@ async def run_one(
     label: str | None = None,
     geometry: Geometry | None = None,
     record_events: bool = False,
+    sample: int | None = None,
 ) -> tuple[ResultRecord, EventLog | None]:
     """Play one episode and return its result record (and its event log if recorded).
 
@@ -87,6 +94,7 @@ async def run_one(
         label: the ``agents`` field (default: from the agents' kinds, robot first).
         geometry: the scene's shared geometry.
         record_events: keep and return the typed event log.
+        sample: the sample index of a sweep of several samples (None: no ``sample`` field).
     """
     from cpartnr.sim.engine import run_episode
 
@@ -105,6 +113,7 @@ async def run_one(
         condition=config.condition,
         agents=label or _label_of(agents),
         categories=list(episode.categories),
+        sample=sample,
         status=outcome.status,
         error=outcome.error,
     )
@@ -122,17 +131,24 @@ def _label_of(agents: Mapping[str, Agent]) -> str:
 
 @dataclass(frozen=True)
 class Task:
-    """One unit of a sweep: an episode under a condition."""
+    """One unit of a sweep: an episode under a condition (one sample of it, with samples)."""
 
     episode_id: str
     condition: str
+    sample: int | None = None
+
+    def key(self, label: str) -> ResultKey:
+        """Its result line's key with this ``agents`` label (see ``ResultRecord.key``)."""
+        if self.sample is None:
+            return (self.episode_id, self.condition, label)
+        return (self.episode_id, self.condition, label, self.sample)
 
 
 @dataclass(frozen=True)
 class Finished:
     """A finished task as the sweep driver needs it: the line to write, and its headline."""
 
-    key: tuple[str, str, str]
+    key: ResultKey
     line: str
     success: bool
     ok: bool
@@ -196,12 +212,13 @@ class EpisodeRunner:
         record, events = await run_one(
             scene,
             episode,
-            self.make_agents(),
+            self.make_agents() if task.sample is None else self.make_agents(task.sample),
             self.config(task.condition),
             run_id=self.run_id,
             label=self.label,
             geometry=self.geometry(scene),
             record_events=self.events_dir is not None,
+            sample=task.sample,
         )
         if events is not None and self.events_dir is not None:
             write_events(self.events_dir, task, events)
@@ -212,7 +229,9 @@ def write_events(events_dir: Path, task: Task, events: EventLog) -> Path:
     """Write an episode's event log atomically (a kill leaves no half file)."""
     folder = events_dir / task.condition
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{task.episode_id}.jsonl"
+    # Sample 0 keeps the plain name, so the viewer and the report find it as before.
+    name = f"{task.episode_id}.sample{task.sample}" if task.sample else task.episode_id
+    path = folder / f"{name}.jsonl"
     tmp = path.with_suffix(".jsonl.tmp")
     events.write_jsonl(tmp)
     tmp.replace(path)

@@ -33,7 +33,7 @@ EVENTS_DIR = "episodes"
 IGNORED_FIELDS = ("wall_s", "run_id")
 """Fields two copies of one result line may differ in (timing, and the directory's id)."""
 
-Key = tuple[str, str, str]
+Key = tuple[str, str, str] | tuple[str, str, str, int]
 
 
 class MergeConflictError(CpartnrError):
@@ -113,7 +113,8 @@ def check_parts(runs: Sequence[tuple[Path, dict[str, Any]]]) -> None:
 
 
 def _key(line: dict[str, Any]) -> Key:
-    return (str(line["episode_id"]), str(line["condition"]), str(line["agents"]))
+    ids = (str(line["episode_id"]), str(line["condition"]), str(line["agents"]))
+    return ids if line.get("sample") is None else (*ids, int(line["sample"]))
 
 
 def _comparable(line: dict[str, Any]) -> dict[str, Any]:
@@ -147,7 +148,7 @@ def merge_lines(
             elif line.get("status") == "ok" and _comparable(old) != _comparable(line):
                 diff = first_difference(_comparable(old), _comparable(line))
                 raise MergeConflictError(
-                    f"{old_path} and {path} disagree on {'/'.join(key)} ({diff}); "
+                    f"{old_path} and {path} disagree on {'/'.join(map(str, key))} ({diff}); "
                     "they are not shards of one deterministic sweep"
                 )
     return [line for _, line in kept.values()], duplicates

@@ -1,4 +1,4 @@
-"""The sweep's progress bar: episodes done, rate, ETA and the running success rate (rich)."""
+"""The sweep's progress: a rich bar on a terminal, else a plain line at a fixed interval."""
 
 from __future__ import annotations
 
@@ -65,3 +65,80 @@ class RichProgress:
         """Leave the final bar on screen."""
         if self._progress is not None:
             self._progress.stop()
+
+
+class LineProgress:
+    """A plain progress line on stderr every ``every`` seconds (for logs: stderr not a TTY).
+
+    ``progress: <command> 12/40 done (2 before), 1 errors, 0.21 ep/s, ETA 2m13s``; a
+    thread prints it, so a line comes even while no episode finishes.
+    """
+
+    def __init__(self, description: str = "episodes", every: float = 30.0, stream: Any = None):
+        import threading
+
+        self.description = description
+        self.every = every
+        self._stream = stream
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._total = self._before = self._ran = self._errors = 0
+        self._started = 0.0
+
+    def begin(self, total: int, done: int) -> None:
+        """Start the clock and the thread that prints."""
+        import threading
+
+        self._total, self._before = total, done
+        self._started = time.perf_counter()
+        self._thread = threading.Thread(target=self._loop, name="progress", daemon=True)
+        self._thread.start()
+
+    def advance(self, finished: Finished) -> None:
+        """Count one more task."""
+        with self._lock:
+            self._ran += 1
+            self._errors += int(not finished.ok)
+
+    def end(self) -> None:
+        """Stop the thread and print the last line."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self._print()
+
+    def line(self) -> str:
+        """The progress line as it stands."""
+        with self._lock:
+            ran, errors = self._ran, self._errors
+        elapsed = max(time.perf_counter() - self._started, 1e-9)
+        rate = ran / elapsed
+        left = self._total - self._before - ran
+        eta = _duration(left / rate) if rate > 0 else "-"
+        done = self._before + ran
+        before = f" ({self._before} before)" if self._before else ""
+        return (
+            f"progress: {self.description} {done}/{self._total} done{before}, "
+            f"{errors} errors, {rate:.2f} ep/s, ETA {eta}"
+        )
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.every):
+            self._print()
+
+    def _print(self) -> None:
+        import sys
+
+        stream = self._stream or sys.stderr
+        print(self.line(), file=stream, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    """``1h02m``, ``2m13s`` or ``9s``."""
+    s = round(seconds)
+    if s >= 3600:
+        return f"{s // 3600}h{s % 3600 // 60:02d}m"
+    if s >= 60:
+        return f"{s // 60}m{s % 60:02d}s"
+    return f"{s}s"

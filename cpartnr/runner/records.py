@@ -7,13 +7,24 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    field_validator,
+    model_serializer,
+)
 
 if TYPE_CHECKING:
     from cpartnr.protocol.agent import AgentUsage
     from cpartnr.sim.outcome import EpisodeMetrics
+
+
+ResultKey = tuple[str, str, str] | tuple[str, str, str, int]
+"""A line's identity: (episode, condition, agents), and its sample in a sweep of several."""
 
 
 class _Strict(BaseModel):
@@ -73,6 +84,8 @@ class ResultRecord(_Strict):
     ``status`` is ``ok`` or ``error``; an error is an infrastructure failure (``error``
     says which), never a task failure, and reports exclude it from rates.
     Oracle lines (``agents == "oracle"``) also carry ``makespan_steps`` and ``plan_length``.
+    ``sample`` is the sample index of a sweep with ``--samples`` above 1; a sweep of one
+    sample writes no ``sample`` field (its lines and keys are as before).
     """
 
     run_id: str
@@ -81,6 +94,7 @@ class ResultRecord(_Strict):
     condition: str
     agents: str
     categories: list[str]
+    sample: int | None = Field(default=None, ge=0)
     status: Literal["ok", "error"] = "ok"
     error: str | None = None
     success: bool = False
@@ -120,6 +134,16 @@ class ResultRecord(_Strict):
         return cls.model_validate({**fields, "llm": LLMCounts.total(usage)})
 
     @property
-    def key(self) -> tuple[str, str, str]:
-        """What identifies a line for resume: episode, condition, agents."""
-        return (self.episode_id, self.condition, self.agents)
+    def key(self) -> ResultKey:
+        """What identifies a line for resume: episode, condition, agents (and its sample)."""
+        if self.sample is None:
+            return (self.episode_id, self.condition, self.agents)
+        return (self.episode_id, self.condition, self.agents, self.sample)
+
+    @model_serializer(mode="wrap")
+    def _without_no_sample(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # A line of a one-sample sweep has no ``sample`` field: the same bytes as before.
+        data: dict[str, Any] = handler(self)
+        if data.get("sample", 0) is None:
+            del data["sample"]
+        return data

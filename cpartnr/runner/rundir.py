@@ -46,7 +46,7 @@ FSYNC_INTERVAL_S = 1.0
 _SECRET = re.compile(r"(key|token|secret|password|passwd)", re.IGNORECASE)
 _USERINFO = re.compile(r"(https?://)[^/@\s]+@")
 
-Key = tuple[str, str, str]
+Key = tuple[str, str, str] | tuple[str, str, str, int]
 
 
 def jsonable(value: Any) -> Any:

@@ -82,6 +82,8 @@ class SweepRequest:
     workers: int = 1
     llm: Any = None
     """The run's LLMOptions when an agent is an LLM agent."""
+    samples: int = 1
+    """Plays of each (episode, condition), each with its own LLM sampling seed."""
 
     @classmethod
     def of(cls, cfg: SweepConfig, conditions: tuple[str, ...]) -> SweepRequest:
@@ -99,6 +101,7 @@ class SweepRequest:
             save_events=run.uses_llm if run.save_events is None else run.save_events,
             workers=run.workers or default_workers(),
             llm=cfg.llm,
+            samples=run.samples,
         )
 
     @property
@@ -106,17 +109,26 @@ class SweepRequest:
         """Whether an LLM agent plays."""
         return "llm" in (self.robot.kind, self.human.kind)
 
-    def kind_label(self, spec: AgentSpec) -> str:
-        """How results name one agent kind (``llm:<model>`` for LLM agents)."""
+    def kind_label(self, spec: AgentSpec, role: str = "robot") -> str:
+        """How results name one agent kind (``llm:<model>`` for LLM agents, its own model)."""
         if spec.kind == "llm":
-            model = getattr(self.llm, "model", None) or "unknown"
-            return f"llm:{model}"
+            model = getattr(self.llm, f"{role}_model", None) or getattr(self.llm, "model", None)
+            return f"llm:{model or 'unknown'}"
         return spec.kind
 
     @property
     def label(self) -> str:
-        """The results' ``agents`` field."""
-        return agents_label(self.kind_label(self.robot), self.kind_label(self.human))
+        """The results' ``agents`` field (``llm:a+llm:b`` when the agents' models differ)."""
+        return agents_label(
+            self.kind_label(self.robot, "robot"), self.kind_label(self.human, "human")
+        )
+
+    def agent_llm(self) -> dict[str, Any]:
+        """Agent id -> that LLM agent's own options (only the agents that are LLM agents)."""
+        from cpartnr.protocol.agent import HUMAN, ROBOT
+
+        roles = ((ROBOT, self.robot, "robot"), (HUMAN, self.human, "human"))
+        return {a: self.llm.for_role(role) for a, spec, role in roles if spec.kind == "llm"}
 
     def config(self) -> dict[str, Any]:
         """The configuration that run.json records and a resume must repeat."""
@@ -139,6 +151,9 @@ class SweepRequest:
                 "llm": llm,
             }
         )
+        if self.samples > 1:
+            # Only then: run directories of one sample resume with the key they were made with.
+            config["samples"] = self.samples
         return config
 
 
@@ -152,6 +167,8 @@ class SweepStats:
     successes: int = 0
     errors: int = 0
     wall_s: float = 0.0
+    token_methods: tuple[str, ...] = ()
+    """How the LLM clients counted prompt tokens (``client.tokens.method``; none: unused)."""
 
     @property
     def rate(self) -> float:
@@ -201,9 +218,16 @@ def select_episodes(
     return chosen
 
 
-def plan_tasks(episodes: Sequence[Episode], conditions: Sequence[str]) -> list[Task]:
-    """Every (episode, condition), episode-major so conditions stay paired as it goes."""
-    return [Task(e.episode_id, c) for e in episodes for c in conditions]
+def plan_tasks(
+    episodes: Sequence[Episode], conditions: Sequence[str], samples: int = 1
+) -> list[Task]:
+    """Every (episode, condition[, sample]), episode-major so conditions stay paired.
+
+    With one sample, tasks carry no sample index (their lines no ``sample`` field).
+    """
+    if samples <= 1:
+        return [Task(e.episode_id, c) for e in episodes for c in conditions]
+    return [Task(e.episode_id, c, k) for e in episodes for k in range(samples) for c in conditions]
 
 
 def default_workers() -> int:
@@ -218,32 +242,49 @@ def make_executor(
     run_id: str,
     events_dir: Path | None,
     tasks: int,
+    clients: list[Any] | None = None,
 ) -> Executor:
-    """The executor for this sweep: async for LLM agents, processes for scripted ones."""
+    """The executor for this sweep: async for LLM agents, processes for scripted ones.
+
+    ``clients`` collects each LLM agent's client (for the summary's token counting).
+    """
     scenes = dataset.scenes
     by_id = {e.episode_id: e for e in episodes}
     label = request.label
 
-    def runner(**llm_shared: Any) -> EpisodeRunner:
+    def runner(per_agent: Any = None, **llm_shared: Any) -> EpisodeRunner:
         from cpartnr.agents.policy.goals import GoalCache
 
         # Built in each worker: one cache of compiled subgoals per process.
         shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
-        make = registry_factory(request.robot, request.human, shared)
+        make = registry_factory(request.robot, request.human, shared, per_agent)
         return EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
 
     if request.uses_llm:
         llm = request.llm
         from cpartnr.llm.client import open_llm
 
-        return AsyncExecutor(
-            lambda client: runner(client=client, options=llm, list_states=request.sim.list_states),
-            llm.max_in_flight,
-            context=lambda: open_llm(llm),
-        )
+        def llm_runner(client: Any) -> EpisodeRunner:
+            # Each LLM agent sees the shared client through its own model and sampling.
+            own = {
+                agent: {"client": client.view(**llm.role_overrides(role)), "options": opts}
+                for agent, opts, role in _with_roles(request.agent_llm())
+            }
+            if clients is not None:
+                clients.extend(entry["client"] for entry in own.values())
+            return runner(own, client=client, options=llm, list_states=request.sim.list_states)
+
+        return AsyncExecutor(llm_runner, llm.max_in_flight, context=lambda: open_llm(llm))
     if request.workers <= 1 or tasks < 2 * request.workers or not ProcessExecutor.available():
         return InlineExecutor(runner)
     return ProcessExecutor(runner, request.workers)
+
+
+def _with_roles(agents: dict[str, Any]) -> list[tuple[str, Any, Any]]:
+    """(agent id, options, role) of the LLM agents."""
+    from cpartnr.protocol.agent import ROBOT
+
+    return [(a, o, "robot" if a == ROBOT else "human") for a, o in agents.items()]
 
 
 async def drive(
@@ -290,6 +331,10 @@ def sweep(
     """
     from cpartnr.tasks.dataset import dataset_checksum, load_dataset
 
+    if request.uses_llm:
+        from cpartnr.llm.preflight import preflight
+
+        preflight(request.agent_llm().values())  # first: fast, and before anything is written
     dataset = load_dataset(request.split)
     episodes = select_episodes(
         dataset.episodes, request.limit, request.episode_ids, request.categories
@@ -304,21 +349,26 @@ def sweep(
         options=options_record(request, options),
     ) as rundir:
         finished = rundir.finished()
-        planned = plan_tasks(episodes, request.conditions)
+        planned = plan_tasks(episodes, request.conditions, request.samples)
         label = request.label
-        todo = [t for t in planned if (t.episode_id, t.condition, label) not in finished]
+        todo = [t for t in planned if t.key(label) not in finished]
         stats = SweepStats(total=len(planned), skipped=len(planned) - len(todo))
         events = rundir.events_dir if request.save_events else None
         if events is not None:
             scenes = {e.scene_id: dataset.scene_of(e) for e in episodes}
             save_dataset(rundir.path, scenes.values(), episodes)
-        executor = make_executor(request, episodes, dataset, rundir.run_id, events, len(todo))
+        clients: list[Any] = []
+        executor = make_executor(
+            request, episodes, dataset, rundir.run_id, events, len(todo), clients
+        )
         with frozen_heap():
             executor.start()
             try:
                 asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
             finally:
                 executor.close()
+                methods = (c.tokens.method for c in clients if c.tokens.method)
+                stats.token_methods = tuple(sorted(set(methods)))
     return SweepOutcome(rundir.path, stats, episodes, request)
 
 

@@ -34,7 +34,7 @@ Choices where docs/semantics.md leaves room (documented here, tested in ``tests/
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Generator, Mapping
+from collections.abc import Callable, Coroutine, Generator, Mapping
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -110,6 +110,19 @@ class _After:
     woken: bool = False
     told: SkillResult | None = None
     """The last action's result, for its failure and feedback kinds."""
+
+
+async def _decide(acts: list[Coroutine[Any, Any, Action]]) -> list[Action | BaseException]:
+    """The agents' decisions of one instant, in the order asked; a failure is its exception.
+
+    One decision is awaited directly (a task per lone decision costs scripted sweeps time).
+    """
+    if len(acts) == 1:
+        try:
+            return [await acts[0]]
+        except Exception as exc:  # handed back like gather's, so one path handles both
+            return [exc]
+    return list(await asyncio.gather(*acts, return_exceptions=True))
 
 
 class _Run:
@@ -298,13 +311,17 @@ class _Run:
                 env.step()
             batch = sorted(self.pending, key=lambda item: item[0].agent_id)
             self.pending.clear()
-            for slot, obs, request in batch:
+            # The observations of this instant are fixed: both agents decide at once (an
+            # LLM agent's calls are in flight together), and their actions are handed back
+            # in agent-id order, so the log is the same as one after the other.
+            actions = await _decide([slot.agent.act(obs) for slot, obs, _ in batch])
+            for (slot, _, request), action in zip(batch, actions, strict=True):
                 slot.cycles += 1
-                try:
-                    action = await slot.agent.act(obs)
-                except InfrastructureError as exc:
-                    self.error = f"{slot.agent_id}: {exc}"
+                if isinstance(action, InfrastructureError):
+                    self.error = f"{slot.agent_id}: {action}"
                     return
+                if isinstance(action, BaseException):
+                    raise action
                 self._log_calls(slot)
                 request.succeed(action)
 
@@ -318,6 +335,7 @@ class _Run:
                 step=self.rt.now, agent=slot.agent_id, prompt=call.prompt, output=call.output,
                 prompt_tokens=call.prompt_tokens, completion_tokens=call.completion_tokens,
                 latency_s=call.latency_s,
+                history_cut=getattr(call, "history_cut", None) is not None,
             )  # fmt: skip
 
     def outcome(self) -> EpisodeOutcome:

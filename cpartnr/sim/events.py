@@ -135,6 +135,9 @@ class LLMCall(_EventBase):
     prompt_tokens: int
     completion_tokens: int
     latency_s: float
+    history_cut: bool = False
+    """Whether this call's prompt shortened the history to fit the context (logs written
+    before the field existed load with False)."""
 
 
 class EpisodeEnded(_EventBase):
@@ -271,11 +274,11 @@ class EventLog:
         prompt_tokens: int,
         completion_tokens: int,
         latency_s: float,
+        history_cut: bool = False,
     ) -> None:
         """Record :class:`LLMCall`."""
-        self._items.append(
-            (LLMCall, (step, agent, prompt, output, prompt_tokens, completion_tokens, latency_s))
-        )
+        fields = (step, agent, prompt, output, prompt_tokens, completion_tokens, latency_s)
+        self._items.append((LLMCall, (*fields, history_cut)))
 
     def episode_ended(
         self,
@@ -410,6 +413,7 @@ class NullEventLog(EventLog):
         prompt_tokens: int,
         completion_tokens: int,
         latency_s: float,
+        history_cut: bool = False,
     ) -> None:
         """Keep nothing."""
 

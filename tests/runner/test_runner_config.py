@@ -115,6 +115,7 @@ def test_list_states_reaches_the_llm_agents_world_text(
 ) -> None:
     prompts: list[str] = []
     monkeypatch.setattr("cpartnr.llm.client.open_llm", _fake_open_llm(prompts))
+    monkeypatch.setattr("cpartnr.llm.preflight.preflight", lambda options: None)  # no server
     sections = {"run": RUN, "sim": SIM, "llm": LLM}
     values = {
         "run": {"agents": "llm", "split": str(tiny_split), "episodes": "tiny_move"},
