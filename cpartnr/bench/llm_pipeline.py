@@ -4,14 +4,15 @@ The stub (:mod:`cpartnr.bench.stub_server`, its own process on 127.0.0.1) answer
 completion after L ms with ``Wait[]``. C val episodes run at once in one event loop, both
 agents of each an :class:`~cpartnr.agents.llm.agent.LLMAgent` on one shared
 :class:`~cpartnr.llm.client.LLMClient` (no cache, ``max_in_flight`` = C), through the real
-prompt rendering, HTTP client and engine. The engine's driver awaits the agents of one
-episode one after the other, so an episode has at most one call in flight: C episodes in
-flight are C calls in flight, and the ideal is C / L decisions per second (what a server
-that takes exactly L per call allows). The figure is decisions per wall second over the
-ideal; the stub reports the most calls it held at once, to show the C was reached.
+prompt rendering, HTTP client and engine. Both agents of an episode wait 600 steps per
+decision from step 0, so they always decide at the same instant, and the engine's driver
+has both their calls in flight together: C episodes in flight are 2C calls in flight
+(``max_in_flight`` = 2C), and the ideal is 2C / L decisions per second (what a server that
+takes exactly L per call allows). The figure is decisions per wall second over the ideal;
+the stub reports the most calls it held at once, to show the 2C was reached.
 
-Every episode waits 600 steps per decision; the step limit is set so each agent makes
-about as many decisions as the paper's agents (R 13.67 / H 13.62 planning cycles).
+The step limit is set so each agent makes about as many decisions as the paper's agents
+(R 13.67 / H 13.62 planning cycles).
 """
 
 from __future__ import annotations
@@ -33,7 +34,9 @@ from cpartnr.runner.heap import frozen_heap
 from cpartnr.sim.engine import run_episode
 
 TARGET_C, TARGET_L_MS = 64, 200.0
-TARGET = Target(0.9, "min", f">= 90% of ideal C/L at C={TARGET_C}, L={TARGET_L_MS:.0f} ms")
+TARGET = Target(0.9, "min", f">= 90% of ideal 2C/L at C={TARGET_C}, L={TARGET_L_MS:.0f} ms")
+CALLS_PER_EPISODE = len(AGENT_IDS)
+"""Calls in flight per episode: both agents decide at every instant of this workload."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,8 @@ class Sample:
 async def _episodes(
     workload: Workload, jobs: list[Job], url: str, step_limit: int, prompts: PromptSet
 ) -> int:
-    options = LLMOptions(urls=[url], model="stub", max_in_flight=max(1, len(jobs)), cache_path=None)
+    in_flight = max(1, CALLS_PER_EPISODE * len(jobs))
+    options = LLMOptions(urls=[url], model="stub", max_in_flight=in_flight, cache_path=None)
     async with LLMClient(options) as client:
 
         async def one(job: Job) -> int:
@@ -105,7 +109,7 @@ def _measure(
 
 
 def _figure(c: int, samples: list[Sample], plan: Plan) -> Figure:
-    ideal = c / (plan.delay_ms / 1000.0)
+    ideal = CALLS_PER_EPISODE * c / (plan.delay_ms / 1000.0)
     ratios = [s.rate / ideal for s in samples]
     target = TARGET if (c, plan.delay_ms) == (TARGET_C, TARGET_L_MS) else None
     details: dict[str, float | int | str] = {

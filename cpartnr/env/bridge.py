@@ -167,6 +167,7 @@ class Session:
         self._inbox: queue.SimpleQueue[Message] = queue.SimpleQueue()
         self._loop = thread.loop
         self._waiting: asyncio.Future[Action] | None = None
+        self._turn = asyncio.Lock()  # the engine asks both agents of an instant at once
         agents: dict[str, Agent] = dict(others)
         agents.update({aid: ProxyAgent(aid, self) for aid in controlled})
         self._future = thread.submit(self._play(scene, episode, agents, config, geometry))
@@ -205,10 +206,11 @@ class Session:
 
     async def decide(self, agent_id: str, observation: Observation) -> Action:
         """(On the engine's loop) hand a decision to the caller and await its action."""
-        waiting: asyncio.Future[Action] = asyncio.get_running_loop().create_future()
-        self._waiting = waiting
-        self._inbox.put(Decision(agent_id, observation))
-        return await waiting
+        async with self._turn:  # one decision at a time, in the order asked (agent id)
+            waiting: asyncio.Future[Action] = asyncio.get_running_loop().create_future()
+            self._waiting = waiting
+            self._inbox.put(Decision(agent_id, observation))
+            return await waiting
 
     def next(self) -> Message:
         """Block until the engine asks for a decision, or the episode ends or fails."""
