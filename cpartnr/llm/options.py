@@ -21,9 +21,10 @@ from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
 BASE_URL_ENV = "OPENAI_BASE_URL"
 """The environment variable whose URL is the default server (as in OpenAI's own clients)."""
-LOCAL_IN_FLIGHT = 4
-"""Episodes in flight by default with the embedded server: it answers one request at a time,
-and its prompt cache holds the recent prompts of only a few episodes' agents."""
+LOCAL_IN_FLIGHT = 2
+"""Episodes in flight by default with the embedded server: it answers one request at a time
+(more episodes in flight only queue), and its prompt cache (``CACHE_BYTES``) holds the
+recent prompts of about two episodes' four agents."""
 LOCAL_MAX_TOKENS = 64
 """The completion budget by default with the embedded server: enough for a thought and an
 action (a constrained answer takes about 40 tokens); a small model that rambles is cut

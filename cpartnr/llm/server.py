@@ -34,13 +34,14 @@ from cpartnr.errors import CpartnrError, LLMError
 from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
 MODEL_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
-CACHE_BYTES = 512 << 20
+CACHE_BYTES = 256 << 20
 """The prompt cache's budget in bytes the saved states really hold
-(:class:`cpartnr.llm.statecache.TrueSizeRAMCache`: about 23 KB per token here, so some 11
-prompts of 2,000 tokens). Besides it the process holds the model, its context and the
-server (0.55 GiB) and the copies a save makes (up to 0.3 GiB); with 768 MiB its peak was
-2.14 GiB over a 5-condition val set (``cpartnr bench embedded-llm``), hence 512 MiB for
-the 2 GiB bound."""
+(:class:`cpartnr.llm.statecache.TrueSizeRAMCache`: about 23 KB per token here, so some 5
+prompts of 2,000 tokens: the latest of two episodes' four agents). Besides it the process
+holds the model, its context and the server (0.55 GiB) and the copies a save makes (up to
+0.3 GiB); with 768 MiB its peak was 2.14 GiB over a 5-condition val set (``cpartnr bench
+embedded-llm``), and with 512 MiB still 2.0 GiB after 40 calls of a 5-condition ablation
+(and rising), hence 256 MiB for the 2 GiB bound."""
 HOST = "127.0.0.1"
 REBUILD = "rm -rf ~/.cache/cpartnr/wheels && make install"
 """How to rebuild llama-cpp-python with the Makefile's portable CPU flags."""
