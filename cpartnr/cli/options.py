@@ -75,7 +75,7 @@ def _shown(value: Any) -> str | bool:
 
 
 def _parameters(section: Section) -> list[inspect.Parameter]:
-    from cpartnr.runner.config import description
+    from cpartnr.runner.help_text import description
 
     model = section.model
     params = []

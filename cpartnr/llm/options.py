@@ -9,6 +9,7 @@ directory, a log or a cache key.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any, Literal
@@ -20,9 +21,10 @@ from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 DEFAULT_URL = "http://127.0.0.1:8000/v1"
 BASE_URL_ENV = "OPENAI_BASE_URL"
 """The environment variable whose URL is the default server (as in OpenAI's own clients)."""
-LOCAL_IN_FLIGHT = 4
-"""Episodes in flight by default with the embedded server: it answers one request at a time,
-and its prompt cache holds the recent prompts of only a few episodes' agents."""
+LOCAL_IN_FLIGHT = 2
+"""Episodes in flight by default with the embedded server: it answers one request at a time
+(more episodes in flight only queue), and its prompt cache (``CACHE_BYTES``) holds the
+recent prompts of about two episodes' four agents."""
 LOCAL_MAX_TOKENS = 64
 """The completion budget by default with the embedded server: enough for a thought and an
 action (a constrained answer takes about 40 tokens); a small model that rambles is cut
@@ -78,6 +80,10 @@ class LLMOptions(BaseModel):
             the tool name is the identifier right before a ``[`` anywhere on the last line,
             arguments are stripped, and only a last line ``Done[]`` ends the agent
             (docs/semantics.md, "The ReAct prompt"). Off by default.
+        extra: a JSON object of extra request fields, merged into every request body
+            (and so into the cache key); kept as canonical JSON text.
+        robot_urls, robot_model, robot_temperature: the robot's own servers, model and
+            temperature (None or empty: the shared ones); likewise ``human_*``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -111,6 +117,25 @@ class LLMOptions(BaseModel):
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
     lenient_parser: bool = False
+    extra: str | None = Field(
+        default=None,
+        description="a JSON object of extra fields merged into every request body "
+        "(part of the cache key and of the resume check), e.g. '{\"top_p\": 0.9}'",
+    )
+    robot_urls: list[str] = Field(
+        default_factory=list, description="the robot's own server URL (default: --llm)"
+    )
+    robot_model: str | None = Field(default=None, description="the robot's own model")
+    robot_temperature: float | None = Field(
+        default=None, ge=0.0, le=2.0, description="the robot's own sampling temperature"
+    )
+    human_urls: list[str] = Field(
+        default_factory=list, description="the human's own server URL (default: --llm)"
+    )
+    human_model: str | None = Field(default=None, description="the human's own model")
+    human_temperature: float | None = Field(
+        default=None, ge=0.0, le=2.0, description="the human's own sampling temperature"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -129,6 +154,49 @@ class LLMOptions(BaseModel):
             if not url.startswith(("http://", "https://")):
                 raise ValueError(f"{url!r} is not an http(s) URL")
         return urls
+
+    @field_validator("robot_urls", "human_urls")
+    @classmethod
+    def _check_agent_urls(cls, urls: list[str]) -> list[str]:
+        if "local" in urls:
+            raise ValueError("the embedded server is shared by both agents: use --llm local")
+        return cls._check_urls(urls) if urls else urls
+
+    @field_validator("extra")
+    @classmethod
+    def _check_extra(cls, text: str | None) -> str | None:
+        if text is None:
+            return None
+        try:
+            fields = json.loads(text)
+        except ValueError as exc:
+            raise ValueError(f"{text!r} is not JSON ({exc})") from None
+        if not isinstance(fields, dict):
+            raise ValueError(f"{text!r} is not a JSON object")
+        return json.dumps(fields, sort_keys=True, separators=(",", ":"))
+
+    @property
+    def extra_fields(self) -> dict[str, Any]:
+        """``extra`` as a dict (empty when unset)."""
+        fields: dict[str, Any] = json.loads(self.extra) if self.extra else {}
+        return fields
+
+    def role_overrides(self, role: Literal["robot", "human"]) -> dict[str, Any]:
+        """What one agent changes of the shared options: its servers, model, temperature."""
+        own = {
+            "urls": getattr(self, f"{role}_urls") or None,
+            "model": getattr(self, f"{role}_model"),
+            "temperature": getattr(self, f"{role}_temperature"),
+        }
+        changes = {k: v for k, v in own.items() if v is not None}
+        if "urls" in changes:
+            changes["local"] = False
+        return changes
+
+    def for_role(self, role: Literal["robot", "human"]) -> LLMOptions:
+        """The options one agent uses (the shared ones with its own overrides)."""
+        changes = self.role_overrides(role)
+        return self.model_copy(update=changes) if changes else self
 
     @property
     def resolved_schema_format(self) -> Literal["json_object", "json_schema"]:

@@ -29,7 +29,6 @@ take are ignored, so one file can serve every command. The options' meaning is i
 from __future__ import annotations
 
 import importlib
-import re
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -94,6 +93,13 @@ class RunConfig(BaseModel):
     """Write episodes/<condition>/<id>.jsonl (default: on for LLM agents only)."""
     llm: list[str] = Field(default_factory=list)
     """'local' (embedded server) or a server URL; repeat for several."""
+    samples: int = Field(default=1, ge=1)
+    """Play each episode K times with K LLM sampling seeds (lines carry 'sample' when K > 1)."""
+    max_error_rate: float = Field(default=0.0, ge=0.0, le=1.0)
+    """Exit 1 when the share of 'error' lines is above this (results are kept; --resume
+    reruns them)."""
+    progress_every: float = Field(default=30.0, gt=0.0)
+    """Seconds between progress lines when stderr is not a terminal."""
 
     @field_validator("agents", "robot", "human")
     @classmethod
@@ -284,6 +290,9 @@ LLM = Section(
         "prompts_dir": "--prompts",
         "timeout_s": "--llm-timeout",
         "max_retries": "--llm-retries",
+        "extra": "--llm-extra",
+        "robot_urls": "--robot-llm",
+        "human_urls": "--human-llm",
     },
 )
 """The LLM options (the servers are ``run.llm``, the seed ``run.seed``)."""
@@ -298,41 +307,6 @@ ORACLE = Section(
     "cpartnr.runner.config:OracleConfig",
     flags={"no_cache": "--no-cache"},
 )
-
-
-def description(model: type[BaseModel], name: str) -> str:
-    """A field's description: its own, else its entry in the class's ``Attributes:``."""
-    text = model.model_fields[name].description
-    if not text:
-        text = _attributes(model.__doc__ or "").get(name, "")
-    extra = getattr(model, "field_help", None)
-    if callable(extra):
-        text = f"{text} {extra(name)}"
-    return " ".join(text.replace("``", "'").split())
-
-
-def _attributes(doc: str) -> dict[str, str]:
-    """The ``Attributes:`` section of a Google-style docstring, by name."""
-    out: dict[str, str] = {}
-    inside, current = False, None
-    for line in doc.splitlines():
-        stripped = line.strip()
-        if stripped == "Attributes:":
-            inside = True
-            continue
-        if not inside:
-            continue
-        if stripped and not line.startswith(" "):
-            break
-        match = re.match(r"\s{4,8}(\w+): (.*)", line)
-        if match and len(line) - len(line.lstrip()) <= 8:
-            current = match.group(1)
-            out[current] = match.group(2)
-        elif current and stripped:
-            out[current] += " " + stripped
-        elif not stripped and current:
-            current = None
-    return out
 
 
 def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str, Any]]:

@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 
 from cpartnr.cli.main import app
 from cpartnr.llm.client import LLMClient
-from cpartnr.runner.config import LLM, RUN, SIM, RunConfig, description, sweep_config
+from cpartnr.runner.config import LLM, RUN, SIM, RunConfig, sweep_config
+from cpartnr.runner.help_text import description
 from cpartnr.runner.rundir import RUN_FILE
 from cpartnr.runner.sweep import SweepRequest, sweep
 
@@ -115,6 +116,7 @@ def test_list_states_reaches_the_llm_agents_world_text(
 ) -> None:
     prompts: list[str] = []
     monkeypatch.setattr("cpartnr.llm.client.open_llm", _fake_open_llm(prompts))
+    monkeypatch.setattr("cpartnr.llm.preflight.preflight", lambda options: None)  # no server
     sections = {"run": RUN, "sim": SIM, "llm": LLM}
     values = {
         "run": {"agents": "llm", "split": str(tiny_split), "episodes": "tiny_move"},
