@@ -153,6 +153,8 @@ class _Run:
         self.pending: list[tuple[_Slot, Observation, simpy.Event]] = []
         self.finished = False
         self.error: str | None = None
+        self.rounds = 0
+        """Decision rounds so far (the original's loop iterations, bounded like its steps)."""
         self.slots: dict[str, _Slot] = {}
         self.courier = Courier(self.rt, self.slots, self.log, self.metrics)
         for agent_id in sorted(episode.agents):
@@ -299,9 +301,18 @@ class _Run:
     # --- the driver -------------------------------------------------------------------
 
     async def drive(self) -> None:
-        """Run the clock and answer decisions until both agents are Done or time is up."""
+        """Run the clock and answer decisions until both agents are Done or time is up.
+
+        Actions that take no step (sends, call failures) let agents decide again at the
+        same instant; the original bounds its loop iterations by the step limit too (O
+        evaluation/evaluation_runner.py:569, 626), so ``step_limit`` rounds of decisions
+        end an episode as truncated even if the clock has not reached it.
+        """
         env, limit = self.env, self.config.step_limit
         while not self.finished:
+            self.rounds += 1
+            if self.rounds > limit:
+                return
             while not self.pending:
                 if self.finished or env.peek() >= limit:
                     return
@@ -342,7 +353,8 @@ class _Run:
         """Close the episode and gather its metrics."""
         m = self.metrics
         ended = self.finished or self.error is not None
-        m.sim_steps = self.rt.now if ended else self.config.step_limit
+        by_clock = not ended and self.rounds <= self.config.step_limit
+        m.sim_steps = self.config.step_limit if by_clock else self.rt.now
         m.truncated = not ended
         m.planning_cycles = {a: s.cycles for a, s in self.slots.items()}
         result = self.evaluator.result()

@@ -197,3 +197,28 @@ def test_action_started_carries_the_planned_duration(play):
     ended = {(a.agent, a.start_step): a.end_step - a.start_step for a in out.actions}
     for event in started:
         assert event.duration == ended[(event.agent, event.step)], event
+
+
+class Chatter:
+    """Sends a message at every decision: a send takes no step."""
+
+    kind = "chatter"
+
+    def reset(self, view: EpisodeView) -> None:
+        self.view = view
+
+    async def act(self, observation: Observation) -> Action:
+        return Action.call("SendMessageTool", "still here")
+
+    def usage(self) -> AgentUsage:
+        return AgentUsage()
+
+
+def test_decisions_that_take_no_time_are_bounded_by_the_step_limit(tiny_scene, tiny_episodes):
+    # Uncapped agents that only send: the clock never moves, the rounds end the episode.
+    config = SimConfig(condition="binary", step_limit=40, max_planning_cycles=10**6)
+    out = play_episode(
+        tiny_scene, tiny_episodes["tiny_move"], {ROBOT: Chatter(), HUMAN: Chatter()}, config
+    )
+    assert out.metrics.truncated and out.metrics.sim_steps == 0
+    assert out.metrics.planning_cycles == {ROBOT: 40, HUMAN: 40}
