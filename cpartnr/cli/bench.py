@@ -1,4 +1,4 @@
-"""``cpartnr bench [NAME...] [--quick] [--json PATH]``: the benchmarks of targets.md."""
+"""``cpartnr bench [NAME...] [--quick] [--json PATH]``: the performance benchmarks."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def bench(
         names: list[str] = typer.Argument(
-            None, help="sweep, decision, llm-pipeline, oracle, memory, startup (default: all)"
+            None,
+            help="sweep, decision, llm-pipeline, embedded-llm, oracle, memory, startup, "
+            "ray-sweep (default: all)",
         ),
         quick: bool = typer.Option(
             False, "--quick", help="small sizes: proves each runs (< 1 min)"
