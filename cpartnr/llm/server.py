@@ -40,8 +40,8 @@ CACHE_BYTES = 256 << 20
 prompts of 2,000 tokens: the latest of two episodes' four agents). Besides it the process
 holds the model, its context and the server (0.55 GiB) and the copies a save makes (up to
 0.3 GiB); with 768 MiB its peak was 2.14 GiB over a 5-condition val set (``cpartnr bench
-embedded-llm``), and with 512 MiB still 2.0 GiB after 40 calls of a 5-condition ablation
-(and rising), hence 256 MiB for the 2 GiB bound."""
+embedded-llm``), and with 512 MiB 2.66 GiB over a 5-condition ablation of one val
+episode (12 planning cycles, 4 episodes in flight), hence 256 MiB."""
 HOST = "127.0.0.1"
 REBUILD = "rm -rf ~/.cache/cpartnr/wheels && make install"
 """How to rebuild llama-cpp-python with the Makefile's portable CPU flags."""
