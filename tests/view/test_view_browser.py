@@ -189,3 +189,46 @@ def test_the_index_links_work_from_a_copied_folder(
         Opened.allowed = set()
     opened.clean()
     page.close()
+
+
+def test_an_episode_of_the_embedded_llm_is_viewed(browser: Any, tmp_path: Path) -> None:
+    """A real model (SmolLM2 through the embedded llama.cpp server) plays; its view opens."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    from cpartnr.agents.llm.agent import make_llm_agent
+    from cpartnr.llm.client import open_llm
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.protocol.agent import ROBOT
+    from cpartnr.scene.models import load_scene
+    from cpartnr.sim.config import SimConfig
+    from cpartnr.sim.engine import run_episode
+    from cpartnr.tasks.models import load_episodes
+    from cpartnr.view.playdir import write_play_dir
+
+    from .conftest import DATA
+
+    scene = load_scene(DATA / "tiny_scene.json")
+    episode = {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}["tiny_move"]
+    config = SimConfig(condition="causal", max_planning_cycles=2)
+    options = LLMOptions(local=True, max_tokens=48, max_retries=1)
+
+    async def play() -> Any:
+        async with open_llm(options) as client:
+            agents = {ROBOT: make_llm_agent(ROBOT, client=client, options=options)}
+            return await run_episode(scene, episode, agents, config)
+
+    # The browser's sync API holds an event loop in this thread: play in another one.
+    with ThreadPoolExecutor(1) as pool:
+        outcome = pool.submit(asyncio.run, play()).result()
+    assert outcome.error is None
+    calls = [e for e in outcome.events if e.kind == "llm_call"]
+    assert calls
+    root = write_play_dir(tmp_path / "llm_play", scene, episode, config, outcome)
+    view = write_episode_view(root, "tiny_move", ("causal",))
+    opened = Opened(browser, view)
+    details = opened.page.locator(".transcript details").first
+    details.locator("summary").click()
+    assert "raw answer" in details.inner_text()
+    opened.clean()
+    opened.page.close()
