@@ -24,7 +24,8 @@ from pydantic import ValidationError
 
 from cpartnr.errors import CpartnrError
 from cpartnr.runner.lock import RunLock
-from cpartnr.runner.merge import RUN_FILE, result_lines
+from cpartnr.runner.merge import result_lines
+from cpartnr.runner.rundir import RUN_FILE
 from cpartnr.runner.sweep import Progress, SweepRequest, SweepStats, select_episodes, sweep
 from cpartnr.sim.config import SimConfig
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
 import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,10 +25,8 @@ from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.resume_key import first_difference, resume_key, without_shard
+from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE, write_atomic
 
-RUN_FILE = "run.json"
-RESULTS_FILE = "results.jsonl"
-EVENTS_DIR = "episodes"
 IGNORED_FIELDS = ("wall_s", "run_id")
 """Fields two copies of one result line may differ in (timing, and the directory's id)."""
 
@@ -171,15 +168,6 @@ def copy_events(sources: Sequence[Path], out: Path) -> int:
     return copied
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", encoding="utf-8", newline="\n") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
-
-
 def merged_meta(
     runs: Sequence[tuple[Path, dict[str, Any]]], run_id: str, command: Sequence[str]
 ) -> dict[str, Any]:
@@ -225,8 +213,8 @@ def merge(
             ResultRecord.model_validate({**line, "run_id": run_id}).model_dump_json() + "\n"
             for line in lines
         )
-        _write_atomic(target / RESULTS_FILE, text)
+        write_atomic(target / RESULTS_FILE, text)
         logs = copy_events(sources, target)
         meta = merged_meta(runs, run_id, command)
-        _write_atomic(target / RUN_FILE, json.dumps(meta, indent=2) + "\n")
+        write_atomic(target / RUN_FILE, json.dumps(meta, indent=2) + "\n")
     return MergeOutcome(target, len(lines), duplicates, logs)

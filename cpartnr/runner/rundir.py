@@ -157,7 +157,7 @@ class RunRecord(BaseModel):
             data.pop("resumed")
         if self.options is None:
             data.pop("options")
-        _write_atomic(path, json.dumps(data, indent=2) + "\n")
+        write_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
@@ -174,7 +174,8 @@ def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
     return None
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a synced temporary file, so a kill leaves old or new."""
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", encoding="utf-8", newline="\n") as fh:
         fh.write(text)
@@ -358,7 +359,7 @@ def load_results(path: Path) -> list[ResultRecord]:
         seen.add(record.key)
         kept.append((record, raw))
     if cut or len(kept) != len(records):
-        _write_atomic(path, "".join(raw.decode("utf-8") + "\n" for _, raw in kept))
+        write_atomic(path, "".join(raw.decode("utf-8") + "\n" for _, raw in kept))
     return [record for record, _ in kept]
 
 
@@ -383,6 +384,6 @@ def save_dataset(root: Path, scenes: Iterable[Scene], episodes: Iterable[Episode
             text = scene.model_dump_json(indent=1) + "\n"
             (folder / "scenes" / f"{scene.scene_id}.json").write_text(text, encoding="utf-8")
         lines = "".join(episode.model_dump_json() + "\n" for episode in episodes)
-        _write_atomic(folder / "episodes.jsonl", lines)
+        write_atomic(folder / "episodes.jsonl", lines)
     except OSError as exc:
         raise InputFileError(folder, "", f"cannot be written ({exc.strerror})") from None
