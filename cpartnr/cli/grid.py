@@ -24,6 +24,7 @@ GRID_AXES: tuple[str, ...] = (
     "seed",
     "robot_sees_human",
     "place_checks_open",
+    "look_at_start",
     "interrupt_on_message",
     "loss_probability",
     "latency",
@@ -32,6 +33,8 @@ GRID_AXES: tuple[str, ...] = (
     "step_limit",
     "max_planning_cycles",
     "list_states",
+    "channel_true_rooms",
+    "same_room_only",
 )
 """The SimConfig fields a grid sweeps (a test keeps this list equal to the model's)."""
 _PANEL = "Grid axes (comma-separated values)"

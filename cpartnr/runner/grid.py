@@ -30,9 +30,9 @@ from cpartnr.runner.sweep import Progress, SweepRequest, SweepStats, select_epis
 from cpartnr.sim.config import SimConfig
 
 GRID_FILE = "grid.json"
-NOT_AXES = ("condition", "full_observability")
+NOT_AXES = ("condition", "full_observability", "quirks")
 """SimConfig fields a grid cannot sweep: conditions run inside every cell; full
-observability is not a run option."""
+observability is not a run option; a quirk set is itself a comma-separated list."""
 
 
 @dataclass(frozen=True)
