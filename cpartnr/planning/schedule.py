@@ -103,6 +103,18 @@ def build_schedule(task: CompiledTask, plan: Sequence[PlanStep]) -> Schedule:
     score = _score(task.episode, task, timed)
     if score.success or not plan:
         return _schedule(task.episode, timed, True, score)
+    return sequential_schedule(task, plan)
+
+
+def sequential_schedule(task: CompiledTask, plan: Sequence[PlanStep]) -> Schedule:
+    """The plan one action after another (``parallel`` False): every order is the plan's.
+
+    The fallback when the two-agent schedule does not score as the plan does: here by the
+    schedule's own evaluation, and in the runner when its replay in the simulator does not
+    succeed (the simulator judges ``is_in_room`` by where a carried object's holder walks,
+    which the schedule's evaluation, played on action starts, does not see).
+    """
+    calls = [step.calls(task.nav) for step in plan]
     chain = [{i - 1} if i else set() for i in range(len(plan))]
     timed = _timed(plan, calls, chain)
     return _schedule(task.episode, timed, False, _score(task.episode, task, timed))

@@ -109,6 +109,7 @@ async def replay_schedule(
 async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row:
     """Solve, schedule and replay one episode; the JSON object ``--json`` prints."""
     from cpartnr.planning import PlanStatus, build_schedule, compile_task, solve_episode
+    from cpartnr.planning.schedule import sequential_schedule
 
     wall = time.perf_counter()
     result = solve_episode(
@@ -138,12 +139,18 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         "sim": None,
     }
     if result.status == PlanStatus.SOLVED:
-        schedule = build_schedule(compile_task(scene, episode), result.plan)
+        task = compile_task(scene, episode)
+        schedule = build_schedule(task, result.plan)
+        replayed = await _replay(scene, episode, schedule) if opts.replay else None
+        if replayed is not None and not replayed["sim_success"] and schedule.parallel:
+            # The two agents' overlap changed what the simulator scores: replay in order.
+            schedule = sequential_schedule(task, result.plan)
+            replayed = await _replay(scene, episode, schedule)
         row["plan"] = [_scheduled(a) for a in schedule.actions]
         row["makespan_steps"] = schedule.makespan
         row["robot_share"] = schedule.robot_share
-        if opts.replay:
-            row.update(await _replay(scene, episode, schedule))
+        if replayed is not None:
+            row.update(replayed)
     row["wall_s"] = round(time.perf_counter() - wall, 4)
     return row
 

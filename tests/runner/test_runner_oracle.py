@@ -101,3 +101,22 @@ def test_the_cache_lives_in_the_user_cache_folder(
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert default_cache_dir() == tmp_path / "home" / ".cache" / "cpartnr" / "oracle"
+
+
+def test_a_schedule_whose_overlap_the_simulator_scores_otherwise_is_replayed_in_order() -> None:
+    """val_0070: carrying the vase through the dining room satisfies ``is_in_room`` early.
+
+    The two-agent schedule overlaps the vase's walk with the wallets of the proposition
+    that must come first; the schedule's own evaluation (effects at action starts) does not
+    see the walk, the simulator does (0.75). The runner then replays the plan in order.
+    """
+    import asyncio
+
+    from cpartnr.runner.oracle import oracle_row
+
+    (pair,), _ = load_pairs("val", None, None, ["val_0070"])
+    row = asyncio.run(oracle_row(*pair, OracleOptions(cache=None)))
+    assert row["status"] == "solved" and row["sim_success"] is True
+    starts = [a["start"] for a in row["plan"]]
+    ends = [a["end"] for a in row["plan"]]
+    assert all(s >= e for s, e in zip(starts[1:], ends, strict=False))  # one after another
