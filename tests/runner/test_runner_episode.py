@@ -59,14 +59,18 @@ def one(
 
 
 def test_known_answer_move_with_a_lost_message(scene: Scene, episodes: dict[str, Episode]) -> None:
-    # Robot: message at step 0 (1 step), then Rearrange: 1.80 m to counter_0 (32 steps),
-    # Pick 2, 11.22 m through both doors to table_5 (145 steps), Place 2 -> ends at 182.
+    # Robot: message at step 0 (no step), then Rearrange: 1.80 m to counter_0 (32 steps),
+    # Pick 2, 11.22 m through both doors to table_5 (145 steps), Place 2 -> ends at 181.
     # The human Waits 602 steps in the living room, 10 m away: the message is out of range.
+    # The robot looks before its first decision (look_at_start): a send takes no step, so
+    # without it the Rearrange would be decided blind, before any look.
     agents: dict[str, Agent] = {
         ROBOT: ScriptAgent(ROBOT, ["SendMessageTool[hello]", REARRANGE]),
         HUMAN: ScriptAgent(HUMAN, ["Wait[]"]),
     }
-    record, events = one(scene, episodes["tiny_move"], agents, condition="causal")
+    record, events = one(
+        scene, episodes["tiny_move"], agents, condition="causal", look_at_start=True
+    )
     assert record.status == "ok" and record.error is None
     assert (record.episode_id, record.scene_id, record.condition) == (
         "tiny_move",
