@@ -51,6 +51,17 @@ def invoke(*args: str) -> str:
 class _Handler(BaseHTTPRequestHandler):
     calls = 0
 
+    def do_GET(self) -> None:
+        """List the model the runs ask for (the sweep checks it before the first episode)."""
+        from cpartnr.llm.local import LOCAL_MODEL
+
+        data = json.dumps({"object": "list", "data": [{"id": LOCAL_MODEL}]}).encode()
+        self.send_response(200 if self.path.rstrip("/").endswith("/models") else 404)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.end_headers()
+        self.wfile.write(data)
+
     def do_POST(self) -> None:
         """Answer a chat completion with the next answer of the cycle."""
         length = int(self.headers.get("Content-Length", 0))
