@@ -9,9 +9,9 @@ CORE    := $(VENV)/.installed-core
 FULL    := $(VENV)/.installed-full
 
 # llama-cpp-python builds llama.cpp from source. The build must not depend on the build
-# machine's CPU: GGML_NATIVE=OFF drops the tuning for the build host, and the x86 feature set is named
-# (AVX, AVX2, FMA, F16C: every x86-64 CPU of the last ten years has them), with AVX-512 and
-# AMX off, whatever this machine has. On other architectures the x86 flags are ignored.
+# machine's CPU: GGML_NATIVE=OFF drops the tuning for the build host, and the x86 feature
+# set is named (AVX, AVX2, FMA, F16C: every x86-64 CPU of the last ten years has them),
+# with AVX-512 and AMX off, whatever this machine has. On other architectures the x86 flags are ignored.
 LLAMA_VERSION := 0.3.38
 LLAMA_CMAKE_ARGS := -DGGML_NATIVE=OFF -DGGML_AVX=ON -DGGML_AVX2=ON -DGGML_FMA=ON -DGGML_F16C=ON \
   -DGGML_BMI2=ON -DGGML_AVX_VNNI=OFF -DGGML_AVX512=OFF -DGGML_AVX512_VBMI=OFF \
