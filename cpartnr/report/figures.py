@@ -130,7 +130,11 @@ def _plain_log_axis(ax: Any) -> None:
 
 
 def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
-    """Box plots of sim steps over the oracle's makespan, per condition (log scale)."""
+    """Box plots of sim steps over the oracle's makespan, per condition.
+
+    The axis is logarithmic unless an episode took no step (a ratio of 0), which a log
+    axis would drop without a word.
+    """
     kinds = sorted(episodes["agents"].unique())
     with _style():
         fig, axes = _new(7.0, 2.8 * len(kinds), rows=len(kinds))
@@ -147,7 +151,9 @@ def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
                 for patch, cond in zip(box["boxes"], conds, strict=True):
                     patch.set_facecolor(COLORS.get(cond, "#cccccc"))
                     patch.set_alpha(0.6)
-                _plain_log_axis(ax)
+                # A log axis cannot show an episode that took no step (ratio 0).
+                if all((v > 0).all() for v in values):
+                    _plain_log_axis(ax)
             ax.axhline(1.0, color="black", linewidth=0.8, linestyle="--")
             ax.set_ylabel("sim steps / oracle makespan")
             ax.set_title(f"{_short(agents)}: oracle gap per episode (1 = as fast as the oracle)")

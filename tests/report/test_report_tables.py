@@ -175,3 +175,21 @@ def test_a_run_against_itself_shows_no_difference(df: pd.DataFrame) -> None:
     assert (cmp[["success_p", "completion_p", "sim_steps_p"]] == 1.0).all().all()
     assert ("oracle", "oracle") in cmp.index
     assert cmp.loc[("scripted", "opaque"), "n_pairs"] == 39
+
+
+@pytest.mark.parametrize(("steps", "scale"), [([300, 900], "log"), ([0, 0], "linear")])
+def test_the_oracle_gap_axis_is_log_only_when_every_ratio_is_positive(
+    steps: list[int], scale: str, recwarn: pytest.WarningsRecorder
+) -> None:
+    from cpartnr.report import figures
+
+    episodes = pd.DataFrame(
+        {
+            "agents": ["llm:x", "llm:x"],
+            "condition": ["no_message", "opaque"],
+            "ratio": [s / 300 for s in steps],
+        }
+    )
+    fig = figures.oracle_gap_chart(episodes)
+    assert fig.axes[0].get_yscale() == scale
+    assert not [w for w in recwarn if "log-scaled" in str(w.message)]
