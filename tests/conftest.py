@@ -1,4 +1,4 @@
-"""Fixtures every test area shares: the handmade tiny house of tests/data."""
+"""Fixtures every test area shares: the handmade tiny house of tests/data, a private cache."""
 
 from __future__ import annotations
 
@@ -10,6 +10,29 @@ from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.models import Episode, load_episodes
 
 DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="session")
+def _oracle_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("oracle-cache")
+
+
+@pytest.fixture(autouse=True)
+def private_cache(
+    tmp_path_factory: pytest.TempPathFactory, _oracle_cache: Path, monkeypatch: pytest.MonkeyPatch
+) -> Path:
+    """``$XDG_CACHE_HOME`` of each test: its own LLM response cache, the session's oracle plans.
+
+    Sweeps keep LLM answers in the user's cache by default; a test must neither read
+    another test's answers (fake servers answer the same prompts differently) nor write
+    into the user's own cache. Oracle plans depend only on the episode, so the session's
+    tests share one folder of them (a symbolic link).
+    """
+    root = tmp_path_factory.mktemp("xdg")
+    (root / "cpartnr").mkdir()
+    (root / "cpartnr" / "oracle").symlink_to(_oracle_cache, target_is_directory=True)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(root))
+    return root
 
 
 @pytest.fixture(scope="session")

@@ -106,7 +106,8 @@ class LLMClient:
     Args:
         options: the run's LLM options.
         transport: an httpx transport (tests pass ``httpx.MockTransport``).
-        cache: a response cache; by default one at ``options.cache_path`` if set.
+        cache: a response cache; by default one at ``options.cache_path`` if it is set
+            and ``options.no_cache`` is not.
         sleep: how to wait between attempts (tests pass a recorder).
         health: called before every attempt and after a connection fault; it raises when
             the server is known to be gone (the embedded server's
@@ -125,7 +126,7 @@ class LLMClient:
     ) -> None:
         self.options = options
         self._health = health
-        if cache is None and options.cache_path is not None:
+        if cache is None and options.cache_path is not None and not options.no_cache:
             cache = ResponseCache(options.cache_path)
         self.cache = cache
         self.totals = ClientTotals()

@@ -57,7 +57,11 @@ class LLMOptions(BaseModel):
         max_in_flight: requests in flight at once over the whole client (the runner also
             takes it as the number of episodes in flight); ``LOCAL_IN_FLIGHT`` by default
             with ``local``.
-        cache_path: the SQLite response cache (None: no cache).
+        cache_path: the SQLite response cache file (None: no cache here; the command
+            line's sweeps use :func:`~cpartnr.llm.cache.default_cache_path` unless
+            ``no_cache``).
+        no_cache: ask the servers every time and keep no answer (a sweep's default is
+            the response cache, so that a second run replays the first).
         prompts_dir: a folder of prompt templates replacing the packaged ones.
         endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
         api_key_env: the environment variable that holds the API key (may be unset;
@@ -97,7 +101,15 @@ class LLMOptions(BaseModel):
     timeout_s: float = Field(default=120.0, gt=0.0)
     max_retries: int = Field(default=5, ge=0)
     max_in_flight: int = Field(default=64, ge=1)
-    cache_path: Path | None = None
+    cache_path: Path | None = Field(
+        default=None,
+        description="the SQLite response cache file (default: "
+        "$XDG_CACHE_HOME/cpartnr/llm-cache.sqlite, ~/.cache when unset); a second run "
+        "replays its answers",
+    )
+    no_cache: bool = Field(
+        default=False, description="ask the servers every time and keep no answer"
+    )
     prompts_dir: Path | None = None
     endpoint: Literal["chat", "completions"] = "chat"
     api_key_env: str = "OPENAI_API_KEY"

@@ -287,6 +287,7 @@ LLM = Section(
         "urls": "--llm",
         "local": "--llm",
         "cache_path": "--cache",
+        "no_cache": "--no-llm-cache",
         "prompts_dir": "--prompts",
         "timeout_s": "--llm-timeout",
         "max_retries": "--llm-retries",
@@ -458,6 +459,10 @@ def llm_options(
 ) -> Any:
     """The LLM options: ``run.llm`` are the servers (``local`` or URLs), ``run.seed`` the seed.
 
+    A sweep keeps its answers in the response cache (:func:`cpartnr.llm.cache.
+    default_cache_path` unless ``--cache FILE``), so the same command run again replays
+    them; ``--no-llm-cache`` asks the servers every time.
+
     Raises:
         CpartnrError: the LLM side is not installed, or a value is invalid.
     """
@@ -471,4 +476,9 @@ def llm_options(
     urls = [t for t in run.llm if t != "local"]
     if urls:
         given["urls"] = urls
-    return validated(section, given, file, cli)
+    options = validated(section, given, file, cli)
+    if options.cache_path is None and not options.no_cache:
+        from cpartnr.llm.cache import default_cache_path
+
+        options = options.model_copy(update={"cache_path": default_cache_path()})
+    return options

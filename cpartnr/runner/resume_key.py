@@ -5,7 +5,7 @@ what it finds: where the LLM server is, how many requests are in flight, timeout
 retries, how many workers, which executor, the Ray address, which shard. A resume that
 changes only these plays the same episodes to the same results, so :func:`resume_key`
 drops them and the resume check compares what is left. Everything else is kept, including
-options whose effect is only probable (the model name, the response cache, ``local``).
+options whose effect is only probable (the model name, ``local``).
 """
 
 from __future__ import annotations
@@ -28,12 +28,17 @@ VOLATILE: tuple[str, ...] = (
     "llm.backoff_s",
     "llm.max_backoff_s",
     "llm.api_key_env",
+    "llm.cache_path",
+    "llm.no_cache",
 )
 """Dotted paths of the configuration options that cannot change a result line.
 
 ``llm.urls``: the same model behind another host answers the same; ``api_key_env`` names
-the variable that holds the key, not the model. Paths absent from a configuration are
-ignored, so the key also fits configurations written before an option existed.
+the variable that holds the key, not the model. ``cache_path``, ``no_cache``: the cache
+is keyed by everything that decides an answer (model, prompt, sampling, sample index), so
+which file holds the answers, or none, is like which host answered. Paths absent from a
+configuration are ignored, so the key also fits configurations written before an option
+existed.
 """
 
 

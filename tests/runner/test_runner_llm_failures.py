@@ -180,3 +180,34 @@ def test_the_line_progress_prints_at_its_interval() -> None:
     assert len(shown) >= 3  # at the interval, and the last one at the end
     assert shown[-1].startswith("progress: run 2/4 done (1 before), 1 errors, ")
     assert "ep/s, ETA " in shown[-1]
+
+
+def _without_walls(line: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in line.items() if k not in ("wall_s", "run_id")}
+
+
+def test_a_second_run_replays_from_the_default_cache_and_no_llm_cache_asks_again(
+    tiny_split: Path, tmp_path: Path, server: Any, private_cache: Path
+) -> None:
+    code, text = invoke(*sweep_args(tiny_split, tmp_path / "a", server.url))
+    assert code == 0, text
+    asked = len(server.bodies)
+    assert asked > 0 and (private_cache / "cpartnr" / "llm-cache.sqlite").is_file()
+    config = json.loads((tmp_path / "a" / "run.json").read_text())["config"]
+    assert config["llm"]["cache_path"] == str(private_cache / "cpartnr" / "llm-cache.sqlite")
+    code, text = invoke(*sweep_args(tiny_split, tmp_path / "b", server.url))
+    assert code == 0, text
+    assert len(server.bodies) == asked  # every answer came from the cache
+    first, second = (
+        sorted(lines(tmp_path / d), key=lambda x: (x["episode_id"], x["condition"])) for d in "ab"
+    )
+    assert [_without_walls(x) for x in second] == [
+        {**_without_walls(x), "llm": {**x["llm"], "cache_hits": x["llm"]["calls"]}} for x in first
+    ]
+    for log in (tmp_path / "a" / "episodes").rglob("*.jsonl"):
+        assert (tmp_path / "b" / log.relative_to(tmp_path / "a")).read_bytes() == log.read_bytes()
+    code, text = invoke(*sweep_args(tiny_split, tmp_path / "c", server.url, "--no-llm-cache"))
+    assert code == 0 and len(server.bodies) == 2 * asked
+    again = sweep_args(tiny_split, tmp_path / "a", server.url, "--resume", "--no-llm-cache")
+    code, text = invoke(*again)
+    assert code == 0, text  # which cache holds the answers is not part of the resume check
