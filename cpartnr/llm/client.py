@@ -6,8 +6,9 @@ exponential backoff and jitter (:mod:`cpartnr.llm.retry`), answers from the resp
 cache when it can (:mod:`cpartnr.llm.cache`), and raises
 :class:`~cpartnr.errors.LLMError` when the retry limit is spent. The API key is read
 from the environment into a request header and goes nowhere else. Requests go through
-the lean keep-alive transport of :mod:`cpartnr.llm.transport` (httpx's own when a proxy
-from the environment applies).
+the lean keep-alive transport of :mod:`cpartnr.llm.transport`, completions by its bytes-in,
+answer-out :meth:`~cpartnr.llm.transport.StreamTransport.post` (httpx's own transport when
+a proxy from the environment applies, or a test hands one in).
 """
 
 from __future__ import annotations
@@ -32,11 +33,13 @@ from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
-from cpartnr.llm.transport import StreamTransport, needs_default_transport
+from cpartnr.llm.transport import Answer, StreamTransport, Timeouts, needs_default_transport
 
 ChatMessage = dict[str, str]
 POOL_SIZE = 16
 """Connections of one pool; the client opens enough pools for max_in_flight requests."""
+USER_AGENT = "cpartnr"
+"""What every request says it is."""
 
 
 @dataclass(frozen=True)
@@ -131,12 +134,13 @@ class LLMClient:
         self.cache = cache
         self.totals = ClientTotals()
         transports: list[httpx.AsyncBaseTransport | None]
+        self._lean: StreamTransport | None = None
         if transport is None and not needs_default_transport(options.urls):
             # One lean pool for every request in flight (cpartnr.llm.transport).
-            lean = StreamTransport(
+            self._lean = StreamTransport(
                 ssl_context=_tls_context(), max_connections=options.max_in_flight
             )
-            transports = [lean]
+            transports = [self._lean]
         else:
             # httpx's own transport, in small pools each used by at most POOL_SIZE requests
             # at once: one big httpcore pool costs O(connections x queued requests) per
@@ -146,13 +150,15 @@ class LLMClient:
             httpx.AsyncClient(
                 transport=pool_transport,
                 timeout=httpx.Timeout(options.timeout_s),
-                headers=_headers(options),
+                headers={**_headers(options), "User-Agent": USER_AGENT},
                 verify=_tls_context(),
                 limits=httpx.Limits(max_connections=POOL_SIZE, max_keepalive_connections=POOL_SIZE),
             )
             for pool_transport in transports
         ]
         self._busy = [0] * len(self._pools)
+        self._post_headers = _post_headers(options)
+        self._timeouts = Timeouts.of(options.timeout_s)
         self._limit = asyncio.Semaphore(options.max_in_flight)
         self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
         self._sleep = sleep or asyncio.sleep
@@ -288,14 +294,19 @@ class LLMClient:
         self.totals.completion_tokens += answer.completion_tokens
         return answer, attempts
 
-    async def _send(self, url: str, body: dict[str, Any]) -> httpx.Response:
-        """POST through the least busy connection pool (ties: the first)."""
+    async def _send(self, url: str, body: dict[str, Any]) -> Answer:
+        """POST the body as JSON: by the lean transport, else the least busy httpx pool."""
+        if self._lean is not None:
+            data = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+            return await self._lean.post(url, data.encode(), self._post_headers, self._timeouts)
         shard = min(range(len(self._pools)), key=self._busy.__getitem__)
         self._busy[shard] += 1
         try:
-            return await self._pools[shard].post(url, json=body)
+            reply = await self._pools[shard].post(url, json=body)
         finally:
             self._busy[shard] -= 1
+        reason = reply.reason_phrase.encode()
+        return Answer(reply.status_code, reason, tuple(reply.headers.raw), reply.content)
 
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""
@@ -324,7 +335,7 @@ class LLMClient:
                         fault = f"unreadable answer from {url}: {exc}"
                 elif is_retryable_status(reply.status_code):
                     fault = f"HTTP {reply.status_code} from {url}"
-                    retry_after = parse_retry_after(reply.headers.get("retry-after"))
+                    retry_after = parse_retry_after(reply.header("retry-after"))
                 else:
                     raise LLMError(f"HTTP {reply.status_code} from {url}: {_snippet(reply.text)}")
             kind = fault.split(" ", 1)[0]
@@ -358,7 +369,26 @@ def _headers(options: LLMOptions) -> dict[str, str]:
     return {"Authorization": f"Bearer {key}"} if key else {}
 
 
-def _parse(reply: httpx.Response, endpoint: str, latency: float) -> CachedResponse:
+def _post_headers(options: LLMOptions) -> tuple[tuple[bytes, bytes], ...]:
+    """The headers of a completion on the lean path (Host and Content-Length aside).
+
+    Raises:
+        LLMError: the API key holds a line break (it would end the header).
+    """
+    fixed = [
+        (b"Accept", b"application/json"),
+        (b"Accept-Encoding", b"gzip, deflate"),
+        (b"Content-Type", b"application/json"),
+        (b"User-Agent", USER_AGENT.encode()),
+    ]
+    for name, value in _headers(options).items():
+        if "\r" in value or "\n" in value:
+            raise LLMError(f"${options.api_key_env} holds a line break; it cannot be sent")
+        fixed.append((name.encode(), value.encode("latin-1", errors="replace")))
+    return tuple(fixed)
+
+
+def _parse(reply: Answer, endpoint: str, latency: float) -> CachedResponse:
     try:
         data = json.loads(reply.content)
         choice = data["choices"][0]

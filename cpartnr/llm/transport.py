@@ -1,22 +1,26 @@
-"""A lean HTTP/1.1 keep-alive transport for httpx, over asyncio streams and h11.
+"""A lean HTTP/1.1 keep-alive client over asyncio streams, for httpx and for the hot path.
 
-httpx's default transport (httpcore's connection pool on anyio) costs about 1 ms of CPU
-per request on the benchmark machine, and its pool re-scans every connection and every
-waiting request on each call. With 64 episodes in flight that CPU sits between a server's
-answer and the next request, so the client, not the server, set the pace. This transport
-does the same job for what an LLM sweep sends (small JSON requests, answers read whole)
-in a fraction of the time:
+An LLM sweep sends small JSON requests and reads small answers whole, thousands a minute
+from one event loop. httpx's default transport (httpcore on anyio) costs about 1 ms of CPU
+per request, and h11's state machine plus httpx's request and response models another
+0.5 ms: with 64 episodes (128 calls) in flight that CPU, not the server, set the pace.
+This module does the job for what an LLM sweep sends, in a tenth of that:
 
-- one keep-alive pool per transport: an idle connection to the request's origin is
-  reused (unless its peer has closed it or it has been idle longer than
-  ``keepalive_expiry``), else a new one is opened; at most ``max_connections`` requests
-  are in flight, a request beyond that waits up to the pool timeout;
-- h11 writes the request and parses the answer (content length, chunked, close-delimited);
-  a connection whose exchange did not end cleanly, or that was cancelled mid-way, is
-  closed, never reused;
-- httpx's timeouts (``connect``, ``read``, ``write``, ``pool``) apply, and every fault is
-  raised as the httpx exception the default transport raises (``ConnectError``,
-  ``ReadTimeout``, ``RemoteProtocolError``, ...), so retries see no difference.
+- :meth:`StreamTransport.post` is the hot path of :class:`~cpartnr.llm.client.LLMClient`:
+  bytes in, an :class:`Answer` out, no httpx model built (about 60 us of CPU a request);
+- :meth:`StreamTransport.handle_async_request` is the same exchange as an httpx transport,
+  for everything else the client sends (token counts);
+- one keep-alive pool: an idle connection to the request's origin is reused (unless its
+  peer has closed it or it has been idle longer than ``keepalive_expiry``), else a new one
+  is opened; at most ``max_connections`` requests are in flight, a request beyond that
+  waits up to the pool timeout;
+- answers are parsed by hand (RFC 9112): informational answers skipped, then the body by
+  ``Transfer-Encoding: chunked``, ``Content-Length`` or the close of the connection; a
+  connection whose exchange did not end cleanly, that was cancelled mid-way, or whose
+  answer said ``Connection: close`` is closed, never reused;
+- timeouts (``connect``, ``read``, ``write``, ``pool``) apply, and every fault is raised
+  as the httpx exception httpx's own transport raises (``ConnectError``, ``ReadTimeout``,
+  ``RemoteProtocolError``, ...), so retries see no difference.
 
 It does not speak HTTP/2 or go through proxies; :func:`needs_default_transport` tells
 when httpx's own transport must be used instead.
@@ -26,29 +30,71 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import ssl
 import time
 import urllib.request
-from collections.abc import Iterable
-from dataclasses import dataclass, field
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 
-import h11
 import httpx
 
 Origin = tuple[str, str, int]
 """Scheme, host, port."""
+Headers = Sequence[tuple[bytes, bytes]]
 
-_READ_SIZE = 65536
+HEAD_LIMIT = 65536
+"""The longest answer head (status line and headers) read, in bytes."""
+NO_BODY = frozenset({204, 304})
+
+
+@dataclass(frozen=True, slots=True)
+class Timeouts:
+    """Seconds for each phase (None: no limit), as httpx's ``Timeout``."""
+
+    connect: float | None
+    read: float | None
+    write: float | None
+    pool: float | None
+
+    @classmethod
+    def of(cls, seconds: float | None) -> Timeouts:
+        """The same limit for every phase."""
+        return cls(seconds, seconds, seconds, seconds)
+
+
+@dataclass(frozen=True, slots=True)
+class Answer:
+    """One HTTP answer, its body read whole (and decoded, from :meth:`StreamTransport.post`)."""
+
+    status_code: int
+    reason: bytes
+    headers: tuple[tuple[bytes, bytes], ...]
+    content: bytes
+
+    def header(self, name: str) -> str | None:
+        """The last value of a header (case-insensitive), or None."""
+        key = name.lower().encode()
+        found = None
+        for field_name, value in self.headers:
+            if field_name.lower() == key:
+                found = value
+        return None if found is None else found.decode("latin-1")
+
+    @property
+    def text(self) -> str:
+        """The body as UTF-8 text (undecodable bytes replaced)."""
+        return self.content.decode("utf-8", errors="replace")
 
 
 @dataclass(eq=False)
 class _Connection:
-    """One open connection and its HTTP/1.1 state machine."""
+    """One open connection."""
 
     origin: Origin
     reader: asyncio.StreamReader
     writer: asyncio.StreamWriter
-    state: h11.Connection = field(default_factory=lambda: h11.Connection(our_role=h11.CLIENT))
     idle_since: float = 0.0
 
     def reusable(self, now: float, expiry: float) -> bool:
@@ -65,7 +111,7 @@ class _Connection:
 
 
 class StreamTransport(httpx.AsyncBaseTransport):
-    """httpx transport: HTTP/1.1 keep-alive connections over asyncio streams.
+    """HTTP/1.1 keep-alive connections over asyncio streams (also an httpx transport).
 
     Args:
         ssl_context: for ``https`` origins.
@@ -91,27 +137,67 @@ class StreamTransport(httpx.AsyncBaseTransport):
         self.opened = 0
         """Connections opened so far (tests read it to see reuse)."""
 
+    async def post(self, url: str, body: bytes, headers: Headers, timeouts: Timeouts) -> Answer:
+        """POST ``body`` to ``url`` with ``headers`` (Host and Content-Length are added).
+
+        The answer's body is decoded (gzip, deflate) when its ``Content-Encoding`` says so.
+        """
+        origin, target, host = _target(url)
+        head = [(b"Host", host), *headers, (b"Content-Length", str(len(body)).encode())]
+        answer = await self.exchange(origin, b"POST", target, head, body, timeouts)
+        return _decoded(answer)
+
     async def handle_async_request(self, request: httpx.Request) -> httpx.Response:
-        """Send one request and read its whole answer."""
+        """Send one httpx request and read its whole answer (httpx decodes the body)."""
+        body = await request.aread()
+        ext = request.extensions.get("timeout", {})
+        timeouts = Timeouts(ext.get("connect"), ext.get("read"), ext.get("write"), ext.get("pool"))
+        method = request.method.encode()
+        url = request.url
+        try:
+            answer = await self.exchange(
+                _origin(url), method, url.raw_path, request.headers.raw, body, timeouts
+            )
+        except httpx.TransportError as exc:
+            exc.request = request
+            raise
+        return httpx.Response(
+            answer.status_code,
+            headers=list(answer.headers),
+            content=answer.content,
+            request=request,
+            extensions={"http_version": b"HTTP/1.1", "reason_phrase": answer.reason},
+        )
+
+    async def exchange(
+        self,
+        origin: Origin,
+        method: bytes,
+        target: bytes,
+        headers: Headers,
+        body: bytes,
+        timeouts: Timeouts,
+    ) -> Answer:
+        """One request on a pooled connection; httpx exceptions for every fault."""
         if self._closed:
             raise RuntimeError("the transport is closed")
-        timeouts = request.extensions.get("timeout", {})
         try:
-            async with asyncio.timeout(timeouts.get("pool")):
+            async with asyncio.timeout(timeouts.pool):
                 await self._slots.acquire()
         except TimeoutError:
-            raise httpx.PoolTimeout("no connection free in time", request=request) from None
+            raise httpx.PoolTimeout("no connection free in time") from None
         try:
-            conn = self._idle_connection(_origin(request.url))
+            conn = self._idle_connection(origin)
             if conn is None:
-                conn = await self._connect(request, timeouts.get("connect"))
+                conn = await self._connect(origin, timeouts.connect)
             try:
-                response = await _exchange(conn, request, timeouts)
+                await _write(conn, _request_head(method, target, headers) + body, timeouts.write)
+                answer, keep = await _read_answer(conn.reader, method, timeouts.read)
             except BaseException:
                 conn.close()
                 raise
-            self._release(conn)
-            return response
+            self._release(conn, keep)
+            return answer
         finally:
             self._slots.release()
 
@@ -136,102 +222,156 @@ class StreamTransport(httpx.AsyncBaseTransport):
             conn.close()
         return None
 
-    async def _connect(self, request: httpx.Request, timeout: float | None) -> _Connection:
-        scheme, host, port = origin = _origin(request.url)
+    async def _connect(self, origin: Origin, timeout: float | None) -> _Connection:
+        scheme, host, port = origin
         tls = self._ssl if scheme == "https" else None
         try:
             async with asyncio.timeout(timeout):
                 reader, writer = await asyncio.open_connection(
-                    host, port, ssl=tls, server_hostname=host if tls else None, limit=_READ_SIZE
+                    host, port, ssl=tls, server_hostname=host if tls else None, limit=HEAD_LIMIT
                 )
         except TimeoutError:
-            message = f"connecting to {host}:{port} timed out"
-            raise httpx.ConnectTimeout(message, request=request) from None
+            raise httpx.ConnectTimeout(f"connecting to {host}:{port} timed out") from None
         except OSError as exc:  # ssl.SSLError included
-            raise httpx.ConnectError(str(exc) or type(exc).__name__, request=request) from exc
+            raise httpx.ConnectError(str(exc) or type(exc).__name__) from exc
         self.opened += 1
         return _Connection(origin, reader, writer)
 
-    def _release(self, conn: _Connection) -> None:
+    def _release(self, conn: _Connection, keep: bool) -> None:
         """Keep a cleanly finished connection for the next request, or close it."""
-        state = conn.state
-        if self._closed or state.our_state is not h11.DONE or state.their_state is not h11.DONE:
-            conn.close()
-            return
         pool = self._idle.setdefault(conn.origin, [])
-        if len(pool) >= self._max_keepalive:
+        if self._closed or not keep or len(pool) >= self._max_keepalive:
             conn.close()
             return
-        state.start_next_cycle()
         conn.idle_since = time.monotonic()
         pool.append(conn)
 
 
-async def _exchange(
-    conn: _Connection, request: httpx.Request, timeouts: dict[str, float | None]
-) -> httpx.Response:
-    """Write the request, read the answer; httpx exceptions for every fault."""
-    body = await request.aread()
-    state = conn.state
-    try:
-        head = h11.Request(
-            method=request.method, target=request.url.raw_path, headers=request.headers.raw
-        )
-        data = state.send(head) or b""
-        if body:
-            data += state.send(h11.Data(data=body)) or b""
-        data += state.send(h11.EndOfMessage()) or b""
-    except h11.LocalProtocolError as exc:
-        raise httpx.LocalProtocolError(str(exc), request=request) from exc
+def _request_head(method: bytes, target: bytes, headers: Headers) -> bytes:
+    lines = [method + b" " + target + b" HTTP/1.1"]
+    for name, value in headers:
+        if b"\r" in value or b"\n" in value or b":" in name or not name:
+            raise httpx.LocalProtocolError(f"illegal header {name!r}")
+        lines.append(name + b": " + value)
+    lines.append(b"\r\n")
+    return b"\r\n".join(lines)
+
+
+async def _write(conn: _Connection, data: bytes, timeout: float | None) -> None:
     try:
         conn.writer.write(data)
-        async with asyncio.timeout(timeouts.get("write")):
+        async with asyncio.timeout(timeout):
             await conn.writer.drain()
     except TimeoutError:
-        raise httpx.WriteTimeout("writing the request timed out", request=request) from None
+        raise httpx.WriteTimeout("writing the request timed out") from None
     except OSError as exc:
-        raise httpx.WriteError(str(exc) or type(exc).__name__, request=request) from exc
-    return await _read_response(conn, request, timeouts.get("read"))
+        raise httpx.WriteError(str(exc) or type(exc).__name__) from exc
 
 
-async def _read_response(
-    conn: _Connection, request: httpx.Request, timeout: float | None
-) -> httpx.Response:
-    state = conn.state
-    head: h11.Response | None = None
-    chunks: list[bytes] = []
+async def _read_answer(
+    reader: asyncio.StreamReader, method: bytes, timeout: float | None
+) -> tuple[Answer, bool]:
+    """The answer and whether its connection may carry another request."""
     try:
-        while True:
-            event = state.next_event()
-            if event is h11.NEED_DATA:
-                async with asyncio.timeout(timeout):
-                    data = await conn.reader.read(_READ_SIZE)
-                state.receive_data(data)
-            elif isinstance(event, h11.Response):
-                head = event
-            elif isinstance(event, h11.Data):
-                chunks.append(bytes(event.data))
-            elif isinstance(event, h11.EndOfMessage):
-                break
-            elif isinstance(event, h11.ConnectionClosed):
-                raise httpx.RemoteProtocolError(
-                    "the server closed the connection mid-answer", request=request
-                )
-            # InformationalResponse (1xx): read on.
+        async with asyncio.timeout(timeout):
+            return await _read_parts(reader, method)
     except TimeoutError:
-        raise httpx.ReadTimeout("reading the answer timed out", request=request) from None
+        raise httpx.ReadTimeout("reading the answer timed out") from None
+    except asyncio.IncompleteReadError:
+        raise httpx.RemoteProtocolError("the server closed the connection mid-answer") from None
+    except asyncio.LimitOverrunError:
+        raise httpx.RemoteProtocolError("the answer's head or a chunk line is too long") from None
+    except (ValueError, IndexError) as exc:
+        raise httpx.RemoteProtocolError(f"malformed answer: {exc}") from None
     except OSError as exc:
-        raise httpx.ReadError(str(exc) or type(exc).__name__, request=request) from exc
-    except h11.RemoteProtocolError as exc:
-        raise httpx.RemoteProtocolError(str(exc), request=request) from exc
-    assert head is not None  # h11 yields the Response before any Data or EndOfMessage
-    return httpx.Response(
-        head.status_code,
-        headers=list(head.headers),
-        content=b"".join(chunks),
-        request=request,
-        extensions={"http_version": b"HTTP/" + head.http_version, "reason_phrase": head.reason},
-    )
+        raise httpx.ReadError(str(exc) or type(exc).__name__) from exc
+
+
+async def _read_parts(reader: asyncio.StreamReader, method: bytes) -> tuple[Answer, bool]:
+    while True:
+        version, status, reason, headers = _parse_head(await reader.readuntil(b"\r\n\r\n"))
+        if not 100 <= status < 200 or status == 101:
+            break  # 1xx answers come before the real one
+    tokens = _connection_tokens(headers)
+    keep = version == b"HTTP/1.1" and b"close" not in tokens
+    if method == b"HEAD" or status in NO_BODY or 100 <= status < 200:
+        return Answer(status, reason, headers, b""), keep
+    codings = [v for n, v in headers if n.lower() == b"transfer-encoding"]
+    lengths = {v.strip() for n, v in headers if n.lower() == b"content-length"}
+    if codings:
+        if codings[-1].split(b",")[-1].strip().lower() != b"chunked":
+            return Answer(status, reason, headers, await reader.read()), False
+        return Answer(status, reason, headers, await _read_chunked(reader)), keep
+    if lengths:
+        if len(lengths) > 1:
+            raise ValueError("conflicting Content-Length headers")
+        length = int(lengths.pop())
+        if length < 0:
+            raise ValueError("negative Content-Length")
+        return Answer(status, reason, headers, await reader.readexactly(length)), keep
+    return Answer(status, reason, headers, await reader.read()), False
+
+
+def _parse_head(head: bytes) -> tuple[bytes, int, bytes, tuple[tuple[bytes, bytes], ...]]:
+    status_line, *lines = head[:-4].split(b"\r\n")
+    version, status, *rest = status_line.split(b" ", 2)
+    if not version.startswith(b"HTTP/1.") or len(status) != 3 or not status.isdigit():
+        raise ValueError(f"not an HTTP/1 status line: {status_line[:60]!r}")
+    headers = []
+    for line in lines:
+        name, sep, value = line.partition(b":")
+        if not sep or not name or name != name.strip():
+            raise ValueError(f"malformed header line {line[:60]!r}")
+        headers.append((name, value.strip()))
+    return version, int(status), rest[0] if rest else b"", tuple(headers)
+
+
+def _connection_tokens(headers: Iterable[tuple[bytes, bytes]]) -> set[bytes]:
+    return {
+        token.strip().lower()
+        for name, value in headers
+        if name.lower() == b"connection"
+        for token in value.split(b",")
+    }
+
+
+async def _read_chunked(reader: asyncio.StreamReader) -> bytes:
+    chunks: list[bytes] = []
+    while True:
+        size = int((await reader.readuntil(b"\r\n")).split(b";", 1)[0].strip(), 16)
+        if size == 0:
+            while await reader.readuntil(b"\r\n") != b"\r\n":
+                pass  # trailer fields
+            return b"".join(chunks)
+        chunks.append(await reader.readexactly(size))
+        if await reader.readexactly(2) != b"\r\n":
+            raise ValueError("a chunk does not end with CRLF")
+
+
+def _decoded(answer: Answer) -> Answer:
+    coding = (answer.header("content-encoding") or "identity").strip().lower()
+    if coding == "identity" or not answer.content:
+        return answer
+    try:
+        if coding in ("gzip", "x-gzip"):
+            content = zlib.decompress(answer.content, 16 + zlib.MAX_WBITS)
+        elif coding == "deflate":
+            try:
+                content = zlib.decompress(answer.content)
+            except zlib.error:
+                content = zlib.decompress(answer.content, -zlib.MAX_WBITS)
+        else:
+            raise httpx.DecodingError(f"the answer's Content-Encoding {coding!r} is not known")
+    except zlib.error as exc:
+        raise httpx.DecodingError(f"the answer's {coding} body is corrupt: {exc}") from None
+    return Answer(answer.status_code, answer.reason, answer.headers, content)
+
+
+@functools.lru_cache(maxsize=256)
+def _target(url: str) -> tuple[Origin, bytes, bytes]:
+    """Origin, request target and Host header of a URL (parsed once per URL)."""
+    parsed = httpx.URL(url)
+    return _origin(parsed), parsed.raw_path, parsed.netloc
 
 
 def _origin(url: httpx.URL) -> Origin:

@@ -1,18 +1,24 @@
-"""The lean httpx transport against real local servers that misbehave on purpose."""
+"""The lean transport against real local servers that misbehave on purpose.
+
+Every exchange test runs twice: through the httpx interface (``handle_async_request``, as
+token counts go) and through the hot path (``post``, as completions go).
+"""
 
 from __future__ import annotations
 
 import asyncio
+import gzip
 import json
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import httpx
 import pytest
 
 from cpartnr.llm.client import LLMClient, LLMRequest, _tls_context
 from cpartnr.llm.options import LLMOptions
-from cpartnr.llm.transport import StreamTransport, needs_default_transport
+from cpartnr.llm.transport import StreamTransport, Timeouts, needs_default_transport
 
 Reply = Callable[[asyncio.StreamReader, asyncio.StreamWriter, bytes], Awaitable[bool]]
 """Answers one request (its body given); returns whether to keep the connection."""
@@ -103,21 +109,60 @@ def _transport(max_connections: int = 4, keepalive_expiry: float = 5.0) -> Strea
     )
 
 
-async def test_sequential_requests_share_one_kept_alive_connection(serve: Serve) -> None:
+Send = Callable[..., Awaitable[tuple[int, Any]]]
+"""``send(transport, url, body, timeout=5.0, pool=None)``: the status and the JSON answer."""
+
+
+async def _by_httpx(
+    transport: StreamTransport,
+    url: str,
+    body: bytes,
+    timeout: float = 5.0,
+    pool: float | None = None,
+) -> tuple[int, Any]:
+    phases = {"connect": timeout, "read": timeout, "write": timeout, "pool": pool or timeout}
+    request = httpx.Request("POST", url, content=body, extensions={"timeout": phases})
+    reply = await transport.handle_async_request(request)
+    await reply.aread()
+    return reply.status_code, reply.json() if reply.content else None
+
+
+async def _by_post(
+    transport: StreamTransport,
+    url: str,
+    body: bytes,
+    timeout: float = 5.0,
+    pool: float | None = None,
+) -> tuple[int, Any]:
+    timeouts = Timeouts(timeout, timeout, timeout, pool or timeout)
+    answer = await transport.post(url, body, [(b"Accept", b"*/*")], timeouts)
+    return answer.status_code, json.loads(answer.content) if answer.content else None
+
+
+@pytest.fixture(params=["httpx", "post"])
+def send(request: pytest.FixtureRequest) -> Send:
+    return _by_httpx if request.param == "httpx" else _by_post
+
+
+async def test_sequential_requests_share_one_kept_alive_connection(
+    serve: Serve, send: Send
+) -> None:
     server = await serve(echo)
     transport = _transport()
-    async with httpx.AsyncClient(transport=transport) as client:
-        for i in range(5):
-            reply = await client.post(server.url + "/v1/x", content=f"body {i}".encode())
-            assert reply.status_code == 200 and reply.json() == {"echo": f"body {i}"}
+    for i in range(5):
+        assert await send(transport, server.url + "/v1/x", f"body {i}".encode()) == (
+            200,
+            {"echo": f"body {i}"},
+        )
+    await transport.aclose()
     assert transport.opened == 1 and server.connections == 1
     # The request line, the Host header and the body reached the server intact.
     first = server.requests[0].decode()
     assert first.startswith("POST /v1/x HTTP/1.1\r\n") and "host: 127.0.0.1:" in first.lower()
-    assert first.endswith("body 0")
+    assert "content-length: 6\r\n" in first.lower() and first.endswith("body 0")
 
 
-async def test_a_connection_close_answer_is_not_reused(serve: Serve) -> None:
+async def test_a_connection_close_answer_is_not_reused(serve: Serve, send: Send) -> None:
     async def closing(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
         w.write(_ok(b'{"n": 1}', "Connection: close"))
         await w.drain()
@@ -125,33 +170,98 @@ async def test_a_connection_close_answer_is_not_reused(serve: Serve) -> None:
 
     server = await serve(closing)
     transport = _transport()
-    async with httpx.AsyncClient(transport=transport) as client:
-        for _ in range(3):
-            assert (await client.post(server.url, content=b"x")).json() == {"n": 1}
+    for _ in range(3):
+        assert await send(transport, server.url, b"x") == (200, {"n": 1})
     assert transport.opened == 3 == server.connections
 
 
-async def test_a_chunked_answer_is_read_whole(serve: Serve) -> None:
+async def test_a_chunked_answer_is_read_whole(serve: Serve, send: Send) -> None:
     async def chunked(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
         w.write(b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\n")
         for part in (b'{"te', b'xt": "', b"chunks", b'"}'):
-            w.write(f"{len(part):x}\r\n".encode() + part + b"\r\n")
+            w.write(f"{len(part):x};ext=1\r\n".encode() + part + b"\r\n")
             await w.drain()
             await asyncio.sleep(0.01)
-        w.write(b"0\r\n\r\n")
+        w.write(b"0\r\nX-Trailer: t\r\n\r\n")
         await w.drain()
         return True
 
     server = await serve(chunked)
     transport = _transport()
-    async with httpx.AsyncClient(transport=transport) as client:
-        for _ in range(2):
-            assert (await client.post(server.url, content=b"x")).json() == {"text": "chunks"}
+    for _ in range(2):
+        assert await send(transport, server.url, b"x") == (200, {"text": "chunks"})
     assert transport.opened == 1
 
 
+async def test_informational_answers_are_skipped_and_gzip_is_decoded(
+    serve: Serve, send: Send
+) -> None:
+    payload = gzip.compress(b'{"z": 1}')
+
+    async def zipped(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
+        w.write(b"HTTP/1.1 100 Continue\r\n\r\n")
+        w.write(_ok(payload, "Content-Encoding: gzip"))
+        await w.drain()
+        return True
+
+    server = await serve(zipped)
+    transport = _transport()
+    assert await send(transport, server.url, b"x") == (200, {"z": 1})
+    assert await send(transport, server.url, b"x") == (200, {"z": 1})
+    assert transport.opened == 1
+
+
+async def test_an_http_1_0_answer_without_length_is_read_to_the_close(
+    serve: Serve, send: Send
+) -> None:
+    async def old(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
+        w.write(b'HTTP/1.0 200 OK\r\nContent-Type: application/json\r\n\r\n{"old": true}')
+        await w.drain()
+        return False
+
+    server = await serve(old)
+    transport = _transport()
+    assert await send(transport, server.url, b"x") == (200, {"old": True})
+    assert await send(transport, server.url, b"x") == (200, {"old": True})
+    assert transport.opened == 2
+
+
+@pytest.mark.parametrize(
+    "answer",
+    [
+        b"SMTP ready\r\n\r\n",
+        b"HTTP/1.1 20 OK\r\n\r\n",
+        b"HTTP/1.1 200 OK\r\nno colon here\r\n\r\n",
+        b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\nContent-Length: 3\r\n\r\nabc",
+        b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n",
+    ],
+)
+async def test_a_malformed_answer_is_a_remote_protocol_error_and_never_reused(
+    serve: Serve, send: Send, answer: bytes
+) -> None:
+    async def bad(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
+        w.write(answer)
+        await w.drain()
+        return True
+
+    server = await serve(bad)
+    transport = _transport()
+    for _ in range(2):
+        with pytest.raises(httpx.RemoteProtocolError):
+            await send(transport, server.url, b"x")
+    assert transport.opened == 2
+
+
+async def test_a_header_with_a_line_break_is_refused_before_sending(serve: Serve) -> None:
+    server = await serve(echo)
+    transport = _transport()
+    with pytest.raises(httpx.LocalProtocolError):
+        await transport.post(server.url, b"x", [(b"X-Key", b"a\r\nEvil: 1")], Timeouts.of(5))
+    assert server.requests == []
+
+
 async def test_a_hung_server_gives_read_timeout_and_its_connection_is_dropped(
-    serve: Serve,
+    serve: Serve, send: Send
 ) -> None:
     calls = 0
 
@@ -164,43 +274,41 @@ async def test_a_hung_server_gives_read_timeout_and_its_connection_is_dropped(
 
     server = await serve(hang_once)
     transport = _transport()
-    async with httpx.AsyncClient(transport=transport, timeout=httpx.Timeout(0.2)) as client:
-        with pytest.raises(httpx.ReadTimeout):
-            await client.post(server.url, content=b"a")
-        # The late answer to the first request must never be read as the second's.
-        assert (await client.post(server.url, content=b"b")).json() == {"echo": "b"}
+    with pytest.raises(httpx.ReadTimeout):
+        await send(transport, server.url, b"a", timeout=0.2)
+    # The late answer to the first request must never be read as the second's.
+    assert await send(transport, server.url, b"b", timeout=0.2) == (200, {"echo": "b"})
     assert transport.opened == 2
 
 
-async def test_a_drop_mid_answer_is_a_remote_protocol_error(serve: Serve) -> None:
+async def test_a_drop_mid_answer_is_a_remote_protocol_error(serve: Serve, send: Send) -> None:
     async def drop(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
         w.write(b'HTTP/1.1 200 OK\r\nContent-Length: 100\r\n\r\n{"partial')
         await w.drain()
         return False
 
     server = await serve(drop)
-    async with httpx.AsyncClient(transport=_transport()) as client:
-        with pytest.raises(httpx.RemoteProtocolError):
-            await client.post(server.url, content=b"x")
+    with pytest.raises(httpx.RemoteProtocolError):
+        await send(_transport(), server.url, b"x")
 
 
-async def test_a_drop_before_any_answer_is_a_remote_protocol_error(serve: Serve) -> None:
+async def test_a_drop_before_any_answer_is_a_remote_protocol_error(
+    serve: Serve, send: Send
+) -> None:
     async def silent(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
         return False
 
     server = await serve(silent)
-    async with httpx.AsyncClient(transport=_transport()) as client:
-        with pytest.raises(httpx.RemoteProtocolError):
-            await client.post(server.url, content=b"x")
+    with pytest.raises(httpx.RemoteProtocolError):
+        await send(_transport(), server.url, b"x")
 
 
-async def test_a_refused_port_is_a_connect_error() -> None:
-    async with httpx.AsyncClient(transport=_transport()) as client:
-        with pytest.raises(httpx.ConnectError):
-            await client.post("http://127.0.0.1:9/v1/x", content=b"x")
+async def test_a_refused_port_is_a_connect_error(send: Send) -> None:
+    with pytest.raises(httpx.ConnectError):
+        await send(_transport(), "http://127.0.0.1:9/v1/x", b"x")
 
 
-async def test_an_idle_connection_the_server_closed_is_not_reused(serve: Serve) -> None:
+async def test_an_idle_connection_the_server_closed_is_not_reused(serve: Serve, send: Send) -> None:
     async def once(r: asyncio.StreamReader, w: asyncio.StreamWriter, body: bytes) -> bool:
         # Keep-alive answer, then the server closes anyway (as idle timeouts do).
         await echo(r, w, body)
@@ -208,70 +316,64 @@ async def test_an_idle_connection_the_server_closed_is_not_reused(serve: Serve) 
 
     server = await serve(once)
     transport = _transport()
-    async with httpx.AsyncClient(transport=transport) as client:
-        assert (await client.post(server.url, content=b"1")).json() == {"echo": "1"}
-        await asyncio.sleep(0.05)  # the close reaches the client's idle connection
-        assert (await client.post(server.url, content=b"2")).json() == {"echo": "2"}
+    assert await send(transport, server.url, b"1") == (200, {"echo": "1"})
+    await asyncio.sleep(0.05)  # the close reaches the client's idle connection
+    assert await send(transport, server.url, b"2") == (200, {"echo": "2"})
     assert transport.opened == 2
 
 
-async def test_an_expired_idle_connection_is_replaced(serve: Serve) -> None:
+async def test_an_expired_idle_connection_is_replaced(serve: Serve, send: Send) -> None:
     server = await serve(echo)
     transport = _transport(keepalive_expiry=0.05)
-    async with httpx.AsyncClient(transport=transport) as client:
-        await client.post(server.url, content=b"1")
-        await asyncio.sleep(0.1)
-        await client.post(server.url, content=b"2")
+    await send(transport, server.url, b"1")
+    await asyncio.sleep(0.1)
+    await send(transport, server.url, b"2")
     assert transport.opened == 2
 
 
-async def test_requests_beyond_max_connections_wait_their_turn(serve: Serve) -> None:
+async def test_requests_beyond_max_connections_wait_their_turn(serve: Serve, send: Send) -> None:
     server = await serve(slow_echo(0.05))
     transport = _transport(max_connections=3)
-    async with httpx.AsyncClient(transport=transport) as client:
-        replies = await asyncio.gather(
-            *(client.post(server.url, content=str(i).encode()) for i in range(12))
-        )
-    assert [r.json()["echo"] for r in replies] == [str(i) for i in range(12)]
+    replies = await asyncio.gather(
+        *(send(transport, server.url, str(i).encode()) for i in range(12))
+    )
+    assert [r[1]["echo"] for r in replies] == [str(i) for i in range(12)]
     assert server.most_open <= 3 and transport.opened == 3
 
 
-async def test_a_full_pool_past_its_timeout_is_a_pool_timeout(serve: Serve) -> None:
+async def test_a_full_pool_past_its_timeout_is_a_pool_timeout(serve: Serve, send: Send) -> None:
     server = await serve(slow_echo(0.5))
-    timeout = httpx.Timeout(5.0, pool=0.05)
-    async with httpx.AsyncClient(transport=_transport(max_connections=1), timeout=timeout) as c:
-        first = asyncio.ensure_future(c.post(server.url, content=b"1"))
-        await asyncio.sleep(0.01)
-        with pytest.raises(httpx.PoolTimeout):
-            await c.post(server.url, content=b"2")
-        assert (await first).json() == {"echo": "1"}
+    transport = _transport(max_connections=1)
+    first = asyncio.ensure_future(send(transport, server.url, b"1"))
+    await asyncio.sleep(0.01)
+    with pytest.raises(httpx.PoolTimeout):
+        await send(transport, server.url, b"2", pool=0.05)
+    assert await first == (200, {"echo": "1"})
 
 
-async def test_a_cancelled_request_closes_its_connection(serve: Serve) -> None:
+async def test_a_cancelled_request_closes_its_connection(serve: Serve, send: Send) -> None:
     server = await serve(slow_echo(0.3))
     transport = _transport(max_connections=1)
-    async with httpx.AsyncClient(transport=transport) as client:
-        pending = asyncio.ensure_future(client.post(server.url, content=b"gone"))
-        await asyncio.sleep(0.05)
-        pending.cancel()
-        with pytest.raises(asyncio.CancelledError):
-            await pending
-        # The slot is free again, and the answer meant for the cancelled call is not read.
-        assert (await client.post(server.url, content=b"next")).json() == {"echo": "next"}
-        # The cancelled call's socket was closed, not left open: only the live one remains.
-        assert await _open_drops_to(server, 1)
+    pending = asyncio.ensure_future(send(transport, server.url, b"gone"))
+    await asyncio.sleep(0.05)
+    pending.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await pending
+    # The slot is free again, and the answer meant for the cancelled call is not read.
+    assert await send(transport, server.url, b"next") == (200, {"echo": "next"})
+    # The cancelled call's socket was closed, not left open: only the live one remains.
+    assert await _open_drops_to(server, 1)
     assert transport.opened == 2
 
 
-async def test_a_closed_transport_refuses_requests(serve: Serve) -> None:
+async def test_a_closed_transport_refuses_requests(serve: Serve, send: Send) -> None:
     server = await serve(echo)
     transport = _transport()
-    client = httpx.AsyncClient(transport=transport)
-    await client.post(server.url, content=b"1")
-    await client.aclose()
+    await send(transport, server.url, b"1")
+    await transport.aclose()
     assert await _open_drops_to(server, 0)
     with pytest.raises(RuntimeError, match="closed"):
-        await transport.handle_async_request(httpx.Request("POST", server.url))
+        await send(transport, server.url, b"2")
 
 
 async def _open_drops_to(server: Server, n: int) -> bool:
