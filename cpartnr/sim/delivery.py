@@ -50,7 +50,6 @@ class Party:
         agent_id: the agent.
         inbox: delivered message lines not yet observed.
         done: the agent is in the Done state.
-        exhausted: the agent used its planning cycles: it is Done for good.
         wake: the event a delivered message triggers to wake the Done agent.
         process: the agent's SimPy process (its actions run in it).
         record: the agent's current (or last) action.
@@ -61,7 +60,6 @@ class Party:
     agent_id: str
     inbox: list[str] = field(default_factory=list)
     done: bool = False
-    exhausted: bool = False
     wake: simpy.Event | None = None
     process: simpy.Process | None = None
     record: ActionRecord | None = None
@@ -146,7 +144,7 @@ class Courier:
             distance_m=self._distance(sender_id, other.agent_id),
             range_m=self._range(),
             recipient_done=other.done,
-            wake_up=cfg.wake_up and not other.exhausted,
+            wake_up=cfg.wake_up,  # a capped agent is woken too (docs/semantics.md)
             loss_draw=self.rng.random() if cfg.loss_probability > 0 else None,
             loss_probability=cfg.loss_probability,
             max_chars=cfg.max_chars,
