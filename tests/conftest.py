@@ -5,11 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.models import Episode, load_episodes
 
 DATA = Path(__file__).resolve().parent / "data"
+
+# No per-example deadline: tests check behaviour, benchmarks measure time (a loaded
+# machine made a property test's first example miss hypothesis's default 200 ms).
+settings.register_profile("cpartnr", deadline=None)
+settings.load_profile("cpartnr")
 
 
 @pytest.fixture(scope="session")
