@@ -1,15 +1,31 @@
-"""Where the data folders (tasks, prompts, domains, analysis) live.
+"""Where the data folders (tasks, prompts, domains, analysis) and the user's caches live.
 
-In a wheel they are packaged under ``cpartnr/_data``; in a source checkout (editable
-install) they are the top-level folders of the repository.
+In a wheel the data folders are packaged under ``cpartnr/_data``; in a source checkout
+(editable install) they are the top-level folders of the repository. The caches (LLM
+answers, oracle plans) are in :func:`cache_home`.
 """
 
 from __future__ import annotations
 
+import os
 from functools import cache
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
+CACHE_ENV = "CPARTNR_CACHE_DIR"
+
+
+def cache_home() -> Path:
+    """The folder of cpartnr's caches (LLM answers, oracle plans).
+
+    ``$CPARTNR_CACHE_DIR`` if it is set, else ``$XDG_CACHE_HOME/cpartnr``
+    (``~/.cache/cpartnr`` when that is unset). Read at each call, so a process that
+    changes the variables sees the change.
+    """
+    own = os.environ.get(CACHE_ENV)
+    if own:
+        return Path(own)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cpartnr"
 
 
 @cache

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from cpartnr.paths import CACHE_ENV
 from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.models import Episode, load_episodes
 
@@ -27,17 +28,17 @@ def _oracle_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def private_cache(
     tmp_path_factory: pytest.TempPathFactory, _oracle_cache: Path, monkeypatch: pytest.MonkeyPatch
 ) -> Path:
-    """``$XDG_CACHE_HOME`` of each test: its own LLM response cache, the session's oracle plans.
+    """``$CPARTNR_CACHE_DIR`` of each test: its own LLM response cache, the session's plans.
 
     Sweeps keep LLM answers in the user's cache by default; a test must neither read
     another test's answers (fake servers answer the same prompts differently) nor write
     into the user's own cache. Oracle plans depend only on the episode, so the session's
-    tests share one folder of them (a symbolic link).
+    tests share one folder of them (a symbolic link). ``$XDG_CACHE_HOME`` stays as it is
+    (other tools keep their caches there: matplotlib builds its font list once).
     """
-    root = tmp_path_factory.mktemp("xdg")
-    (root / "cpartnr").mkdir()
-    (root / "cpartnr" / "oracle").symlink_to(_oracle_cache, target_is_directory=True)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(root))
+    root = tmp_path_factory.mktemp("cache")
+    (root / "oracle").symlink_to(_oracle_cache, target_is_directory=True)
+    monkeypatch.setenv(CACHE_ENV, str(root))
     return root
 
 

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sqlite3
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from cpartnr.paths import cache_home
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS responses (
@@ -32,9 +33,8 @@ CREATE TABLE IF NOT EXISTS responses (
 
 
 def default_cache_path() -> Path:
-    """``$XDG_CACHE_HOME/cpartnr/llm-cache.sqlite`` (``~/.cache`` when unset)."""
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "cpartnr" / "llm-cache.sqlite"
+    """``llm-cache.sqlite`` in :func:`cpartnr.paths.cache_home`."""
+    return cache_home() / "llm-cache.sqlite"
 
 
 def cache_key(

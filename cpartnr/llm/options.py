@@ -103,9 +103,9 @@ class LLMOptions(BaseModel):
     max_in_flight: int = Field(default=64, ge=1)
     cache_path: Path | None = Field(
         default=None,
-        description="the SQLite response cache file (default: "
-        "$XDG_CACHE_HOME/cpartnr/llm-cache.sqlite, ~/.cache when unset); a second run "
-        "replays its answers",
+        description="the SQLite response cache file (default: llm-cache.sqlite in "
+        "$CPARTNR_CACHE_DIR, else $XDG_CACHE_HOME/cpartnr or ~/.cache/cpartnr); a second "
+        "run replays its answers",
     )
     no_cache: bool = Field(
         default=False, description="ask the servers every time and keep no answer"

@@ -181,11 +181,14 @@ class StreamTransport(httpx.AsyncBaseTransport):
         """One request on a pooled connection; httpx exceptions for every fault."""
         if self._closed:
             raise RuntimeError("the transport is closed")
-        try:
-            async with asyncio.timeout(timeouts.pool):
-                await self._slots.acquire()
-        except TimeoutError:
-            raise httpx.PoolTimeout("no connection free in time") from None
+        if self._slots.locked():
+            try:
+                async with asyncio.timeout(timeouts.pool):
+                    await self._slots.acquire()
+            except TimeoutError:
+                raise httpx.PoolTimeout("no connection free in time") from None
+        else:
+            await self._slots.acquire()  # a free slot: no wait, so no timer
         try:
             conn = self._idle_connection(origin)
             if conn is None:
@@ -260,6 +263,9 @@ def _request_head(method: bytes, target: bytes, headers: Headers) -> bytes:
 async def _write(conn: _Connection, data: bytes, timeout: float | None) -> None:
     try:
         conn.writer.write(data)
+        if not conn.writer.transport.get_write_buffer_size():
+            await conn.writer.drain()  # all sent at once (the usual case): no timer
+            return
         async with asyncio.timeout(timeout):
             await conn.writer.drain()
     except TimeoutError:

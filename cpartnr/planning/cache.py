@@ -17,6 +17,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from cpartnr.paths import cache_home
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 
@@ -33,9 +34,8 @@ _CODE_FILES = (
 
 
 def default_cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/cpartnr/oracle`` (``~/.cache`` when unset), beside the LLM cache."""
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "cpartnr" / "oracle"
+    """``oracle/`` in :func:`cpartnr.paths.cache_home`, beside the LLM cache."""
+    return cache_home() / "oracle"
 
 
 @cache

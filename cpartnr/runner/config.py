@@ -190,7 +190,7 @@ class OracleConfig(BaseModel):
     out: Path | None = None
     """Run directory to add oracle results to."""
     cache: Path | None = None
-    """Result cache folder (default: the user cache folder, ~/.cache/cpartnr/oracle)."""
+    """Result cache folder (default: ``oracle/`` in cpartnr's cache folder, ~/.cache/cpartnr)."""
     no_cache: bool = False
     """Solve again; store nothing."""
     replay: bool = True

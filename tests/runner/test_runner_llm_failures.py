@@ -192,9 +192,9 @@ def test_a_second_run_replays_from_the_default_cache_and_no_llm_cache_asks_again
     code, text = invoke(*sweep_args(tiny_split, tmp_path / "a", server.url))
     assert code == 0, text
     asked = len(server.bodies)
-    assert asked > 0 and (private_cache / "cpartnr" / "llm-cache.sqlite").is_file()
+    assert asked > 0 and (private_cache / "llm-cache.sqlite").is_file()
     config = json.loads((tmp_path / "a" / "run.json").read_text())["config"]
-    assert config["llm"]["cache_path"] == str(private_cache / "cpartnr" / "llm-cache.sqlite")
+    assert config["llm"]["cache_path"] == str(private_cache / "llm-cache.sqlite")
     code, text = invoke(*sweep_args(tiny_split, tmp_path / "b", server.url))
     assert code == 0, text
     assert len(server.bodies) == asked  # every answer came from the cache

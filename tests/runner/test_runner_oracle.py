@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from cpartnr.cli.main import app, main
 from cpartnr.errors import ConfigMismatchError
+from cpartnr.paths import CACHE_ENV
 from cpartnr.planning.cache import default_cache_dir
 from cpartnr.runner.oracle import OracleOptions, OracleRequest, load_pairs, run_oracle
 from cpartnr.runner.records import ResultRecord
@@ -87,6 +88,7 @@ def test_a_refused_configuration_is_one_line_and_exit_code_2(
 def test_the_cache_lives_in_the_user_cache_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    monkeypatch.delenv(CACHE_ENV)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert default_cache_dir() == tmp_path / "xdg" / "cpartnr" / "oracle"
     monkeypatch.chdir(tmp_path)
@@ -101,6 +103,8 @@ def test_the_cache_lives_in_the_user_cache_folder(
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert default_cache_dir() == tmp_path / "home" / ".cache" / "cpartnr" / "oracle"
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "own"))
+    assert default_cache_dir() == tmp_path / "own" / "oracle"
 
 
 def test_a_schedule_whose_overlap_the_simulator_scores_otherwise_is_replayed_in_order() -> None:
