@@ -22,6 +22,7 @@ def test_results_are_a_full_run_on_a_recorded_machine() -> None:
         ("sweep", "wall_2_workers"),
         ("decision", "overhead_median"),
         ("llm-pipeline", "efficiency_C64"),
+        ("embedded-llm", "peak_rss"),
         ("oracle", "solve_median"),
         ("oracle", "whole_split_extrapolated"),
         ("memory", "peak_rss_growth"),
