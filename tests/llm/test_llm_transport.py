@@ -113,35 +113,29 @@ Send = Callable[..., Awaitable[tuple[int, Any]]]
 """``send(transport, url, body, timeout=5.0, pool=None)``: the status and the JSON answer."""
 
 
-async def _by_httpx(
-    transport: StreamTransport,
-    url: str,
-    body: bytes,
-    timeout: float = 5.0,
-    pool: float | None = None,
-) -> tuple[int, Any]:
-    phases = {"connect": timeout, "read": timeout, "write": timeout, "pool": pool or timeout}
-    request = httpx.Request("POST", url, content=body, extensions={"timeout": phases})
-    reply = await transport.handle_async_request(request)
-    await reply.aread()
-    return reply.status_code, reply.json() if reply.content else None
-
-
-async def _by_post(
-    transport: StreamTransport,
-    url: str,
-    body: bytes,
-    timeout: float = 5.0,
-    pool: float | None = None,
-) -> tuple[int, Any]:
-    timeouts = Timeouts(timeout, timeout, timeout, pool or timeout)
-    answer = await transport.post(url, body, [(b"Accept", b"*/*")], timeouts)
-    return answer.status_code, json.loads(answer.content) if answer.content else None
-
-
 @pytest.fixture(params=["httpx", "post"])
 def send(request: pytest.FixtureRequest) -> Send:
-    return _by_httpx if request.param == "httpx" else _by_post
+    """Send by the httpx interface or by the hot path."""
+    by_post = request.param == "post"
+
+    async def one(
+        transport: StreamTransport,
+        url: str,
+        body: bytes,
+        timeout: float = 5.0,
+        pool: float | None = None,
+    ) -> tuple[int, Any]:
+        if by_post:
+            timeouts = Timeouts(timeout, timeout, timeout, pool or timeout)
+            answer = await transport.post(url, body, [(b"Accept", b"*/*")], timeouts)
+            return answer.status_code, json.loads(answer.content) if answer.content else None
+        phases = {"connect": timeout, "read": timeout, "write": timeout, "pool": pool or timeout}
+        request = httpx.Request("POST", url, content=body, extensions={"timeout": phases})
+        reply = await transport.handle_async_request(request)
+        await reply.aread()
+        return reply.status_code, reply.json() if reply.content else None
+
+    return one
 
 
 async def test_sequential_requests_share_one_kept_alive_connection(
