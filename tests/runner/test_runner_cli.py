@@ -8,28 +8,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
 
-from cpartnr.cli.main import app
 from cpartnr.runner.config import LLM, RUN, SIM, sweep_config
 from cpartnr.runner.rundir import RESULTS_FILE, RUN_FILE
 from cpartnr.runner.sweep import SweepRequest, make_executor
 from cpartnr.tasks.dataset import load_dataset
-
-runner = CliRunner()
-
-
-def invoke(*args: str) -> tuple[int, str]:
-    from cpartnr.cli.main import main  # noqa: F401 - the app is built at import
-
-    result = runner.invoke(app, list(args))
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        from cpartnr.errors import CpartnrError
-
-        if isinstance(result.exception, CpartnrError):
-            return 2, f"error: {result.exception}"
-        raise result.exception
-    return result.exit_code, result.output
+from tests.runner.helpers import invoke
 
 
 def test_run_writes_one_condition_and_prints_the_summary(tiny_split: Path, tmp_path: Path) -> None:

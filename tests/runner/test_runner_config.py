@@ -18,19 +18,9 @@ from cpartnr.runner.config import LLM, RUN, SIM, RunConfig, sweep_config
 from cpartnr.runner.help_text import description
 from cpartnr.runner.rundir import RUN_FILE
 from cpartnr.runner.sweep import SweepRequest, sweep
+from tests.runner.helpers import invoke
 
 runner = CliRunner()
-
-
-def invoke(*args: str) -> tuple[int, str]:
-    from cpartnr.errors import CpartnrError
-
-    result = runner.invoke(app, list(args))
-    if isinstance(result.exception, CpartnrError):
-        return 2, f"error: {result.exception}"
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        raise result.exception
-    return result.exit_code, result.output
 
 
 def test_every_generated_flag_has_help_and_literal_fields_show_their_choices() -> None:

@@ -17,12 +17,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from typer.testing import CliRunner
 
-from cpartnr.cli.main import app
 from cpartnr.runner.episode import Finished
 from cpartnr.runner.progress import LineProgress
 from cpartnr.runner.rundir import RESULTS_FILE
+from tests.runner.helpers import invoke
 
 _spec = importlib.util.spec_from_file_location(
     "misbehaving", Path(__file__).parents[1] / "llm" / "misbehaving.py"
@@ -32,20 +31,6 @@ misbehaving = importlib.util.module_from_spec(_spec)
 sys.modules["misbehaving"] = misbehaving
 _spec.loader.exec_module(misbehaving)
 Misbehaving = misbehaving.Misbehaving
-
-runner = CliRunner()
-
-
-def invoke(*args: str) -> tuple[int, str]:
-    """Run the CLI as ``main`` does: a CpartnrError is exit 2 and its sentence."""
-    from cpartnr.errors import CpartnrError
-
-    result = runner.invoke(app, list(args))
-    if isinstance(result.exception, CpartnrError):
-        return 2, f"error: {result.exception}"
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        raise result.exception
-    return result.exit_code, result.output
 
 
 @pytest.fixture

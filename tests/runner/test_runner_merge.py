@@ -19,6 +19,7 @@ from cpartnr.runner.rundir import RESULTS_FILE, RUN_FILE
 from cpartnr.runner.shard import ShardSpec
 from cpartnr.runner.sweep import SweepRequest, sweep
 from cpartnr.sim.config import CONDITIONS, SimConfig
+from tests.runner.helpers import comparable
 
 SCRIPTED = AgentSpec("scripted")
 CONDS = ("no_message", "opaque", "traceable")
@@ -26,15 +27,6 @@ CONDS = ("no_message", "opaque", "traceable")
 
 def request(split: Path, **kw: Any) -> SweepRequest:
     return SweepRequest(str(split), CONDS, SCRIPTED, SCRIPTED, limit=24, workers=1, **kw)
-
-
-def rows(path: Path) -> list[str]:
-    out = []
-    for raw in (path / RESULTS_FILE).read_text().splitlines():
-        data = json.loads(raw)
-        del data["wall_s"], data["run_id"]
-        out.append(json.dumps(data, sort_keys=True))
-    return sorted(out)
 
 
 @pytest.fixture(scope="module")
@@ -56,12 +48,12 @@ def shards(mini_split: Path, tmp_path_factory: pytest.TempPathFactory) -> list[P
 def test_two_merged_shards_are_the_unsharded_run(
     mini_split: Path, whole: Path, shards: list[Path], tmp_path: Path
 ) -> None:
-    sizes = [len(rows(s)) for s in shards]
+    sizes = [len(comparable(s)) for s in shards]
     assert sizes == [36, 36]  # 12 episodes x 3 conditions each
     done = merge(shards, tmp_path / "merged")
     assert (done.lines, done.duplicates, done.event_logs) == (72, 0, 72)
     merged = tmp_path / "merged"
-    assert rows(merged) == rows(whole)
+    assert comparable(merged) == comparable(whole)
     run_ids = {json.loads(x)["run_id"] for x in (merged / RESULTS_FILE).read_text().splitlines()}
     assert run_ids == {"merged"}
     meta = json.loads((merged / RUN_FILE).read_text())

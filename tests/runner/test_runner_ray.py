@@ -17,6 +17,7 @@ from cpartnr.runner.rundir import RESULTS_FILE
 from cpartnr.runner.sweep import SweepRequest, plan_tasks, sweep
 from cpartnr.sim.config import SimConfig
 from cpartnr.tasks.dataset import load_dataset
+from tests.runner.helpers import comparable_lines
 
 pytestmark = pytest.mark.slow  # a local Ray instance takes 10-20 s to start here
 SCRIPTED = AgentSpec("scripted")
@@ -32,15 +33,6 @@ def ray_instance() -> Iterator[Any]:
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
     yield ray
     ray.shutdown()
-
-
-def comparable(lines: list[str]) -> list[str]:
-    out = []
-    for raw in lines:
-        data = json.loads(raw)
-        del data["wall_s"]
-        out.append(json.dumps(data, sort_keys=True))
-    return sorted(out)
 
 
 def play(executor: RayExecutor, tasks: list[Task]) -> list[Finished]:
@@ -66,8 +58,9 @@ def test_ray_results_and_event_logs_equal_the_fork_executors(
     executor = RayExecutor(spec, num_cpus=2, chunk_size=7)
     got = play(executor, plan_tasks(fork.episodes, CONDS))
     assert len(got) == 80 and len({f.key for f in got}) == 80
-    assert comparable([f.line for f in got]) == comparable(
-        (tmp_path / "run" / RESULTS_FILE).read_text().splitlines()
+    lines = (tmp_path / "run" / RESULTS_FILE).read_text().splitlines()
+    assert comparable_lines([f.line for f in got], ("wall_s",)) == comparable_lines(
+        lines, ("wall_s",)
     )
     logs = sorted(p.relative_to(events) for p in events.glob("*/*.jsonl"))
     assert len(logs) == 80

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from cpartnr.bench.stub_server import StubProcess
 from cpartnr.runner.rundir import RESULTS_FILE, RUN_FILE
+from tests.runner.helpers import comparable
 
 LLM_RUN = ["run", "--agents", "llm", "--model", "stub", "--condition", "opaque"]
 LLM_RUN += ["--max-planning-cycles", "3", "--limit", "12"]
@@ -26,16 +27,6 @@ def cpartnr(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str
     """``python -m cpartnr ARGS`` in a new process."""
     command = [sys.executable, "-m", "cpartnr", *args]
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-
-
-def rows(path: Path) -> list[str]:
-    """The result lines, without their wall time and run id, sorted."""
-    out = []
-    for raw in (path / RESULTS_FILE).read_text().splitlines():
-        data = json.loads(raw)
-        del data["wall_s"], data["run_id"]
-        out.append(json.dumps(data, sort_keys=True))
-    return sorted(out)
 
 
 def keys(path: Path) -> list[tuple[str, str]]:
@@ -55,7 +46,7 @@ def ray_equals_default(tmp_path: Path, limit: int) -> None:
     fork = ablate(tmp_path / "fork", "--limit", str(limit), "--workers", "2")
     ray = ablate(tmp_path / "ray", "--limit", str(limit), "--workers", "2", "--executor", "ray")
     assert f"{limit * 5} episodes run" in fork and f"{limit * 5} episodes run" in ray
-    assert rows(tmp_path / "ray") == rows(tmp_path / "fork")
+    assert comparable(tmp_path / "ray") == comparable(tmp_path / "fork")
     options = json.loads((tmp_path / "ray" / RUN_FILE).read_text())["options"]["run"]
     assert options["executor"] == "ray" and options["workers"] == 2
 
@@ -78,7 +69,7 @@ def test_two_shards_merged_are_the_unsharded_run_and_it_reports_and_resumes(
     merged = tmp_path / "merged"
     done = cpartnr("merge", str(tmp_path / "x-1"), str(tmp_path / "x-2"), "--out", str(merged))
     assert done.returncode == 0, done.stderr
-    assert rows(merged) == rows(tmp_path / "whole")
+    assert comparable(merged) == comparable(tmp_path / "whole")
     report = cpartnr("report", str(merged))
     assert report.returncode == 0, report.stderr
     assert "traceable" in (merged / "report" / "report.md").read_text()
@@ -157,7 +148,7 @@ def test_a_grid_of_six_cells_runs_every_condition_and_reports_the_grid(tmp_path:
     assert (root / "report" / "tables" / "grid.csv").read_text().count("\n") == 1 + 6 * 5
 
 
-def test_the_oracle_on_ray_gives_the_inline_oracles_rows() -> None:
+def test_the_oracle_on_ray_gives_the_inline_oracles_comparable() -> None:
     from cpartnr.tasks.dataset import load_dataset
 
     ids = [e.episode_id for e in load_dataset("val").episodes[:4]]

@@ -20,22 +20,13 @@ from cpartnr.runner.rundir import RESULTS_FILE
 from cpartnr.runner.sweep import SweepRequest, plan_tasks, select_episodes, sweep
 from cpartnr.sim.config import CONDITIONS, SimConfig
 from cpartnr.tasks.dataset import load_dataset
+from tests.runner.helpers import comparable
 
 SCRIPTED = AgentSpec("scripted")
 
 
 def request(split: Path, workers: int, **kw: object) -> SweepRequest:
     return SweepRequest(str(split), CONDITIONS, SCRIPTED, SCRIPTED, workers=workers, **kw)  # type: ignore[arg-type]
-
-
-def comparable(path: Path) -> list[str]:
-    """The results lines without what may differ between equal runs (wall time, run id)."""
-    out = []
-    for raw in (path / RESULTS_FILE).read_text().splitlines():
-        data = json.loads(raw)
-        del data["wall_s"], data["run_id"]
-        out.append(json.dumps(data, sort_keys=True))
-    return sorted(out)
 
 
 @pytest.fixture(scope="module")
