@@ -12,30 +12,14 @@ from pathlib import Path
 import pytest
 
 from cpartnr.report import build_report
+from tests.browser import NEEDS_CHROMIUM, launch
 from tests.report.synthetic import write_synthetic_run
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 PAYLOAD = "<script>window.__pwned=1</script>"
 AGENT = 'llm:<img src=x onerror="window.__pwned=2">'
 SHARED_SCREENSHOT = Path("/tmp/report_screenshot.png")
 
-pytestmark = [
-    pytest.mark.integration,
-    pytest.mark.skipif(
-        not CHROMIUM.exists(),
-        reason="Debian's chromium is not installed at /usr/bin/chromium (make browser installs it)",
-    ),
-]
+pytestmark = [pytest.mark.integration, NEEDS_CHROMIUM]
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +39,7 @@ def test_report_renders_and_runs_nothing(report: Path, tmp_path: Path) -> None:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        browser = launch(pw)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 900})
             errors: list[str] = []
