@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import pytest
 
-from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.evaluation import (
     EvalResult,
     Evaluator,
@@ -16,28 +13,13 @@ from cpartnr.tasks.evaluation import (
     holds,
     holds_initially,
 )
-from cpartnr.tasks.models import Episode, load_episodes
+from cpartnr.tasks.models import Episode
 from cpartnr.tasks.propositions import (
     compile_proposition,
     satisfying_values,
 )
 from cpartnr.tasks.state import WorldState
-
-DATA = Path(__file__).resolve().parents[1] / "data"
-SCENE: Scene = load_scene(DATA / "tiny_scene.json")
-EPISODES = {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
-BASE: dict[str, Any] = json.loads(EPISODES["tiny_move"].dump_line())
-R, H = "agent_0", "agent_1"
-
-
-def make_episode(props: list[dict[str, Any]], deps: Any = (), cons: Any = ()) -> Episode:
-    data = dict(BASE)
-    data["evaluation"] = {
-        "propositions": props,
-        "dependencies": list(deps),
-        "constraints": list(cons),
-    }
-    return Episode.model_validate(data)
+from tests.tasks.tiny import EPISODES, SCENE, H, R, make_episode
 
 
 def on(objs: list[str], recs: list[str], **kw: Any) -> dict[str, Any]:

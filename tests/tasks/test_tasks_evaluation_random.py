@@ -3,39 +3,17 @@
 from __future__ import annotations
 
 import itertools
-import json
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpartnr.scene.models import Scene, load_scene
 from cpartnr.tasks.evaluation import EvaluationRules, Evaluator, evaluate_states
-from cpartnr.tasks.models import Episode, load_episodes
+from cpartnr.tasks.models import Episode
 from cpartnr.tasks.propositions import compile_proposition, last_pair_holds, satisfying_value
 from cpartnr.tasks.state import WorldState
-
-DATA = Path(__file__).resolve().parents[1] / "data"
-SCENE: Scene = load_scene(DATA / "tiny_scene.json")
-BASE: dict[str, Any] = json.loads(
-    next(
-        e for e in load_episodes(DATA / "tiny_episodes.jsonl") if e.episode_id == "tiny_move"
-    ).dump_line()
-)
-R, H = "agent_0", "agent_1"
-
-
-def make_episode(props: list[dict[str, Any]], deps: Any = (), cons: Any = ()) -> Episode:
-    data = dict(BASE)
-    data["evaluation"] = {
-        "propositions": props,
-        "dependencies": list(deps),
-        "constraints": list(cons),
-    }
-    return Episode.model_validate(data)
-
+from tests.tasks.tiny import SCENE, H, R, make_episode
 
 # --- incremental == from scratch, over random episodes ---------------------------------
 
