@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from cpartnr.protocol.agent import Agent
+    from cpartnr.protocol.conditions import Condition
     from cpartnr.runner.config import Section
     from cpartnr.runner.sweep import SweepOutcome
     from cpartnr.sim.outcome import EpisodeOutcome
@@ -218,22 +219,22 @@ def _sweep(options: Mapping[str, Any]) -> SweepOutcome:
         )
 
 
-def _sweep_config(given: dict[str, Any]) -> tuple[Any, tuple[str, ...], dict[str, str]]:
+def _sweep_config(given: dict[str, Any]) -> tuple[Any, tuple[Condition, ...], dict[str, str]]:
     """The validated options, the conditions, and the roles played by registered kinds."""
+    from cpartnr.protocol.conditions import CONDITIONS, as_condition
     from cpartnr.runner.config import LLM, RUN, SIM, sweep_config, validated
-    from cpartnr.sim.config import CONDITIONS
 
     custom = {r: given.pop(r) for r in ("robot", "human", "agents") if given.get(r) in _CUSTOM}
     if "agents" in custom:
         kind = custom.pop("agents")
         custom = {"robot": kind, "human": kind, **custom}
-    conditions: tuple[str, ...] = ()
+    conditions: tuple[Condition, ...] = ()
     condition = given.pop("condition", None)
     if condition is not None:
         listed = [condition] if isinstance(condition, str) else list(condition)
-        conditions = CONDITIONS if listed == ["all"] else tuple(listed)
-        for name in conditions:
-            validated(SIM, {"condition": name})
+        for name in listed if listed != ["all"] else ():
+            validated(SIM, {"condition": name})  # the flag's one-sentence error
+        conditions = CONDITIONS if listed == ["all"] else tuple(map(as_condition, listed))
         if not conditions:
             raise CpartnrError("condition: give at least one condition")
     sections = {"run": RUN, "sim": SIM, "llm": LLM}

@@ -52,9 +52,9 @@ def grid_command(
         None, "--categories", help="Comma-separated categories (any of)."
     ),
     conditions: str = typer.Option(
-        "no_message,opaque,binary,causal,traceable",
+        "all",
         "--conditions",
-        help="The conditions every cell plays.",
+        help="The conditions every cell plays, comma-separated (all: the five of ablate).",
     ),
     workers: int | None = typer.Option(
         None, "--workers", min=1, help="Worker processes (default: the number of cores)."
@@ -101,12 +101,13 @@ def _base_request(
     workers: int | None,
 ) -> Any:
     """The sweep every cell runs (scripted agents), from the plain options."""
+    from cpartnr.protocol.conditions import CONDITIONS, is_condition
     from cpartnr.runner.episode import AgentSpec
     from cpartnr.runner.sweep import SweepRequest, default_workers
-    from cpartnr.sim.config import CONDITIONS
 
-    conds = tuple(c.strip() for c in conditions.split(",") if c.strip())
-    if not conds or any(c not in CONDITIONS for c in conds):
+    listed = tuple(c.strip() for c in conditions.split(",") if c.strip())
+    conds = tuple(c for c in (CONDITIONS if listed == ("all",) else listed) if is_condition(c))
+    if not conds or len(conds) < len(listed):
         raise _error(f"--conditions: {conditions!r}; use some of {', '.join(CONDITIONS)}")
     scripted = AgentSpec("scripted")
     return SweepRequest(

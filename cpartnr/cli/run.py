@@ -10,12 +10,15 @@ Only typer is imported here; everything else is imported when a command runs.
 import importlib
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
 from cpartnr.cli import output
 from cpartnr.cli.options import Given, add_lazy, with_sections
+
+if TYPE_CHECKING:
+    from cpartnr.protocol.conditions import Condition
 
 
 def run_command(given: Given) -> None:
@@ -58,7 +61,7 @@ def register(app: typer.Typer) -> None:
 
 
 def _execute(
-    command: str, conditions: tuple[str, ...], cfg: Any, *, oracle: bool, report: bool
+    command: str, conditions: "tuple[Condition, ...]", cfg: Any, *, oracle: bool, report: bool
 ) -> None:
     from cpartnr.runner.progress import LineProgress, RichProgress
     from cpartnr.runner.sweep import run_sweep

@@ -7,11 +7,14 @@ agent's call is awaited while many episodes are in flight; a scripted agent retu
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, fields
+from typing import ClassVar, Protocol, runtime_checkable
+
+from pydantic import ConfigDict
 
 from cpartnr.protocol.actions import Action
+from cpartnr.protocol.conditions import Condition, has_channel
 from cpartnr.protocol.tools import FailureKind, MessageFeedback, ToolSpec
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
@@ -43,7 +46,7 @@ class EpisodeView:
     instruction: str
     evaluation: Evaluation
     tools: tuple[ToolSpec, ...]
-    condition: str
+    condition: Condition
     scene: Scene
     geometry: Geometry
     seed: int = 0
@@ -57,6 +60,11 @@ class EpisodeView:
     def tool_names(self) -> tuple[str, ...]:
         """The names of the agent's tools, in the view's order."""
         return tuple(spec.name for spec in self.tools)
+
+    @property
+    def has_channel(self) -> bool:
+        """Whether the condition has a message channel (not ``no_message``)."""
+        return has_channel(self.condition)
 
     @property
     def is_robot(self) -> bool:
@@ -99,13 +107,16 @@ class Observation:
 
 
 @dataclass
-class AgentUsage:
-    """LLM accounting of one agent over one episode (zeros for non-LLM agents).
+class LLMCounts:
+    """The LLM counters of one agent or of several (the ``llm`` field of a result line).
 
-    ``history_cuts``: times the history was shortened to fit the context;
-    ``truncated_answers``: answers cut by ``max_tokens``; ``reused_prompt_tokens``: prompt
-    tokens the previous call's prompt began with (what a prefix cache can reuse).
+    ``history_cuts``: times a history was shortened to fit the context;
+    ``truncated_answers``: answers cut by ``max_tokens`` (``finish_reason: length``);
+    ``reused_prompt_tokens``: prompt tokens the previous call's prompt began with (what a
+    prefix cache can reuse; over ``prompt_tokens``, the reused share).
     """
+
+    __pydantic_config__: ClassVar[ConfigDict] = ConfigDict(extra="forbid")
 
     calls: int = 0
     prompt_tokens: int = 0
@@ -115,6 +126,21 @@ class AgentUsage:
     history_cuts: int = 0
     truncated_answers: int = 0
     reused_prompt_tokens: int = 0
+
+    @classmethod
+    def total(cls, usage: Iterable[LLMCounts]) -> LLMCounts:
+        """The sum of the counters, field for field (an :class:`AgentUsage` counts its own)."""
+        usage = list(usage)
+        return cls(**{f.name: sum(getattr(u, f.name) for u in usage) for f in fields(cls)})
+
+
+@dataclass
+class AgentUsage(LLMCounts):
+    """LLM accounting of one agent over one episode (zeros for non-LLM agents).
+
+    Its :class:`LLMCounts`, the wall time of its calls and any extra figures.
+    """
+
     llm_wall_s: float = 0.0
     extra: dict[str, float] = field(default_factory=dict)
 

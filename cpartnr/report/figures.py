@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from cpartnr.report.doc import Figure
 from cpartnr.report.load import CATEGORIES
-from cpartnr.report.tables import CONDITION_ORDER, FEEDBACK_MODES
+from cpartnr.report.tables import BASELINE, CONDITION_ORDER, FEEDBACK_MODES
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     from cpartnr.report.timeline import Timeline
 
 COLORS: dict[str, str] = {
-    "no_message": "#7f7f7f",
+    BASELINE: "#7f7f7f",
     "opaque": "#1f77b4",
     "binary": "#ff7f0e",
     "causal": "#2ca02c",

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InputFileError
 from cpartnr.report.load import ORACLE
-from cpartnr.report.tables import CONDITION_ORDER
+from cpartnr.report.tables import BASELINE, CONDITION_ORDER
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -181,7 +181,7 @@ def _run_rows(run_table: pd.DataFrame) -> list[list[str]]:
 def _direction_rows(dirs: pd.DataFrame) -> list[list[str]]:
     from cpartnr.report.doc import signed
 
-    base = dirs[dirs["base"] == "no_message"]
+    base = dirs[dirs["base"] == BASELINE]
     rows = []
     for (agents, model, metric), sub in base.groupby(["agents", "model", "metric"], sort=False):
         by = sub.set_index("other")

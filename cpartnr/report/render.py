@@ -150,7 +150,7 @@ def _timelines(df: pd.DataFrame, run_dir: Path, episode: str) -> list[Timeline]:
         raise InputFileError(
             run_dir / "episodes", "", f"no event log of episode {episode} (run with --save-events)"
         )
-    order = {c: i for i, c in enumerate(tables.CONDITION_ORDER)}
+    order: dict[str, int] = {c: i for i, c in enumerate(tables.CONDITION_ORDER)}
     conds.sort(key=lambda c: (order.get(c, len(order)), c))
     return [
         build_timeline(read_events(events_path(run_dir, c, episode)), episode, c) for c in conds

@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cpartnr.protocol.conditions import CONDITIONS, NO_MESSAGE, Condition, FeedbackMode
+from cpartnr.protocol.conditions import FEEDBACK_MODES as _FEEDBACK_MODES
 from cpartnr.report.load import CATEGORIES, ORACLE
 from cpartnr.report.stats import (
     Interval,
@@ -26,9 +28,9 @@ from cpartnr.report.stats import (
 if TYPE_CHECKING:
     import pandas as pd
 
-BASELINE = "no_message"
-CONDITION_ORDER: tuple[str, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
-FEEDBACK_MODES: tuple[str, ...] = CONDITION_ORDER[1:]
+BASELINE: Condition = NO_MESSAGE
+CONDITION_ORDER: tuple[Condition, ...] = CONDITIONS
+FEEDBACK_MODES: tuple[FeedbackMode, ...] = _FEEDBACK_MODES
 
 
 def ok_rows(df: pd.DataFrame) -> pd.DataFrame:

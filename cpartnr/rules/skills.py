@@ -23,6 +23,7 @@ from typing import Literal
 
 from cpartnr.protocol.actions import MESSAGE_TOOL
 from cpartnr.protocol.agent import HUMAN, ROBOT
+from cpartnr.protocol.conditions import NO_MESSAGE, Condition
 from cpartnr.protocol.tools import ToolSpec
 from cpartnr.rules.common import (
     PLACE_API,
@@ -82,7 +83,7 @@ class Skill:
     wrong_use: Failure = WRONG_USE
     args_ok: Callable[[tuple[str, ...]], bool] | None = None
     state: tuple[str, bool] | None = None
-    conditions_without: frozenset[str] = frozenset()
+    conditions_without: frozenset[Condition] = frozenset()
 
     @property
     def spec(self) -> ToolSpec:
@@ -278,7 +279,7 @@ with ``interrupt_on_message``."""
 SEND_MESSAGE = Skill(
     MESSAGE_TOOL, "SendMessageTool[<message>]",
     "Send a message in natural language to the other agent.",
-    1, 1, "engine", steps=0, conditions_without=frozenset({"no_message"}),
+    1, 1, "engine", steps=0, conditions_without=frozenset({NO_MESSAGE}),
 )  # fmt: skip
 """The engine runs it: the channel decides delivery, the feedback is the result. It takes
 no sim step: the original's SendMessageTool is a perception tool without a low-level action
@@ -297,7 +298,7 @@ SKILLS: dict[str, Skill] = {
 """Every tool, by name, in the order the tools were introduced."""
 
 
-def tools_of(agent_id: str, condition: str) -> tuple[Skill, ...]:
+def tools_of(agent_id: str, condition: Condition) -> tuple[Skill, ...]:
     """The tools of an agent in a condition: sorted by name, ``Done`` last."""
     out = [
         s

@@ -14,9 +14,10 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
+from cpartnr.protocol.conditions import Condition, is_condition
 from cpartnr.runner.records import ResultKey, ResultRecord
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
@@ -129,12 +130,16 @@ def _label_of(agents: Mapping[str, Agent]) -> str:
     return agents_label(kinds[0], kinds[-1])
 
 
+TaskCondition = Condition | Literal["oracle"]
+"""A task's condition: one of the experiment's, or ``oracle`` for the oracle's plans."""
+
+
 @dataclass(frozen=True)
 class Task:
     """One unit of a sweep: an episode under a condition (one sample of it, with samples)."""
 
     episode_id: str
-    condition: str
+    condition: TaskCondition
     sample: int | None = None
 
     def key(self, label: str) -> ResultKey:
@@ -197,16 +202,18 @@ class EpisodeRunner:
             self._geometry[scene.scene_id] = found
         return found
 
-    def config(self, condition: str) -> SimConfig:
-        """The sweep's options with this condition."""
+    def config(self, condition: Condition) -> SimConfig:
+        """The sweep's options with this condition (validated: :meth:`SimConfig.replace`)."""
         found = self._configs.get(condition)
         if found is None:
-            found = self.base.model_copy(update={"condition": condition})
+            found = self.base.replace(condition=condition)
             self._configs[condition] = found
         return found
 
     async def run(self, task: Task) -> Finished:
         """Play one task; write its event log if asked; return its line."""
+        if not is_condition(task.condition):
+            raise ValueError(f"an episode runner plays conditions, not {task.condition!r}")
         episode = self.episodes[task.episode_id]
         scene = self.scenes[episode.scene_id]
         record, events = await run_one(

@@ -67,10 +67,10 @@ def replay_config(**overrides: Any) -> SimConfig:
     Full observability; no message channel; the planning-cycle cap lifted to the step
     limit (Waits are decisions too, and the cap is an LLM safeguard, not a task rule).
     """
-    from cpartnr.sim.config import STEP_LIMIT, SimConfig
+    from cpartnr.sim.config import NO_MESSAGE, STEP_LIMIT, SimConfig
 
     options: dict[str, Any] = {
-        "condition": "no_message",
+        "condition": NO_MESSAGE,
         "full_observability": True,
         "max_planning_cycles": STEP_LIMIT,
     }

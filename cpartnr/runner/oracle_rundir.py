@@ -14,13 +14,13 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from cpartnr.errors import ConfigMismatchError
 from cpartnr.runner.records import PlanningCycles, ResultRecord
 from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results
 
-ORACLE = "oracle"
+ORACLE: Final = "oracle"
 """The ``condition`` and ``agents`` of every oracle line."""
 
 

@@ -18,6 +18,8 @@ from pydantic import (
     model_serializer,
 )
 
+from cpartnr.protocol.agent import LLMCounts as LLMCounts  # the results' ``llm`` field
+
 if TYPE_CHECKING:
     from cpartnr.protocol.agent import AgentUsage
     from cpartnr.sim.outcome import EpisodeMetrics
@@ -51,31 +53,6 @@ class MessageCounts(_Strict):
     @classmethod
     def _sorted(cls, value: dict[str, int]) -> dict[str, int]:
         return dict(sorted(value.items()))
-
-
-class LLMCounts(_Strict):
-    """LLM accounting of both agents.
-
-    ``history_cuts``: times a history was shortened to fit the context;
-    ``truncated_answers``: answers cut by ``max_tokens`` (``finish_reason: length``);
-    ``reused_prompt_tokens``: prompt tokens the previous call's prompt began with (what a
-    prefix cache can reuse; over ``prompt_tokens``, the reused share).
-    """
-
-    calls: int = 0
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    cache_hits: int = 0
-    parse_errors: int = 0
-    history_cuts: int = 0
-    truncated_answers: int = 0
-    reused_prompt_tokens: int = 0
-
-    @classmethod
-    def total(cls, usage: Iterable[AgentUsage]) -> LLMCounts:
-        """The sum of the agents' usage, field for field."""
-        usage = list(usage)
-        return cls(**{name: sum(getattr(u, name) for u in usage) for name in cls.model_fields})
 
 
 class ResultRecord(_Strict):

@@ -17,13 +17,13 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from cpartnr.protocol.conditions import CONDITIONS, NO_MESSAGE, Condition
 from cpartnr.runner.records import ResultRecord
-from cpartnr.sim.config import CONDITIONS
 from cpartnr.tasks.models import CATEGORIES
 
 ORDER = (*CONDITIONS, "oracle")
 """Row order: the paper's, then the oracle's bound."""
-BASELINE = "no_message"
+BASELINE: Condition = NO_MESSAGE
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from cpartnr.runner.heap import frozen_heap
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
 from cpartnr.runner.shard import ShardSpec, parse_shard, select_shard
-from cpartnr.sim.config import SimConfig
+from cpartnr.sim.config import Condition, SimConfig
 from cpartnr.tasks.models import CATEGORIES, Episode
 
 if TYPE_CHECKING:
@@ -75,7 +75,7 @@ class SweepRequest:
     """
 
     split: str
-    conditions: tuple[str, ...]
+    conditions: tuple[Condition, ...]
     robot: AgentSpec
     human: AgentSpec
     sim: SimConfig = field(default_factory=SimConfig)
@@ -98,7 +98,7 @@ class SweepRequest:
     """Plays of each (episode, condition), each with its own LLM sampling seed."""
 
     @classmethod
-    def of(cls, cfg: SweepConfig, conditions: tuple[str, ...]) -> SweepRequest:
+    def of(cls, cfg: SweepConfig, conditions: tuple[Condition, ...]) -> SweepRequest:
         """The request of validated sweep options (:mod:`cpartnr.runner.config`)."""
         run = cfg.run
         return cls(
@@ -238,7 +238,7 @@ def select_episodes(
 
 
 def plan_tasks(
-    episodes: Sequence[Episode], conditions: Sequence[str], samples: int = 1
+    episodes: Sequence[Episode], conditions: Sequence[Condition], samples: int = 1
 ) -> list[Task]:
     """Every (episode, condition[, sample]), episode-major so conditions stay paired.
 
@@ -411,7 +411,7 @@ def sweep(
 
 def run_sweep(
     command: str,
-    conditions: tuple[str, ...],
+    conditions: tuple[Condition, ...],
     cfg: SweepConfig,
     *,
     argv: Sequence[str] = (),

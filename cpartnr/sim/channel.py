@@ -42,14 +42,15 @@ from typing import Literal, get_args
 
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
+from cpartnr.protocol.conditions import FEEDBACK_MODES, FeedbackMode, is_feedback_mode
 from cpartnr.protocol.tools import FeedbackKind, MessageFeedback
 from cpartnr.scene.geometry import Point
 
-FeedbackMode = Literal["opaque", "binary", "causal", "traceable"]
 Reason = Literal["delivered", "out_of_range", "partner_done", "lost", "empty", "dropped"]
 Preset = Literal["paper", "original"]
 
-MODES: tuple[FeedbackMode, ...] = get_args(FeedbackMode)
+MODES: tuple[FeedbackMode, ...] = FEEDBACK_MODES
+"""The feedback modes (:data:`cpartnr.protocol.conditions.FEEDBACK_MODES`)."""
 REASONS: tuple[Reason, ...] = get_args(Reason)
 PLACEHOLDERS = frozenset({"range", "room", "distance", "agent"})
 LINE_PLACEHOLDERS = frozenset({"sender", "text"})
@@ -325,7 +326,7 @@ def agent_label(agent_id: str) -> str:
 
 
 def feedback_text(
-    mode: FeedbackMode | str,
+    mode: FeedbackMode,
     delivery: Delivery,
     *,
     range_m: float,
@@ -347,7 +348,7 @@ def feedback_text(
     Raises:
         ValueError: ``mode`` is not a feedback mode.
     """
-    if mode not in MODES:
+    if not is_feedback_mode(mode):  # a caller without types (a notebook) is told at once
         raise ValueError(f"not a feedback mode: {mode!r}")
     texts = feedback_texts(preset)
     if math.isinf(range_m):
@@ -373,7 +374,7 @@ _KIND_OF_REASON: dict[Reason, FeedbackKind] = {
 
 
 def feedback_kind(
-    mode: FeedbackMode | str, delivery: Delivery, *, preset: str = DEFAULT_PRESET
+    mode: FeedbackMode, delivery: Delivery, *, preset: str = DEFAULT_PRESET
 ) -> MessageFeedback:
     """What :func:`feedback_text` of the same send reveals, and no more, as a kind.
 
@@ -383,8 +384,8 @@ def feedback_kind(
     ``unknown``).
     """
     templates = feedback_texts(preset).templates
-    template = templates[mode, delivery.reason]  # type: ignore[index]
-    alike = [r for r in REASONS if templates[mode, r] == template]  # type: ignore[index]
+    template = templates[mode, delivery.reason]
+    alike = [r for r in REASONS if templates[mode, r] == template]
     kind: FeedbackKind = _KIND_OF_REASON[delivery.reason]
     if len(alike) > 1:
         kind = "message_unconfirmed" if "delivered" in alike else "message_failed"

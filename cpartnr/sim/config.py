@@ -9,11 +9,12 @@ from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_serializer, field_validator
 
+from cpartnr.protocol.conditions import CONDITIONS as CONDITIONS  # re-exported
+from cpartnr.protocol.conditions import FEEDBACK_MODES as FEEDBACK_MODES
+from cpartnr.protocol.conditions import NO_MESSAGE as NO_MESSAGE
+from cpartnr.protocol.conditions import Condition as Condition
+from cpartnr.protocol.conditions import has_channel
 from cpartnr.tasks.unroll import EvaluationRules
-
-Condition = Literal["no_message", "opaque", "binary", "causal", "traceable"]
-CONDITIONS: tuple[Condition, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
-FEEDBACK_MODES: tuple[Condition, ...] = ("opaque", "binary", "causal", "traceable")
 
 STEP_LIMIT = 20_000
 MAX_PLANNING_CYCLES = 50
@@ -120,6 +121,16 @@ class SimConfig(BaseModel):
         # Sorted: a set's order changes with the hash seed, run.json must not.
         return sorted(quirks)
 
+    def replace(self, **changes: object) -> SimConfig:
+        """A copy with some fields changed, validated as the original was.
+
+        Unlike ``model_copy(update=)``, which takes any value as it is.
+
+        Raises:
+            pydantic.ValidationError: a changed value is not valid, or names no field.
+        """
+        return type(self).model_validate({**self.model_dump(), **changes})
+
     def capped(self, calls: int) -> bool:
         """Whether an agent's call number ``calls`` is discarded and the agent made Done.
 
@@ -144,4 +155,4 @@ class SimConfig(BaseModel):
     @property
     def has_channel(self) -> bool:
         """Whether SendMessageTool exists in this condition."""
-        return self.condition != "no_message"
+        return has_channel(self.condition)

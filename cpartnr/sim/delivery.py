@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import simpy
 
 from cpartnr.protocol.agent import ROBOT
+from cpartnr.protocol.conditions import feedback_mode
 from cpartnr.protocol.tools import FailureKind
 from cpartnr.scene.geometry import Point
 from cpartnr.sim import channel
@@ -109,11 +110,13 @@ class Courier:
         else:
             fates = [self._decide(sender_id, other, text) for other in others]
         feedback, told = "", None
+        mode = feedback_mode(cfg.condition)
+        assert mode is not None, "SendMessageTool in a condition without a channel"
         for other, delivery in zip(others, fates, strict=True):
             feedback = channel.feedback_text(
-                cfg.condition, delivery, range_m=self._range(), preset=cfg.feedback_preset
+                mode, delivery, range_m=self._range(), preset=cfg.feedback_preset
             )
-            told = channel.feedback_kind(cfg.condition, delivery, preset=cfg.feedback_preset)
+            told = channel.feedback_kind(mode, delivery, preset=cfg.feedback_preset)
             if delivery.delivered:
                 delivered_to.append(other.agent_id)
                 self._deliver_later(other, sender_id, delivery.text)

@@ -6,18 +6,20 @@ inspect_ai way), so an episode's log is a JSONL file anyone can load back with
 
 The engine records many events per episode and sweeps run thousands of episodes, so
 :class:`EventLog` offers one recording method per kind (``log.action_started(step=...,
-agent=..., ...)``), keyword-only and named after the model's fields, that keeps the values
-and builds (and validates) the model only when the log is read; :meth:`EventLog.append`
-takes a ready model. Both keep the order of recording. :class:`NullEventLog` has the same
-recorders and keeps nothing: an episode that logs nothing gets one, chosen once.
+agent=..., ...)``), made from the kind's model (declared once: the model), keyword-only
+and named after its fields, that keeps the values and builds (and validates) the model
+only when the log is read; :meth:`EventLog.append` takes a ready model. Both keep the
+order of recording. :class:`NullEventLog` keeps nothing (every recorder is one no-op): an
+episode that logs nothing gets one, chosen once.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+import inspect
+from collections.abc import Callable, Iterator, Sequence
 from functools import cache
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal, TypeAlias, cast
+from typing import Annotated, Any, ClassVar, Concatenate, Literal, ParamSpec, TypeAlias, cast
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
@@ -167,7 +169,8 @@ Event = Annotated[
 ]
 """Any event; the ``kind`` field says which."""
 
-_Pending = tuple[type[_EventBase], tuple[Any, ...]]
+_Pending = tuple[type[_EventBase], dict[str, Any]]
+P = ParamSpec("P")
 
 
 @cache
@@ -176,15 +179,10 @@ def event_adapter() -> TypeAdapter[Event]:
     return TypeAdapter(Event)
 
 
-@cache
-def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
-    return tuple(name for name in cls.model_fields if name != "kind")
-
-
 def _build(item: _EventBase | _Pending) -> Event:
     if isinstance(item, tuple):
         cls, values = item
-        item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
+        item = cls.model_validate(values)
     return cast(Event, item)
 
 
@@ -195,14 +193,47 @@ def _first_error(exc: ValidationError) -> tuple[str, str]:
     return field, reason
 
 
+RECORDERS: dict[str, type[_EventBase]] = {}
+"""Every recorder of :class:`EventLog` by name, and the event it records (in field order)."""
+
+
+def _recorder(
+    name: str, model: Callable[P, _EventBase]
+) -> Callable[Concatenate[EventLog, P], None]:
+    """The recorder of one event kind: its model's fields by keyword, kept as given.
+
+    The signature is the model's (``kind`` aside), so a call is checked by mypy and by
+    :mod:`inspect` alike; the values are validated when the log is read.
+    """
+    cls = cast(type[_EventBase], model)
+
+    def record(self: EventLog, /, **values: Any) -> None:
+        self._items.append((cls, values))
+
+    record.__name__ = record.__qualname__ = name
+    record.__doc__ = f"Record :class:`{cls.__name__}`."
+    params = [
+        inspect.Parameter(field, inspect.Parameter.KEYWORD_ONLY, default=info.default,
+                          annotation=info.annotation)
+        if not info.is_required()
+        else inspect.Parameter(field, inspect.Parameter.KEYWORD_ONLY, annotation=info.annotation)
+        for field, info in cls.model_fields.items()
+        if field != "kind"
+    ]  # fmt: skip
+    self_param = inspect.Parameter("self", inspect.Parameter.POSITIONAL_ONLY)
+    record.__signature__ = inspect.Signature([self_param, *params])  # type: ignore[attr-defined]
+    RECORDERS[name] = cls
+    return cast("Callable[Concatenate[EventLog, P], None]", record)
+
+
 class EventLog:
     """The events of one episode in the order they were recorded.
 
-    Every recorder takes its fields by keyword only, named and ordered as in its model, so
-    a call cannot swap two fields of the same type unnoticed. It keeps the bare values (in
-    the model's field order, a tuple: recording stays cheap) and the model is built by
-    field name (and validated) when the log is read; ``tests/sim/test_sim_events.py``
-    checks every recorder against its model.
+    There is one recorder per event kind, named after it (``log.agent_done(step=...,
+    agent=..., reason=...)``), made from its model by :func:`_recorder`: it takes the
+    model's fields by keyword only, so a call cannot swap two fields of the same type
+    unnoticed, and keeps the values as given (recording stays cheap); the model is built
+    (and validated) when the log is read. :data:`RECORDERS` lists them.
     """
 
     recording: ClassVar[bool] = True
@@ -215,82 +246,17 @@ class EventLog:
         """Record a ready event model."""
         self._items.append(event)
 
-    def action_started(self, *, step: int, agent: str, action: str, duration: int) -> None:
-        """Record :class:`ActionStarted`."""
-        self._items.append((ActionStarted, (step, agent, action, duration)))
-
-    def action_ended(
-        self, *, step: int, agent: str, action: str, result: str, success: bool
-    ) -> None:
-        """Record :class:`ActionEnded`."""
-        self._items.append((ActionEnded, (step, agent, action, result, success)))
-
-    def observation(self, *, step: int, agent: str, text: str) -> None:
-        """Record :class:`ObservationEvent`."""
-        self._items.append((ObservationEvent, (step, agent, text)))
-
-    def message_sent(
-        self,
-        *,
-        step: int,
-        sender: str,
-        text: str,
-        feedback: str,
-        delivered_to: Sequence[str],
-        reason: Reason,
-    ) -> None:
-        """Record :class:`MessageSent`."""
-        self._items.append(
-            (MessageSent, (step, sender, text, feedback, list(delivered_to), reason))
-        )
-
-    def message_delivered(self, *, step: int, recipient: str, sender: str, text: str) -> None:
-        """Record :class:`MessageDelivered`."""
-        self._items.append((MessageDelivered, (step, recipient, sender, text)))
-
-    def message_lost(self, *, step: int, sender: str, recipient: str, reason: Reason) -> None:
-        """Record :class:`MessageLost`."""
-        self._items.append((MessageLost, (step, sender, recipient, reason)))
-
-    def agent_done(self, *, step: int, agent: str, reason: DoneReason) -> None:
-        """Record :class:`AgentDone`."""
-        self._items.append((AgentDone, (step, agent, reason)))
-
-    def agent_woken(self, *, step: int, agent: str) -> None:
-        """Record :class:`AgentWoken`."""
-        self._items.append((AgentWoken, (step, agent)))
-
-    def proposition_satisfied(self, *, step: int, index: int, actor: str | None) -> None:
-        """Record :class:`PropositionSatisfied`."""
-        self._items.append((PropositionSatisfied, (step, index, actor)))
-
-    def llm_call(
-        self,
-        *,
-        step: int,
-        agent: str,
-        prompt: Prompt,
-        output: str,
-        prompt_tokens: int,
-        completion_tokens: int,
-        latency_s: float,
-        history_cut: bool = False,
-    ) -> None:
-        """Record :class:`LLMCall`."""
-        fields = (step, agent, prompt, output, prompt_tokens, completion_tokens, latency_s)
-        self._items.append((LLMCall, (*fields, history_cut)))
-
-    def episode_ended(
-        self,
-        *,
-        step: int,
-        success: bool,
-        percent_complete: float,
-        sim_steps: int,
-        truncated: bool,
-    ) -> None:
-        """Record :class:`EpisodeEnded`."""
-        self._items.append((EpisodeEnded, (step, success, percent_complete, sim_steps, truncated)))
+    action_started = _recorder("action_started", ActionStarted)
+    action_ended = _recorder("action_ended", ActionEnded)
+    observation = _recorder("observation", ObservationEvent)
+    message_sent = _recorder("message_sent", MessageSent)
+    message_delivered = _recorder("message_delivered", MessageDelivered)
+    message_lost = _recorder("message_lost", MessageLost)
+    agent_done = _recorder("agent_done", AgentDone)
+    agent_woken = _recorder("agent_woken", AgentWoken)
+    proposition_satisfied = _recorder("proposition_satisfied", PropositionSatisfied)
+    llm_call = _recorder("llm_call", LLMCall)
+    episode_ended = _recorder("episode_ended", EpisodeEnded)
 
     def __iter__(self) -> Iterator[Event]:
         items = self._items
@@ -351,10 +317,15 @@ class EventLog:
         return cls(events)
 
 
+def _keep_nothing(self: EventLog, /, *args: Any, **values: Any) -> None:
+    """Keep nothing."""
+
+
 class NullEventLog(EventLog):
     """An event log that keeps nothing: every recorder returns at once (fast sweeps).
 
-    It reads as an empty log; :data:`EventLog.recording` is False.
+    It reads as an empty log; :data:`EventLog.recording` is False. Its recorders (and
+    ``append``) are one do-nothing function, set for every name of :data:`RECORDERS`.
     """
 
     recording: ClassVar[bool] = False
@@ -362,68 +333,6 @@ class NullEventLog(EventLog):
     def __init__(self) -> None:
         super().__init__()
 
-    def append(self, event: Event) -> None:
-        """Keep nothing."""
 
-    def action_started(self, *, step: int, agent: str, action: str, duration: int) -> None:
-        """Keep nothing."""
-
-    def action_ended(
-        self, *, step: int, agent: str, action: str, result: str, success: bool
-    ) -> None:
-        """Keep nothing."""
-
-    def observation(self, *, step: int, agent: str, text: str) -> None:
-        """Keep nothing."""
-
-    def message_sent(
-        self,
-        *,
-        step: int,
-        sender: str,
-        text: str,
-        feedback: str,
-        delivered_to: Sequence[str],
-        reason: Reason,
-    ) -> None:
-        """Keep nothing."""
-
-    def message_delivered(self, *, step: int, recipient: str, sender: str, text: str) -> None:
-        """Keep nothing."""
-
-    def message_lost(self, *, step: int, sender: str, recipient: str, reason: Reason) -> None:
-        """Keep nothing."""
-
-    def agent_done(self, *, step: int, agent: str, reason: DoneReason) -> None:
-        """Keep nothing."""
-
-    def agent_woken(self, *, step: int, agent: str) -> None:
-        """Keep nothing."""
-
-    def proposition_satisfied(self, *, step: int, index: int, actor: str | None) -> None:
-        """Keep nothing."""
-
-    def llm_call(
-        self,
-        *,
-        step: int,
-        agent: str,
-        prompt: Prompt,
-        output: str,
-        prompt_tokens: int,
-        completion_tokens: int,
-        latency_s: float,
-        history_cut: bool = False,
-    ) -> None:
-        """Keep nothing."""
-
-    def episode_ended(
-        self,
-        *,
-        step: int,
-        success: bool,
-        percent_complete: float,
-        sim_steps: int,
-        truncated: bool,
-    ) -> None:
-        """Keep nothing."""
+for _name in ("append", *RECORDERS):
+    setattr(NullEventLog, _name, _keep_nothing)

@@ -7,6 +7,7 @@ prompts.
 
 from __future__ import annotations
 
+from cpartnr.protocol.conditions import Condition
 from cpartnr.protocol.tools import ToolSpec
 from cpartnr.rules import DONE_TOOL, MESSAGE_TOOL, SKILLS, tools_of
 
@@ -22,16 +23,16 @@ __all__ = [
 SPEC_BY_NAME: dict[str, ToolSpec] = {name: skill.spec for name, skill in SKILLS.items()}
 
 
-def tool_specs(agent_id: str, condition: str) -> tuple[ToolSpec, ...]:
+def tool_specs(agent_id: str, condition: Condition) -> tuple[ToolSpec, ...]:
     """The tools of an agent in a condition: sorted by name, ``Done`` last."""
     return tuple(SPEC_BY_NAME[skill.name] for skill in tools_of(agent_id, condition))
 
 
-def tool_names(agent_id: str, condition: str) -> tuple[str, ...]:
+def tool_names(agent_id: str, condition: Condition) -> tuple[str, ...]:
     """The tool names of an agent in a condition: sorted, ``Done`` last."""
     return tuple(skill.name for skill in tools_of(agent_id, condition))
 
 
-def describe_tools(agent_id: str, condition: str) -> str:
+def describe_tools(agent_id: str, condition: Condition) -> str:
     """The tool list as a prompt shows it: ``- Navigate[<...>]: description`` per line."""
     return "\n".join(f"- {s.usage}: {s.description}" for s in tool_specs(agent_id, condition))

@@ -47,7 +47,7 @@ def action_choices(
         limit: the bound on the list.
     """
     tools = set(view.tool_names)
-    if view.condition == "no_message":
+    if not view.has_channel:
         tools.discard(MESSAGE_TOOL)
     furniture = view.scene.furniture_by_id
     rooms = list(world.furniture_of_room)

@@ -178,11 +178,7 @@ class PromptSet:
         the original's layout, O agent/agent.py:109-117) with the skill record's
         description, or the ``[tools]`` entry of ``llm.toml`` when it has one for that tool.
         """
-        specs = {
-            s.name: s
-            for s in view.tools
-            if s.name != MESSAGE_TOOL or view.condition != "no_message"
-        }
+        specs = {s.name: s for s in view.tools if s.name != MESSAGE_TOOL or view.has_channel}
         ordered = [specs[n] for n in sorted(specs) if n != DONE_TOOL]
         if DONE_TOOL in specs:
             ordered.append(specs[DONE_TOOL])
@@ -197,7 +193,7 @@ class PromptSet:
         """The output-format section for an action mode."""
         if mode == "react":
             return self.texts["format_react"]
-        with_message = MESSAGE_TOOL in view.tool_names and view.condition != "no_message"
+        with_message = MESSAGE_TOOL in view.tool_names and view.has_channel
         return self.texts["format_constrained_message" if with_message else "format_constrained"]
 
     def opening(self, view: EpisodeView, mode: str, world: str, first_observation: str) -> Opening:
