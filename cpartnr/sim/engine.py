@@ -1,14 +1,27 @@
-"""The episode engine: one SimPy process per agent, and an async driver that asks them to act.
+"""The episode engine: one SimPy process per agent, stepped decision by decision.
 
-Each agent is a SimPy process (:meth:`_Run.life`). When its action ends it looks around,
-builds its observation (result text, then the messages of its inbox) and puts a decision
-request on the driver's list. The driver (:meth:`_Run.drive`) runs the clock until some
-request is pending, collects every request of that instant, and awaits
-``agent.act(observation)`` in agent-id order (ties go to agent_0, whose action also starts
-first), so an LLM agent's call is awaited while other episodes run on. A call costs no sim
-time. The episode ends when both agents are Done or at the step limit. The channel's
-machinery (latency, inboxes, wake-ups, cuts, message records) is
+Each agent is a SimPy process (:meth:`Simulation.life`). When its action ends it looks
+around, builds its observation (result text, then the messages of its inbox) and puts a
+decision request on the engine's list. :class:`Simulation` is the engine you can step, as
+SimPy's ``Environment.run`` is built on ``step``: :attr:`Simulation.pending` runs the clock
+until some request is waiting, collects every request of that instant and returns them
+as :class:`Decision` s in agent-id order; :meth:`Simulation.answer` gives one its action;
+once every decision of the instant has its answer, the actions are handed back in
+agent-id order (ties go to agent_0, whose action also starts first) and the clock runs on.
+:attr:`Simulation.done` says when it is over, :meth:`Simulation.outcome` what it produced.
+A decision costs no sim time. The episode ends when both agents are Done or at the step
+limit. The channel's machinery (latency, inboxes, wake-ups, cuts, message records) is
 :class:`~cpartnr.sim.delivery.Courier`'s.
+
+:func:`run_episode` is that loop with agents: it awaits the ``act`` of every agent of an
+instant at once (an LLM agent's call is awaited while other episodes run on), answers
+them, and returns the outcome; the environments (:mod:`cpartnr.env`) answer from outside::
+
+    sim = Simulation(scene, episode, config)
+    while not sim.done:
+        for decision in sim.pending:
+            sim.answer(decision.agent_id, policy(decision.observation))
+    outcome = sim.outcome()
 
 Choices where docs/semantics.md leaves room (documented here, tested in ``tests/sim``):
 
@@ -19,22 +32,24 @@ Choices where docs/semantics.md leaves room (documented here, tested in ``tests/
 - A parse error's observation is the parser's text (no ``Unexpected failure!`` prefix);
   ``SendMessageTool`` takes no sim step and answers with the feedback text, an empty
   message with the preset's failure text (the original's has no prefix).
-- An agent without a policy (``agents`` lacks its id) is Done from step 0;
-  a message can wake it and it then answers ``Done[]``. A capped agent (``SimConfig.capped``)
-  is Done; a message can wake it, and it is capped again at its next call.
+- An agent nobody plays (``agents`` of :func:`run_episode` lacks its id, or it is not
+  among :class:`Simulation`'s ``players``) is Done from step 0; a message can wake it and
+  the engine then answers ``Done[]`` for it (its decision is never pending). A capped
+  agent (``SimConfig.capped``) is Done; a message can wake it, and it is capped again at
+  its next call.
 - Messages still in flight (``latency``) when both agents are Done are lost; a message
   that interrupts a Wait or Explore (``interrupt_on_message``) ends it with success, but
   never before the action's first step. An action runs in its agent's process, and the
   cut is that process's ``Process.interrupt``.
 - Actions still running at the step limit are not listed in ``actions``.
 
-``run_episode`` is the one entry point; ``play_episode`` is its synchronous twin.
+``run_episode`` is the entry point with agents; ``play_episode`` is its synchronous twin.
 """
 
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Coroutine, Generator, Mapping
+from collections.abc import Callable, Collection, Coroutine, Generator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -42,7 +57,7 @@ import simpy
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.protocol.actions import Action
-from cpartnr.protocol.agent import Agent, AgentUsage, EpisodeView, LogsCalls, Observation
+from cpartnr.protocol.agent import Agent, CallRecord, EpisodeView, LogsCalls, Observation
 from cpartnr.rules import MESSAGE_STEPS, SUCCESS
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
@@ -61,9 +76,11 @@ from cpartnr.tasks.models import Episode
 
 __all__ = [
     "ActionRecord",
+    "Decision",
     "EpisodeMetrics",
     "EpisodeOutcome",
     "MessageRecord",
+    "Simulation",
     "play_episode",
     "run_episode",
 ]
@@ -72,31 +89,21 @@ Probe = Callable[[str, Runtime, str], None]
 ProcGen = Generator[simpy.Event, Any, None]
 
 
-class _IdleAgent:
-    """The policy of an agent nobody plays: Done from the start, Done again if woken."""
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """An agent must act: its observation, at the instant of :attr:`Observation.step`."""
 
-    kind = "idle"
-
-    def reset(self, view: EpisodeView) -> None:
-        """Nothing to remember."""
-
-    async def act(self, observation: Observation) -> Action:
-        """Always ``Done[]``."""
-        return Action.call(DONE_TOOL)
-
-    def usage(self) -> AgentUsage:
-        """No LLM."""
-        return AgentUsage()
+    agent_id: str
+    observation: Observation
 
 
 @dataclass(kw_only=True, eq=False)
 class _Slot(Party):
-    """One agent's life in the episode: its policy, its tools, its planning cycles."""
+    """One agent's life in the episode: its tools, whether someone plays it, its cycles."""
 
-    agent: Agent
     tools: frozenset[str]
-    logs_calls: bool = False
-    """Whether the agent hands over its model calls (checked once: a Protocol check is slow)."""
+    played: bool = True
+    """False for an agent nobody plays: the engine answers ``Done[]`` for it."""
     cycles: int = 0
 
 
@@ -112,31 +119,41 @@ class _After:
     """The last action's result, for its failure and feedback kinds."""
 
 
-async def _decide(acts: list[Coroutine[Any, Any, Action]]) -> list[Action | BaseException]:
-    """The agents' decisions of one instant, in the order asked; a failure is its exception.
+_Request = tuple[_Slot, Observation, simpy.Event]
+_Answer = tuple[Action, Sequence[CallRecord]]
 
-    One decision is awaited directly (a task per lone decision costs scripted sweeps time).
+
+class Simulation:
+    """One episode that the caller steps: pending decisions in, answers out, then the outcome.
+
+    Args:
+        scene: the house.
+        episode: the task (its ``scene_id`` should be ``scene``'s).
+        config: the episode's options.
+        players: the agent ids whose decisions the caller answers (default: every agent
+            of the episode); any other agent is Done from step 0 and, if a message wakes
+            it, answers ``Done[]`` without being asked.
+        geometry: the scene's geometry; pass one :class:`~cpartnr.sim.runtime.SceneGeometry`
+            per scene to share its path cache across episodes.
+        record_events: keep the typed event log (off in fast sweeps: the outcome's
+            ``events`` is then an empty :class:`~cpartnr.sim.events.NullEventLog`).
+        probe: a test hook called as ``probe(kind, runtime, agent)`` on every state change,
+            look and decision.
+
+    Nothing runs until :attr:`pending` or :attr:`done` is first read, so the players can
+    be reset with :attr:`views` before the first look.
     """
-    if len(acts) == 1:
-        try:
-            return [await acts[0]]
-        except Exception as exc:  # handed back like gather's, so one path handles both
-            return [exc]
-    return list(await asyncio.gather(*acts, return_exceptions=True))
-
-
-class _Run:
-    """The state of one episode while it runs."""
 
     def __init__(
         self,
         scene: Scene,
         episode: Episode,
-        agents: Mapping[str, Agent],
         config: SimConfig,
-        geometry: Geometry | None,
-        record_events: bool,
-        probe: Probe | None,
+        *,
+        players: Collection[str] | None = None,
+        geometry: Geometry | None = None,
+        record_events: bool = True,
+        probe: Probe | None = None,
     ) -> None:
         self.env = simpy.Environment()
         self.config = config
@@ -150,24 +167,27 @@ class _Run:
         self.rt.on_change = self._on_change
         self.actions: list[ActionRecord] = []
         self.metrics = EpisodeMetrics()
-        self.pending: list[tuple[_Slot, Observation, simpy.Event]] = []
+        self.requests: list[_Request] = []
         self.finished = False
         self.error: str | None = None
         self.rounds = 0
         """Decision rounds so far (the original's loop iterations, bounded like its steps)."""
         self.slots: dict[str, _Slot] = {}
+        self.views: dict[str, EpisodeView] = {}
+        """What each played agent is told before the episode starts (its ``reset`` view)."""
         self.courier = Courier(self.rt, self.slots, self.log, self.metrics)
+        self._batch: list[_Request] = []
+        self._answers: dict[str, _Answer] = {}
+        self._over = False
+        self._outcome: EpisodeOutcome | None = None
+        played = set(episode.agents if players is None else players)
         for agent_id in sorted(episode.agents):
-            played = agents.get(agent_id)
-            agent = played if played is not None else _IdleAgent()
             tools = frozenset(tool_names(agent_id, config.condition))
-            slot = _Slot(
-                agent_id=agent_id, agent=agent, tools=tools, logs_calls=isinstance(agent, LogsCalls)
-            )
+            slot = _Slot(agent_id=agent_id, tools=tools, played=agent_id in played)
             self.slots[agent_id] = slot
-            if played is not None:
-                played.reset(self._view(scene, geo, episode, agent_id))
-            slot.process = self.env.process(self.life(slot, start_done=played is None))
+            if slot.played:
+                self.views[agent_id] = self._view(scene, geo, episode, agent_id)
+            slot.process = self.env.process(self.life(slot, start_done=not slot.played))
 
     def _view(self, scene: Scene, geo: Geometry, episode: Episode, agent_id: str) -> EpisodeView:
         """What the agent is told before the episode starts."""
@@ -189,8 +209,139 @@ class _Run:
         for index in self.evaluator.update(self.rt.state, step, actor, objects):
             self.log.proposition_satisfied(step=step, index=index, actor=actor)
 
-    # --- one agent's life -------------------------------------------------------------
+    # --- the stepping API -------------------------------------------------------------
 
+    @property
+    def pending(self) -> tuple[Decision, ...]:
+        """The decisions waiting for an answer, in agent-id order (empty once done).
+
+        Reading it runs the clock to the next instant at which a played agent decides,
+        if no decision is waiting.
+        """
+        self._settle()
+        answered = self._answers
+        return tuple(
+            Decision(slot.agent_id, obs)
+            for slot, obs, _ in self._batch
+            if slot.agent_id not in answered
+        )
+
+    @property
+    def done(self) -> bool:
+        """Whether the episode is over (both Done, the step limit, or a failure)."""
+        self._settle()
+        return self._over
+
+    @property
+    def now(self) -> int:
+        """The current sim step."""
+        return self.rt.now
+
+    def percent_complete(self) -> float:
+        """The share of the task done so far (the outcome's, once done)."""
+        return float(self.evaluator.result().percent_complete)
+
+    def answer(self, agent_id: str, action: Action, calls: Sequence[CallRecord] = ()) -> None:
+        """Give a pending decision its action (and the model calls it cost, for the log).
+
+        When the last decision of the instant has its answer, the actions are handed to
+        the agents in agent-id order; the clock runs on at the next read of
+        :attr:`pending` or :attr:`done`.
+
+        Raises:
+            ValueError: ``agent_id`` has no pending decision.
+        """
+        self._settle()
+        if agent_id in self._answers or not any(r[0].agent_id == agent_id for r in self._batch):
+            raise ValueError(f"{agent_id} has no pending decision")
+        self._answers[agent_id] = (action, calls)
+        if len(self._answers) == len(self._batch):
+            self._hand_back(len(self._batch))
+
+    def fail(self, agent_id: str, error: str) -> None:
+        """End the episode: the pending decision of ``agent_id`` failed (its infrastructure).
+
+        The answers of the agents before it (in agent-id order) are handed back first; the
+        outcome's ``error`` is ``"<agent_id>: <error>"``.
+
+        Raises:
+            ValueError: ``agent_id`` has no pending decision.
+        """
+        self._settle()
+        index = next((i for i, r in enumerate(self._batch) if r[0].agent_id == agent_id), None)
+        if index is None or agent_id in self._answers:
+            raise ValueError(f"{agent_id} has no pending decision")
+        self._hand_back(index)
+        self.slots[agent_id].cycles += 1
+        self.error = f"{agent_id}: {error}"
+        self._over = True
+
+    def outcome(self) -> EpisodeOutcome:
+        """Close the episode and gather its metrics (the same object on every call).
+
+        Raises:
+            RuntimeError: the episode is not over (:attr:`done` is False).
+        """
+        if self._outcome is None:
+            if not self.done:
+                raise RuntimeError("the episode is not over: answer its pending decisions")
+            self._outcome = self._close()
+        return self._outcome
+
+    def _settle(self) -> None:
+        """Run the clock until a decision waits for the caller, or the episode is over.
+
+        Actions that take no step (sends, call failures) let agents decide again at the
+        same instant; the original bounds its loop iterations by the step limit too (O
+        evaluation/evaluation_runner.py:569, 626), so ``step_limit`` rounds of decisions
+        end an episode as truncated even if the clock has not reached it.
+        """
+        if self._over or self._batch:
+            return
+        env, limit = self.env, self.config.step_limit
+        while not self.finished:
+            self.rounds += 1
+            if self.rounds > limit:
+                break
+            while not self.requests:
+                if self.finished or env.peek() >= limit:
+                    self._over = True
+                    return
+                env.step()
+            # Let every process due at this instant reach its decision (ties by agent id).
+            while env.peek() == env.now:
+                env.step()
+            batch = sorted(self.requests, key=lambda item: item[0].agent_id)
+            self.requests.clear()
+            # The observations of this instant are fixed: both agents decide at once, and
+            # their actions are handed back in agent-id order, so the log is the same as
+            # one after the other.
+            self._batch = batch
+            for slot, _, _ in batch:
+                if not slot.played:
+                    self._answers[slot.agent_id] = (Action.call(DONE_TOOL), ())
+            if len(self._answers) < len(batch):
+                return
+            self._hand_back(len(batch))
+        self._over = True
+
+    def _hand_back(self, count: int) -> None:
+        """Hand the first ``count`` answers of the instant to their agents, in order."""
+        batch, answers = self._batch, self._answers
+        self._batch, self._answers = [], {}
+        for slot, _, request in batch[:count]:
+            action, calls = answers[slot.agent_id]
+            slot.cycles += 1
+            for call in calls:
+                self.log.llm_call(
+                    step=self.rt.now, agent=slot.agent_id, prompt=call.prompt, output=call.output,
+                    prompt_tokens=call.prompt_tokens, completion_tokens=call.completion_tokens,
+                    latency_s=call.latency_s,
+                    history_cut=getattr(call, "history_cut", None) is not None,
+                )  # fmt: skip
+            request.succeed(action)
+
+    # --- one agent's life -------------------------------------------------------------
     def life(self, slot: _Slot, start_done: bool) -> ProcGen:
         """The agent's process: observe, ask for a decision, act; until Done for good."""
         after = _After()
@@ -202,7 +353,7 @@ class _Run:
         while True:
             obs = self._observe(slot, after)
             request = self.env.event()
-            self.pending.append((slot, obs, request))
+            self.requests.append((slot, obs, request))
             action: Action = yield request
             if self.config.capped(slot.cycles):
                 yield from self._done(slot, "max_cycles")
@@ -298,58 +449,7 @@ class _Run:
         self.metrics.wake_ups += 1
         self.log.agent_woken(step=self.rt.now, agent=slot.agent_id)
 
-    # --- the driver -------------------------------------------------------------------
-
-    async def drive(self) -> None:
-        """Run the clock and answer decisions until both agents are Done or time is up.
-
-        Actions that take no step (sends, call failures) let agents decide again at the
-        same instant; the original bounds its loop iterations by the step limit too (O
-        evaluation/evaluation_runner.py:569, 626), so ``step_limit`` rounds of decisions
-        end an episode as truncated even if the clock has not reached it.
-        """
-        env, limit = self.env, self.config.step_limit
-        while not self.finished:
-            self.rounds += 1
-            if self.rounds > limit:
-                return
-            while not self.pending:
-                if self.finished or env.peek() >= limit:
-                    return
-                env.step()
-            # Let every process due at this instant reach its decision (ties by agent id).
-            while env.peek() == env.now:
-                env.step()
-            batch = sorted(self.pending, key=lambda item: item[0].agent_id)
-            self.pending.clear()
-            # The observations of this instant are fixed: both agents decide at once (an
-            # LLM agent's calls are in flight together), and their actions are handed back
-            # in agent-id order, so the log is the same as one after the other.
-            actions = await _decide([slot.agent.act(obs) for slot, obs, _ in batch])
-            for (slot, _, request), action in zip(batch, actions, strict=True):
-                slot.cycles += 1
-                if isinstance(action, InfrastructureError):
-                    self.error = f"{slot.agent_id}: {action}"
-                    return
-                if isinstance(action, BaseException):
-                    raise action
-                self._log_calls(slot)
-                request.succeed(action)
-
-    def _log_calls(self, slot: _Slot) -> None:
-        """Move an LLM agent's calls of this decision into the event log."""
-        if not slot.logs_calls:
-            return
-        calls = cast(LogsCalls, slot.agent).drain_calls()  # drained even when not logging
-        for call in calls:
-            self.log.llm_call(
-                step=self.rt.now, agent=slot.agent_id, prompt=call.prompt, output=call.output,
-                prompt_tokens=call.prompt_tokens, completion_tokens=call.completion_tokens,
-                latency_s=call.latency_s,
-                history_cut=getattr(call, "history_cut", None) is not None,
-            )  # fmt: skip
-
-    def outcome(self) -> EpisodeOutcome:
+    def _close(self) -> EpisodeOutcome:
         """Close the episode and gather its metrics."""
         m = self.metrics
         ended = self.finished or self.error is not None
@@ -381,6 +481,19 @@ class _Run:
         )
 
 
+async def _decide(acts: list[Coroutine[Any, Any, Action]]) -> list[Action | BaseException]:
+    """The agents' decisions of one instant, in the order asked; a failure is its exception.
+
+    One decision is awaited directly (a task per lone decision costs scripted sweeps time).
+    """
+    if len(acts) == 1:
+        try:
+            return [await acts[0]]
+        except Exception as exc:  # handed back like gather's, so one path handles both
+            return [exc]
+    return list(await asyncio.gather(*acts, return_exceptions=True))
+
+
 async def run_episode(
     scene: Scene,
     episode: Episode,
@@ -393,26 +506,43 @@ async def run_episode(
 ) -> EpisodeOutcome:
     """Play one episode with the given agents and return everything it produced.
 
+    The loop of the module docstring: each instant's decisions are awaited at once (an
+    LLM agent's calls are in flight together) and answered in agent-id order.
+
     Args:
         scene: the house.
         episode: the task (its ``scene_id`` should be ``scene``'s).
         agents: the agents by id (``agent_0`` robot, ``agent_1`` human); an id without an
             agent is Done from the start (a message may wake it; it then answers Done).
         config: the episode's options.
-        geometry: the scene's geometry; pass one :class:`~cpartnr.sim.runtime.SceneGeometry`
-            per scene to share its path cache across episodes.
-        record_events: keep the typed event log (off in fast sweeps: the outcome's
-            ``events`` is then an empty :class:`~cpartnr.sim.events.NullEventLog`).
-        probe: a test hook called as ``probe(kind, runtime, agent)`` on every state change,
-            look and decision.
+        geometry: the scene's geometry (see :class:`Simulation`).
+        record_events: keep the typed event log.
+        probe: a test hook (see :class:`Simulation`).
 
     Returns:
         The outcome; ``outcome.error`` is set if an agent's ``act`` raised an
         :class:`~cpartnr.errors.InfrastructureError` (any other exception propagates).
     """
-    run = _Run(scene, episode, agents, config, geometry, record_events, probe)
-    await run.drive()
-    return run.outcome()
+    sim = Simulation(
+        scene, episode, config, players=agents.keys(), geometry=geometry,
+        record_events=record_events, probe=probe,
+    )  # fmt: skip
+    for agent_id, view in sim.views.items():
+        agents[agent_id].reset(view)
+    # Whether an agent hands over its model calls, checked once (a Protocol check is slow).
+    logging = {a for a, agent in agents.items() if isinstance(agent, LogsCalls)}
+    while batch := sim.pending:
+        actions = await _decide([agents[d.agent_id].act(d.observation) for d in batch])
+        for decision, action in zip(batch, actions, strict=True):
+            agent_id = decision.agent_id
+            if isinstance(action, InfrastructureError):
+                sim.fail(agent_id, str(action))
+                break
+            if isinstance(action, BaseException):
+                raise action
+            calls = cast(LogsCalls, agents[agent_id]).drain_calls() if agent_id in logging else ()
+            sim.answer(agent_id, action, calls)
+    return sim.outcome()
 
 
 def play_episode(
