@@ -51,7 +51,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable, Collection, Coroutine, Generator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, NamedTuple, cast
 
 import simpy
 
@@ -89,8 +89,7 @@ Probe = Callable[[str, Runtime, str], None]
 ProcGen = Generator[simpy.Event, Any, None]
 
 
-@dataclass(frozen=True, slots=True)
-class Decision:
+class Decision(NamedTuple):
     """An agent must act: its observation, at the instant of :attr:`Observation.step`."""
 
     agent_id: str
@@ -104,6 +103,12 @@ class _Slot(Party):
     tools: frozenset[str]
     played: bool = True
     """False for an agent nobody plays: the engine answers ``Done[]`` for it."""
+    waiting: bool = False
+    """Whether its decision of this instant awaits the caller's answer."""
+    answer: Action | None = None
+    """Its answer of this instant, until it is handed back."""
+    calls: Sequence[CallRecord] = ()
+    """The model calls that answer cost (for the log)."""
     cycles: int = 0
 
 
@@ -120,7 +125,6 @@ class _After:
 
 
 _Request = tuple[_Slot, Observation, simpy.Event]
-_Answer = tuple[Action, Sequence[CallRecord]]
 
 
 class Simulation:
@@ -177,7 +181,10 @@ class Simulation:
         """What each played agent is told before the episode starts (its ``reset`` view)."""
         self.courier = Courier(self.rt, self.slots, self.log, self.metrics)
         self._batch: list[_Request] = []
-        self._answers: dict[str, _Answer] = {}
+        self._decisions: tuple[Decision, ...] = ()
+        """The played agents' decisions of ``_batch`` (the engine answers the others)."""
+        self._left = 0
+        """How many decisions of the instant still wait for the caller."""
         self._over = False
         self._outcome: EpisodeOutcome | None = None
         played = set(episode.agents if players is None else players)
@@ -218,13 +225,12 @@ class Simulation:
         Reading it runs the clock to the next instant at which a played agent decides,
         if no decision is waiting.
         """
-        self._settle()
-        answered = self._answers
-        return tuple(
-            Decision(slot.agent_id, obs)
-            for slot, obs, _ in self._batch
-            if slot.agent_id not in answered
-        )
+        if not self._batch:
+            self._settle()
+        decisions = self._decisions
+        if self._left == len(decisions):
+            return decisions
+        return tuple(d for d in decisions if self.slots[d.agent_id].waiting)
 
     @property
     def done(self) -> bool:
@@ -251,11 +257,15 @@ class Simulation:
         Raises:
             ValueError: ``agent_id`` has no pending decision.
         """
-        self._settle()
-        if agent_id in self._answers or not any(r[0].agent_id == agent_id for r in self._batch):
+        if not self._batch:
+            self._settle()
+        slot = self.slots.get(agent_id)
+        if slot is None or not slot.waiting:
             raise ValueError(f"{agent_id} has no pending decision")
-        self._answers[agent_id] = (action, calls)
-        if len(self._answers) == len(self._batch):
+        slot.waiting = False
+        slot.answer, slot.calls = action, calls
+        self._left -= 1
+        if not self._left:
             self._hand_back(len(self._batch))
 
     def fail(self, agent_id: str, error: str) -> None:
@@ -269,8 +279,10 @@ class Simulation:
         """
         self._settle()
         index = next((i for i, r in enumerate(self._batch) if r[0].agent_id == agent_id), None)
-        if index is None or agent_id in self._answers:
+        if index is None or not self.slots[agent_id].waiting:
             raise ValueError(f"{agent_id} has no pending decision")
+        for slot, _, _ in self._batch:
+            slot.waiting = False
         self._hand_back(index)
         self.slots[agent_id].cycles += 1
         self.error = f"{agent_id}: {error}"
@@ -317,20 +329,29 @@ class Simulation:
             # their actions are handed back in agent-id order, so the log is the same as
             # one after the other.
             self._batch = batch
-            for slot, _, _ in batch:
-                if not slot.played:
-                    self._answers[slot.agent_id] = (Action.call(DONE_TOOL), ())
-            if len(self._answers) < len(batch):
+            decisions = []
+            for slot, obs, _ in batch:
+                if slot.played:
+                    slot.waiting = True
+                    decisions.append(Decision(slot.agent_id, obs))
+                else:
+                    slot.answer = Action.call(DONE_TOOL)
+            if decisions:
+                self._decisions = tuple(decisions)
+                self._left = len(decisions)
                 return
             self._hand_back(len(batch))
         self._over = True
 
     def _hand_back(self, count: int) -> None:
         """Hand the first ``count`` answers of the instant to their agents, in order."""
-        batch, answers = self._batch, self._answers
-        self._batch, self._answers = [], {}
-        for slot, _, request in batch[:count]:
-            action, calls = answers[slot.agent_id]
+        batch = self._batch
+        self._batch, self._decisions, self._left = [], (), 0
+        for slot, _, request in batch if count == len(batch) else batch[:count]:
+            action, calls = slot.answer, slot.calls
+            if action is None:  # not answered before a failure (:meth:`fail`)
+                continue
+            slot.answer, slot.calls = None, ()
             slot.cycles += 1
             for call in calls:
                 self.log.llm_call(

@@ -15,7 +15,6 @@ episode that logs nothing gets one, chosen once.
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable, Iterator, Sequence
 from functools import cache
 from pathlib import Path
@@ -169,7 +168,7 @@ Event = Annotated[
 ]
 """Any event; the ``kind`` field says which."""
 
-_Pending = tuple[type[_EventBase], dict[str, Any]]
+_Pending = tuple[type[_EventBase], tuple[Any, ...]]
 P = ParamSpec("P")
 
 
@@ -179,10 +178,15 @@ def event_adapter() -> TypeAdapter[Event]:
     return TypeAdapter(Event)
 
 
+@cache
+def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
+    return tuple(name for name in cls.model_fields if name != "kind")
+
+
 def _build(item: _EventBase | _Pending) -> Event:
     if isinstance(item, tuple):
         cls, values = item
-        item = cls.model_validate(values)
+        item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
     return cast(Event, item)
 
 
@@ -197,33 +201,42 @@ RECORDERS: dict[str, type[_EventBase]] = {}
 """Every recorder of :class:`EventLog` by name, and the event it records (in field order)."""
 
 
+def _function(name: str, cls: type[_EventBase], keep: bool) -> Callable[..., None]:
+    """A recorder made from its model's fields, as :mod:`dataclasses` makes ``__init__``.
+
+    The parameters are the fields (``kind`` aside), keyword-only, in field order, with
+    the model's defaults; the body keeps them as one tuple (or nothing, if not ``keep``).
+    Named parameters keep a call as cheap as a hand-written method's.
+    """
+    fields = [(f, info) for f, info in cls.model_fields.items() if f != "kind"]
+    params = ", ".join(f if info.is_required() else f"{f}=_default_{f}" for f, info in fields)
+    values = "".join(f"{f}, " for f, _ in fields)
+    body = f"self._items.append((_cls, ({values})))" if keep else "pass"
+    source = f"def {name}(self, /, *, {params}):\n    {body}\n"
+    namespace: dict[str, Any] = {"_cls": cls}
+    namespace.update(
+        {f"_default_{f}": info.default for f, info in fields if not info.is_required()}
+    )
+    exec(source, namespace)  # our own field names, as dataclasses does
+    function: Callable[..., None] = namespace[name]
+    function.__qualname__ = f"{'EventLog' if keep else 'NullEventLog'}.{name}"
+    function.__doc__ = f"Record :class:`{cls.__name__}`." if keep else "Keep nothing."
+    function.__annotations__ = {f: info.annotation for f, info in fields} | {"return": None}
+    return function
+
+
 def _recorder(
     name: str, model: Callable[P, _EventBase]
 ) -> Callable[Concatenate[EventLog, P], None]:
     """The recorder of one event kind: its model's fields by keyword, kept as given.
 
-    The signature is the model's (``kind`` aside), so a call is checked by mypy and by
-    :mod:`inspect` alike; the values are validated when the log is read.
+    Its signature is the model's (``kind`` aside): a call is checked by mypy (through
+    pydantic's typed ``__init__``) and by :mod:`inspect` alike; the values are validated
+    when the log is read.
     """
     cls = cast(type[_EventBase], model)
-
-    def record(self: EventLog, /, **values: Any) -> None:
-        self._items.append((cls, values))
-
-    record.__name__ = record.__qualname__ = name
-    record.__doc__ = f"Record :class:`{cls.__name__}`."
-    params = [
-        inspect.Parameter(field, inspect.Parameter.KEYWORD_ONLY, default=info.default,
-                          annotation=info.annotation)
-        if not info.is_required()
-        else inspect.Parameter(field, inspect.Parameter.KEYWORD_ONLY, annotation=info.annotation)
-        for field, info in cls.model_fields.items()
-        if field != "kind"
-    ]  # fmt: skip
-    self_param = inspect.Parameter("self", inspect.Parameter.POSITIONAL_ONLY)
-    record.__signature__ = inspect.Signature([self_param, *params])  # type: ignore[attr-defined]
     RECORDERS[name] = cls
-    return cast("Callable[Concatenate[EventLog, P], None]", record)
+    return cast("Callable[Concatenate[EventLog, P], None]", _function(name, cls, keep=True))
 
 
 class EventLog:
@@ -317,15 +330,15 @@ class EventLog:
         return cls(events)
 
 
-def _keep_nothing(self: EventLog, /, *args: Any, **values: Any) -> None:
+def _keep_nothing(self: EventLog, event: Event) -> None:
     """Keep nothing."""
 
 
 class NullEventLog(EventLog):
     """An event log that keeps nothing: every recorder returns at once (fast sweeps).
 
-    It reads as an empty log; :data:`EventLog.recording` is False. Its recorders (and
-    ``append``) are one do-nothing function, set for every name of :data:`RECORDERS`.
+    It reads as an empty log; :data:`EventLog.recording` is False. Its recorders are made
+    like :class:`EventLog`'s, for every name of :data:`RECORDERS`, with an empty body.
     """
 
     recording: ClassVar[bool] = False
@@ -334,5 +347,6 @@ class NullEventLog(EventLog):
         super().__init__()
 
 
-for _name in ("append", *RECORDERS):
-    setattr(NullEventLog, _name, _keep_nothing)
+NullEventLog.append = _keep_nothing  # type: ignore[method-assign]
+for _name, _cls in RECORDERS.items():
+    setattr(NullEventLog, _name, _function(_name, _cls, keep=False))
