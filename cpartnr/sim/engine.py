@@ -1,7 +1,7 @@
 """The episode engine: one SimPy process per agent, stepped decision by decision.
 
-Each agent is a SimPy process (:meth:`Simulation.life`). When its action ends it looks
-around, builds its observation (result text, then the messages of its inbox) and puts a
+Each agent is a SimPy process (:meth:`~cpartnr.sim.lives.Lives.life`). When its action
+ends it looks around, builds its observation (result text, then the messages of its inbox) and puts a
 decision request on the engine's list. :class:`Simulation` is the engine you can step, as
 SimPy's ``Environment.run`` is built on ``step``: :attr:`Simulation.pending` runs the clock
 until some request is waiting, collects every request of that instant and returns them
@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable, Collection, Coroutine, Generator, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any, NamedTuple, cast
 
 import simpy
@@ -58,19 +57,16 @@ import simpy
 from cpartnr.errors import InfrastructureError
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import Agent, CallRecord, EpisodeView, LogsCalls, Observation
-from cpartnr.rules import MESSAGE_STEPS, SUCCESS
 from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
-from cpartnr.sim.channel import WAKE_UP_TEXT
 from cpartnr.sim.config import SimConfig
-from cpartnr.sim.delivery import Courier, Party
-from cpartnr.sim.events import DoneReason, EventLog, NullEventLog
+from cpartnr.sim.delivery import Courier
+from cpartnr.sim.events import EventLog, NullEventLog
+from cpartnr.sim.lives import Lives, Request, Slot
 from cpartnr.sim.outcome import ActionRecord, EpisodeMetrics, EpisodeOutcome, MessageRecord
-from cpartnr.sim.perception import look, reveal_all
+from cpartnr.sim.perception import reveal_all
 from cpartnr.sim.runtime import Runtime, scene_geometry
-from cpartnr.sim.skills import as_called, check_call, planned_steps, run_action
-from cpartnr.sim.skills_base import SkillResult
-from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL, tool_names, tool_specs
+from cpartnr.sim.tools import DONE_TOOL, tool_names, tool_specs
 from cpartnr.tasks.evaluation import Evaluator
 from cpartnr.tasks.models import Episode
 
@@ -96,38 +92,7 @@ class Decision(NamedTuple):
     observation: Observation
 
 
-@dataclass(kw_only=True, eq=False)
-class _Slot(Party):
-    """One agent's life in the episode: its tools, whether someone plays it, its cycles."""
-
-    tools: frozenset[str]
-    played: bool = True
-    """False for an agent nobody plays: the engine answers ``Done[]`` for it."""
-    waiting: bool = False
-    """Whether its decision of this instant awaits the caller's answer."""
-    answer: Action | None = None
-    """Its answer of this instant, until it is handed back."""
-    calls: Sequence[CallRecord] = ()
-    """The model calls that answer cost (for the log)."""
-    cycles: int = 0
-
-
-@dataclass(slots=True)
-class _After:
-    """What an agent observes next: how its last action ended, and whether a message woke it."""
-
-    result: str = ""
-    last: Action | None = None
-    success: bool | None = None
-    woken: bool = False
-    told: SkillResult | None = None
-    """The last action's result, for its failure and feedback kinds."""
-
-
-_Request = tuple[_Slot, Observation, simpy.Event]
-
-
-class Simulation:
+class Simulation(Lives):
     """One episode that the caller steps: pending decisions in, answers out, then the outcome.
 
     Args:
@@ -171,16 +136,16 @@ class Simulation:
         self.rt.on_change = self._on_change
         self.actions: list[ActionRecord] = []
         self.metrics = EpisodeMetrics()
-        self.requests: list[_Request] = []
+        self.requests: list[Request] = []
         self.finished = False
         self.error: str | None = None
         self.rounds = 0
         """Decision rounds so far (the original's loop iterations, bounded like its steps)."""
-        self.slots: dict[str, _Slot] = {}
+        self.slots: dict[str, Slot] = {}
         self.views: dict[str, EpisodeView] = {}
         """What each played agent is told before the episode starts (its ``reset`` view)."""
         self.courier = Courier(self.rt, self.slots, self.log, self.metrics)
-        self._batch: list[_Request] = []
+        self._batch: list[Request] = []
         self._decisions: tuple[Decision, ...] = ()
         """The played agents' decisions of ``_batch`` (the engine answers the others)."""
         self._left = 0
@@ -190,7 +155,7 @@ class Simulation:
         played = set(episode.agents if players is None else players)
         for agent_id in sorted(episode.agents):
             tools = frozenset(tool_names(agent_id, config.condition))
-            slot = _Slot(agent_id=agent_id, tools=tools, played=agent_id in played)
+            slot = Slot(agent_id=agent_id, tools=tools, played=agent_id in played)
             self.slots[agent_id] = slot
             if slot.played:
                 self.views[agent_id] = self._view(scene, geo, episode, agent_id)
@@ -361,114 +326,6 @@ class Simulation:
                     history_cut=getattr(call, "history_cut", None) is not None,
                 )  # fmt: skip
             request.succeed(action)
-
-    # --- one agent's life -------------------------------------------------------------
-    def life(self, slot: _Slot, start_done: bool) -> ProcGen:
-        """The agent's process: observe, ask for a decision, act; until Done for good."""
-        after = _After()
-        if start_done:
-            # It stands in the house from step 0 (it looks there with look_at_start).
-            look(self.rt, slot.agent_id)
-            yield from self._done(slot, "done")
-            after = _After(WAKE_UP_TEXT, woken=True)
-        while True:
-            obs = self._observe(slot, after)
-            request = self.env.event()
-            self.requests.append((slot, obs, request))
-            action: Action = yield request
-            if self.config.capped(slot.cycles):
-                yield from self._done(slot, "max_cycles")
-                after = _After(WAKE_UP_TEXT, last=after.last, success=True, woken=True)
-                continue
-            record = self._start(slot, action)
-            if self._is_done(slot, action):
-                yield from self._done_action(slot, action, record)
-                after = _After(WAKE_UP_TEXT, last=action, success=True, woken=True)
-                continue
-            outcome = yield from self._act(slot, action)
-            self._end(slot, record, outcome)
-            after = _After(outcome.text, last=action, success=outcome.success, told=outcome)
-
-    def _observe(self, slot: _Slot, after: _After) -> Observation:
-        """Look, empty the inbox, and build the observation the agent decides on."""
-        agent_id, rt = slot.agent_id, self.rt
-        look(rt, agent_id)
-        messages = tuple(slot.inbox)
-        slot.inbox.clear()
-        result = after.result
-        text = "\n".join((result, *messages)) if result else "\n".join(messages)
-        if slot.record is not None:
-            slot.record.observation = text
-        self.log.observation(step=rt.now, agent=agent_id, text=text)
-        rt.notify("decision", agent_id)
-        return Observation(
-            agent_id, rt.now, result, messages, text, rt.graphs[agent_id],
-            after.last, after.success, after.woken, rt.room(agent_id),
-            told.kind if (told := after.told) else None, told.feedback if told else None,
-        )  # fmt: skip
-
-    def _start(self, slot: _Slot, action: Action) -> ActionRecord:
-        """Open the action's record (and log its planned duration)."""
-        record = ActionRecord(slot.agent_id, action.text, self.rt.now)
-        self.actions.append(record)
-        slot.record = record
-        slot.actions_started += 1
-        if self.log.recording:  # the planned duration costs a path search; only the log wants it
-            steps = planned_steps(self.rt, slot.agent_id, action, slot.tools)
-            self.log.action_started(
-                step=record.start_step, agent=slot.agent_id, action=record.action, duration=steps
-            )
-        return record
-
-    def _end(self, slot: _Slot, record: ActionRecord, outcome: SkillResult) -> None:
-        """Close the action's record with its outcome."""
-        record.end_step, record.result = self.rt.now, outcome.text
-        record.success, record.ended = outcome.success, True
-        self.log.action_ended(
-            step=record.end_step,
-            agent=slot.agent_id,
-            action=record.action,
-            result=outcome.text,
-            success=outcome.success,
-        )
-
-    def _is_done(self, slot: _Slot, action: Action) -> bool:
-        """Whether the action is a valid ``Done[]``."""
-        if action.error is not None or action.tool != DONE_TOOL:
-            return False
-        return check_call(self.rt, slot.agent_id, action, slot.tools) is None
-
-    def _done_action(self, slot: _Slot, action: Action, record: ActionRecord) -> ProcGen:
-        """``Done[]`` takes no time; its record ends when a message wakes the agent."""
-        self._end(slot, record, SkillResult(SUCCESS, True))
-        # A script that runs out answers Done with an empty raw text.
-        yield from self._done(slot, "script_end" if action.raw == "" else "done")
-        record.end_step = self.rt.now
-
-    def _act(self, slot: _Slot, action: Action) -> Generator[simpy.Event, Any, SkillResult]:
-        """Run the action for its duration in the agent's process; its outcome."""
-        action = as_called(self.config, action)
-        if action.error is not None:
-            # No step: the original answers a parse error before any env step.
-            return SkillResult(action.error, False, "syntax_error")
-        if action.tool == MESSAGE_TOOL and MESSAGE_TOOL in slot.tools:
-            outcome = self.courier.send(slot, action.args[0] if action.args else "")
-            yield self.env.timeout(MESSAGE_STEPS)
-            return outcome
-        return (yield from run_action(self.rt, slot.agent_id, action, slot.tools))
-
-    def _done(self, slot: _Slot, reason: DoneReason) -> ProcGen:
-        """Stay Done until a message wakes the agent."""
-        slot.done = True
-        self.log.agent_done(step=self.rt.now, agent=slot.agent_id, reason=reason)
-        if all(s.done for s in self.slots.values()):
-            self.finished = True
-        slot.wake = self.env.event()
-        yield slot.wake
-        slot.wake = None
-        slot.done = False
-        self.metrics.wake_ups += 1
-        self.log.agent_woken(step=self.rt.now, agent=slot.agent_id)
 
     def _close(self) -> EpisodeOutcome:
         """Close the episode and gather its metrics."""
