@@ -1,25 +1,40 @@
-"""A Gymnasium environment for one agent of an episode; the engine plays its partner.
+"""A Gymnasium environment for one agent of an episode; the environment plays its partner.
 
-``single_agent_env(role="robot", partner="scripted", episode_id="val_0003")``: the
-partner is any registered agent kind (:mod:`cpartnr.agents.registry`, made with
-``partner_options``), an :class:`~cpartnr.protocol.agent.Agent` object, or None (nobody
-plays it: it is Done from the start, and a message wakes it only to answer Done). Spaces,
-observations, ``info`` and reward are those of :class:`~cpartnr.env.aec.CpartnrEnv`.
+``gymnasium.make("cpartnr/Robot-v0", episode_id="val_0003")`` (or ``cpartnr/Human-v0``)
+after ``import cpartnr.env``, or ``single_agent_env(role="robot", partner="scripted",
+episode_id="val_0003")``: the partner is any registered agent kind
+(:mod:`cpartnr.agents.registry`, made with ``partner_options``), an
+:class:`~cpartnr.protocol.agent.Agent` object, or None (nobody plays it: it is Done from
+the start, and a message wakes it only to answer Done). Spaces, observations, ``info``
+and reward are those of :class:`~cpartnr.env.aec.CpartnrEnv`; :func:`vector_env` runs
+several episodes side by side (a Gymnasium ``SyncVectorEnv``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any, SupportsFloat
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium
+from gymnasium.utils import seeding
 
-from cpartnr.env.aec import RENDER_MODES, CpartnrEnv
-from cpartnr.env.spaces import TextObservation
+from cpartnr.env.aec import end_info, episode_names
+from cpartnr.env.session import RENDER_FPS, RENDER_MODES, Session
+from cpartnr.env.spaces import OBSERVATION_MAX_CHARS, TextObservation, ToolCalls, UnicodeText
 from cpartnr.errors import CpartnrError
-from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, partner_of
+from cpartnr.protocol.actions import parse_call
+from cpartnr.protocol.agent import HUMAN, ROBOT, Agent, EpisodeView, partner_of
+from cpartnr.sim.tools import tool_specs
+
+if TYPE_CHECKING:
+    from gymnasium.vector import SyncVectorEnv
+
+    from cpartnr.sim.outcome import EpisodeOutcome
+    from cpartnr.tasks.models import Episode
 
 ROLES = {"robot": ROBOT, "human": HUMAN, ROBOT: ROBOT, HUMAN: HUMAN}
+ENV_IDS = {"robot": "cpartnr/Robot-v0", "human": "cpartnr/Human-v0"}
+"""The Gymnasium ids registered by ``import cpartnr.env``, by role."""
 
 
 class SingleAgentEnv(gymnasium.Env[str, str]):
@@ -35,7 +50,7 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         **options: :class:`~cpartnr.sim.config.SimConfig` fields.
     """
 
-    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES)}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}  # noqa: RUF012
 
     def __init__(
         self,
@@ -44,12 +59,14 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         *,
         split: str = "val",
         episode_id: str | None = None,
-        partner_options: Mapping[str, Any] | None = None,
+        partner_options: Mapping[str, object] | None = None,
         render_mode: str | None = None,
-        **options: Any,
+        **options: object,
     ) -> None:
         if role not in ROLES:
             raise CpartnrError(f"role {role!r}: use robot or human")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise CpartnrError(f"render_mode {render_mode!r}: use one of {', '.join(RENDER_MODES)}")
         self.agent_id = ROLES[role]
         partner_id = partner_of(self.agent_id)
         others: dict[str, Agent] = {}
@@ -60,41 +77,90 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         elif partner is not None:
             others[partner_id] = partner
         self.partner = others.get(partner_id)
-        self.aec = CpartnrEnv(
-            split, episode_id, render_mode=render_mode, controlled=(self.agent_id,),
-            others=others, **options,
-        )  # fmt: skip
+        self.session = Session(split, episode_id, (self.agent_id,), others, options)
         self.render_mode = render_mode
-        self.observation_space = self.aec.observation_space(self.agent_id)
-        self.action_space = self.aec.action_space(self.agent_id)
+        self.observation_space = UnicodeText(OBSERVATION_MAX_CHARS)
+        self.action_space: ToolCalls = ToolCalls(
+            tool_specs(self.agent_id, self.session.config.condition)
+        )
+        self._episodes, _ = seeding.np_random(None)
+        self._seed = self.session.config.seed
+        self._progress = 0.0
+        self._info: dict[str, Any] = {}
+        self.outcome: EpisodeOutcome | None = None
+        self.episode: Episode | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[str, dict[str, Any]]:
-        """Start the episode; ``seed`` is the episode's seed (message-loss draws)."""
+        """Start the episode; ``seed`` is the episode's seed (message-loss draws).
+
+        A reset without a seed keeps the last one, so it replays the same episode.
+        """
         super().reset(seed=seed)
-        self.aec.reset(seed=seed, options=options)
-        obs, _, _, _, info = self.aec.last()
-        return TextObservation(obs or ""), info
+        if seed is not None:
+            self._episodes, _ = seeding.np_random(seed)
+            self._seed = seed
+        session = self.session
+        if session.episode_id is not None:
+            episode = session.dataset.episode(session.episode_id)
+        else:
+            episodes = session.dataset.episodes
+            episode = episodes[int(self._episodes.integers(len(episodes)))]
+        self.episode, self.outcome = episode, None
+        session.start(episode, self._seed)
+        self.action_space.use_names(episode_names(session, episode))
+        self._progress = 0.0
+        obs, _, _, _, info = self._advance()
+        return obs, info
 
     def step(self, action: str) -> tuple[str, SupportsFloat, bool, bool, dict[str, Any]]:
         """Act; the engine plays on (the partner included) until this agent's next decision."""
-        self.aec.step(action)
-        obs, reward, terminated, truncated, info = self.aec.last()
-        return TextObservation(obs or ""), float(reward), terminated, truncated, info
+        if self.session.sim is None:
+            raise RuntimeError("call reset() before step()")
+        if self.outcome is not None:
+            raise RuntimeError("the episode is over: call reset()")
+        if not isinstance(action, str):
+            raise TypeError(f"an action is the text of a tool call, not {type(action).__name__}")
+        self.session.events = []
+        self.session.answer(self.agent_id, parse_call(action))
+        step = self._advance()
+        if self.render_mode == "human":
+            print("\n".join(self.session.events))
+        return step
+
+    def _advance(self) -> tuple[str, float, bool, bool, dict[str, Any]]:
+        before = self._progress
+        decisions = self.session.decisions()
+        if not decisions:
+            outcome = self.outcome = self.session.outcome()
+            self._progress = float(outcome.metrics.percent_complete)
+            truncated = outcome.metrics.truncated
+            return "", self._progress - before, not truncated, truncated, end_info(outcome)
+        (decision,) = decisions
+        text = self.session.text(decision)
+        self._info = self.session.info(decision)
+        self._progress = float(self._info["percent_complete"])
+        return TextObservation(text), self._progress - before, False, False, self._info
+
+    def episode_view(self) -> EpisodeView:
+        """The view of the episode the engine gave this agent (after :meth:`reset`)."""
+        return self.session.view(self.agent_id)
 
     def render(self) -> str | None:
         """The events of the last step (``ansi``), or print them (``human``)."""
-        return self.aec.render()
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() without a render_mode: pass render_mode='ansi'")
+            return None
+        text = "\n".join(self.session.events)
+        if self.render_mode == "human":
+            print(text)
+            return None
+        return text
 
     def close(self) -> None:
-        """Stop the episode and the engine's thread (safe to call twice)."""
-        self.aec.close()
-
-    @property
-    def outcome(self) -> Any:
-        """The :class:`~cpartnr.sim.outcome.EpisodeOutcome` once the episode is over."""
-        return self.aec.outcome
+        """Drop the episode (safe to call twice)."""
+        self.session.close()
 
 
 def single_agent_env(
@@ -104,3 +170,28 @@ def single_agent_env(
 ) -> SingleAgentEnv:
     """The Gymnasium environment of one agent; see :class:`SingleAgentEnv`."""
     return SingleAgentEnv(role, partner, **kwargs)
+
+
+def vector_env(
+    episode_ids: Sequence[str],
+    role: str = "robot",
+    partner: str | None = "scripted",
+    **kwargs: Any,
+) -> SyncVectorEnv:
+    """Several episodes side by side, one :class:`SingleAgentEnv` each (a ``SyncVectorEnv``).
+
+    Each sub-environment plays its own episode of ``episode_ids`` and starts it again
+    when it ends (Gymnasium's autoreset); ``kwargs`` go to every one (split, options).
+    """
+    from gymnasium.vector import SyncVectorEnv
+
+    if not episode_ids:
+        raise CpartnrError("vector_env: give at least one episode id")
+
+    def maker(episode_id: str) -> Any:
+        return lambda: gymnasium.make(
+            ENV_IDS["human" if ROLES.get(role) == HUMAN else "robot"],
+            partner=partner, episode_id=episode_id, **kwargs,
+        )  # fmt: skip
+
+    return SyncVectorEnv([maker(e) for e in episode_ids])

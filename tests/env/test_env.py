@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import asyncio
-import gc
+import threading
 import warnings
 
 import pytest
@@ -12,7 +12,8 @@ from pettingzoo.test import api_test
 
 from cpartnr.env import env, single_agent_env
 from cpartnr.errors import CpartnrError
-from cpartnr.protocol.actions import SYNTAX_ERROR
+from cpartnr.protocol.actions import SYNTAX_ERROR, Action
+from cpartnr.protocol.agent import AgentUsage
 
 
 def test_pettingzoo_api_test() -> None:
@@ -92,29 +93,17 @@ def test_a_bad_option_is_one_sentence() -> None:
         env(episode_id="val_9999")
 
 
-def _engine_threads() -> int:
-    import threading
-
-    return sum(1 for t in threading.enumerate() if t.name == "cpartnr-env" and t.is_alive())
-
-
-def test_close_and_garbage_collection_end_the_thread() -> None:
-    before = _engine_threads()
+def test_no_thread_and_no_loop_of_its_own() -> None:
+    before = threading.active_count()
     aec = env(episode_id="val_0003")
     aec.reset()
-    aec.step("Wait[]")
-    assert _engine_threads() == before + 1
+    for _ in range(5):
+        aec.step("Wait[]")
+    assert threading.active_count() == before
+    assert aec.session.sim is not None and aec.session._loop is None  # scripted: no loop
     aec.close()
     aec.close()
-    assert _engine_threads() == before
-    dropped = env(episode_id="val_0003")
-    dropped.reset()
-    dropped.step("Wait[]")  # mid-episode
-    thread = dropped._thread
-    assert thread is not None
-    del dropped
-    gc.collect()
-    assert not thread.thread.is_alive() and thread.loop.is_closed()
+    assert aec.session.sim is None
 
 
 async def test_the_env_works_inside_a_running_loop() -> None:
@@ -131,6 +120,49 @@ async def test_the_env_works_inside_a_running_loop() -> None:
     assert terminated
     assert single.outcome is not None
     assert total == pytest.approx(single.outcome.metrics.percent_complete)
+    single.close()
+
+
+async def test_an_awaiting_partner_inside_a_running_loop_is_one_sentence() -> None:
+    class Slow:
+        kind = "slow"
+
+        def reset(self, view: object) -> None:
+            pass
+
+        async def act(self, observation: object) -> Action:
+            await asyncio.sleep(0)
+            return Action.call("Wait")
+
+        def usage(self) -> AgentUsage:
+            return AgentUsage()
+
+    single = single_agent_env(role="robot", partner=Slow(), episode_id="val_0003")
+    with pytest.raises(CpartnrError, match="cannot answer inside a running event loop"):
+        single.reset()
+        for _ in range(5):
+            single.step("Wait[]")
+    single.close()
+
+
+def test_an_awaiting_partner_runs_on_a_private_loop_without_a_running_one() -> None:
+    class Slow:
+        kind = "slow"
+
+        def reset(self, view: object) -> None:
+            pass
+
+        async def act(self, observation: object) -> Action:
+            await asyncio.sleep(0)
+            return Action.call("Done")
+
+        def usage(self) -> AgentUsage:
+            return AgentUsage()
+
+    single = single_agent_env(role="robot", partner=Slow(), episode_id="val_0003")
+    single.reset()
+    _, _, terminated, _, info = single.step("Done[]")
+    assert terminated and info["planning_cycles"]["agent_1"] == 1
     single.close()
 
 

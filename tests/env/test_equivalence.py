@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from cpartnr.agents.scripted import make_scripted
-from cpartnr.env import env, single_agent_env
+from cpartnr.env import env, parallel_env, single_agent_env
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import AGENT_IDS, HUMAN
 from cpartnr.sim.config import SimConfig
@@ -81,10 +81,30 @@ def test_one_scripted_agent_through_the_gymnasium_env_matches() -> None:
         single = single_agent_env(role="robot", partner="scripted", episode_id=episode_id)
         robot = make_scripted(AGENT_IDS[0])
         _, info = single.reset()
-        robot.reset(single.aec.episode_view(AGENT_IDS[0]))
+        robot.reset(single.episode_view())
         terminated = truncated = False
         while not (terminated or truncated):
             action = _now(robot.act(info["observation"])).text
             _, _, terminated, truncated, info = single.step(action)
         assert _key(single.outcome) == expected, episode_id
         single.close()
+
+
+def test_scripted_agents_through_the_parallel_env_match_the_engine() -> None:
+    for episode_id in SAMPLE[:5]:
+        expected = _reference(episode_id, "causal")
+        par = parallel_env(episode_id=episode_id, condition="causal")
+        _, infos = par.reset()
+        agents = {aid: make_scripted(aid) for aid in AGENT_IDS}
+        for aid, agent in agents.items():
+            agent.reset(par.episode_view(aid))
+        while par.agents:
+            actions = {
+                aid: _now(agents[aid].act(infos[aid]["observation"])).text
+                if infos[aid]["deciding"]
+                else "Wait[]"  # ignored: this agent is not deciding
+                for aid in par.agents
+            }
+            _, _, _, _, infos = par.step(actions)
+        assert _key(par.outcome) == expected, episode_id
+        par.close()
