@@ -27,7 +27,7 @@ import dataclasses
 import re
 import shutil
 import time
-from collections.abc import Awaitable, Callable, Iterator, Mapping
+from collections.abc import Awaitable, Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -38,8 +38,9 @@ if TYPE_CHECKING:
 
     from cpartnr.protocol.agent import Agent
     from cpartnr.protocol.conditions import Condition
-    from cpartnr.runner.config import Section
+    from cpartnr.runner.config import Section, SweepConfig
     from cpartnr.runner.sweep import SweepOutcome
+    from cpartnr.sim.config import SimConfig
     from cpartnr.sim.outcome import EpisodeOutcome
     from cpartnr.tasks.dataset import Dataset
 
@@ -90,10 +91,10 @@ async def run_episode(
     split: str | Path = "val",
     robot: str | Agent | None = "scripted",
     human: str | Agent | None = "scripted",
-    robot_options: Mapping[str, Any] | None = None,
-    human_options: Mapping[str, Any] | None = None,
+    robot_options: Mapping[str, object] | None = None,
+    human_options: Mapping[str, object] | None = None,
     record_events: bool = True,
-    **options: Any,
+    **options: object,
 ) -> EpisodeOutcome:
     """Play one episode and return its outcome (metrics, actions, messages, event log).
 
@@ -120,12 +121,12 @@ async def run_episode(
     llm_values = {llm_names[k][1]: v for k, v in options.items() if k in llm_names}
     targets = options.pop("llm", None)
     sim_values = {k: v for k, v in options.items() if k not in llm_names}
-    config = validated(PLAY_SIM, _flag_names(PLAY_SIM, sim_values))
+    config: SimConfig = validated(PLAY_SIM, _flag_names(PLAY_SIM, sim_values))
     dataset = load_split(split)
     episode = dataset.episode(episode_id)
     specs = {ROBOT: (robot, robot_options), HUMAN: (human, human_options)}
     async with contextlib.AsyncExitStack() as stack:
-        shared: dict[str, Any] = {}
+        shared: dict[str, object] = {}
         if any(spec == "llm" for spec, _ in specs.values()):
             shared = await _open_llm(stack, targets, llm_values, config)
         agents = {
@@ -144,22 +145,43 @@ def play_episode(episode_id: str, **kwargs: Any) -> EpisodeOutcome:
 
 
 async def _open_llm(
-    stack: contextlib.AsyncExitStack, targets: Any, values: Mapping[str, Any], config: Any
-) -> dict[str, Any]:
+    stack: contextlib.AsyncExitStack,
+    targets: object,
+    values: Mapping[str, object],
+    config: SimConfig,
+) -> dict[str, object]:
     from cpartnr.llm.client import open_llm
     from cpartnr.runner.config import RUN, llm_options, validated
 
-    listed = [targets] if isinstance(targets, str) else list(targets or [])
+    listed = [targets] if isinstance(targets, str) else list(_iterable(targets))
     run = validated(RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
     llm = llm_options(run, values)
     client = await stack.enter_async_context(open_llm(llm))
     return {"client": client, "options": llm, "list_states": config.list_states}
 
 
-def _agent(spec: Any, agent_id: str, options: Mapping[str, Any]) -> Agent:
+def _mapping(options: Mapping[str, object], key: str) -> Mapping[str, object]:
+    """``options[key]`` as the options of an agent's factory (None: none).
+
+    Raises:
+        CpartnrError: it is not a mapping.
+    """
+    value = options.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise CpartnrError(f"{key}: give a dict of options, not {type(value).__name__}")
+    return {str(k): v for k, v in value.items()}
+
+
+def _iterable(value: object) -> Iterable[object]:
+    """A list or tuple as it is; anything else (None) as nothing."""
+    return value if isinstance(value, list | tuple) else ()
+
+
+def _agent(spec: str | Agent, agent_id: str, options: Mapping[str, object]) -> Agent:
     if not isinstance(spec, str):
-        agent: Agent = spec
-        return agent
+        return spec
     from cpartnr.agents import registry
 
     return registry.make(spec, agent_id, **options)
@@ -168,12 +190,12 @@ def _agent(spec: Any, agent_id: str, options: Mapping[str, Any]) -> Agent:
 # --- sweeps -------------------------------------------------------------------------
 
 
-async def asweep(**options: Any) -> SweepOutcome:
+async def asweep(**options: object) -> SweepOutcome:
     """:func:`sweep` for async code: the sweep runs on a worker thread while the loop goes on."""
     return await asyncio.to_thread(_sweep, options)
 
 
-def sweep(**options: Any) -> SweepOutcome:
+def sweep(**options: object) -> SweepOutcome:
     """Play episodes x conditions into a run directory, as ``cpartnr run`` does.
 
     Options are the flags of ``cpartnr run`` (``split``, ``limit``, ``episodes``,
@@ -194,7 +216,7 @@ def sweep(**options: Any) -> SweepOutcome:
     return blocking(lambda: _sweep(options))
 
 
-def _sweep(options: Mapping[str, Any]) -> SweepOutcome:
+def _sweep(options: Mapping[str, object]) -> SweepOutcome:
     from cpartnr.runner.episode import AgentSpec
     from cpartnr.runner.sweep import SweepRequest
     from cpartnr.runner.sweep import sweep as run
@@ -203,8 +225,8 @@ def _sweep(options: Mapping[str, Any]) -> SweepOutcome:
     extras = {k: given.pop(k, None) for k in ("robot_options", "human_options", "progress")}
     cfg, conditions, custom = _sweep_config(given)
     request = SweepRequest.of(cfg, conditions)
-    robot = AgentSpec(custom.get("robot", request.robot.kind), extras["robot_options"] or {})
-    human = AgentSpec(custom.get("human", request.human.kind), extras["human_options"] or {})
+    robot = AgentSpec(custom.get("robot", request.robot.kind), _mapping(extras, "robot_options"))
+    human = AgentSpec(custom.get("human", request.human.kind), _mapping(extras, "human_options"))
     request = dataclasses.replace(request, robot=robot, human=human)
     out = Path(cfg.run.out or Path("runs") / f"sweep-{time.strftime('%Y%m%d-%H%M%S')}")
     command = ["cpartnr.sweep", *(f"{k}={v!r}" for k, v in options.items())]
@@ -219,27 +241,31 @@ def _sweep(options: Mapping[str, Any]) -> SweepOutcome:
         )
 
 
-def _sweep_config(given: dict[str, Any]) -> tuple[Any, tuple[Condition, ...], dict[str, str]]:
+def _sweep_config(
+    given: dict[str, object],
+) -> tuple[SweepConfig, tuple[Condition, ...], dict[str, str]]:
     """The validated options, the conditions, and the roles played by registered kinds."""
     from cpartnr.protocol.conditions import CONDITIONS, as_condition
     from cpartnr.runner.config import LLM, RUN, SIM, sweep_config, validated
 
-    custom = {r: given.pop(r) for r in ("robot", "human", "agents") if given.get(r) in _CUSTOM}
+    custom = {r: str(given.pop(r)) for r in ("robot", "human", "agents") if given.get(r) in _CUSTOM}
     if "agents" in custom:
         kind = custom.pop("agents")
         custom = {"robot": kind, "human": kind, **custom}
     conditions: tuple[Condition, ...] = ()
     condition = given.pop("condition", None)
     if condition is not None:
-        listed = [condition] if isinstance(condition, str) else list(condition)
+        listed = [condition] if isinstance(condition, str) else list(_iterable(condition))
         for name in listed if listed != ["all"] else ():
             validated(SIM, {"condition": name})  # the flag's one-sentence error
-        conditions = CONDITIONS if listed == ["all"] else tuple(map(as_condition, listed))
+        conditions = (
+            CONDITIONS if listed == ["all"] else tuple(as_condition(str(c)) for c in listed)
+        )
         if not conditions:
             raise CpartnrError("condition: give at least one condition")
     sections = {"run": RUN, "sim": SIM, "llm": LLM}
     names = _names(sections)
-    values: dict[str, dict[str, Any]] = {key: {} for key in sections}
+    values: dict[str, dict[str, object]] = {key: {} for key in sections}
     for key, value in given.items():
         if value is None:
             continue
@@ -248,7 +274,7 @@ def _sweep_config(given: dict[str, Any]) -> tuple[Any, tuple[Condition, ...], di
             raise CpartnrError(f"unknown option {key!r}; the options are: {known}")
         section, field = names[key]
         if field in _LIST_OPTIONS and not isinstance(value, str):
-            value = ",".join(value)
+            value = ",".join(map(str, _iterable(value)))
         elif field == "llm" and isinstance(value, str):
             value = [value]
         values[section][field] = value
@@ -268,7 +294,7 @@ def _names(sections: Mapping[str, Section]) -> dict[str, tuple[str, str]]:
     return out
 
 
-def _flag_names(section: Section, values: Mapping[str, Any]) -> dict[str, Any]:
+def _flag_names(section: Section, values: Mapping[str, object]) -> dict[str, object]:
     """Keywords named like flags turned into the section's field names."""
     names = _names({section.key: section})
     return {names[k][1] if k in names else k: v for k, v in values.items()}

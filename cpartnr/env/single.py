@@ -12,7 +12,7 @@ several episodes side by side (a Gymnasium ``SyncVectorEnv``).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium
@@ -188,7 +188,7 @@ def vector_env(
     if not episode_ids:
         raise CpartnrError("vector_env: give at least one episode id")
 
-    def maker(episode_id: str) -> Any:
+    def maker(episode_id: str) -> Callable[[], gymnasium.Env[str, str]]:
         return lambda: gymnasium.make(
             ENV_IDS["human" if ROLES.get(role) == HUMAN else "robot"],
             partner=partner, episode_id=episode_id, **kwargs,

@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
 from cpartnr.protocol.conditions import Condition, is_condition
@@ -35,7 +35,7 @@ class AgentSpec:
     """An agent kind of the registry and its options (picklable for scripted kinds)."""
 
     kind: str
-    options: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, object] = field(default_factory=dict)
 
 
 def agents_label(robot: str, human: str) -> str:
@@ -46,8 +46,8 @@ def agents_label(robot: str, human: str) -> str:
 def registry_factory(
     robot: AgentSpec,
     human: AgentSpec,
-    per_kind: Mapping[str, Mapping[str, Any]] | None = None,
-    per_agent: Mapping[str, Mapping[str, Any]] | None = None,
+    per_kind: Mapping[str, Mapping[str, object]] | None = None,
+    per_agent: Mapping[str, Mapping[str, object]] | None = None,
 ) -> AgentFactory:
     """A factory that makes both agents from the registry.
 
