@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from cpartnr.protocol.agent import Agent
     from cpartnr.protocol.conditions import Condition
     from cpartnr.runner.config import Section, SweepConfig
+    from cpartnr.runner.episode import AgentResources
     from cpartnr.runner.sweep import SweepOutcome
     from cpartnr.sim.config import SimConfig
     from cpartnr.sim.outcome import EpisodeOutcome
@@ -115,6 +116,7 @@ async def run_episode(
     """
     from cpartnr.protocol.agent import HUMAN, ROBOT
     from cpartnr.runner.config import LLM, PLAY_SIM, validated
+    from cpartnr.runner.episode import AgentResources
     from cpartnr.sim.engine import run_episode as engine_run
 
     llm_names = _names({"llm": LLM})
@@ -126,11 +128,13 @@ async def run_episode(
     episode = dataset.episode(episode_id)
     specs = {ROBOT: (robot, robot_options), HUMAN: (human, human_options)}
     async with contextlib.AsyncExitStack() as stack:
-        shared: dict[str, object] = {}
+        resources = AgentResources()
         if any(spec == "llm" for spec, _ in specs.values()):
-            shared = await _open_llm(stack, targets, llm_values, config)
+            resources = await _open_llm(stack, targets, llm_values, config)
         agents = {
-            aid: _agent(spec, aid, {**(shared if spec == "llm" else {}), **(opts or {})})
+            aid: _agent(spec, aid, {**resources.options_for(spec, aid), **(opts or {})})
+            if isinstance(spec, str)
+            else spec
             for aid, (spec, opts) in specs.items()
             if spec is not None
         }
@@ -149,15 +153,16 @@ async def _open_llm(
     targets: object,
     values: Mapping[str, object],
     config: SimConfig,
-) -> dict[str, object]:
+) -> AgentResources:
     from cpartnr.llm.client import open_llm
     from cpartnr.runner.config import RUN, llm_options, validated
+    from cpartnr.runner.episode import AgentResources
 
     listed = [targets] if isinstance(targets, str) else list(_iterable(targets))
     run = validated(RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
     llm = llm_options(run, values)
     client = await stack.enter_async_context(open_llm(llm))
-    return {"client": client, "options": llm, "list_states": config.list_states}
+    return AgentResources(client, llm, config.list_states)
 
 
 def _mapping(options: Mapping[str, object], key: str) -> Mapping[str, object]:

@@ -14,7 +14,9 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
 
 from cpartnr.protocol.agent import HUMAN, ROBOT, Agent
 from cpartnr.protocol.conditions import Condition, is_condition
@@ -24,6 +26,12 @@ from cpartnr.scene.models import Scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.events import EventLog
 from cpartnr.tasks.models import Episode
+
+if TYPE_CHECKING:
+    from cpartnr.agents.policy.goals import GoalCache
+    from cpartnr.llm.client import LLMClient
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.sim.outcome import EpisodeOutcome
 
 AgentFactory = Callable[..., dict[str, Agent]]
 """Makes a fresh pair of agents (``agent_0``, ``agent_1``) for one episode; LLM agents take
@@ -38,38 +46,117 @@ class AgentSpec:
     options: Mapping[str, object] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class AgentResources:
+    """What the agents of one process share, handed to their factories by :func:`build_agents`.
+
+    Attributes:
+        client: the run's LLM client (None without LLM agents).
+        llm: its options.
+        list_states: whether LLM agents list object states in their world texts.
+        per_agent: by agent id, options that replace the shared ones for that agent
+            (its own view of the client with its own model and sampling).
+        goal_cache: the scripted agents' cache of compiled subgoals (one per process).
+    """
+
+    client: LLMClient | None = None
+    llm: LLMOptions | None = None
+    list_states: bool = False
+    per_agent: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    goal_cache: GoalCache | None = None
+
+    def options_for(self, kind: str, agent_id: str) -> dict[str, object]:
+        """The options the runner supplies to one agent's factory (``RUNNER_SUPPLIED``)."""
+        shared: dict[str, object] = {}
+        if kind == "llm" and self.client is not None:
+            shared = {"client": self.client, "options": self.llm, "list_states": self.list_states}
+        elif kind == "scripted" and self.goal_cache is not None:
+            shared = {"goal_cache": self.goal_cache}
+        return {**shared, **self.per_agent.get(agent_id, {})}
+
+
+def build_agents(
+    robot: AgentSpec,
+    human: AgentSpec,
+    resources: AgentResources | None = None,
+    sample: int | None = None,
+) -> dict[str, Agent]:
+    """A fresh pair of agents from the registry: each spec's options over the resources'.
+
+    ``sample`` goes to LLM agents as their ``sample_index`` (the seed of their sampling).
+    """
+    from cpartnr.agents import registry
+
+    found = resources or AgentResources()
+    agents: dict[str, Agent] = {}
+    for agent_id, spec in ((ROBOT, robot), (HUMAN, human)):
+        options = {**found.options_for(spec.kind, agent_id), **spec.options}
+        if sample is not None and spec.kind == "llm":
+            options["sample_index"] = sample
+        agents[agent_id] = registry.make(spec.kind, agent_id, **options)
+    return agents
+
+
 def agents_label(robot: str, human: str) -> str:
     """The results' ``agents`` field: one kind, or ``robot+human`` for a mix."""
     return robot if robot == human else f"{robot}+{human}"
 
 
 def registry_factory(
-    robot: AgentSpec,
-    human: AgentSpec,
-    per_kind: Mapping[str, Mapping[str, object]] | None = None,
-    per_agent: Mapping[str, Mapping[str, object]] | None = None,
+    robot: AgentSpec, human: AgentSpec, resources: AgentResources | None = None
 ) -> AgentFactory:
-    """A factory that makes both agents from the registry.
-
-    ``per_kind`` adds options to every agent of a kind (the LLM client for ``llm``);
-    ``per_agent`` (by agent id) overrides them for one agent (its own model). The
-    factory's ``sample`` goes to LLM agents as their ``sample_index``.
-    """
-    from cpartnr.agents import registry
-
-    extra = per_kind or {}
-    own = per_agent or {}
+    """A factory that makes both agents with :func:`build_agents` (its ``sample`` passed on)."""
 
     def make(sample: int | None = None) -> dict[str, Agent]:
-        agents: dict[str, Agent] = {}
-        for agent_id, spec in ((ROBOT, robot), (HUMAN, human)):
-            options = {**extra.get(spec.kind, {}), **own.get(agent_id, {}), **spec.options}
-            if sample is not None and spec.kind == "llm":
-                options["sample_index"] = sample
-            agents[agent_id] = registry.make(spec.kind, agent_id, **options)
-        return agents
+        return build_agents(robot, human, resources, sample)
 
     return make
+
+
+class EpisodeSpec(BaseModel):
+    """One episode to play, frozen and validated: which, under which options, by whom.
+
+    The fork executor, Ray, the API and the environments can all play from it; the
+    simulator options carry the condition and the seed.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+
+    episode_id: str
+    sim: SimConfig
+    robot: AgentSpec = AgentSpec("scripted")
+    human: AgentSpec = AgentSpec("scripted")
+    sample: int | None = Field(default=None, ge=0)
+
+    @property
+    def condition(self) -> Condition:
+        """The condition the episode is played under."""
+        return self.sim.condition
+
+    @property
+    def seed(self) -> int:
+        """The episode's seed (message-loss draws)."""
+        return self.sim.seed
+
+
+async def play_spec(
+    spec: EpisodeSpec,
+    scene: Scene,
+    episode: Episode,
+    resources: AgentResources | None = None,
+    *,
+    geometry: Geometry | None = None,
+    record_events: bool = True,
+) -> EpisodeOutcome:
+    """Play the episode a spec names (``episode`` is its episode) with agents built for it."""
+    from cpartnr.sim.engine import run_episode
+
+    if episode.episode_id != spec.episode_id:
+        raise ValueError(f"the spec plays {spec.episode_id}, not {episode.episode_id}")
+    agents = build_agents(spec.robot, spec.human, resources, spec.sample)
+    return await run_episode(
+        scene, episode, agents, spec.sim, geometry=geometry, record_events=record_events
+    )
 
 
 async def run_one(

@@ -28,7 +28,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InfrastructureError
-from cpartnr.runner.episode import AgentSpec, EpisodeRunner, Finished, Task, registry_factory
+from cpartnr.runner.episode import (
+    AgentResources,
+    AgentSpec,
+    EpisodeRunner,
+    Finished,
+    Task,
+    registry_factory,
+)
 from cpartnr.runner.executor import AsyncExecutor, RunnerFactory, TaskRunner
 from cpartnr.sim.config import SimConfig
 
@@ -86,14 +93,7 @@ class RunnerSpec:
         dataset = load_dataset(self.split)
         wanted = set(self.episode_ids)
         by_id = {e.episode_id: e for e in dataset.episodes if e.episode_id in wanted}
-        llm_shared: dict[str, Any] = {}
-        if client is not None:
-            llm_shared = {
-                "client": client,
-                "options": self.llm,
-                "list_states": self.sim.list_states,
-            }
-        shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
+        shared = AgentResources(client, self.llm, self.sim.list_states, goal_cache=GoalCache())
         make = registry_factory(self.robot, self.human, shared)
         return EpisodeRunner(
             dataset.scenes, by_id, self.sim, make, self.run_id, self.label, self.events_dir

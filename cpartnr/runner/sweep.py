@@ -9,6 +9,7 @@ one process; scripted agents are CPU-bound and spread over worker processes.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import os
 import time
 from collections.abc import Sequence
@@ -19,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 from cpartnr.errors import CpartnrError, UnknownNameError
 from cpartnr.runner.config import SweepConfig
 from cpartnr.runner.episode import (
+    AgentResources,
     AgentSpec,
     EpisodeRunner,
     Finished,
@@ -281,12 +283,12 @@ def make_executor(
     by_id = {e.episode_id: e for e in episodes}
     label = request.label
 
-    def runner(per_agent: Any = None, **llm_shared: Any) -> EpisodeRunner:
+    def runner(resources: AgentResources | None = None) -> EpisodeRunner:
         from cpartnr.agents.policy.goals import GoalCache
 
         # Built in each worker: one cache of compiled subgoals per process.
-        shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
-        make = registry_factory(request.robot, request.human, shared, per_agent)
+        shared = dataclasses.replace(resources or AgentResources(), goal_cache=GoalCache())
+        make = registry_factory(request.robot, request.human, shared)
         return EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
 
     if request.uses_llm:
@@ -301,7 +303,7 @@ def make_executor(
             }
             if clients is not None:
                 clients.extend(entry["client"] for entry in own.values())
-            return runner(own, client=client, options=llm, list_states=request.sim.list_states)
+            return runner(AgentResources(client, llm, request.sim.list_states, per_agent=own))
 
         return AsyncExecutor(llm_runner, llm.max_in_flight, context=lambda: open_llm(llm))
     if request.workers <= 1 or tasks < 2 * request.workers or not ProcessExecutor.available():

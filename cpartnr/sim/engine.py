@@ -1,16 +1,17 @@
 """The episode engine: one SimPy process per agent, stepped decision by decision.
 
 Each agent is a SimPy process (:meth:`~cpartnr.sim.lives.Lives.life`). When its action
-ends it looks around, builds its observation (result text, then the messages of its inbox) and puts a
-decision request on the engine's list. :class:`Simulation` is the engine you can step, as
-SimPy's ``Environment.run`` is built on ``step``: :attr:`Simulation.pending` runs the clock
-until some request is waiting, collects every request of that instant and returns them
-as :class:`Decision` s in agent-id order; :meth:`Simulation.answer` gives one its action;
-once every decision of the instant has its answer, the actions are handed back in
-agent-id order (ties go to agent_0, whose action also starts first) and the clock runs on.
-:attr:`Simulation.done` says when it is over, :meth:`Simulation.outcome` what it produced.
-A decision costs no sim time. The episode ends when both agents are Done or at the step
-limit. The channel's machinery (latency, inboxes, wake-ups, cuts, message records) is
+ends it looks around, builds its observation (result text, then the messages of its
+inbox) and puts a decision request on the engine's list. :class:`Simulation` is the
+engine you can step, as SimPy's ``Environment.run`` is built on ``step``:
+:attr:`Simulation.pending` runs the clock until some request is waiting, collects every
+request of that instant and returns them as :class:`Decision` s in agent-id order;
+:meth:`Simulation.answer` gives one its action; once every decision of the instant has
+its answer, the actions are handed back in agent-id order (ties go to agent_0, whose
+action also starts first) and the clock runs on. :attr:`Simulation.done` says when it is
+over, :meth:`Simulation.outcome` what it produced. A decision costs no sim time. The
+episode ends when both agents are Done or at the step limit. The channel's machinery
+(latency, inboxes, wake-ups, cuts, message records) is
 :class:`~cpartnr.sim.delivery.Courier`'s.
 
 :func:`run_episode` is that loop with agents: it awaits the ``act`` of every agent of an
