@@ -50,7 +50,7 @@ Choices where docs/semantics.md leaves room (documented here, tested in ``tests/
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Collection, Coroutine, Generator, Mapping, Sequence
+from collections.abc import Callable, Collection, Coroutine, Mapping, Sequence
 from typing import Any, NamedTuple, cast
 
 import simpy
@@ -83,7 +83,6 @@ __all__ = [
 ]
 
 Probe = Callable[[str, Runtime, str], None]
-ProcGen = Generator[simpy.Event, Any, None]
 
 
 class Decision(NamedTuple):
