@@ -14,7 +14,14 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    field_serializer,
+    field_validator,
+    model_validator,
+)
 
 from cpartnr.llm.local import LOCAL_MODEL, LOCAL_N_CTX
 
@@ -28,7 +35,7 @@ recent prompts of about two episodes' four agents."""
 LOCAL_MAX_TOKENS = 64
 """The completion budget by default with the embedded server: enough for a thought and an
 action (a constrained answer takes about 40 tokens); a small model that rambles is cut
-early instead of writing 256 tokens of nothing on every call."""
+early instead of writing 250 tokens of nothing on every call."""
 
 
 def default_urls() -> list[str]:
@@ -62,7 +69,13 @@ class LLMOptions(BaseModel):
             ``no_cache``).
         no_cache: ask the servers every time and keep no answer (a sweep's default is
             the response cache, so that a second run replays the first).
-        prompts_dir: a folder of prompt templates replacing the packaged ones.
+        prompts_dir: a prompt pack (a folder, docs/llm.md "Prompt packs") replacing the
+            built-in one file by file.
+        prompt_hints: the pack's named hints to put in the tool descriptions (none by
+            default: the built-in pack gives no hint the original does not give).
+        context: how an agent's history is shown (docs/llm.md, "Context strategies"):
+            ``full`` (the original: every turn), ``window:K``, ``digest``, or
+            ``module:attr`` (a plugin).
         endpoint: ``chat`` (``/v1/chat/completions``) or ``completions`` (raw prompt).
         api_key_env: the environment variable that holds the API key (may be unset;
             ``OPENAI_API_KEY`` by default, as in OpenAI's own clients). The key itself is
@@ -97,7 +110,7 @@ class LLMOptions(BaseModel):
     local: bool = False
     action_mode: Literal["react", "constrained"] = "react"
     temperature: float = Field(default=0.0, ge=0.0, le=2.0)
-    max_tokens: int = Field(default=256, ge=1)
+    max_tokens: int = Field(default=250, ge=1)
     timeout_s: float = Field(default=120.0, gt=0.0)
     max_retries: int = Field(default=5, ge=0)
     max_in_flight: int = Field(default=64, ge=1)
@@ -111,6 +124,15 @@ class LLMOptions(BaseModel):
         default=False, description="ask the servers every time and keep no answer"
     )
     prompts_dir: Path | None = None
+    prompt_hints: frozenset[str] = Field(
+        default=frozenset(),
+        description="the prompt pack's hints to give, comma-separated (none by default)",
+    )
+    context: str = Field(
+        default="full",
+        description="how the history is shown: full (the original), window:K, digest, "
+        "or module:attr",
+    )
     endpoint: Literal["chat", "completions"] = "chat"
     api_key_env: str = "OPENAI_API_KEY"
     seed: int = 0
@@ -156,6 +178,33 @@ class LLMOptions(BaseModel):
             return data
         defaults = {"max_in_flight": LOCAL_IN_FLIGHT, "max_tokens": LOCAL_MAX_TOKENS}
         return {**data, **{k: v for k, v in defaults.items() if data.get(k) is None}}
+
+    @field_validator("prompt_hints", mode="before")
+    @classmethod
+    def _hint_names(cls, value: Any) -> frozenset[str]:
+        if value is None:
+            return frozenset()
+        if isinstance(value, str):
+            value = [part.strip() for part in value.split(",") if part.strip()]
+        return frozenset(str(v) for v in value)
+
+    @field_serializer("prompt_hints")
+    def _hints_sorted(self, hints: frozenset[str]) -> list[str]:
+        return sorted(hints)
+
+    @field_validator("context")
+    @classmethod
+    def _check_context(cls, value: str) -> str:
+        if value in ("full", "digest"):
+            return value
+        head, sep, rest = value.partition(":")
+        if head == "window":
+            if rest.isdigit() and int(rest) >= 1:
+                return value
+            raise ValueError(f"{value!r}: window:K needs a whole number K >= 1")
+        if sep and head and rest:
+            return value  # a plugin, module:attr, loaded by the agent
+        raise ValueError(f"{value!r}: use full, window:K, digest or module:attr")
 
     @field_validator("urls")
     @classmethod

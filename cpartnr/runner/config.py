@@ -481,4 +481,6 @@ def llm_options(
         from cpartnr.llm.cache import default_cache_path
 
         options = options.model_copy(update={"cache_path": default_cache_path()})
-    return options
+    from cpartnr.agents.llm.prompt import with_pack
+
+    return with_pack(options)

@@ -168,6 +168,11 @@ class SweepRequest:
                 "llm": llm,
             }
         )
+        if self.llm is not None:
+            from cpartnr.agents.llm.prompt import PromptSet
+
+            pack = PromptSet.load(self.llm.prompts_dir, self.llm.prompt_hints)
+            config["llm"]["prompt_pack"] = {"name": pack.name, "sha256": pack.sha256}
         if self.samples > 1:
             # Only then: run directories of one sample resume with the key they were made with.
             config["samples"] = self.samples

@@ -130,9 +130,10 @@ def test_tools_are_name_colon_description_sorted_with_done_last() -> None:
     names = [line[2:].split(":", 1)[0] for line in lines]
     assert names[-1] == "Done" and names[:-1] == sorted(names[:-1])
     by_name = {spec.name: spec for spec in view(HUMAN).tools}
+    pack = PromptSet.load()
     for name, line in zip(names, lines, strict=True):
         spec = by_name[name]
-        assert line == f"- {name}: {spec.description} Usage: {spec.usage}"
+        assert line == f"- {name}: {pack.tools[name]} Usage: {spec.usage}"
 
 
 def test_the_constrained_format_mentions_the_message_field_only_with_a_channel() -> None:
@@ -149,8 +150,8 @@ def test_a_first_observation_follows_the_task() -> None:
 
 def test_a_prompts_folder_overrides_file_by_file(tmp_path: Path) -> None:
     (tmp_path / "system.txt").write_text("Be brief. Cost: $$5\n", encoding="utf-8")
-    (tmp_path / "llm.toml").write_text(
-        '[tools]\nWait = "rest."\n[texts]\nconstrained_parse_error = "bad"\n'
+    (tmp_path / "pack.toml").write_text(
+        'name = "mine"\n[tools]\nWait = "rest."\n[texts]\nconstrained_parse_error = "bad"\n'
         'history_omitted = "($count gone)"\nmessage_choice = "Say[<m>]"\nreact_cue = "T:"\n'
         'tool_line = "* $usage: $description"\n',
         encoding="utf-8",
@@ -160,6 +161,9 @@ def test_a_prompts_folder_overrides_file_by_file(tmp_path: Path) -> None:
     assert messages[0]["content"] == "Be brief. Cost: $5"
     assert "* Wait[]: rest.\n" in messages[1]["content"]
     assert prompts.texts["task"] == PromptSet.load().texts["task"]
+    assert prompts.name == "mine" and prompts.sha256 != PromptSet.load().sha256
+    (tmp_path / "pack.toml").unlink()
+    assert PromptSet.load(tmp_path).name == f"cpartnr~{tmp_path.name}"
 
 
 def test_a_bad_placeholder_names_the_file(tmp_path: Path) -> None:
@@ -172,13 +176,17 @@ def test_a_bad_placeholder_names_the_file(tmp_path: Path) -> None:
 def test_bad_prompt_folders_and_tables_are_one_line_errors(tmp_path: Path) -> None:
     with pytest.raises(InputFileError, match="does not exist"):
         PromptSet.load(tmp_path / "missing")
-    (tmp_path / "llm.toml").write_text("[texts\n", encoding="utf-8")
+    (tmp_path / "pack.toml").write_text("[texts\n", encoding="utf-8")
     with pytest.raises(InputFileError, match="not valid TOML"):
         PromptSet.load(tmp_path)
-    (tmp_path / "llm.toml").write_text("[texts]\nhistory_omitted = 3\n", encoding="utf-8")
-    with pytest.raises(InputFileError, match="texts: must be a table of strings"):
+    (tmp_path / "pack.toml").write_text(
+        'name = "x"\n[texts]\nhistory_omitted = 3\n', encoding="utf-8"
+    )
+    with pytest.raises(InputFileError, match=r"texts\.history_omitted: Input should be"):
         PromptSet.load(tmp_path)
-    (tmp_path / "llm.toml").write_text('[texts]\nhistory_omitted = "x"\n', encoding="utf-8")
+    (tmp_path / "pack.toml").write_text(
+        'name = "x"\n[texts]\nhistory_omitted = "x"\n', encoding="utf-8"
+    )
     with pytest.raises(InputFileError, match=r"texts\.constrained_parse_error: is missing"):
         PromptSet.load(tmp_path)
 
@@ -298,8 +306,8 @@ async def test_the_chat_holds_the_world_once_then_objects_and_answers_with_assig
 
 async def test_the_react_cue_is_an_option_and_prompts_stay_append_only(tmp_path: Path) -> None:
     """``react_cue = "Thought:"``: the base planner's cot cue (O llm_planner.py:535-543)."""
-    table = (prompts_dir() / "llm.toml").read_text(encoding="utf-8")
-    (tmp_path / "llm.toml").write_text(
+    table = (prompts_dir() / "pack.toml").read_text(encoding="utf-8")
+    (tmp_path / "pack.toml").write_text(
         table.replace('react_cue = ""', 'react_cue = "Thought:"'), encoding="utf-8"
     )
     agent, server = agent_with(" go\nWait[]", tmp_path, endpoint="completions")

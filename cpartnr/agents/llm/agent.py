@@ -111,7 +111,11 @@ class LLMAgent:
         self.options = options if options is not None else client.options
         self.kind = f"llm:{self.options.model}"
         self.sample_index = sample_index
-        self.prompts = prompts if prompts is not None else PromptSet.load(self.options.prompts_dir)
+        self.prompts = (
+            prompts
+            if prompts is not None
+            else PromptSet.load(self.options.prompts_dir, self.options.prompt_hints)
+        )
         self._view: EpisodeView | None = None
         self.reset_state()
 

@@ -19,13 +19,20 @@ stays as it is until the prompt no longer fits (:func:`plan_cut`).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import tomllib
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from string import Template
+from typing import Any
 
+from pydantic import ValidationError
+
+from cpartnr.agents.llm.pack import REQUIRED_TEXTS, Generation, Hint, PackManifest
 from cpartnr.errors import InputFileError
+from cpartnr.llm.options import LLMOptions
 from cpartnr.paths import prompts_dir
 from cpartnr.protocol.actions import END_EXPRESSION, MESSAGE_TOOL, STOP_TOKEN
 from cpartnr.protocol.agent import EpisodeView, Observation
@@ -38,21 +45,16 @@ TEXT_FILES = (
     "role_human",
     "task",
     "observation",
+    "observation_messages",
     "observation_bare",
+    "wake_up",
     "format_react",
     "format_constrained",
     "format_constrained_message",
     "completion",
     "completion_turn",
 )
-TABLE_FILE = "llm.toml"
-_REQUIRED_TEXTS = (
-    "constrained_parse_error",
-    "history_omitted",
-    "message_choice",
-    "react_cue",
-    "tool_line",
-)
+TABLE_FILE = "pack.toml"
 OBJECTS_HEADER = "Objects:"
 """The line of the world text after which its object list follows."""
 LOW_WATER = 0.75
@@ -127,41 +129,74 @@ def objects_text(world_text: str) -> str:
 
 @dataclass(frozen=True)
 class PromptSet:
-    """The loaded templates.
+    """A loaded prompt pack (docs/llm.md, "Prompt packs").
 
     Attributes:
         texts: the text templates by file stem (``system``, ``task``, ...).
         tools: tool descriptions by tool name, replacing the skill records' ones.
         strings: short fixed texts (``constrained_parse_error``, ...).
+        name: the pack's name (``pack.toml``).
+        sha256: the hash of everything the pack holds (:func:`pack_hash`).
+        hints: the hints the pack offers, by name.
+        active: the hints in force (sorted), off unless asked for.
+        generation: the pack's generation settings.
     """
 
     texts: dict[str, str]
     tools: dict[str, str]
     strings: dict[str, str]
+    name: str = "custom"
+    sha256: str = ""
+    hints: dict[str, Hint] = field(default_factory=dict)
+    active: tuple[str, ...] = ()
+    generation: Generation = field(default_factory=Generation)
 
     @classmethod
-    def load(cls, folder: Path | None = None) -> PromptSet:
-        """Load the packaged templates, each overridden by ``folder``'s file if present.
+    def load(cls, folder: Path | None = None, hints: Iterable[str] = ()) -> PromptSet:
+        """Load a pack: the built-in one, each file overridden by ``folder``'s if present.
+
+        A folder without ``pack.toml`` takes the built-in one and is named
+        ``<built-in name>~<folder name>``.
 
         Raises:
-            InputFileError: a file that cannot be read, or a TOML table that is malformed.
+            InputFileError: a file that cannot be read, a ``pack.toml`` that does not
+                follow the schema, or a hint the pack does not offer.
         """
         if folder is not None and not folder.is_dir():
             raise InputFileError(folder, "", "the prompts folder does not exist")
         texts = {name: _read(_pick(folder, f"{name}.txt")) for name in TEXT_FILES}
         table_path = _pick(folder, TABLE_FILE)
-        try:
-            table = tomllib.loads(_read(table_path))
-        except tomllib.TOMLDecodeError as exc:
-            raise InputFileError(table_path, "", f"not valid TOML: {exc}") from None
-        tools, strings = table.get("tools", {}), table.get("texts", {})
-        for section, values in (("tools", tools), ("texts", strings)):
-            if not isinstance(values, dict) or not all(isinstance(v, str) for v in values.values()):
-                raise InputFileError(table_path, section, "must be a table of strings")
-        for name in _REQUIRED_TEXTS:
-            if name not in strings:
-                raise InputFileError(table_path, f"texts.{name}", "is missing")
-        return cls(texts=texts, tools=dict(tools), strings=dict(strings))
+        manifest = _manifest(table_path)
+        name = manifest.name
+        if folder is not None and table_path.parent != folder:
+            name = f"{name}~{folder.resolve().name}"
+        chosen = tuple(sorted(set(hints)))
+        for hint in chosen:
+            if hint not in manifest.hints:
+                offered = ", ".join(sorted(manifest.hints)) or "none"
+                raise InputFileError(
+                    table_path, "hints", f"has no hint {hint!r} (offered: {offered})"
+                )
+        content = {
+            "name": name,
+            "texts": texts,
+            "pack": manifest.model_dump(mode="json", exclude={"name"}),
+        }
+        return cls(
+            texts=texts,
+            tools=dict(manifest.tools),
+            strings=dict(manifest.texts),
+            name=name,
+            sha256=pack_hash(content),
+            hints=dict(manifest.hints),
+            active=chosen,
+            generation=manifest.generation,
+        )
+
+    @property
+    def record(self) -> dict[str, Any]:
+        """What run.json records of the pack: its name, hash and the hints in force."""
+        return {"name": self.name, "sha256": self.sha256, "hints": list(self.active)}
 
     def fill(self, name: str, **values: str) -> str:
         """Render one text template.
@@ -188,8 +223,16 @@ class PromptSet:
             ordered.append(specs[DONE_TOOL])
         return "\n".join(self._tool_line(spec) for spec in ordered)
 
+    def description(self, spec: ToolSpec) -> str:
+        """A tool's description: the pack's (else the record's), then the active hints'."""
+        parts = [self.tools.get(spec.name, spec.description)]
+        parts += [
+            self.hints[h].tools[spec.name] for h in self.active if spec.name in self.hints[h].tools
+        ]
+        return " ".join(parts)
+
     def _tool_line(self, spec: ToolSpec) -> str:
-        description = self.tools.get(spec.name, spec.description)
+        description = self.description(spec)
         values = {"name": spec.name, "description": description, "usage": spec.usage}
         return _substitute("llm.toml", self.strings["tool_line"], values)
 
@@ -242,16 +285,22 @@ class PromptSet:
     def observation(self, turn: Turn, with_objects: bool = True) -> str:
         """The user turn after an action: ``Result:``, ``Objects:``, then the messages.
 
-        The order is the original's (O planner/zero_shot_react_message.py:121-144); a
-        woken agent reads the wake-up text and the messages only (:62-74).
+        The order is the original's (O planner/zero_shot_react_message.py:121-144): the
+        ``observation`` template, or ``observation_messages`` when messages came
+        (``$messages``: one line each). A woken agent reads the ``wake_up`` template
+        (``$result`` is the simulator's wake-up text) and the messages only (:62-74).
         """
+        messages = "\n".join(turn.messages)
         if turn.woken:
-            return "\n".join((turn.result, *turn.messages))
-        if with_objects:
-            text = self.fill("observation", result=turn.result, objects=turn.objects)
-        else:
+            return self.fill("wake_up", result=turn.result, messages=messages)
+        if not with_objects:
             text = self.fill("observation_bare", result=turn.result)
-        return "\n".join((text, *turn.messages))
+            return "\n".join((text, *turn.messages))
+        if turn.messages:
+            return self.fill(
+                "observation_messages", result=turn.result, objects=turn.objects, messages=messages
+            )
+        return self.fill("observation", result=turn.result, objects=turn.objects)
 
     def _cued(self, observation: str) -> str:
         """An observation of the chat endpoint, the ``react_cue`` (if any) at its end."""
@@ -297,9 +346,12 @@ class PromptSet:
             if index >= cut.dropped
         )
         cue = self.strings["react_cue"] if mode == "react" and turns else ""
-        return self.fill(
+        text = self.fill(
             "completion", system=opening.system, task=self._first(opening, cut), history=history
-        ).rstrip() + (f"\n{cue}" if cue else "")
+        )
+        if self.generation.trim_end:
+            text = text.rstrip()
+        return text + (f"\n{cue}" if cue else "")
 
     def pieces(self, opening: Opening, turns: Sequence[Turn], cut: Cut) -> list[str]:
         """The texts a prompt is made of under ``cut`` (without the dropped-turns note).
@@ -380,7 +432,48 @@ def _pick(folder: Path | None, name: str) -> Path:
 
 
 def _read(path: Path) -> str:
+    """A template file's text, exactly, less the one newline that ends the file."""
     try:
-        return path.read_text(encoding="utf-8").rstrip("\n")
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputFileError(path, "", f"cannot read the prompt file: {exc}") from None
+    return text.removesuffix("\n")
+
+
+def _manifest(path: Path) -> PackManifest:
+    try:
+        data = tomllib.loads(_read(path))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputFileError(path, "", f"not valid TOML: {exc}") from None
+    try:
+        manifest = PackManifest.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in err["loc"])
+        raise InputFileError(path, where, str(err["msg"])) from None
+    for name in REQUIRED_TEXTS:
+        if name not in manifest.texts:
+            raise InputFileError(path, f"texts.{name}", "is missing")
+    return manifest
+
+
+def pack_hash(content: dict[str, Any]) -> str:
+    """The SHA-256 of a pack's content as canonical JSON (the first 16 hex digits)."""
+    text = json.dumps(content, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def with_pack(options: LLMOptions) -> LLMOptions:
+    """The options with the pack checked and its generation settings applied.
+
+    The pack's ``max_tokens`` applies unless the options set their own (``local`` sets
+    its own).
+
+    Raises:
+        InputFileError: the pack does not load, or a hint it does not offer is asked for.
+    """
+    pack = PromptSet.load(options.prompts_dir, options.prompt_hints)
+    wanted = pack.generation.max_tokens
+    if wanted is not None and "max_tokens" not in options.model_fields_set:
+        return options.model_copy(update={"max_tokens": wanted})
+    return options
