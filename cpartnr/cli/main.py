@@ -67,6 +67,7 @@ COMMAND_MODULES = (
     "cpartnr.cli.llm",
     "cpartnr.cli.schema",
     "cpartnr.cli.bench",
+    "cpartnr.cli.prompts",
 )
 
 for _name in COMMAND_MODULES:

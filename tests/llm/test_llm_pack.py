@@ -67,3 +67,20 @@ def test_the_schema_is_json_with_the_required_texts() -> None:
     schema = json.loads(schema_text())
     assert schema["required"] == ["name", "texts"]
     assert "tool_line" in schema["properties"]["texts"]["required"]
+
+
+def test_prompts_show_of_the_built_in_pack_has_the_hints_only_when_asked() -> None:
+    from tests.runner.helpers import invoke
+
+    args = ["prompts", "show", "--episode", "val_0003", "--agent", "human"]
+    code, plain = invoke(*args, "--condition", "traceable")
+    assert code == 0 and "Possible actions:" in plain
+    tools = plain.split("Possible actions:")[1].lower()  # the world text names faucets
+    assert not any(hint in tools for hint in HINTED)
+    code, hinted = invoke(*args, "--condition", "traceable", "--prompt-hints", "reach,faucet")
+    tools = hinted.split("Possible actions:")[1].lower()
+    assert code == 0 and all(hint in tools for hint in ("stand at", "faucet", "within reach"))
+    code, diff = invoke(*args, "--diff", str(prompts_dir()))
+    assert code == 0 and diff == ""
+    code, text = invoke(*args, "--prompt-hints", "nope")
+    assert code == 2 and "no hint 'nope'" in text

@@ -180,7 +180,7 @@ class PromptSet:
         content = {
             "name": name,
             "texts": texts,
-            "pack": manifest.model_dump(mode="json", exclude={"name"}),
+            "pack": manifest.model_dump(mode="json", exclude={"name", "about", "source"}),
         }
         return cls(
             texts=texts,
