@@ -28,6 +28,7 @@ Quirk = Literal[
     "unroll_index",
     "last_pair_result",
     "first_message_drop",
+    "count_pairs",
 ]
 """The original's evident coding slips, each reproducible on demand (off by default).
 
@@ -40,7 +41,8 @@ Quirk = Literal[
 - ``first_message_drop``: a message sent by an agent's first action finds no recipient (the
   original's recipient loop runs over the empty action history of its first loop iteration,
   O tools/perception/send_message_tool.py:184-188, evaluation/evaluation_runner.py:677-680).
-- ``samearg_char_sets``, ``unroll_index``, ``last_pair_result``: PARTNR's evaluation slips
+- ``samearg_char_sets``, ``unroll_index``, ``last_pair_result``, ``count_pairs``: PARTNR's
+  evaluation slips
   (:class:`cpartnr.tasks.EvaluationRules` says what each does).
 """
 QUIRKS: tuple[Quirk, ...] = get_args(Quirk)

@@ -240,7 +240,8 @@ class Evaluator:
 
     def _recheck(self, i: int, state: WorldState) -> None:
         prop = self._props[i]
-        count = prop.count(state)
+        pairs = self._rules.count_pairs
+        count = prop.count(state, pairs)
         self._count[i] = count
         last = self._rules.last_pair_result
         last_ok = last and prop.last_holds(state)
@@ -250,7 +251,9 @@ class Evaluator:
             now = self._truth[u] = count >= need or last_ok
             if u in watched:
                 self._witness[u] = (
-                    {a: prop.value(state, need, a, last) or "" for a in watched[u]} if now else {}
+                    {a: prop.value(state, need, a, last, pairs) or "" for a in watched[u]}
+                    if now
+                    else {}
                 )
 
     @property
@@ -292,23 +295,25 @@ def evaluate_states(
     for k, (step, state, actor) in enumerate(states):
         if k:
             timeline.settle(step, truth, values)
-        counts = [satisfying_count(p, state) for p in props]
+        counts = [satisfying_count(p, state, rules.count_pairs) for p in props]
         last = [rules.last_pair_result and last_pair_holds(p, state) for p in props]
         truth = [counts[u.orig] >= u.need or last[u.orig] for u in plan.units]
-        values = _values_in(episode, plan, state, rules.last_pair_result)
+        values = _values_in(episode, plan, state, rules.last_pair_result, rules.count_pairs)
         timeline.entry(step, actor, truth, values)
     timeline.settle(None, truth, values)
     return timeline.result(rules)
 
 
-def _values_in(episode: Episode, plan: Plan, state: WorldState, last: bool = False) -> Values:
+def _values_in(
+    episode: Episode, plan: Plan, state: WorldState, last: bool = False, pairs: bool = False
+) -> Values:
     """The constrained values of each unit in ``state`` (computed on demand)."""
     props = episode.evaluation.propositions
 
     def values(u: int) -> dict[str, str]:
         unit = plan.units[u]
         return {
-            a: satisfying_value(props[unit.orig], state, unit.need, a, last) or ""
+            a: satisfying_value(props[unit.orig], state, unit.need, a, last, pairs) or ""
             for a in plan.watched.get(u, ())
         }
 

@@ -102,9 +102,17 @@ def _best_targets(prop: AnyProposition, matches: dict[str, set[str]]) -> tuple[i
     return best, {t for t, n in per_target.items() if n >= prop.args.number}
 
 
-def satisfying_count(prop: AnyProposition, state: WorldState) -> int:
-    """How many handles satisfy the proposition at once, capped at its ``number``."""
-    count, _ = _best_targets(prop, _matches(prop, state))
+def satisfying_count(prop: AnyProposition, state: WorldState, pairs: bool = False) -> int:
+    """How many handles satisfy the proposition at once, capped at its ``number``.
+
+    With ``pairs`` (the ``count_pairs`` rule), a proposition without ``is_same_*`` counts
+    the satisfied (handle, target) pairs, as PARTNR's ``set_predicate`` does
+    (predicate_wrappers.py:126-135): one cup next to a book and a lamp counts 2.
+    """
+    matches = _matches(prop, state)
+    if pairs and not _is_same(prop):
+        return min(sum(len(targets) for targets in matches.values()), prop.args.number)
+    count, _ = _best_targets(prop, matches)
     return min(count, prop.args.number)
 
 
@@ -149,7 +157,12 @@ def last_pair_holds(prop: AnyProposition, state: WorldState) -> bool:
 
 
 def satisfying_value(
-    prop: AnyProposition, state: WorldState, need: int, arg: str, last: bool = False
+    prop: AnyProposition,
+    state: WorldState,
+    need: int,
+    arg: str,
+    last: bool = False,
+    count_pairs: bool = False,
 ) -> str | None:
     """PARTNR's ``info[arg]`` for the proposition with ``number = need`` (None: it fails).
 
@@ -159,6 +172,7 @@ def satisfying_value(
     handles, as :func:`satisfying_count` has it. A scalar argument gives its value as text,
     an unknown one "". With ``last`` (the ``last_pair_result`` rule), a count not reached
     gives the last listed pair's values when that pair holds (:func:`last_pair_holds`).
+    With ``count_pairs`` the count is of pairs (:func:`satisfying_count`).
     """
     matches = _matches(prop, state)
     counted, target = handle_arg_names(prop.function)
@@ -168,7 +182,7 @@ def satisfying_value(
         for h, ts in matches.items()
         for t in ([x for x in listed if x in ts] if target else sorted(ts))
     ]
-    pair = _reaching_pair(pairs, need, listed if _is_same(prop) else None)
+    pair = _reaching_pair(pairs, need, listed if _is_same(prop) else None, count_pairs)
     if pair is None and last and last_pair_holds(prop, state):
         a = getattr(prop.args, counted)[-1]
         b = listed[-1] if target else sorted(matches[a])[0]
@@ -179,15 +193,23 @@ def satisfying_value(
 
 
 def _reaching_pair(
-    pairs: list[tuple[str, str]], need: int, same_targets: list[str] | None
+    pairs: list[tuple[str, str]],
+    need: int,
+    same_targets: list[str] | None,
+    count_pairs: bool = False,
 ) -> tuple[str, str] | None:
-    """The pair at which ``need`` distinct handles are reached (per target when same)."""
+    """The pair at which ``need`` distinct handles are reached (per target when same).
+
+    With ``count_pairs`` (not same) every satisfied pair counts: the ``need``-th pair.
+    """
     if same_targets is not None:
         for t in dict.fromkeys(same_targets):
             on_t = list(dict.fromkeys(h for h, x in pairs if x == t))
             if len(on_t) >= need:
                 return on_t[need - 1], t
         return None
+    if count_pairs:
+        return pairs[need - 1] if len(pairs) >= need else None
     seen: set[str] = set()
     for h, t in pairs:
         if h not in seen:
@@ -268,15 +290,15 @@ class CompiledProposition:
                 out.append((obj, f))
         return out
 
-    def count(self, state: WorldState) -> int:
-        """How many handles satisfy it at once, capped at ``number``."""
+    def count(self, state: WorldState, count_pairs: bool = False) -> int:
+        """How many handles (with ``count_pairs``: pairs) satisfy it at once, capped."""
         pairs = self.pairs(state)
         if not pairs:
             return 0
         if self.same:
             best = max(Counter(t for _, t in pairs).values())
         else:
-            best = len({h for h, _ in pairs})
+            best = len(pairs) if count_pairs else len({h for h, _ in pairs})
         return min(best, self.number)
 
     def values(self, state: WorldState, arg: str) -> frozenset[str]:
@@ -300,14 +322,21 @@ class CompiledProposition:
         a, b = self.last
         return any(h == a and (not b or t == b) for h, t in self.pairs(state))
 
-    def value(self, state: WorldState, need: int, arg: str, last: bool = False) -> str | None:
+    def value(
+        self,
+        state: WorldState,
+        need: int,
+        arg: str,
+        last: bool = False,
+        count_pairs: bool = False,
+    ) -> str | None:
         """PARTNR's ``info[arg]`` with ``number = need`` (see :func:`satisfying_value`).
 
         With ``last``, a count not reached gives the last pair's values if it holds.
         """
         same = list(self.targets) if self.same else None
         pairs = self.pairs(state)
-        pair = _reaching_pair(pairs, need, same)
+        pair = _reaching_pair(pairs, need, same, count_pairs)
         if pair is None and last and self.last_holds(state):
             a, b = self.last
             pair = next((h, t) for h, t in pairs if h == a and (not b or t == b))

@@ -52,6 +52,10 @@ class EvaluationRules(BaseModel):
             count is not reached but the last listed (handle, target) pair holds, and one
             handle with one target ignores ``number`` (``set_predicate`` returns the last
             pair's result, predicate_wrappers.py:123, :136, :165-176).
+        count_pairs: a proposition without ``is_same_*`` counts the satisfied (handle,
+            target) pairs, not distinct handles (``set_predicate``, predicate_wrappers.py:
+            126-135): with ``number = 2``, one cup next to both a book and a lamp
+            satisfies ``is_next_to``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -59,6 +63,7 @@ class EvaluationRules(BaseModel):
     samearg_char_sets: bool = False
     unroll_index: bool = False
     last_pair_result: bool = False
+    count_pairs: bool = False
 
 
 @dataclass(frozen=True, slots=True)

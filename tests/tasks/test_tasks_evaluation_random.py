@@ -107,6 +107,7 @@ rules = st.builds(
     samearg_char_sets=st.booleans(),
     unroll_index=st.booleans(),
     last_pair_result=st.booleans(),
+    count_pairs=st.booleans(),
 )
 
 
