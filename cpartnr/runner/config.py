@@ -481,6 +481,8 @@ def llm_options(
         from cpartnr.llm.cache import default_cache_path
 
         options = options.model_copy(update={"cache_path": default_cache_path()})
+    from cpartnr.agents.llm.context import strategy
     from cpartnr.agents.llm.prompt import with_pack
 
+    strategy(options.context)  # a plugin that does not load is refused before the run
     return with_pack(options)

@@ -29,6 +29,7 @@ from cpartnr.agents.llm.constrained import (
     parse_constrained,
     response_format,
 )
+from cpartnr.agents.llm.context import ContextInput, full, strategy
 from cpartnr.agents.llm.prompt import Budget, Cut, Opening, PromptSet, Turn, plan_cut, prompt_size
 from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.llm.options import LLMOptions
@@ -116,12 +117,14 @@ class LLMAgent:
             if prompts is not None
             else PromptSet.load(self.options.prompts_dir, self.options.prompt_hints)
         )
+        self._strategy = strategy(self.options.context)
         self._view: EpisodeView | None = None
         self.reset_state()
 
     def reset_state(self) -> None:
         """Forget the episode's history, counts and calls."""
         self._opening = Opening()
+        self._shown = Opening()
         self._turns: list[Turn] = []
         self._pending: str | None = None
         self._cut = Cut()
@@ -152,9 +155,19 @@ class LLMAgent:
             )
         elif self._pending is not None:
             self._turns.append(self.prompts.turn(self._pending, observation, self.list_states))
-        cut = await self._next_cut()
-        new_cut = cut if cut != self._cut else None
-        self._cut = cut
+        if self._strategy is full:
+            self._shown = self._opening
+            cut = await self._next_cut(self._cut)
+            new_cut = cut if cut != self._cut else None
+            self._cut = cut
+        else:
+            now = self.prompts.opening(view, self.options.action_mode, world, "")
+            shown = self._strategy(ContextInput(self.prompts, self._opening, now, self._turns))
+            self._shown = shown.opening
+            base = Cut(shown.dropped, shown.dropped)
+            cut = await self._next_cut(base)
+            new_cut = cut if cut != base else None
+            self._cut = cut
         request, message_choice = self._request(view, observation)
         response = await self.client.complete(request)
         action = self._parse(response.text, message_choice)
@@ -177,22 +190,23 @@ class LLMAgent:
         limit = context - opts.max_tokens
         return Budget(limit, PIECE_TOKENS, MARGIN_TOKENS, self._sizes[note]), True
 
-    async def _next_cut(self) -> Cut:
-        """The cut of this call: the last one while the prompt fits, else a new one."""
+    async def _next_cut(self, base: Cut) -> Cut:
+        """The cut of this call: ``base`` while the prompt fits, else a new one."""
         planned = await self._budget()
         if planned is None:
-            return self._cut
+            return base
         budget, in_tokens = planned
         measure = self._sizes.__getitem__ if in_tokens else len
+        opening, turns = self._shown, self._turns
         if in_tokens:
-            await self._measure(self.prompts.pieces(self._opening, self._turns, self._cut))
-        size = prompt_size(self.prompts, self._opening, self._turns, self._cut, budget, measure)
+            await self._measure(self.prompts.pieces(opening, turns, base))
+        size = prompt_size(self.prompts, opening, turns, base, budget, measure)
         if size <= budget.limit:
-            return self._cut
-        widest = Cut(self._cut.dropped, max(self._cut.bare, len(self._turns) - 1))
+            return base
+        widest = Cut(base.dropped, max(base.bare, len(turns) - 1))
         if in_tokens:
-            await self._measure(self.prompts.pieces(self._opening, self._turns, widest))
-        return plan_cut(self.prompts, self._opening, self._turns, self._cut, budget, measure)
+            await self._measure(self.prompts.pieces(opening, turns, widest))
+        return plan_cut(self.prompts, opening, turns, base, budget, measure)
 
     async def _measure(self, texts: list[str]) -> None:
         """Count the tokens of the texts not counted yet in this episode."""
@@ -205,10 +219,10 @@ class LLMAgent:
         prompt: str | None = None
         if self.options.endpoint == "chat":
             mode = self.options.action_mode
-            messages = tuple(self.prompts.chat(self._opening, self._turns, self._cut, mode))
+            messages = tuple(self.prompts.chat(self._shown, self._turns, self._cut, mode))
         else:
             prompt = self.prompts.completion(
-                self._opening, self._turns, self._cut, self.options.action_mode
+                self._shown, self._turns, self._cut, self.options.action_mode
             )
         if self.options.action_mode == "react":
             return LLMRequest(
