@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "memory": "cpartnr.bench.memory",
     "startup": "cpartnr.bench.startup",
     "ray-sweep": "cpartnr.bench.ray_sweep",
+    "prompt-context": "cpartnr.bench.prompt_context",
 }
 """Name -> module with ``run(quick: bool) -> list[Figure]`` (imported only when run)."""
 

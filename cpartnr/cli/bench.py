@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
         names: list[str] = typer.Argument(
             None,
             help="sweep, decision, llm-pipeline, embedded-llm, oracle, memory, startup, "
-            "ray-sweep (default: all)",
+            "ray-sweep, prompt-context (default: all)",
         ),
         quick: bool = typer.Option(
             False, "--quick", help="small sizes: proves each runs (< 1 min)"
