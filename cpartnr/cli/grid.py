@@ -37,6 +37,8 @@ GRID_AXES: tuple[str, ...] = (
     "same_room_only",
 )
 """The SimConfig fields a grid sweeps (a test keeps this list equal to the model's)."""
+LLM_GRID_AXES: tuple[str, ...] = ("context",)
+"""The LLM options a grid of LLM agents sweeps (``--context full,window:4,digest``)."""
 _PANEL = "Grid axes (comma-separated values)"
 
 
@@ -63,13 +65,24 @@ def grid_command(
         None, "--out", help="The grid's folder (default runs/grid-<time>)."
     ),
     report: bool = typer.Option(True, "--report/--no-report", help="Build the grid report."),
+    agents: str = typer.Option("scripted", "--agents", help="scripted, or llm (both agents)."),
+    llm: str | None = typer.Option(
+        None, "--llm", help="With --agents llm: local, or a server URL (http://host:8000/v1)."
+    ),
+    model: str | None = typer.Option(None, "--model", help="With --agents llm: the model."),
+    prompts: Path | None = typer.Option(None, "--prompts", help="With --agents llm: a pack."),
+    endpoint: str = typer.Option("chat", "--endpoint", help="With --agents llm: the endpoint."),
     **axes: str | None,
 ) -> None:
-    """Sweep scripted agents over every combination of the given option values."""
+    """Sweep scripted (or LLM) agents over every combination of the given option values."""
     from cpartnr.runner.grid import parse_axis, run_grid
     from cpartnr.runner.progress import RichProgress
 
     base = _base_request(split, limit, episodes, categories, conditions, workers)
+    if agents not in ("scripted", "llm"):
+        raise _error(f"--agents: {agents!r}; use scripted or llm")
+    if agents == "llm":
+        base = _with_llm(base, llm, model, prompts, endpoint)
     parsed = [parse_axis(name, text) for name, text in axes.items() if text is not None]
     root = out or Path("runs") / f"grid-{time.strftime('%Y%m%d-%H%M%S')}"
 
@@ -121,6 +134,34 @@ def _base_request(
     )
 
 
+def _with_llm(
+    base: Any, llm: str | None, model: str | None, prompts: Path | None, endpoint: str
+) -> Any:
+    """The base sweep played by two LLM agents (the pack checked, answers cached)."""
+    import dataclasses
+
+    from pydantic import ValidationError
+
+    from cpartnr.agents.llm.prompt import with_pack
+    from cpartnr.llm.cache import default_cache_path
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.runner.episode import AgentSpec
+
+    given: dict[str, Any] = {"prompts_dir": prompts, "endpoint": endpoint}
+    if llm == "local":
+        given["local"] = True
+    elif llm:
+        given["urls"] = [llm]
+    if model:
+        given["model"] = model
+    try:
+        options = LLMOptions(**given, cache_path=default_cache_path())
+    except ValidationError as exc:
+        raise _error(f"--llm: {exc.errors(include_url=False)[0]['msg']}") from None
+    spec = AgentSpec("llm")
+    return dataclasses.replace(base, robot=spec, human=spec, llm=with_pack(options))
+
+
 def _split(text: str | None) -> tuple[str, ...]:
     return tuple(p.strip() for p in (text or "").split(",") if p.strip())
 
@@ -144,7 +185,7 @@ def _with_axes() -> Any:
             ),
             annotation=str | None,
         )
-        for name in GRID_AXES
+        for name in (*GRID_AXES, *LLM_GRID_AXES)
     ]
 
     def command(**kwargs: Any) -> None:

@@ -31,6 +31,8 @@ from cpartnr.sim.config import SimConfig
 
 GRID_FILE = "grid.json"
 NOT_AXES = ("condition", "full_observability", "quirks")
+LLM_AXES = ("context",)
+"""LLMOptions fields a grid sweeps when its agents are LLM agents (docs/llm.md)."""
 """SimConfig fields a grid cannot sweep: conditions run inside every cell; full
 observability is not a run option; a quirk set is itself a comma-separated list."""
 
@@ -85,7 +87,7 @@ def parse_axis(name: str, text: str) -> Axis:
         CpartnrError: an unknown option, an empty list, a repeated or an invalid value.
     """
     flag = "--" + name.replace("_", "-")
-    if name not in axis_fields():
+    if name not in axis_fields() and name not in LLM_AXES:
         raise CpartnrError(f"{flag}: not an option a grid can sweep")
     tokens = [t.strip() for t in text.split(",")]
     if not tokens or any(not t for t in tokens):
@@ -94,13 +96,21 @@ def parse_axis(name: str, text: str) -> Axis:
     for token in tokens:
         raw: Any = None if token.lower() == "none" else token
         try:
-            values.append(getattr(SimConfig(**{name: raw}), name))
+            values.append(_validated(name, raw))
         except ValidationError as exc:
             reason = exc.errors(include_url=False)[0]["msg"]
             raise CpartnrError(f"{flag}: {token!r}: {reason}") from None
     if len(set(map(format_value, values))) != len(values):
         raise CpartnrError(f"{flag}: {text!r} repeats a value")
     return Axis(name, tuple(values))
+
+
+def _validated(name: str, raw: Any) -> Any:
+    if name in LLM_AXES:
+        from cpartnr.llm.options import LLMOptions
+
+        return getattr(LLMOptions(**{name: raw}), name)
+    return getattr(SimConfig(**{name: raw}), name)
 
 
 def expand(axes: Sequence[Axis]) -> list[Cell]:
@@ -119,9 +129,18 @@ def expand(axes: Sequence[Axis]) -> list[Cell]:
 
 
 def cell_request(base: SweepRequest, cell: Cell) -> SweepRequest:
-    """The base sweep with the cell's values (validated as a new SimConfig)."""
-    values = {**base.sim.model_dump(), **cell.as_dict()}
-    return replace(base, sim=SimConfig(**values))
+    """The base sweep with the cell's values (validated as a new SimConfig).
+
+    Raises:
+        CpartnrError: an LLM axis in a grid without LLM agents.
+    """
+    own = cell.as_dict()
+    llm = {k: own.pop(k) for k in LLM_AXES if k in own}
+    if llm and base.llm is None:
+        raise CpartnrError(f"--{next(iter(llm))}: an LLM option; the grid needs --agents llm")
+    values = {**base.sim.model_dump(), **own}
+    updated = base.llm if not llm else base.llm.model_copy(update=llm)
+    return replace(base, sim=SimConfig(**values), llm=updated)
 
 
 @dataclass(frozen=True)

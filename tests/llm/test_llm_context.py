@@ -125,3 +125,20 @@ def test_ablate_runs_with_each_strategy_against_a_server(context: str, tmp_path:
     played = [line for line in lines if line["agents"] == "llm:m"]
     assert sorted(line["condition"] for line in played) == sorted(CONDITIONS)
     assert all(line["status"] == "ok" and line["llm"]["calls"] > 0 for line in played)
+
+
+def test_context_is_an_axis_of_a_grid_of_llm_agents(tmp_path: Path) -> None:
+    root = tmp_path / "g"
+    with Misbehaving(models=["m"]) as server:
+        code, text = invoke(
+            "grid", "--agents", "llm", "--llm", server.url, "--model", "m", "--limit", "1",
+            "--conditions", "causal", "--max-planning-cycles", "2", "--context", "full,digest",
+            "--out", str(root), "--workers", "1", "--no-report",
+        )  # fmt: skip
+    assert code == 0, text
+    for cell, context in (("full", "full"), ("digest", "digest")):
+        run = json.loads((root / f"max_planning_cycles=2,context={cell}" / "run.json").read_text())
+        assert run["config"]["llm"]["context"] == context
+        assert run["config"]["agents"]["robot"]["kind"] == "llm"
+    code, text = invoke("grid", "--context", "full,digest", "--out", str(tmp_path / "s"))
+    assert code == 2 and "--context: an LLM option; the grid needs --agents llm" in text

@@ -209,9 +209,9 @@ class PromptSet:
     def tool_lines(self, view: EpisodeView) -> str:
         """The agent's own tools, one line each, sorted by name with ``Done`` last.
 
-        A line is the ``tool_line`` text of ``llm.toml`` (``- $name: $description ...``,
+        A line is the ``tool_line`` text of ``pack.toml`` (``- $name: $description ...``,
         the original's layout, O agent/agent.py:109-117) with the skill record's
-        description, or the ``[tools]`` entry of ``llm.toml`` when it has one for that tool.
+        description, or the ``[tools]`` entry of ``pack.toml`` when it has one for that tool.
         """
         specs = {
             s.name: s
@@ -234,7 +234,7 @@ class PromptSet:
     def _tool_line(self, spec: ToolSpec) -> str:
         description = self.description(spec)
         values = {"name": spec.name, "description": description, "usage": spec.usage}
-        return _substitute("llm.toml", self.strings["tool_line"], values)
+        return _substitute("pack.toml", self.strings["tool_line"], values)
 
     def format_text(self, view: EpisodeView, mode: str) -> str:
         """The output-format section for an action mode."""
