@@ -114,15 +114,20 @@ def test_later_turns_are_the_originals_answer_observation_and_wake_up(pack: Path
 
 
 def test_a_run_with_the_pack_records_it_in_run_json(pack: Path, tmp_path: Path) -> None:
+    config_file = tmp_path / "c.toml"
+    config_file.write_text(f"[llm]\nprompts = {json.dumps(str(pack))}\n", encoding="utf-8")
     with Misbehaving(models=["m"]) as server:
-        code, text = invoke(
+        args = [
             "run", "--agents", "llm", "--llm", server.url, "--model", "m", "--episodes",
-            EPISODE, "--condition", "causal", "--max-planning-cycles", "2", "--prompts",
-            str(pack), "--out", str(tmp_path / "run"), "--no-llm-cache", "--workers", "1",
-            "--save-events",
-        )  # fmt: skip
+            EPISODE, "--condition", "causal", "--max-planning-cycles", "2",
+            "--out", str(tmp_path / "run"), "--no-llm-cache", "--workers", "1",
+        ]  # fmt: skip
+        code, text = invoke(*args, "--save-events", "--config", str(config_file))
         assert code == 0, text
         bodies = list(server.bodies)
+        # Another pack is another configuration: the resume is refused, naming it.
+        code, text = invoke(*args, "--resume")
+        assert code == 2 and "llm.prompt_pack" in text, text
     config = json.loads((tmp_path / "run" / "run.json").read_text())["config"]["llm"]
     loaded = PromptSet.load(pack)
     assert config["prompt_pack"] == {"name": "partnr-original", "sha256": loaded.sha256}

@@ -84,3 +84,14 @@ def test_prompts_show_of_the_built_in_pack_has_the_hints_only_when_asked() -> No
     assert code == 0 and diff == ""
     code, text = invoke(*args, "--prompt-hints", "nope")
     assert code == 2 and "no hint 'nope'" in text
+
+
+def test_the_api_takes_prompts_hints_and_context_by_their_flag_names() -> None:
+    from cpartnr.api import _sweep_config
+
+    given = {"agents": "llm", "llm": "http://127.0.0.1:9/v1", "prompts": str(prompts_dir())}
+    cfg, _, _ = _sweep_config({**given, "prompt_hints": "reach", "context": "window:3"})
+    assert cfg.llm.prompts_dir == prompts_dir() and cfg.llm.prompt_hints == {"reach"}
+    assert cfg.llm.context == "window:3" and cfg.llm.max_tokens == 250
+    with pytest.raises(InputFileError, match="no hint 'x'"):
+        _sweep_config({**given, "prompt_hints": "x"})

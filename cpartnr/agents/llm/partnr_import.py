@@ -28,6 +28,7 @@ key (:class:`~cpartnr.errors.InputFileError`).
 from __future__ import annotations
 
 import ast
+import json
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ from typing import Any
 
 import yaml
 
+from cpartnr.agents.llm.prompt import PromptSet
 from cpartnr.errors import InputFileError
 from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.rules import DONE_TOOL
@@ -81,6 +83,11 @@ def import_partnr(checkout: Path, needed_tools: Iterable[str] = ()) -> ImportedP
     overrides = _overrides(baseline_path)
     planner_name = _override(overrides, baseline_path, "planner", _AGENTS[ROBOT])
     instruct_name = _override(overrides, baseline_path, "instruct", _AGENTS[ROBOT])
+    for group, name in (("planner", planner_name), ("instruct", instruct_name)):
+        if _override(overrides, baseline_path, group, _AGENTS[HUMAN]) != name:
+            raise InputFileError(
+                baseline_path, "defaults", f"the two agents have different {group}s (one pack)"
+            )
     planner_path = checkout / CONF / "planner" / f"{planner_name}.yaml"
     llm_name = _default_of(planner_path, "/llm@plan_config.llm")
     llm_path = checkout / CONF / "llm" / f"{llm_name}.yaml"
@@ -98,8 +105,8 @@ def import_partnr(checkout: Path, needed_tools: Iterable[str] = ()) -> ImportedP
     system_t = _template(system, instruct_path, "prompt", {"agent_role_description": "role"})
     task_t, fmt, done = _task(task, instruct_path)
     tools: dict[str, str] = {DONE_TOOL: done}
-    for agent_id, key in _AGENTS.items():
-        agent_name = _override(overrides, baseline_path, "agent", key, agent_id)
+    for key in _AGENTS.values():
+        agent_name = _override(overrides, baseline_path, "agent", key)
         tools.update(_tools(checkout, agent_name))
     missing = sorted(set(needed_tools) - set(tools))
     if missing:
@@ -155,15 +162,11 @@ def _manifest(checkout: Path, tools: dict[str, str], max_tokens: int, stop: str)
 
 
 def _builtin_text(name: str) -> str:
-    from cpartnr.agents.llm.prompt import PromptSet
-
     return PromptSet.load().strings[name]
 
 
 def _toml(text: str) -> str:
     """A TOML basic string (JSON's escapes are TOML's for these texts)."""
-    import json
-
     return json.dumps(text, ensure_ascii=False)
 
 
@@ -210,9 +213,7 @@ def _overrides(path: Path) -> dict[str, Any]:
     return out
 
 
-def _override(
-    overrides: dict[str, Any], path: Path, group: str, agent: str, agent_id: str = ""
-) -> str:
+def _override(overrides: dict[str, Any], path: Path, group: str, agent: str) -> str:
     targets = {
         "planner": f"/planner@evaluation.agents.{agent}.planner",
         "instruct": f"/instruct@evaluation.agents.{agent}.planner.plan_config.instruct",
