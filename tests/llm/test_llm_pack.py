@@ -95,3 +95,13 @@ def test_the_api_takes_prompts_hints_and_context_by_their_flag_names() -> None:
     assert cfg.llm.context == "window:3" and cfg.llm.max_tokens == 250
     with pytest.raises(InputFileError, match="no hint 'x'"):
         _sweep_config({**given, "prompt_hints": "x"})
+
+
+def test_the_built_in_pack_describes_every_tool_of_every_agent() -> None:
+    from cpartnr.protocol.agent import ROBOT
+    from cpartnr.sim.config import CONDITIONS
+    from cpartnr.sim.tools import tool_names
+
+    pack = PromptSet.load()
+    names = {n for a in (ROBOT, HUMAN) for c in CONDITIONS for n in tool_names(a, c)}
+    assert names <= set(pack.tools)  # no skill record's description (with its hints) leaks
