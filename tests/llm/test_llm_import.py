@@ -90,6 +90,7 @@ def test_the_chat_messages_hold_the_same_texts_without_the_tags(pack: Path) -> N
 def test_later_turns_are_the_originals_answer_observation_and_wake_up(pack: Path) -> None:
     prompts = PromptSet.load(pack)
     assert prompts.name == "partnr-original" and prompts.generation.max_tokens == 250
+    assert prompts.generation.temperature == 0.0 and not prompts.generation.trim_end
     opening = prompts.opening(view(), "react", "W", "")
     answer = prompts.answer_text("Thought: go\nExplore[kitchen_1]\nAssigned!", "react", False)
     done = prompts.answer_text("Thought: over\nDone[]", "react", False)
@@ -154,5 +155,12 @@ def test_a_missing_piece_is_one_sentence_naming_the_file_and_the_key(tmp_path: P
     shutil.rmtree(checkout / "habitat_llm/conf/tools")
     code, text = invoke("prompts", "import-partnr", str(checkout))
     assert code == 2 and text == f"error: {llm}: eot_tag: is missing (a string was expected)"
+    llm.write_text(llm.read_text().replace("end_tag", "eot_tag"), encoding="utf-8")
+    instruct = checkout / "habitat_llm/conf/instruct/zorp_prompt.yaml"
+    instruct.write_text(instruct.read_text().replace('"Assigned!"', '"Over!"'), encoding="utf-8")
+    code, text = invoke("prompts", "import-partnr", str(checkout))
+    assert code == 2 and text == (
+        f"error: {instruct}: stopword: is not 'Assigned!', which cpartnr's parser uses"
+    )
     code, text = invoke("prompts", "import-partnr", str(tmp_path / "nowhere"))
     assert code == 2 and "the checkout folder does not exist" in text

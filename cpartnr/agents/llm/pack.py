@@ -30,6 +30,7 @@ class Generation(BaseModel):
     Attributes:
         max_tokens: the completion budget of one call (the original's is 250); None:
             the run's ``max_tokens``.
+        temperature: the sampling temperature (the original's is 0.0); None: the run's.
         trim_end: the raw prompt of the completions endpoint ends without white space
             (the built-in layout); false keeps what the templates end with (the
             original's ends with its assistant header and two newlines).
@@ -38,6 +39,7 @@ class Generation(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     max_tokens: int | None = Field(default=None, ge=1)
+    temperature: float | None = Field(default=None, ge=0.0, le=2.0)
     trim_end: bool = True
 
 

@@ -39,6 +39,7 @@ import yaml
 
 from cpartnr.agents.llm.prompt import PromptSet
 from cpartnr.errors import InputFileError
+from cpartnr.protocol.actions import END_EXPRESSION, STOP_TOKEN
 from cpartnr.protocol.agent import HUMAN, ROBOT
 from cpartnr.rules import DONE_TOOL
 
@@ -97,10 +98,17 @@ def import_partnr(checkout: Path, needed_tools: Iterable[str] = ()) -> ImportedP
     max_tokens = params.get("max_tokens")
     if not isinstance(max_tokens, int):
         raise InputFileError(llm_path, "generation_params.max_tokens", "is missing")
+    temperature = params.get("temperature")
+    if not isinstance(temperature, int | float):
+        raise InputFileError(llm_path, "generation_params.temperature", "is missing")
     instruct_path = checkout / CONF / "instruct" / f"{instruct_name}.yaml"
     instruct = _mapping(_load_yaml(instruct_path), instruct_path)
     prompt = _string(instruct, instruct_path, "prompt")
-    stop = _string(instruct, instruct_path, "stopword")
+    for key, ours in (("stopword", STOP_TOKEN), ("end_expression", END_EXPRESSION)):
+        if _string(instruct, instruct_path, key) != ours:
+            raise InputFileError(
+                instruct_path, key, f"is not {ours!r}, which cpartnr's parser uses"
+            )
     system, task = _split_prompt(prompt, instruct_path)
     system_t = _template(system, instruct_path, "prompt", {"agent_role_description": "role"})
     task_t, fmt, done = _task(task, instruct_path)
@@ -132,20 +140,21 @@ def import_partnr(checkout: Path, needed_tools: Iterable[str] = ()) -> ImportedP
         "completion_turn.txt": f"$output{e}{u}$observation{e}{a}",
     }
     files = {name: text + "\n" for name, text in files.items()}
-    files["pack.toml"] = _manifest(checkout, tools, max_tokens, stop)
+    files["pack.toml"] = _manifest(checkout, tools, max_tokens, float(temperature))
     return ImportedPack(files)
 
 
-def _manifest(checkout: Path, tools: dict[str, str], max_tokens: int, stop: str) -> str:
+def _manifest(checkout: Path, tools: dict[str, str], max_tokens: int, temperature: float) -> str:
     lines = [
         "# Built by `cpartnr prompts import-partnr` from a checkout of the original; its",
         "# texts are the original's and are not part of cpartnr. Do not commit this folder.",
         f"name = {_toml(PACK_NAME)}",
-        f"about = {_toml('the original prompt, read from a checkout (stop word ' + stop + ')')}",
+        f"about = {_toml('the original prompt, read from a checkout of the original')}",
         f"source = {_toml(str(checkout.resolve()))}",
         "",
         "[generation]",
         f"max_tokens = {max_tokens}",
+        f"temperature = {temperature!r}",
         "trim_end = false",
         "",
         "[texts]",

@@ -466,14 +466,18 @@ def pack_hash(content: dict[str, Any]) -> str:
 def with_pack(options: LLMOptions) -> LLMOptions:
     """The options with the pack checked and its generation settings applied.
 
-    The pack's ``max_tokens`` applies unless the options set their own (``local`` sets
-    its own).
+    The pack's ``max_tokens`` and ``temperature`` apply unless the options set their own
+    (``local`` sets its own ``max_tokens``).
 
     Raises:
         InputFileError: the pack does not load, or a hint it does not offer is asked for.
     """
     pack = PromptSet.load(options.prompts_dir, options.prompt_hints)
-    wanted = pack.generation.max_tokens
-    if wanted is not None and "max_tokens" not in options.model_fields_set:
-        return options.model_copy(update={"max_tokens": wanted})
-    return options
+    wanted = {
+        "max_tokens": pack.generation.max_tokens,
+        "temperature": pack.generation.temperature,
+    }
+    update = {
+        k: v for k, v in wanted.items() if v is not None and k not in options.model_fields_set
+    }
+    return options.model_copy(update=update) if update else options
