@@ -86,7 +86,8 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
         if typing.get_origin(annotation) is frozenset:
             # A set of names is given as one comma-separated word; the model parses it.
             names = typing.get_args(typing.get_args(annotation)[0])
-            help_text += f" Choices: all, {', '.join(names)}."
+            if names:
+                help_text += f" Choices: all, {', '.join(names)}."
             annotation = str
         option = typer.Option(
             None,

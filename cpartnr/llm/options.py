@@ -126,7 +126,8 @@ class LLMOptions(BaseModel):
     prompts_dir: Path | None = None
     prompt_hints: frozenset[str] = Field(
         default=frozenset(),
-        description="the prompt pack's hints to give, comma-separated (none by default)",
+        description="the prompt pack's hints to give, comma-separated, or all (the built-in "
+        "pack's: reach, faucet; none by default)",
     )
     context: str = Field(
         default="full",

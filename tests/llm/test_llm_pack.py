@@ -31,6 +31,7 @@ def test_the_built_in_pack_gives_no_hint_unless_asked() -> None:
     reach = PromptSet.load(hints=["reach"])
     assert "faucet" not in reach.tool_lines(view(HUMAN)).lower()
     assert reach.sha256 == PromptSet.load().sha256 and reach.record["hints"] == ["reach"]
+    assert PromptSet.load(hints=["all"]).active == ("faucet", "reach")
 
 
 def test_the_system_text_says_a_room_needs_exploring_once_only_once() -> None:

@@ -160,7 +160,8 @@ class PromptSet:
 
         Raises:
             InputFileError: a file that cannot be read, a ``pack.toml`` that does not
-                follow the schema, or a hint the pack does not offer.
+                follow the schema, or a hint the pack does not offer (``all``: every
+                hint it offers).
         """
         if folder is not None and not folder.is_dir():
             raise InputFileError(folder, "", "the prompts folder does not exist")
@@ -170,7 +171,10 @@ class PromptSet:
         name = manifest.name
         if folder is not None and table_path.parent != folder:
             name = f"{name}~{folder.resolve().name}"
-        chosen = tuple(sorted(set(hints)))
+        asked = set(hints)
+        if "all" in asked:
+            asked = (asked - {"all"}) | set(manifest.hints)
+        chosen = tuple(sorted(asked))
         for hint in chosen:
             if hint not in manifest.hints:
                 offered = ", ".join(sorted(manifest.hints)) or "none"
