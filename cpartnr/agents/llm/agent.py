@@ -124,6 +124,7 @@ class LLMAgent:
     def reset_state(self) -> None:
         """Forget the episode's history, counts and calls."""
         self._opening = Opening()
+        self._first_text = ""
         self._shown = Opening()
         self._turns: list[Turn] = []
         self._pending: str | None = None
@@ -150,6 +151,7 @@ class LLMAgent:
             raise RuntimeError("LLMAgent.act before reset")
         world = observation.world.to_text(self.list_states)
         if self._pending is None and not self._turns:
+            self._first_text = observation.text
             self._opening = self.prompts.opening(
                 view, self.options.action_mode, world, observation.text
             )
@@ -161,7 +163,8 @@ class LLMAgent:
             new_cut = cut if cut != self._cut else None
             self._cut = cut
         else:
-            now = self.prompts.opening(view, self.options.action_mode, world, "")
+            mode, first = self.options.action_mode, self._first_text
+            now = self.prompts.opening(view, mode, world, first)
             shown = self._strategy(ContextInput(self.prompts, self._opening, now, self._turns))
             self._shown = shown.opening
             base = Cut(shown.dropped, shown.dropped)
