@@ -58,14 +58,16 @@ def show(
     if other is not None and cycle != 1:
         raise CpartnrError("--diff: packs are compared at the first decision (--cycle 1)")
     try:
-        config = SimConfig(condition=condition)
-        options = {
+        config = SimConfig.model_validate({"condition": condition})
+        options: dict[str, object] = {
             "endpoint": endpoint,
             "action_mode": action_mode,
             "prompt_hints": hints,
         }
-        base = LLMOptions(prompts_dir=prompts_dir, **options)
-        other_options = LLMOptions(prompts_dir=other, **options) if other else None
+        base = LLMOptions.model_validate({"prompts_dir": prompts_dir, **options})
+        other_options = (
+            LLMOptions.model_validate({"prompts_dir": other, **options}) if other else None
+        )
     except ValidationError as exc:
         err = exc.errors(include_url=False)[0]
         name = str(err["loc"][0]).replace("_", "-") if err["loc"] else "option"
