@@ -31,7 +31,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("runner",),
     ("testing",),
     ("view",),
-    ("report",),
+    ("report", "web"),
     ("env", "bench", "api"),
     ("cli",),
     ("__init__", "__main__"),
@@ -103,11 +103,18 @@ def test_every_package_has_a_layer() -> None:
     assert names - RANK.keys() == set(), "add the new package to LAYERS"
 
 
+PLUGINS = {("cpartnr.agents.registry", "cpartnr.web.agent")}
+"""Kinds the registry names by string above its layer, imported only when one is made (like
+an installed package's entry point): the ``browser`` kind needs the web server."""
+
+
 def test_no_import_points_upward() -> None:
     upward = []
     for module, targets in graph().items():
         for target in targets:
             a, b = top(module), top(target)
+            if (module, target) in PLUGINS:
+                continue
             if a != b and RANK.get(b, -1) >= RANK.get(a, -1):
                 upward.append(f"{module} -> {target}")
     assert upward == []
@@ -117,7 +124,9 @@ def test_the_module_graph_has_no_cycle() -> None:
     edges = graph()
     # A package's __init__ re-exporting its own submodules is not a dependency of theirs.
     for module, targets in edges.items():
-        edges[module] = {t for t in targets if not module.startswith(t + ".")}
+        edges[module] = {
+            t for t in targets if not module.startswith(t + ".") and (module, t) not in PLUGINS
+        }
     state: dict[str, int] = {}
     cycles: list[list[str]] = []
 

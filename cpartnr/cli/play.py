@@ -78,11 +78,15 @@ def play(
         None, "--episode-id", help="Which episode (default: the only one)."
     ),
     robot: Path | None = typer.Option(
-        None, "--robot", help="Action script of agent_0 (the robot)."
+        None, "--robot", help="Action script of agent_0 (the robot), or 'browser' (a person)."
     ),
     human: Path | None = typer.Option(
-        None, "--human", help="Action script of agent_1 (the human)."
+        None, "--human", help="Action script of agent_1 (the human), or 'browser' (a person)."
     ),
+    host: str = typer.Option(
+        "127.0.0.1", "--host", help="Address the browser agent's page listens on."
+    ),
+    port: int = typer.Option(8765, "--port", help="Port of the browser agent's page."),
     as_json: bool = typer.Option(False, "--json", help="Print the outcome as one JSON object."),
     save_events: Path | None = typer.Option(
         None,
@@ -92,7 +96,6 @@ def play(
     given: Given | None = None,
 ) -> None:
     """Play one episode from action scripts and print what happened."""
-    from cpartnr.agents.script import ScriptAgent
     from cpartnr.errors import InputFileError
     from cpartnr.scene.models import load_scene
     from cpartnr.sim.engine import play_episode
@@ -109,14 +112,18 @@ def play(
             f"episode {episode.episode_id!r} is for scene {episode.scene_id!r}, "
             f"not {the_scene.scene_id!r}",
         )
-    agents = {
-        agent_id: ScriptAgent(agent_id, path)
+    agents: dict[str, Any] = {
+        agent_id: _agent(agent_id, path, host, port)
         for agent_id, path in (("agent_0", robot), ("agent_1", human))
         if path is not None
     }
     outcome = play_episode(
         the_scene, episode, agents, config, record_events=save_events is not None
     )
+    if any(str(path) == BROWSER for path in (robot, human)):
+        from cpartnr.web.agent import end_notice
+
+        end_notice(agents.values())
     if save_events is not None and save_events.suffix != ".jsonl":
         from cpartnr.view.playdir import write_play_dir
 
@@ -130,6 +137,20 @@ def play(
         typer.echo(json.dumps(outcome.to_dict(), indent=2, ensure_ascii=False))
     else:
         _print_tables(outcome)
+
+
+BROWSER = "browser"
+
+
+def _agent(agent_id: str, path: Path, host: str, port: int) -> Any:
+    """An action script's agent, or a person's (``browser``: cpartnr[web])."""
+    from cpartnr.agents.script import ScriptAgent
+
+    if str(path) == BROWSER:
+        from cpartnr.agents import registry
+
+        return registry.make(BROWSER, agent_id, host=host, port=port)
+    return ScriptAgent(agent_id, path)
 
 
 def _play() -> Any:

@@ -279,6 +279,8 @@ def make_executor(
         )
     scenes = dataset.scenes
     by_id = {e.episode_id: e for e in episodes}
+    # A person (the browser kind) plays one episode at a time, in this process.
+    person = "browser" in (request.robot.kind, request.human.kind)
     label = request.label
 
     def runner(per_agent: Any = None, **llm_shared: Any) -> EpisodeRunner:
@@ -303,7 +305,10 @@ def make_executor(
                 clients.extend(entry["client"] for entry in own.values())
             return runner(own, client=client, options=llm, list_states=request.sim.list_states)
 
-        return AsyncExecutor(llm_runner, llm.max_in_flight, context=lambda: open_llm(llm))
+        in_flight = 1 if person else llm.max_in_flight
+        return AsyncExecutor(llm_runner, in_flight, context=lambda: open_llm(llm))
+    if person:
+        return InlineExecutor(runner)
     if request.workers <= 1 or tasks < 2 * request.workers or not ProcessExecutor.available():
         return InlineExecutor(runner)
     return ProcessExecutor(runner, request.workers)

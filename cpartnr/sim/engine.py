@@ -342,6 +342,10 @@ class _Run:
             return
         calls = cast(LogsCalls, slot.agent).drain_calls()  # drained even when not logging
         for call in calls:
+            think = getattr(call, "think_s", None)
+            if think is not None:  # a person's decision (the browser agent), not a model's
+                self.log.decision(step=self.rt.now, agent=slot.agent_id, think_s=think)
+                continue
             self.log.llm_call(
                 step=self.rt.now, agent=slot.agent_id, prompt=call.prompt, output=call.output,
                 prompt_tokens=call.prompt_tokens, completion_tokens=call.completion_tokens,

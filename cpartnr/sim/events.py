@@ -140,6 +140,19 @@ class LLMCall(_EventBase):
     before the field existed load with False)."""
 
 
+class Decision(_EventBase):
+    """A person's decision (a ``browser`` agent): the wall seconds they thought.
+
+    Sim time stands still while a person thinks; ``think_s`` is the wall time from the
+    observation shown to the answer (a decision replayed from its journal keeps its own).
+    """
+
+    kind: Literal["decision"] = "decision"
+    step: int
+    agent: str
+    think_s: float
+
+
 class EpisodeEnded(_EventBase):
     """The episode's end and its outcome."""
 
@@ -162,6 +175,7 @@ Event = Annotated[
     | AgentWoken
     | PropositionSatisfied
     | LLMCall
+    | Decision
     | EpisodeEnded,
     Field(discriminator="kind"),
 ]
@@ -279,6 +293,10 @@ class EventLog:
         """Record :class:`LLMCall`."""
         fields = (step, agent, prompt, output, prompt_tokens, completion_tokens, latency_s)
         self._items.append((LLMCall, (*fields, history_cut)))
+
+    def decision(self, *, step: int, agent: str, think_s: float) -> None:
+        """Record :class:`Decision`."""
+        self._items.append((Decision, (step, agent, think_s)))
 
     def episode_ended(
         self,
@@ -415,6 +433,9 @@ class NullEventLog(EventLog):
         latency_s: float,
         history_cut: bool = False,
     ) -> None:
+        """Keep nothing."""
+
+    def decision(self, *, step: int, agent: str, think_s: float) -> None:
         """Keep nothing."""
 
     def episode_ended(

@@ -338,6 +338,7 @@ SAMPLES: dict[str, dict[str, Any]] = {
         "completion_tokens": 12,
         "latency_s": 0.5,
     },
+    "decision": {"step": 11, "agent": "agent_1", "think_s": 2.5},
     "episode_ended": {
         "step": 13,
         "success": True,
