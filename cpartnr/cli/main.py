@@ -64,6 +64,7 @@ COMMAND_MODULES = (
     "cpartnr.cli.grid",
     "cpartnr.cli.report",
     "cpartnr.cli.view",
+    "cpartnr.cli.study",
     "cpartnr.cli.llm",
     "cpartnr.cli.schema",
     "cpartnr.cli.bench",

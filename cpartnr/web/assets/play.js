@@ -225,6 +225,7 @@
     const form = el("form", { id: "questionnaire" });
     form.appendChild(el("h2", {}, s.title || "A few questions"));
     if (s.intro) form.appendChild(el("p", {}, s.intro));
+    if (s.notice) form.appendChild(el("p", { class: "fail", id: "notice" }, s.notice));
     for (const item of s.items) {
       const fs = el("fieldset", { "data-item": item.id });
       fs.appendChild(el("legend", {}, item.text));
