@@ -120,10 +120,6 @@ def play(
     outcome = play_episode(
         the_scene, episode, agents, config, record_events=save_events is not None
     )
-    if any(str(path) == BROWSER for path in (robot, human)):
-        from cpartnr.web.agent import end_notice
-
-        end_notice(agents.values())
     if save_events is not None and save_events.suffix != ".jsonl":
         from cpartnr.view.playdir import write_play_dir
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -204,11 +203,3 @@ def make_browser(
     return BrowserAgent(
         agent_id, host=host, port=port, session=session, journal=journal, label=label
     )
-
-
-def end_notice(agents: Iterable[Any], text: str = "Thank you. You can close this tab.") -> None:
-    """Tell the people playing these agents that the episode is over (others are skipped)."""
-    for agent in agents:
-        if isinstance(agent, BrowserAgent):
-            notice = {"screen": "message", "title": "The episode is over", "text": text}
-            agent.hub.call(agent.session.show(notice)).result(timeout=10)

@@ -16,6 +16,7 @@ agents reach a session with :meth:`Hub.call`, which runs a coroutine on that loo
 from __future__ import annotations
 
 import asyncio
+import atexit
 import base64
 import concurrent.futures
 import hashlib
@@ -209,6 +210,7 @@ class Hub:
             time.sleep(0.01)
         if self.port == 0:
             self.port = server.servers[0].sockets[0].getsockname()[1]
+        atexit.register(self.finish)
         if self.host not in LOOPBACK:
             print(
                 f"note: listening on {self.host}:{self.port}, reachable from other machines; "
@@ -236,6 +238,18 @@ class Hub:
     async def run(self, coro: Coroutine[Any, Any, T]) -> T:
         """Await a coroutine on the server's loop from another loop."""
         return await asyncio.wrap_future(self.call(coro))
+
+    def finish(self, text: str = "Thank you. You can close this tab.") -> None:
+        """Tell every session still on a decision that it is over (at the process's exit)."""
+        if not self.running or self.loop is None:
+            return
+        notice = {"screen": "message", "title": "The episode is over", "text": text}
+        for session in list(self.sessions.values()):
+            if session.screen.get("screen") in ("decision", "wait"):
+                try:
+                    self.call(session.show(notice)).result(timeout=5)
+                except Exception:  # a loop that is going down: nothing more to tell
+                    return
 
     def stop(self) -> None:
         """Stop serving and wait for the thread."""

@@ -42,7 +42,7 @@ class Tab:
         deadline = time.monotonic() + timeout
         while True:
             try:
-                self.ws = connect(ws_url(page_url), open_timeout=timeout)
+                self.ws = connect(ws_url(page_url), open_timeout=timeout).__enter__()
                 break
             except OSError:
                 if time.monotonic() > deadline:
