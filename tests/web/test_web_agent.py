@@ -193,7 +193,7 @@ def test_a_journal_answers_first_and_then_the_person(tmp_path: Path) -> None:
     journal = tmp_path / "decisions"
     answers = iter(["Explore[bedroom_1]", "Explore[laundry_room_1]", "Done[]"])
     first = BrowserAgent("agent_1", port=0, session="journal-1", journal=str(journal))
-    outcome, screens = play_with(first, lambda s: next(answers, "Done[]"), "val_0024", "opaque")
+    outcome, _ = play_with(first, lambda s: next(answers, "Done[]"), "val_0024", "opaque")
     path = journal_path(journal, "opaque", "val_0024")
     lines = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()]
     assert [line["action"] for line in lines][:3] == [

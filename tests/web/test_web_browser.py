@@ -84,6 +84,10 @@ def do(page: Any, action: str) -> str:
     return next_screen(page, before)
 
 
+def actions(events: list[dict[str, Any]], agent: str) -> list[str]:
+    return [e["action"] for e in events if e["kind"] == "action_started" and e["agent"] == agent]
+
+
 def events_of(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()]
 
