@@ -267,6 +267,11 @@ def build_report(
 
         out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
         return _write(out, *grid_report_sections(root, out, seed=seed))
+    from cpartnr.report import people
+
+    if people.is_study(root):  # one run directory per participant
+        out = Path(out_dir) if out_dir is not None else root / REPORT_DIR
+        return _write(out, *people.study_sections(root, out, Path(vs) if vs else None))
     df = load_results(root)
     if df.empty:
         raise InputFileError(results_path(root), "", "holds no result lines")
@@ -280,6 +285,7 @@ def build_report(
     sections = [overview_section(df, config, str(root))]
     analysis, t1 = _analysis_sections(df, out, seed, config)
     sections.extend(analysis)
+    sections.extend(people.people_sections(root, df, out, Path(vs) if vs else None))
     if timelines is not None:
         sections.append(_timeline_section(*timelines, out, asked=episode is not None))
         sections[-1].blocks.insert(1, _view_link(root, timelines[0], out))

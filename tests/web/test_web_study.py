@@ -8,6 +8,7 @@ must be in the final event log, in order, and nothing answered is asked again.
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import signal
@@ -24,6 +25,7 @@ from hypothesis import strategies as st
 pytest.importorskip("starlette")
 
 from cpartnr.web.study import StudyTexts, latin_row, latin_square
+from tests.runner.helpers import invoke
 from tests.web.helpers import ROOT, Tab, env, finish, free_port, start
 
 EPISODES = ("val_0024", "val_0021")
@@ -103,16 +105,17 @@ class Person:
         raise AssertionError("no decision came")
 
     def decide(self, screen: dict[str, Any]) -> None:
+        if screen["label"] == "Practice":
+            self.tab.act(screen, "Done[]")
+            return
         moves = PLAY.get(screen["episode"], [])
         done = self.played.setdefault(f"{screen['episode']}/{screen['condition']}", [])
         action = moves[len(done)] if len(done) < len(moves) else "Done[]"
-        if screen["label"] == "Practice":
-            action = "Done[]"
-        else:
-            done.append(action)
+        done.append(action)
         self.tab.act(screen, action)
 
 
+@pytest.mark.slow
 def test_two_participants_closed_tabs_and_a_killed_server(tmp_path: Path) -> None:
     out = tmp_path / "study"
     port = free_port()
@@ -188,6 +191,28 @@ def test_two_participants_closed_tabs_and_a_killed_server(tmp_path: Path) -> Non
         )  # fmt: skip
         assert view.returncode == 0, view.stderr
         assert len(list((root / "view").glob("val_*.html"))) == 2
+    # The study's report: the measures per participant, the LLM seat's run beside them.
+    vs = tmp_path / "vs"
+    other = ["run", "--agents", "scripted", "--split", "val", "--episodes", ",".join(EPISODES)]
+    other += ["--condition", "traceable", "--save-events", "--out", str(vs), "--workers", "1"]
+    for args in (other, ["report", str(out), "--vs", str(vs)]):
+        done = subprocess.run(
+            [sys.executable, "-m", "cpartnr", *args],
+            capture_output=True, text=True, env=env(tmp_path / "cache"), cwd=ROOT, timeout=120,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+    report = (out / "report" / "report.md").read_text()
+    assert "People in the loop" in report and "Questionnaires" in report
+    per = list(csv.DictReader((out / "report" / "tables" / "people_by_participant.csv").open()))
+    assert len(per) == 4
+    for row in per:
+        plays = people[row["participant"]].played
+        key = next(k for k in plays if k.endswith("/" + row["condition"]))
+        assert float(row["decisions"]) == len(plays[key])
+        assert float(row["messages"]) == 0
+    beside = list(csv.DictReader((out / "report" / "tables" / "people_vs_llm.csv").open()))
+    assert {r["who"] for r in beside} == {"people", "scripted"}
+    assert {r["condition"] for r in beside} == {"traceable"}
 
 
 def test_study_refuses_bad_options_in_one_sentence(tmp_path: Path) -> None:
@@ -200,13 +225,11 @@ def test_study_refuses_bad_options_in_one_sentence(tmp_path: Path) -> None:
         (["--participant", "P1", "--questionnaire", str(bad)], "needs at least one item"),
     ]
     for extra, expected in cases:
-        done = subprocess.run(
-            [sys.executable, "-m", "cpartnr", *base, *extra],
-            capture_output=True, text=True, env=env(tmp_path / "cache"), cwd=ROOT, timeout=60,
-        )  # fmt: skip
-        assert done.returncode == 2, done.stderr
-        assert expected in done.stderr
-        assert len(done.stderr.strip().splitlines()) == 1
+        code, text = invoke(*base, *extra)
+        assert code == 2, text
+        assert expected in text
+        assert len(text.strip().splitlines()) == 1
+    assert not (tmp_path / "s").exists()  # refused before anything is written
 
 
 def test_the_packaged_questionnaire_loads_and_checks_answers() -> None:
@@ -218,3 +241,36 @@ def test_the_packaged_questionnaire_loads_and_checks_answers() -> None:
     assert texts.check({**full, "trust": 9}) is None
     assert texts.check({**full, "trust": True}) is None
     assert texts.check({**full, "comments": "x" * 5000})["comments"] == "x" * 4000  # type: ignore[index]
+
+
+def test_the_measures_of_one_episode_known_answer() -> None:
+    from cpartnr.report.people import episode_measures
+
+    events = [
+        {"kind": "decision", "step": 0, "agent": "agent_1", "think_s": 2.0},
+        {"kind": "action_ended", "step": 5, "agent": "agent_1", "action": "Pick[cup_1]",
+         "result": "", "success": True},
+        {"kind": "decision", "step": 5, "agent": "agent_1", "think_s": 4.0},
+        {"kind": "action_ended", "step": 9, "agent": "agent_1", "action": "Pick[shoe_2]",
+         "result": "", "success": True},  # no proposition names shoe_2
+        {"kind": "decision", "step": 9, "agent": "agent_1", "think_s": 9.0},
+        {"kind": "action_ended", "step": 9, "agent": "agent_1", "action": "Navigate[x]",
+         "result": "", "success": False},
+        {"kind": "message_sent", "step": 9, "sender": "agent_1", "text": "hello",
+         "feedback": "", "delivered_to": [], "reason": "delivered"},
+        {"kind": "message_sent", "step": 9, "sender": "agent_0", "text": "not mine",
+         "feedback": "", "delivered_to": [], "reason": "delivered"},
+        {"kind": "proposition_satisfied", "step": 9, "index": 0, "actor": "agent_0"},
+        {"kind": "proposition_satisfied", "step": 9, "index": 1, "actor": "agent_1"},
+        {"kind": "proposition_satisfied", "step": 9, "index": 2, "actor": "agent_0"},
+        {"kind": "action_ended", "step": 9, "agent": "agent_1", "action": "Done[]",
+         "result": "", "success": True},
+    ]  # fmt: skip
+    m = episode_measures(events, {"cup_1"})
+    assert m["decisions"] == 3 and m["decision_s_median"] == 4.0 and m["decision_s_total"] == 15.0
+    assert m["actions"] == 3 and m["extraneous"] == 2
+    assert m["messages"] == 1 and m["message_chars"] == 5.0
+    assert (m["robot_done"], m["completed"]) == (2, 3)
+    # An LLM in the seat: its calls' seconds are its decision time.
+    llm = [{"kind": "llm_call", "step": 0, "agent": "agent_1", "latency_s": 0.5}]
+    assert episode_measures(llm, None)["decision_s_mean"] == 0.5
