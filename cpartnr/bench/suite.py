@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "memory": "cpartnr.bench.memory",
     "startup": "cpartnr.bench.startup",
     "ray-sweep": "cpartnr.bench.ray_sweep",
+    "people": "cpartnr.bench.people",
 }
 """Name -> module with ``run(quick: bool) -> list[Figure]`` (imported only when run)."""
 

@@ -83,9 +83,7 @@ def play(
     human: Path | None = typer.Option(
         None, "--human", help="Action script of agent_1 (the human), or 'browser' (a person)."
     ),
-    host: str = typer.Option(
-        "127.0.0.1", "--host", help="Address the browser agent's page listens on."
-    ),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address of the browser's page."),
     port: int = typer.Option(8765, "--port", help="Port of the browser agent's page."),
     as_json: bool = typer.Option(False, "--json", help="Print the outcome as one JSON object."),
     save_events: Path | None = typer.Option(

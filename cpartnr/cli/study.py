@@ -47,7 +47,8 @@ def study_command(
     from cpartnr.errors import CpartnrError
     from cpartnr.runner.config import split_list
     from cpartnr.runner.episode import AgentSpec
-    from cpartnr.web.study import StudyOptions, StudyTexts, run_study
+    from cpartnr.web.plan import StudyTexts
+    from cpartnr.web.study import StudyOptions, run_study
 
     assert given is not None
     cfg = given.sweep()

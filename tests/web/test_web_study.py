@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 pytest.importorskip("starlette")
 
-from cpartnr.web.study import StudyTexts, latin_row, latin_square
+from cpartnr.web.plan import StudyTexts, latin_row, latin_square
 from tests.runner.helpers import invoke
 from tests.web.helpers import ROOT, Tab, env, finish, free_port, start
 
