@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -50,8 +49,11 @@ def shot(page: Any, tmp: Path, name: str) -> None:
     path = tmp / f"{name}.png"
     page.screenshot(path=str(path))
     if os.environ.get("CPARTNR_SCREENSHOTS") == "1":
+        from PIL import Image  # matplotlib's dependency: a palette keeps the docs' PNGs small
+
         DOCS.mkdir(parents=True, exist_ok=True)
-        shutil.copy(path, DOCS / path.name)
+        image = Image.open(path).convert("RGB").quantize(colors=48)
+        image.save(DOCS / path.name, optimize=True)
 
 
 def seq(page: Any) -> str:
@@ -182,11 +184,11 @@ def test_everything_typed_is_shown_as_text_and_the_token_is_required(tmp_path: P
             assert screen == "decision"
             received = page.locator("#messages .msg").all_text_contents()
             assert any(XSS in text for text in received), received
+            shot(page, tmp_path, "messages")
             assert do(page, f"SendMessageTool[{XSS} {MESSAGE}]") == "decision"
             assert any(XSS in t for t in page.locator(".sent").all_text_contents())
             page.click("#toggle-llm")
             assert XSS in (page.text_content("#llm-text") or "")
-            shot(page, tmp_path, "messages")
             assert page.evaluate("window.__xss") is None
             assert page.locator("main img, main script").count() == 0
             while screen == "decision":
