@@ -87,6 +87,11 @@ def _chromium(url: str, decisions: int, episode: threading.Thread) -> list[float
     return [float(t) for t in trips]
 
 
+def _key(screen: dict[str, Any]) -> dict[str, Any]:
+    """What names the screen an answer is for."""
+    return {"seq": screen["seq"], "epoch": screen["epoch"]}
+
+
 def _socket(url: str, decisions: int, episode: threading.Thread) -> list[float]:
     from websockets.sync.client import connect
 
@@ -98,7 +103,7 @@ def _socket(url: str, decisions: int, episode: threading.Thread) -> list[float]:
             screen = json.loads(ws.recv())
         for _ in range(decisions):
             started = time.perf_counter()
-            ws.send(json.dumps({"seq": screen["seq"], "type": "action", "action": "Wait[]"}))
+            ws.send(json.dumps({**_key(screen), "type": "action", "action": "Wait[]"}))
             while episode.is_alive():
                 try:
                     screen = json.loads(ws.recv(timeout=0.5))
@@ -110,7 +115,7 @@ def _socket(url: str, decisions: int, episode: threading.Thread) -> list[float]:
             trips.append((time.perf_counter() - started) * 1000.0)
         while episode.is_alive():
             if screen["screen"] == "decision":
-                ws.send(json.dumps({"seq": screen["seq"], "type": "action", "action": "Done[]"}))
+                ws.send(json.dumps({**_key(screen), "type": "action", "action": "Done[]"}))
             try:
                 screen = json.loads(ws.recv(timeout=0.1))
             except TimeoutError:

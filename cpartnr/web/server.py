@@ -154,6 +154,8 @@ class Hub:
         self._server: Any = None
         self._thread: threading.Thread | None = None
         self._failed: BaseException | None = None
+        self.farewell = ("The episode is over", "Thank you. You can close this tab.")
+        """What open pages are told when the process ends (title, text)."""
 
     @property
     def running(self) -> bool:
@@ -239,13 +241,13 @@ class Hub:
         """Await a coroutine on the server's loop from another loop."""
         return await asyncio.wrap_future(self.call(coro))
 
-    def finish(self, text: str = "Thank you. You can close this tab.") -> None:
-        """Tell every session still on a decision that it is over (at the process's exit)."""
+    def finish(self) -> None:
+        """Tell every open session (not on a notice) that the server stops (at its exit)."""
         if not self.running or self.loop is None:
             return
-        notice = {"screen": "message", "title": "The episode is over", "text": text}
+        notice = {"screen": "message", "title": self.farewell[0], "text": self.farewell[1]}
         for session in list(self.sessions.values()):
-            if session.screen.get("screen") in ("decision", "wait"):
+            if session.screen.get("screen") != "message":
                 try:
                     self.call(session.show(notice)).result(timeout=5)
                 except Exception:  # a loop that is going down: nothing more to tell

@@ -44,6 +44,9 @@ class Session:
     token: str = field(default_factory=new_token)
     title: str = "cpartnr"
     seq: int = 0
+    epoch: str = field(default_factory=lambda: secrets.token_hex(4))
+    """This server's run of the session: an answer to a screen of an earlier run (a tab
+    that outlived a restart) never matches, whatever its number."""
     screen: dict[str, Any] = field(default_factory=lambda: {"screen": "wait", "seq": 0})
     shown_at: float = 0.0
     sockets: set[Any] = field(default_factory=set)
@@ -52,7 +55,7 @@ class Session:
     async def show(self, screen: dict[str, Any]) -> int:
         """Put a screen that waits for no answer (a waiting page); its number."""
         self.seq += 1
-        self.screen = {**screen, "seq": self.seq}
+        self.screen = {**screen, "seq": self.seq, "epoch": self.epoch}
         self.shown_at = time.monotonic()
         self._answer = None
         await self.broadcast()
@@ -70,7 +73,8 @@ class Session:
     def answer(self, message: dict[str, Any]) -> bool:
         """Take an answer from a tab; whether it answered the current screen."""
         future = self._answer
-        if future is None or future.done() or message.get("seq") != self.seq:
+        current = (self.seq, self.epoch)
+        if future is None or future.done() or (message.get("seq"), message.get("epoch")) != current:
             return False
         self._answer = None
         future.set_result(message)

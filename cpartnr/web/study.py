@@ -297,6 +297,11 @@ async def run_study(options: StudyOptions, announce: Any = print) -> list[Partic
     by_id = {e.episode_id: e for e in chosen}
     options = StudyOptions(**{**options.__dict__, "practice": practice})
     hub = hub_at(options.host, options.port)
+    hub.farewell = (
+        "Paused",
+        "The study is paused. Keep this tab open, or come back later with the same link: "
+        "you will continue where you stopped.",
+    )
     people = [Participant(options, pid, hub) for pid in options.participants]
     for person in people:
         announce(person.pid, person.url)

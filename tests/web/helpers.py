@@ -59,7 +59,7 @@ class Tab:
                 return data
 
     def answer(self, shown: dict[str, Any], **message: Any) -> None:
-        self.ws.send(json.dumps({"seq": shown["seq"], **message}))
+        self.ws.send(json.dumps({"seq": shown["seq"], "epoch": shown["epoch"], **message}))
 
     def act(self, shown: dict[str, Any], action: str) -> None:
         self.answer(shown, type="action", action=action)

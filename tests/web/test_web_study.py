@@ -274,3 +274,33 @@ def test_the_measures_of_one_episode_known_answer() -> None:
     # An LLM in the seat: its calls' seconds are its decision time.
     llm = [{"kind": "llm_call", "step": 0, "agent": "agent_1", "latency_s": 0.5}]
     assert episode_measures(llm, None)["decision_s_mean"] == 0.5
+
+
+@pytest.mark.slow
+def test_an_llm_robot_plays_against_a_person(tmp_path: Path) -> None:
+    from cpartnr.bench.stub_server import StubProcess
+
+    out = tmp_path / "study"
+    with StubProcess(delay_ms=1.0, lifetime_s=120.0) as stub:
+        args = ["study", "--participant", "P03", "--split", "val", "--episodes", "val_0021"]
+        args += ["--conditions", "opaque", "--robot", "llm", "--model", "stub", "--llm", stub.url]
+        args += ["--practice", "", "--max-planning-cycles", "3", "--port", str(free_port())]
+        proc, urls = start([*args, "--out", str(out)], tmp_path / "cache", 1)
+        try:
+            person = Person("P03", urls["P03"])
+            screen = person.until_decision()
+            while screen.get("title") != "Thank you":
+                person.decide(screen)
+                screen = person.until_decision()
+            text = finish(proc)
+            assert proc.returncode == 0, text
+        finally:
+            proc.kill()
+            person.tab.close()
+    (line,) = (out / "P03" / "results.jsonl").read_text().splitlines()
+    result = json.loads(line)
+    assert (result["agents"], result["status"]) == ("llm:stub+browser", "ok")
+    assert result["llm"]["calls"] >= 1
+    events = (out / "P03" / "episodes" / "opaque" / "val_0021.jsonl").read_text()
+    assert '"kind":"llm_call","step":0,"agent":"agent_0"' in events
+    assert '"kind":"decision","step":0,"agent":"agent_1"' in events

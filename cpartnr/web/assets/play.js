@@ -30,6 +30,7 @@
   function send(message) {
     if (!ws || ws.readyState !== 1 || !screen) return;
     message.seq = screen.seq;
+    message.epoch = screen.epoch;
     clickedAt = performance.now();
     for (const b of document.querySelectorAll("button")) b.disabled = true;
     ws.send(JSON.stringify(message));
