@@ -198,3 +198,41 @@ def test_everything_typed_is_shown_as_text_and_the_token_is_required(tmp_path: P
         assert proc.returncode == 0, text
     finally:
         proc.kill()
+
+
+def test_the_questionnaire_shows_the_researchers_text_as_text_and_submits(tmp_path: Path) -> None:
+    from playwright.sync_api import sync_playwright
+
+    from cpartnr.web.plan import StudyTexts
+    from cpartnr.web.server import Hub
+    from cpartnr.web.session import Session
+
+    default = (ROOT / "cpartnr" / "web" / "questionnaire.toml").read_text(encoding="utf-8")
+    mine = tmp_path / "q.toml"
+    mine.write_text(default.replace('"I could rely on my partner."', f"'{XSS}'"), encoding="utf-8")
+    texts = StudyTexts.load(mine)
+    hub = Hub("127.0.0.1", 0).start()
+    try:
+        session = hub.add(Session("Q1"))
+        asked = hub.call(session.ask({**texts.screen(), "label": "After episode 1 of 2"}))
+        with sync_playwright() as pw:
+            browser = launch(pw)
+            page = browser.new_page(viewport={"width": 900, "height": 820})
+            page.goto(hub.url(session))
+            page.wait_for_selector("#app[data-screen='questionnaire']")
+            assert XSS in (page.text_content("fieldset[data-item='trust'] legend") or "")
+            assert page.locator("main img, main script").count() == 0
+            for item in texts.items:
+                if item.kind == "likert":
+                    page.check(f"input[name='{item.id}'][value='{item.points - 1}']")
+            page.fill("textarea[name='comments']", XSS)
+            shot(page, tmp_path, "questionnaire")
+            page.click("#submit")
+            answer, _ = asked.result(timeout=30)
+            assert page.evaluate("window.__xss") is None
+            browser.close()
+    finally:
+        hub.stop()
+    answers = texts.check(answer["answers"])
+    assert answers is not None
+    assert answers["comments"] == XSS and answers["trust"] == 6
