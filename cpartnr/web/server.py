@@ -215,8 +215,9 @@ class Hub:
         atexit.register(self.finish)
         if self.host not in LOOPBACK:
             print(
-                f"note: listening on {self.host}:{self.port}, reachable from other machines; "
-                "each participant's URL carries their token",
+                f"note: listening on {self.host}:{self.port}, reachable from other machines "
+                "(give them this machine's address in place of 127.0.0.1); each URL carries "
+                "its participant's token",
                 file=sys.stderr,
             )
         return self
