@@ -176,6 +176,7 @@ class Hub:
             raise CpartnrError(
                 "the browser agent needs the web extra: pip install 'cpartnr[web]'"
             ) from None
+        self._check_free()
         config = uvicorn.Config(
             make_app(self.sessions),
             host=self.host,
@@ -207,7 +208,7 @@ class Hub:
             if not self._thread.is_alive() or time.monotonic() > deadline:
                 raise CpartnrError(
                     f"the web server cannot listen on {self.host}:{self.port} "
-                    "(is the port in use? choose another with --port)"
+                    "(is the port in use? choose another one)"
                 )
             time.sleep(0.01)
         if self.port == 0:
@@ -221,6 +222,21 @@ class Hub:
                 file=sys.stderr,
             )
         return self
+
+    def _check_free(self) -> None:
+        """Refuse a taken address in one sentence (before uvicorn logs its own lines)."""
+        import socket
+
+        family = socket.AF_INET6 if ":" in self.host else socket.AF_INET
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind((self.host, self.port))
+            except OSError as exc:
+                raise CpartnrError(
+                    f"the web server cannot listen on {self.host}:{self.port} ({exc.strerror}); "
+                    "choose another port (--port, or --human-option port=N for run)"
+                ) from None
 
     def add(self, session: Session) -> Session:
         """Serve a session (one id once; the same id again returns the one served)."""

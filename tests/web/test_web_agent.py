@@ -215,3 +215,14 @@ def test_a_journal_answers_first_and_then_the_person(tmp_path: Path) -> None:
     wrong = BrowserAgent("agent_1", port=0, session="journal-3", journal=str(other))
     with pytest.raises(CpartnrError, match="answered to another observation"):
         play_with(wrong, lambda s: "Done[]", "val_0024", "opaque")
+
+
+def test_a_taken_port_is_one_sentence() -> None:
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(CpartnrError, match=f"cannot listen on 127.0.0.1:{port}"):
+            BrowserAgent("agent_1", port=port)
