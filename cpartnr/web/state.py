@@ -23,6 +23,7 @@ from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.view.episode import scene_data
 
 MESSAGE_CHOICE = "SendMessageTool[<message>]"
+REARRANGE = "Rearrange"
 CHOICE_LIMIT = 5000
 """Enough for every call in the largest house (the LLM's enum is bounded, the page not)."""
 ROLE_NAMES = {"agent_0": "robot", "agent_1": "human"}
@@ -67,6 +68,25 @@ def plan_data(view: EpisodeView, world: WorldGraph) -> dict[str, Any]:
     return data
 
 
+def rearrange_calls(view: EpisodeView, world: WorldGraph) -> list[str]:
+    """Rearrange's calls: a known object not held by the partner, to any known furniture.
+
+    The LLM agent's choices leave Rearrange out (it is Pick and Place in one); a person
+    gets it with the supports of each furniture, without a spatial constraint.
+    """
+    furniture = view.scene.furniture_by_id
+    calls = []
+    for obj, belief in world.objects.items():
+        if belief.unknown or (belief.held_by is not None and belief.held_by != world.owner):
+            continue
+        for room_furniture in world.furniture_of_room.values():
+            for name in room_furniture:
+                item = furniture.get(name)
+                for relation in item.supports if item is not None else ("on",):
+                    calls.append(f"{REARRANGE}[{obj}, {relation}, {name}, None, None]")
+    return calls
+
+
 def tool_choices(view: EpisodeView, observation: Observation) -> list[dict[str, Any]]:
     """Each tool with its calls over known entities (``SendMessageTool`` takes free text)."""
     calls = action_choices(
@@ -81,6 +101,8 @@ def tool_choices(view: EpisodeView, observation: Observation) -> list[dict[str, 
         if call == MESSAGE_CHOICE:
             continue
         by_tool.setdefault(call.partition("[")[0], []).append(call)
+    if REARRANGE in view.tool_names:
+        by_tool[REARRANGE] = rearrange_calls(view, observation.world)
     out = []
     for spec in view.tools:
         if spec.name == MESSAGE_TOOL:

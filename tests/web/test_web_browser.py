@@ -81,6 +81,10 @@ def do(page: Any, action: str) -> str:
         page.click(f"button[data-tool='{tool}']")  # no argument: the button acts
     else:
         page.click(f"button[data-tool='{tool}']")
+        if page.locator("#filter").count():  # a long list: type the first argument to filter
+            first = action[len(tool) + 1 : -1].split(",")[0]
+            page.fill("#filter", first)
+            assert page.locator("#call option").count() < 10
         page.select_option("#call", action)
         page.click("#go")
     return next_screen(page, before)

@@ -201,8 +201,24 @@
     picker.replaceChildren();
     picker.appendChild(el("p", { class: "desc" }, t.usage + ": " + t.description));
     const select = el("select", { id: "call", size: Math.min(10, Math.max(2, t.calls.length)) });
-    for (const c of t.calls) select.appendChild(el("option", { value: c }, c));
-    select.selectedIndex = 0;
+    const fill = words => {
+      select.replaceChildren();
+      for (const c of t.calls) {
+        const low = c.toLowerCase();
+        if (words.every(w => low.includes(w))) select.appendChild(el("option", { value: c }, c));
+      }
+      select.selectedIndex = 0;
+    };
+    fill([]);
+    if (t.calls.length > 10) {
+      const filter = el("input", { id: "filter", type: "search", placeholder: "filter: type words (cup table)" });
+      filter.addEventListener("input", () => fill(filter.value.toLowerCase().split(/\s+/).filter(Boolean)));
+      filter.addEventListener("keydown", ev => {
+        if (ev.key === "Enter") { ev.preventDefault(); act(); }
+        if (ev.key === "ArrowDown") { ev.preventDefault(); select.focus(); }
+      });
+      picker.appendChild(filter);
+    }
     const go = el("button", { type: "button", id: "go" }, "Do it");
     const act = () => { if (select.value) send({ type: "action", action: select.value }); };
     go.addEventListener("click", act);
@@ -210,7 +226,7 @@
     select.addEventListener("keydown", ev => { if (ev.key === "Enter") { ev.preventDefault(); act(); } });
     picker.appendChild(select);
     picker.appendChild(go);
-    select.focus();
+    (document.getElementById("filter") || select).focus();
   }
 
   function instructions(s) {
