@@ -43,6 +43,7 @@ def study_command(
 ) -> None:
     """Serve a user study: instructions, practice, counterbalanced episodes, questionnaires."""
     import asyncio
+    import time
 
     from cpartnr.errors import CpartnrError
     from cpartnr.runner.config import split_list
@@ -75,7 +76,10 @@ def study_command(
     def announce(pid: str, url: str) -> None:
         console.print(f"{pid}: {url}", soft_wrap=True)
 
-    people = asyncio.run(run_study(options, announce))
+    def note(pid: str, text: str) -> None:
+        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/dim] {pid} {text}", soft_wrap=True)
+
+    people = asyncio.run(run_study(options, announce, note))
     console.print(f"study done: {len(people)} participants in {run.out}")
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -92,7 +92,15 @@ def check_options(options: StudyOptions) -> None:
 class Participant:
     """One participant's run: their plan, their folder, their session."""
 
-    def __init__(self, options: StudyOptions, pid: str, hub: Hub) -> None:
+    def __init__(
+        self,
+        options: StudyOptions,
+        pid: str,
+        hub: Hub,
+        note: Callable[[str, str], None] | None = None,
+    ) -> None:
+        self.note = note or (lambda pid, text: None)
+        """Tells the researcher how far the participant is (``note(pid, text)``)."""
         self.options = options
         self.pid = pid
         self.root = options.out / pid
@@ -136,6 +144,7 @@ class Participant:
     def mark(self, step: str) -> None:
         """Record a once-only step as done."""
         append_line(self.root / PROGRESS_FILE, {"step": step, "at": now()})
+        self.note(self.pid, f"{step} done")
 
     def answered(self) -> set[int]:
         """The trials whose questionnaire is answered."""
@@ -175,13 +184,17 @@ class Participant:
             await self.play(plan.practice, self.root / PRACTICE_DIR, episodes, dataset)
             self.mark("practice")
         answered = self.answered()
+        n = len(plan.trials)
         for trial in plan.trials:
             await self.play(trial, self.root, episodes, dataset)
             if trial.index not in answered:
+                self.note(self.pid, f"episode {trial.index} of {n} done ({trial.condition})")
                 await self.questionnaire(trial)
+                self.note(self.pid, f"questionnaire {trial.index} of {n} answered")
         await self.hub.run(
             self.session.show({"screen": "message", "title": "Thank you", "text": texts.thanks})
         )
+        self.note(self.pid, "finished (thank-you page)")
 
     async def questionnaire(self, trial: Trial) -> None:
         """Ask the questionnaire of a trial until it is complete; write its line."""
@@ -280,12 +293,17 @@ def _practice_episode(options: StudyOptions, all_episodes: Sequence[Episode]) ->
     return None
 
 
-async def run_study(options: StudyOptions, announce: Any = print) -> list[Participant]:
+async def run_study(
+    options: StudyOptions,
+    announce: Callable[[str, str], None] = print,
+    note: Callable[[str, str], None] | None = None,
+) -> list[Participant]:
     """Serve every participant until each has reached the thank-you page.
 
     Args:
         options: the study.
         announce: called with each participant's id and URL once they are served.
+        note: called with a participant's id and how far they are, at each step.
     """
     from cpartnr.tasks.dataset import load_dataset
 
@@ -302,7 +320,7 @@ async def run_study(options: StudyOptions, announce: Any = print) -> list[Partic
         "The study is paused. Keep this tab open, or come back later with the same link: "
         "you will continue where you stopped.",
     )
-    people = [Participant(options, pid, hub) for pid in options.participants]
+    people = [Participant(options, pid, hub, note) for pid in options.participants]
     for person in people:
         announce(person.pid, person.url)
     await asyncio.gather(*(person.run(by_id, dataset) for person in people))
