@@ -19,6 +19,7 @@ session.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -99,6 +100,8 @@ class Participant:
         hub: Hub,
         note: Callable[[str, str], None] | None = None,
     ) -> None:
+        self._stack = contextlib.ExitStack()
+        self._rundirs: dict[Path, RunDir] = {}
         self.note = note or (lambda pid, text: None)
         """Tells the researcher how far the participant is (``note(pid, text)``)."""
         self.options = options
@@ -158,6 +161,10 @@ class Participant:
 
     async def run(self, episodes: dict[str, Episode], dataset: Any) -> None:
         """Everything the participant has still to do, in order."""
+        with self._stack:
+            await self._run(episodes, dataset)
+
+    async def _run(self, episodes: dict[str, Episode], dataset: Any) -> None:
         texts = self.options.texts
         plan = self.plan
         if not self.done("instructions"):
@@ -260,28 +267,31 @@ class Participant:
         for name in ("label", "host", "port", "journal"):
             config["agents"]["human"]["options"].pop(name, None)
         chosen = [episodes[i] for i in request.episode_ids]
-        with (
-            RunLock(root),
-            RunDir.open(
-                root,
-                config,
-                resume=(root / "run.json").exists(),
-                dataset_checksum=dataset_checksum(self.options.split),
-                command=self.options.command,
-            ) as rundir,
-        ):
-            task = Task(trial.episode_id, trial.condition)
-            if task.key(request.label) in rundir.finished():
-                return
+        rundir = self._rundirs.get(root)
+        if rundir is None:  # opened once per server run, locked while the study runs
+            self._stack.enter_context(RunLock(root))
+            rundir = self._stack.enter_context(
+                RunDir.open(
+                    root,
+                    config,
+                    resume=(root / "run.json").exists(),
+                    dataset_checksum=dataset_checksum(self.options.split),
+                    command=self.options.command,
+                )
+            )
+            self._rundirs[root] = rundir
             scenes = {e.scene_id: dataset.scene_of(e) for e in chosen}
             save_dataset(rundir.path, scenes.values(), chosen)
-            executor = make_executor(request, chosen, dataset, rundir.run_id, rundir.events_dir, 1)
-            executor.start()
-            try:
-                async for finished in executor.results([task]):
-                    rundir.append(finished.line)
-            finally:
-                executor.close()
+        task = Task(trial.episode_id, trial.condition)
+        if task.key(request.label) in rundir.finished():
+            return
+        executor = make_executor(request, chosen, dataset, rundir.run_id, rundir.events_dir, 1)
+        executor.start()
+        try:
+            async for finished in executor.results([task]):
+                rundir.append(finished.line)
+        finally:
+            executor.close()
 
 
 def _practice_episode(options: StudyOptions, all_episodes: Sequence[Episode]) -> str | None:

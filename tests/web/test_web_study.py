@@ -167,6 +167,8 @@ def test_two_participants_closed_tabs_and_a_killed_server(tmp_path: Path) -> Non
             (t["episode_id"], t["condition"]) for t in plan["trials"]
         ]
         assert all(r["agents"] == "scripted+browser" for r in results)
+        run = json.loads((root / "run.json").read_text())
+        assert len(run["resumed"]) == 1  # the restart, not each episode
         lines = (root / "questionnaires.jsonl").read_text().splitlines()
         forms = [json.loads(line) for line in lines]
         assert [f["trial"] for f in forms] == [1, 2]
