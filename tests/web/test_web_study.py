@@ -144,13 +144,17 @@ def test_two_participants_closed_tabs_and_a_killed_server(tmp_path: Path) -> Non
         # The same command again: both resume in the middle of their first episode.
         proc, urls2 = start(command(out, port), tmp_path / "cache", 2)
         assert urls2 == urls  # the same tokens: the participants' links still work
-        for person in people.values():
+        screens = {}
+        for pid, person in people.items():
             person.tab = Tab(person.url)
-            screen = person.until_decision()
-            assert screen["label"] == "Episode 1 of 2"
-            while screen.get("title") != "Thank you":
-                person.decide(screen)
-                screen = person.until_decision()
+            screens[pid] = person.until_decision()
+            assert screens[pid]["label"] == "Episode 1 of 2"
+        # Both at once: one decision each in turn, until both have been thanked.
+        while any(s.get("title") != "Thank you" for s in screens.values()):
+            for pid, person in people.items():
+                if screens[pid].get("title") != "Thank you":
+                    person.decide(screens[pid])
+                    screens[pid] = person.until_decision()
         text = finish(proc)
         assert proc.returncode == 0, text
     finally:
