@@ -144,7 +144,8 @@ class Decision(_EventBase):
     """A person's decision (a ``browser`` agent): the wall seconds they thought.
 
     Sim time stands still while a person thinks; ``think_s`` is the wall time from the
-    observation shown to the answer (a decision replayed from its journal keeps its own).
+    observation put on their page to their answer (a decision replayed from its journal
+    keeps its own).
     """
 
     kind: Literal["decision"] = "decision"
