@@ -43,7 +43,6 @@ def study_command(
 ) -> None:
     """Serve a user study: instructions, practice, counterbalanced episodes, questionnaires."""
     import asyncio
-    import time
 
     from cpartnr.errors import CpartnrError
     from cpartnr.runner.config import split_list
@@ -72,15 +71,20 @@ def study_command(
         command=tuple(sys.argv),
     )
     console = output.console()
-
-    def announce(pid: str, url: str) -> None:
-        console.print(f"{pid}: {url}", soft_wrap=True)
-
-    def note(pid: str, text: str) -> None:
-        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/dim] {pid} {text}", soft_wrap=True)
-
-    people = asyncio.run(run_study(options, announce, note))
+    people = asyncio.run(run_study(options, _announce, _note))
     console.print(f"study done: {len(people)} participants in {run.out}")
+
+
+def _announce(pid: str, url: str) -> None:
+    """A participant's address (with their token)."""
+    output.console().print(f"{pid}: {url}", soft_wrap=True)
+
+
+def _note(pid: str, text: str) -> None:
+    """How far a participant is, with the time."""
+    import time
+
+    output.console().print(f"[dim]{time.strftime('%H:%M:%S')}[/dim] {pid} {text}", soft_wrap=True)
 
 
 def _study() -> Any:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import random
 
 import pytest
@@ -42,7 +43,20 @@ def _oracle(agent_id: str, scene: Scene, episode: Episode):  # type: ignore[no-u
     return make("oracle", agent_id, schedule=schedule)
 
 
+def _browser(agent_id: str, scene: Scene, episode: Episode):  # type: ignore[no-untyped-def]
+    # A person's page, answered by a thread over its websocket (tests/web/helpers.py), as
+    # the human against the scripted robot: two pages answer one instant in either order.
+    pytest.importorskip("uvicorn")
+    from tests.web.helpers import bot
+
+    if agent_id == "agent_0":
+        return make("scripted", agent_id)
+    return bot(make("browser", agent_id, port=0, session=f"conformance-{next(_SESSIONS)}"))
+
+
+_SESSIONS = itertools.count()
 MAKERS = {"script": (_script, True), "scripted": (_scripted, True), "oracle": (_oracle, False)}
+MAKERS["browser"] = (_browser, True)
 
 
 def test_every_registered_kind_has_a_conformance_case() -> None:

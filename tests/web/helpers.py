@@ -106,3 +106,28 @@ def start(
 def finish(proc: subprocess.Popen[str], timeout: float = 60.0) -> str:
     out, _ = proc.communicate(timeout=timeout)
     return out
+
+
+def bot(agent: Any, idle_s: float = 10.0) -> Any:
+    """A browser agent whose page a thread answers: Wait at the first decision, then Done.
+
+    The thread keeps the session's tab open until no screen came for ``idle_s`` seconds.
+    """
+    import threading
+
+    url = agent.hub.url(agent.session)
+
+    def answer() -> None:
+        tab = Tab(url, timeout=idle_s)
+        try:
+            while True:
+                screen = tab.next()
+                if screen["screen"] == "decision":
+                    tab.act(screen, "Wait[]" if screen["step"] == 0 else "Done[]")
+        except (TimeoutError, OSError):
+            pass
+        finally:
+            tab.close()
+
+    threading.Thread(target=answer, daemon=True).start()
+    return agent
