@@ -45,7 +45,8 @@ class SpyAgent(BrowserAgent):
 
 
 def play_with(agent: BrowserAgent, policy: Any, episode_id: str, condition: str) -> Any:
-    """Play an episode, the person being ``policy(screen) -> action`` in a tab."""
+    """Play an episode, the person being ``policy(screen) -> action`` in a tab (the other
+    agent is the scripted one)."""
     episode = next(e for e in VAL.episodes if e.episode_id == episode_id)
     url = agent.hub.url(agent.session)
     screens: list[dict[str, Any]] = []
@@ -69,12 +70,11 @@ def play_with(agent: BrowserAgent, policy: Any, episode_id: str, condition: str)
 
     thread = threading.Thread(target=person, daemon=True)
     thread.start()
-    robot = registry.make("scripted", "agent_0")
+    other = "agent_1" if agent.agent_id == "agent_0" else "agent_0"
+    agents = {agent.agent_id: agent, other: registry.make("scripted", other)}
     config = SimConfig(condition=condition)
     try:
-        outcome = play_episode(
-            VAL.scene_of(episode), episode, {"agent_0": robot, "agent_1": agent}, config
-        )
+        outcome = play_episode(VAL.scene_of(episode), episode, agents, config)
     finally:
         done.set()
     return outcome, screens
@@ -226,3 +226,13 @@ def test_a_taken_port_is_one_sentence() -> None:
         port = taken.getsockname()[1]
         with pytest.raises(CpartnrError, match=f"cannot listen on 127.0.0.1:{port}"):
             BrowserAgent("agent_1", port=port)
+
+
+def test_a_person_can_play_the_robot() -> None:
+    robot = BrowserAgent("agent_0", port=0, session="robot-seat")
+    outcome, screens = play_with(robot, lambda s: "Done[]", "val_0001", "traceable")
+    assert screens and all(s["agent"] == "agent_0" and s["role"] == "robot" for s in screens)
+    tools = {t["name"] for t in screens[0]["tools"]}
+    assert "Navigate" in tools and not tools & {"Clean", "Fill", "PowerOn"}  # the robot's own
+    decisions = [e for e in outcome.events if e.kind == "decision"]
+    assert decisions and {e.agent for e in decisions} == {"agent_0"}
