@@ -20,6 +20,7 @@ BENCHMARKS: dict[str, str] = {
     "startup": "cpartnr.bench.startup",
     "ray-sweep": "cpartnr.bench.ray_sweep",
     "prompt-context": "cpartnr.bench.prompt_context",
+    "people": "cpartnr.bench.people",
 }
 """Name -> module with ``run(quick: bool) -> list[Figure]`` (imported only when run)."""
 

@@ -141,6 +141,20 @@ class LLMCall(_EventBase):
     before the field existed load with False)."""
 
 
+class Decision(_EventBase):
+    """A person's decision (a ``browser`` agent): the wall seconds they thought.
+
+    Sim time stands still while a person thinks; ``think_s`` is the wall time from the
+    observation put on their page to their answer (a decision replayed from its journal
+    keeps its own).
+    """
+
+    kind: Literal["decision"] = "decision"
+    step: int
+    agent: str
+    think_s: float
+
+
 class EpisodeEnded(_EventBase):
     """The episode's end and its outcome."""
 
@@ -163,6 +177,7 @@ Event = Annotated[
     | AgentWoken
     | PropositionSatisfied
     | LLMCall
+    | Decision
     | EpisodeEnded,
     Field(discriminator="kind"),
 ]
@@ -269,6 +284,7 @@ class EventLog:
     agent_woken = _recorder("agent_woken", AgentWoken)
     proposition_satisfied = _recorder("proposition_satisfied", PropositionSatisfied)
     llm_call = _recorder("llm_call", LLMCall)
+    decision = _recorder("decision", Decision)
     episode_ended = _recorder("episode_ended", EpisodeEnded)
 
     def __iter__(self) -> Iterator[Event]:
