@@ -224,6 +224,55 @@ def check_options(
             takes = sorted(named - set(supplied))
             known = f" (it takes: {', '.join(takes)})" if takes else " (it takes none)"
             raise CpartnrError(f"agent kind {name!r} has no option {option!r}{known}")
+    check_types(name, make_agent, {p.name: p for p in params}, options)
+
+
+def check_types(
+    name: str,
+    make_agent: Callable[..., Any],
+    params: Mapping[str, inspect.Parameter],
+    options: Mapping[str, Any],
+) -> None:
+    """Check each option's value against its parameter's annotation (pydantic, lax mode).
+
+    Raises:
+        CpartnrError: a value its annotation does not accept, naming the option and the type.
+    """
+    import typing
+
+    from pydantic import ConfigDict, ValidationError, create_model
+
+    target = make_agent.__init__ if inspect.isclass(make_agent) else make_agent
+    try:
+        hints = typing.get_type_hints(target)
+    except Exception:  # an annotation that does not resolve: check what does
+        hints = {}
+    fields: dict[str, Any] = {}
+    for option in options:
+        param = params.get(option)
+        if param is None:
+            continue
+        annotation = hints.get(option, param.annotation)
+        if annotation is inspect.Parameter.empty or isinstance(annotation, str):
+            continue
+        fields[option] = (annotation, ...)
+    if not fields:
+        return
+    try:
+        model = create_model(
+            "AgentOptions", __config__=ConfigDict(arbitrary_types_allowed=True), **fields
+        )
+        model.model_validate({k: options[k] for k in fields})
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        option = str(err["loc"][0]) if err["loc"] else "?"
+        wanted = getattr(fields[option][0], "__name__", str(fields[option][0]))
+        raise CpartnrError(
+            f"agent kind {name!r}: option {option}={options[option]!r} is not a valid "
+            f"{wanted} ({err['msg']})"
+        ) from None
+    except Exception:  # an annotation pydantic cannot check: the factory will speak
+        return
 
 
 def parse_options(items: list[str]) -> dict[str, Any]:

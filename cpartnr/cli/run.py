@@ -66,7 +66,13 @@ def _execute(
     console = output.console()
     every = cfg.run.progress_every
     progress = RichProgress(command) if sys.stderr.isatty() else LineProgress(command, every)
-    outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=progress)
+    from cpartnr.runner.sweep import SweepInterrupted
+
+    try:
+        outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=progress)
+    except SweepInterrupted as stop:
+        print(_interrupted_line(command, stop), file=sys.stderr, flush=True)
+        raise typer.Exit(130) from None
     stats, request = outcome.stats, outcome.request
     assert request is not None
     how = (
@@ -87,6 +93,22 @@ def _execute(
     if report:
         console.print(_build_report(outcome.path))
     _check_errors(records, cfg.run.max_error_rate)
+
+
+def _interrupted_line(command: str, stop: Any) -> str:
+    """One line after Ctrl-C: what finished, where, and the command that finishes the run."""
+    import shlex
+
+    args = [a for a in sys.argv[1:] if a != "--resume"]
+    if not any(a == "--out" or a.startswith("--out=") for a in args):
+        args += ["--out", str(stop.path)]
+    again = shlex.join(["cpartnr", *args, "--resume"])
+    stats = stop.stats
+    before = f" ({stats.skipped} before this run)" if stats.skipped else ""
+    return (
+        f"interrupted: {stop.done} of {stats.total} episodes finished{before}, "
+        f"kept in {stop.path}; to finish: {again}"
+    )
 
 
 def _llm_line(request: Any, stats: Any) -> str:

@@ -152,6 +152,8 @@ class Finished:
     line: str
     success: bool
     ok: bool
+    log: str | None = None
+    """Text for the run's ``errors.log`` (the traceback of an agent that raised)."""
 
 
 class EpisodeRunner:

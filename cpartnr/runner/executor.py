@@ -16,8 +16,13 @@ order, and is closed. The sweep driver writes each line as it arrives.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import multiprocessing as mp
+import os
 import queue
+import signal
+import sys
+import threading
 import traceback
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AbstractAsyncContextManager
@@ -34,6 +39,49 @@ class TaskRunner(Protocol):
     async def run(self, task: Task) -> Finished:
         """Play one task and return its line."""
         ...
+
+
+class GuardedRunner:
+    """An :class:`~cpartnr.runner.episode.EpisodeRunner` whose agent errors stay in their episode.
+
+    An exception out of an episode (an agent's ``reset`` or ``act`` that raised, a factory
+    that refused its options) becomes that task's ``error`` line: the exception's one-line
+    summary in ``error``, its traceback in :attr:`Finished.log` (the sweep appends it to the
+    run's ``errors.log``). The sweep goes on; ``--max-error-rate`` decides the exit code.
+    """
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+
+    async def run(self, task: Task) -> Finished:
+        """Play one task; an exception is its ``error`` line."""
+        try:
+            finished: Finished = await self.inner.run(task)
+        except Exception as exc:
+            return self.failed(task, exc)
+        return finished
+
+    def failed(self, task: Task, exc: Exception) -> Finished:
+        """The ``error`` line of a task whose episode raised ``exc``."""
+        from cpartnr.runner.records import ResultRecord
+
+        episode = self.inner.episodes[task.episode_id]
+        text = str(exc).strip().splitlines()
+        summary = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+        record = ResultRecord(
+            run_id=self.inner.run_id,
+            episode_id=task.episode_id,
+            scene_id=episode.scene_id,
+            condition=task.condition,
+            agents=self.inner.label or "unknown",
+            categories=list(episode.categories),
+            sample=task.sample,
+            status="error",
+            error=f"the episode raised {summary}",
+        )
+        where = "/".join(map(str, record.key))
+        log = f"{where}: {summary}\n{traceback.format_exc()}"
+        return Finished(record.key, record.model_dump_json(), False, False, log)
 
 
 RunnerFactory = Callable[[], TaskRunner]
@@ -138,8 +186,40 @@ class _Failure:
     text: str
 
 
-def _worker(make_runner: RunnerFactory, inbox: Any, outbox: Any) -> None:
+PR_SET_PDEATHSIG = 1
+"""prctl(2)'s option that asks the kernel for a signal when the parent dies (Linux)."""
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (forked) process die when ``parent`` does, and leave Ctrl-C to it.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``);
+    elsewhere a daemon thread polls the parent id. A Ctrl-C reaches the whole process
+    group: a worker ignores it, and the driver stops the workers itself.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    armed = False
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+    if not armed:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        threading.Event().wait(0.5)
+    os._exit(1)
+
+
+def _worker(make_runner: RunnerFactory, inbox: Any, outbox: Any, parent: int) -> None:
     """A worker process: play chunks of tasks until the ``None`` sentinel."""
+    die_with_parent(parent)
     try:
         runner = make_runner()
 
@@ -172,6 +252,7 @@ class ProcessExecutor:
         self._inbox: Any = None
         self._outbox: Any = None
         self._procs: list[Any] = []
+        self._stopping = threading.Event()
 
     @staticmethod
     def available() -> bool:
@@ -184,10 +265,10 @@ class ProcessExecutor:
             return
         self._inbox = self._ctx.Queue()
         self._outbox = self._ctx.Queue()
+        self._stopping.clear()
+        args = (self._make_runner, self._inbox, self._outbox, os.getpid())
         for _ in range(self.workers):
-            proc = self._ctx.Process(
-                target=_worker, args=(self._make_runner, self._inbox, self._outbox), daemon=True
-            )
+            proc = self._ctx.Process(target=_worker, args=args, daemon=True)
             proc.start()
             self._procs.append(proc)
 
@@ -204,16 +285,23 @@ class ProcessExecutor:
         for _ in self._procs:
             self._inbox.put(None)
         remaining = len(chunks)
-        while remaining:
-            item = await asyncio.to_thread(self._get)
-            if isinstance(item, _Failure):
-                raise RuntimeError(f"a worker process failed:\n{item.text}")
-            remaining -= 1
-            for finished in item:
-                yield finished
+        self._stopping.clear()
+        try:
+            while remaining:
+                item = await asyncio.to_thread(self._get)
+                if item is None:
+                    return  # closed while waiting
+                if isinstance(item, _Failure):
+                    raise RuntimeError(f"a worker process failed:\n{item.text}")
+                remaining -= 1
+                for finished in item:
+                    yield finished
+        finally:
+            # Cancelled (Ctrl-C) or done: the waiting thread stops within half a second.
+            self._stopping.set()
 
     def _get(self) -> Any:
-        while True:
+        while not self._stopping.is_set():
             try:
                 return self._outbox.get(timeout=0.5)
             except queue.Empty:
@@ -221,12 +309,32 @@ class ProcessExecutor:
                     raise InfrastructureError(
                         "the worker processes exited before finishing every task"
                     ) from None
+        return None
 
     def close(self) -> None:
-        """Stop the workers (a killed sweep leaves nothing behind)."""
+        """Stop the workers (a killed sweep leaves nothing behind).
+
+        The thread waiting for results stops within half a second, and the queues'
+        feeder threads do not wait for workers that will never read again.
+        """
+        self._stopping.set()
         for proc in self._procs:
             if proc.is_alive():
                 proc.terminate()
         for proc in self._procs:
-            proc.join(timeout=2)
+            proc.join(timeout=1)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=1)
+        for q in (self._inbox, self._outbox):
+            if q is not None:
+                q.cancel_join_thread()
+                q.close()
+        self._inbox = self._outbox = None
         self._procs = []
+
+    def kill(self) -> None:
+        """Kill the workers at once (a second Ctrl-C)."""
+        for proc in self._procs:
+            with contextlib.suppress(Exception):
+                proc.kill()

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import AgentSpec, EpisodeRunner, Finished, Task, registry_factory
-from cpartnr.runner.executor import AsyncExecutor, RunnerFactory, TaskRunner
+from cpartnr.runner.executor import AsyncExecutor, GuardedRunner, RunnerFactory, TaskRunner
 from cpartnr.sim.config import SimConfig
 
 if TYPE_CHECKING:
@@ -78,7 +78,7 @@ class RunnerSpec:
             llm=request.llm if request.uses_llm else None,
         )
 
-    def build(self, client: Any = None) -> EpisodeRunner:
+    def build(self, client: Any = None) -> GuardedRunner:
         """Load the split and build the runner (as the sweep's fork workers do)."""
         from cpartnr.agents.policy.goals import GoalCache
         from cpartnr.tasks.dataset import load_dataset
@@ -95,11 +95,13 @@ class RunnerSpec:
             }
         shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
         make = registry_factory(self.robot, self.human, shared)
-        return EpisodeRunner(
-            dataset.scenes, by_id, self.sim, make, self.run_id, self.label, self.events_dir
+        return GuardedRunner(
+            EpisodeRunner(
+                dataset.scenes, by_id, self.sim, make, self.run_id, self.label, self.events_dir
+            )
         )
 
-    def __call__(self) -> EpisodeRunner:
+    def __call__(self) -> GuardedRunner:
         """The runner of a scripted sweep."""
         return self.build()
 

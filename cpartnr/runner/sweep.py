@@ -9,9 +9,14 @@ one process; scripted agents are CPU-bound and spread over worker processes.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
+import shutil
+import signal
+import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -26,7 +31,13 @@ from cpartnr.runner.episode import (
     agents_label,
     registry_factory,
 )
-from cpartnr.runner.executor import AsyncExecutor, Executor, InlineExecutor, ProcessExecutor
+from cpartnr.runner.executor import (
+    AsyncExecutor,
+    Executor,
+    GuardedRunner,
+    InlineExecutor,
+    ProcessExecutor,
+)
 from cpartnr.runner.heap import frozen_heap
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
@@ -36,6 +47,10 @@ from cpartnr.tasks.models import CATEGORIES, Episode
 
 if TYPE_CHECKING:
     from cpartnr.tasks.dataset import Dataset
+
+
+ERRORS_LOG = "errors.log"
+"""The run directory's log of episodes that raised: one traceback per failed task."""
 
 
 class Progress(Protocol):
@@ -281,19 +296,21 @@ def make_executor(
     by_id = {e.episode_id: e for e in episodes}
     label = request.label
 
-    def runner(per_agent: Any = None, **llm_shared: Any) -> EpisodeRunner:
+    def runner(per_agent: Any = None, **llm_shared: Any) -> GuardedRunner:
         from cpartnr.agents.policy.goals import GoalCache
 
         # Built in each worker: one cache of compiled subgoals per process.
         shared = {"llm": llm_shared, "scripted": {"goal_cache": GoalCache()}}
         make = registry_factory(request.robot, request.human, shared, per_agent)
-        return EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
+        return GuardedRunner(
+            EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
+        )
 
     if request.uses_llm:
         llm = request.llm
         from cpartnr.llm.client import open_llm
 
-        def llm_runner(client: Any) -> EpisodeRunner:
+        def llm_runner(client: Any) -> GuardedRunner:
             # Each LLM agent sees the shared client through its own model and sampling.
             own = {
                 agent: {"client": client.view(**llm.role_overrides(role)), "options": opts}
@@ -325,6 +342,9 @@ async def drive(
     try:
         async for finished in executor.results(tasks):
             rundir.append(finished.line)
+            if finished.log is not None:
+                with (rundir.path / ERRORS_LOG).open("a", encoding="utf-8") as log:
+                    log.write(finished.log.rstrip("\n") + "\n")
             stats.ran += 1
             stats.successes += int(finished.success)
             stats.errors += int(not finished.ok)
@@ -333,6 +353,94 @@ async def drive(
         stats.wall_s = time.perf_counter() - started
         progress.end()
     return stats
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by Ctrl-C (SIGINT): every line written before it is kept.
+
+    Attributes:
+        path: the run directory.
+        stats: what the sweep did before it stopped.
+    """
+
+    def __init__(self, path: Path, stats: SweepStats) -> None:
+        super().__init__(f"interrupted: {path}")
+        self.path = path
+        self.stats = stats
+
+    @property
+    def done(self) -> int:
+        """Tasks with a line, this time and before."""
+        return self.stats.skipped + self.stats.ran
+
+
+class _Interrupts:
+    """Ctrl-C while a sweep drives its executor.
+
+    The first SIGINT cancels the driving task (the executor's tasks are cancelled, its
+    workers stopped, the run directory closed, :class:`SweepInterrupted` raised); a second
+    one kills the workers and exits at once (code 130). Outside the main thread (the API
+    on a worker thread) nothing is installed.
+    """
+
+    def __init__(self, executor: Executor) -> None:
+        self.executor = executor
+        self.count = 0
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.task: asyncio.Task[Any] | None = None
+        self._old: Any = None
+
+    def __enter__(self) -> _Interrupts:
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.count += 1
+        if self.count == 1 and self.loop is not None and self.task is not None:
+            self.loop.call_soon_threadsafe(self.task.cancel)
+            return
+        kill = getattr(self.executor, "kill", None)
+        if kill is not None:
+            with contextlib.suppress(Exception):
+                kill()
+        print("interrupted again: stopped at once", file=sys.stderr, flush=True)
+        os._exit(130)
+
+    async def run(self, coro: Any) -> Any:
+        """Await ``coro`` as a task the first Ctrl-C cancels."""
+        self.loop = asyncio.get_running_loop()
+        self.task = asyncio.ensure_future(coro)
+        return await self.task
+
+
+@contextlib.contextmanager
+def no_half_run(out: Path) -> Iterator[None]:
+    """Remove ``out`` if the block fails having made it without writing a result line.
+
+    A directory that existed before is never touched; parent folders made for it go too
+    if they are left empty (a failed start leaves nothing that blocks a retry).
+    """
+    made: list[Path] = []
+    current = Path(out).absolute()
+    while not current.exists() and current != current.parent:
+        made.append(current)
+        current = current.parent
+    try:
+        yield
+    except BaseException:
+        results = Path(out) / "results.jsonl"
+        if made and Path(out).is_dir() and (not results.exists() or results.stat().st_size == 0):
+            shutil.rmtree(out, ignore_errors=True)
+            for folder in made[1:]:
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+        raise
 
 
 @dataclass
@@ -375,6 +483,7 @@ def sweep(
     checksum = dataset_checksum(request.split)
     # One writer per run directory: a second sweep on it is refused before it reads anything.
     with (
+        no_half_run(Path(out)),
         RunLock(out),
         RunDir.open(
             out,
@@ -398,14 +507,20 @@ def sweep(
         executor = make_executor(
             request, episodes, dataset, rundir.run_id, events, len(todo), clients
         )
-        with frozen_heap():
+        with frozen_heap(), _Interrupts(executor) as interrupts:
             executor.start()
             try:
-                asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
+                driving = drive(executor, todo, rundir, progress or NullProgress(), stats)
+                asyncio.run(interrupts.run(driving))
+            except asyncio.CancelledError:
+                if not interrupts.count:
+                    raise
             finally:
                 executor.close()
                 methods = (c.tokens.method for c in clients if c.tokens.method)
                 stats.token_methods = tuple(sorted(set(methods)))
+            if interrupts.count:
+                raise SweepInterrupted(rundir.path, stats)
     return SweepOutcome(rundir.path, stats, episodes, request)
 
 
