@@ -119,7 +119,8 @@ def with_sections(func: Callable[..., None], sections: Sequence[Section]) -> Cal
         default=typer.Option(None, "--config", help=CONFIG_HELP, dir_okay=False),
         annotation=Path | None,
     )
-    extra = [p for section in sections for p in _parameters(section)] + [config]
+    extra = [p for section in sections if not section.file_only for p in _parameters(section)]
+    extra.append(config)
     by_key = {section.key: section for section in sections}
 
     @functools.wraps(func)

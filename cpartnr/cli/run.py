@@ -21,19 +21,20 @@ from cpartnr.cli.options import Given, add_lazy, with_sections
 def run_command(given: Given) -> None:
     """Play episodes under one condition into a run directory."""
     cfg = given.sweep()
-    _execute("run", (cfg.sim.condition,), cfg, oracle=False, report=False)
+    _execute("run", (cfg.sim.condition,), cfg, oracle=None, report=False)
 
 
-def ablate_command(
-    oracle: bool = typer.Option(True, "--oracle/--no-oracle", help="Add the oracle's row."),
-    report: bool = typer.Option(True, "--report/--no-report", help="Build the report at the end."),
-    given: Given | None = None,
-) -> None:
+def ablate_command(given: Given | None = None) -> None:
     """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
     from cpartnr.sim.config import CONDITIONS
 
     assert given is not None
-    _execute("ablate", CONDITIONS, given.sweep(), oracle=oracle, report=report)
+    cfg = given.sweep()
+    oracle = given.model("oracle") if cfg.run.oracle else None  # [oracle] checked first
+    workers = given.merged()["oracle"].get("workers")
+    _execute(
+        "ablate", CONDITIONS, cfg, oracle=oracle, report=cfg.run.report, oracle_workers=workers
+    )
 
 
 def _run() -> Any:
@@ -45,10 +46,10 @@ def _run() -> Any:
 
 def _ablate() -> Any:
     """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
-    from cpartnr.runner.config import LLM, RUN, SIM
+    from cpartnr.runner.config import ABLATE_ORACLE, ABLATE_RUN, LLM, SIM
 
     sim = SIM.with_(exclude=SIM.exclude | {"condition"})
-    return with_sections(ablate_command, [RUN, sim, LLM])
+    return with_sections(ablate_command, [ABLATE_RUN, sim, LLM, ABLATE_ORACLE])
 
 
 def register(app: typer.Typer) -> None:
@@ -58,7 +59,13 @@ def register(app: typer.Typer) -> None:
 
 
 def _execute(
-    command: str, conditions: tuple[str, ...], cfg: Any, *, oracle: bool, report: bool
+    command: str,
+    conditions: tuple[str, ...],
+    cfg: Any,
+    *,
+    oracle: Any,
+    report: bool,
+    oracle_workers: int | None = None,
 ) -> None:
     from cpartnr.runner.progress import LineProgress, RichProgress
     from cpartnr.runner.sweep import run_sweep
@@ -86,8 +93,9 @@ def _execute(
     )
     if request.uses_llm:
         console.print(_llm_line(request, stats))
-    if oracle:
-        console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))
+    if oracle is not None:
+        workers = oracle_workers or request.workers
+        console.print(_run_oracle(outcome.path, request.split, outcome.episodes, workers, oracle))
     records = _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
     if report:
@@ -144,11 +152,12 @@ def _print_summary(path: Path, console: Any) -> list[Any]:
     return records
 
 
-def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> str:
+def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int, cfg: Any) -> str:
     """Add the oracle's lines for these episodes to the run directory, if the oracle exists.
 
-    The oracle caches its plans by episode checksum (in the user cache folder), so a
-    second ablation costs little.
+    ``cfg`` is the :class:`~cpartnr.runner.config.OracleConfig` of the ``[oracle]`` table
+    (its ``out`` is the run directory itself). The oracle caches its plans by episode
+    checksum (in the user cache folder), so a second ablation costs little.
     """
     try:
         oracle = importlib.import_module("cpartnr.runner.oracle")
@@ -157,7 +166,8 @@ def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> st
         return "oracle: not installed here; no oracle row"
     ids = [e.episode_id for e in episodes]
     pairs, checksum = oracle.load_pairs(split, None, None, ids)
-    options = oracle.OracleOptions(cache=cache.default_cache_dir())
+    folder = None if cfg.no_cache else (cfg.cache or cache.default_cache_dir())
+    options = oracle.OracleOptions(cfg.planner, cfg.search, cfg.time_limit, folder, cfg.replay)
     request = oracle.OracleRequest(pairs, checksum, options, workers, path, tuple(sys.argv))
     rows = oracle.run_oracle(request)
     failed = [r["episode_id"] for r in rows if not oracle.row_ok(r)]

@@ -171,6 +171,18 @@ class RunConfig(BaseModel):
         return split_list(self.categories)
 
 
+class AblateConfig(RunConfig):
+    """``ablate``'s run-level options: a sweep's, and what it adds after the sweep.
+
+    Each field's docstring is its description, shown as the help of its flag.
+    """
+
+    oracle: bool = True
+    """Add the oracle's row (in a --config file: oracle = false, or no_oracle = true)."""
+    report: bool = True
+    """Build the report at the end (in a --config file: report = false, or no_report = true)."""
+
+
 class OracleConfig(BaseModel):
     """How ``oracle`` solves and replays episodes.
 
@@ -227,6 +239,8 @@ class Section:
         flags: field -> flag declaration, where it is not ``--field-name`` (a bool
             field gets ``--x/--no-x``; a declaration without ``/`` is a plain flag).
         panels: field -> help panel, where it is not ``panel``.
+        file_only: a table of the ``--config`` file only (no flags): ``ablate`` reads
+            ``[oracle]`` for its oracle row, whose flags are ``oracle``'s.
     """
 
     key: str
@@ -235,6 +249,7 @@ class Section:
     exclude: frozenset[str] = frozenset()
     flags: Mapping[str, str] = field(default_factory=dict)
     panels: Mapping[str, str] = field(default_factory=dict)
+    file_only: bool = False
 
     @property
     def model(self) -> type[BaseModel]:
@@ -308,25 +323,36 @@ ORACLE = Section(
     "cpartnr.runner.config:OracleConfig",
     flags={"no_cache": "--no-cache"},
 )
+ABLATE_RUN = RUN.with_(model_path="cpartnr.runner.config:AblateConfig")
+"""``ablate``'s run options: ``run``'s, and ``--oracle/--no-oracle``, ``--report/--no-report``."""
+ABLATE_ORACLE = ORACLE.with_(file_only=True)
+"""The ``[oracle]`` table of an ``ablate --config`` file: how its oracle row is solved."""
 
 
 def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str, Any]]:
     """A ``--config`` file's options per section (keys normalised to field names).
 
+    A boolean option with a ``--x/--no-x`` flag may also be written ``no_x = true``.
+
     Raises:
-        CpartnrError: the file cannot be read, or holds a key that is not an option here.
+        CpartnrError: the file cannot be read, or holds a key that is not an option here
+            (one sentence naming the file, the line, the table and the key).
     """
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
     except (OSError, UnicodeDecodeError) as exc:
         raise CpartnrError(f"--config: {path} cannot be read ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise CpartnrError(f"--config: {path} is not valid TOML ({exc})") from None
+    except RecursionError:
+        raise CpartnrError(f"--config: {path} is nested too deeply") from None
     out: dict[str, dict[str, Any]] = {}
     for key, table in data.items():
         if key not in KNOWN_SECTIONS or not isinstance(table, dict):
+            where = _where(path, text, None, key)
             raise CpartnrError(
-                f"{path}: unknown key {key!r}; use the tables {', '.join(KNOWN_SECTIONS)}"
+                f"{where}: unknown table {key!r}; use the tables {', '.join(KNOWN_SECTIONS)}"
             )
         section = sections.get(key)
         if section is None:
@@ -336,11 +362,63 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
         for raw, value in table.items():
             name = raw.replace("-", "_")
             name = next((n for n in names if section.flag_name(n) == "--" + raw), name)
+            negated = name.removeprefix("no_")
+            if name not in names and negated in names and "/--no-" in section.flag(negated):
+                if not isinstance(value, bool):
+                    where = _where(path, text, key, raw)
+                    raise CpartnrError(f"{where}: [{key}] {raw}: must be true or false")
+                name, value = negated, not value
             if name not in names:
-                raise CpartnrError(f"{path}: unknown key {key}.{raw} (not an option here)")
+                where = _where(path, text, key, raw)
+                raise CpartnrError(
+                    f"{where}: [{key}] {raw}: unknown key (not an option of this command; "
+                    f"the keys are {', '.join(names)})"
+                )
             values[name] = value
         out[key] = values
     return out
+
+
+def _where(path: Path, text: str, table: str | None, key: str) -> str:
+    """``FILE, line N`` of a key of a table (of a table header when ``table`` is None)."""
+    line = key_line(text, table, key)
+    return f"{path}, line {line}" if line is not None else str(path)
+
+
+def key_line(text: str, table: str | None, key: str, aliases: tuple[str, ...] = ()) -> int | None:
+    """The line (from 1) that sets ``key`` (or an alias) in ``[table]``; None if not found.
+
+    ``table`` None: the line of the table header ``[key]`` (or of ``key = ...`` at the top).
+    Dotted keys and inline tables are not followed (the file is then named without a line).
+    """
+    import re
+
+    wanted = {key, *aliases}
+    current: str | None = None
+    for number, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        header = re.match(r"^\[\s*([^\]\s]+)\s*\]", stripped)
+        if header:
+            current = header.group(1).strip("\"'")
+            if table is None and current == key:
+                return number
+            continue
+        found = re.match(r"^(\"[^\"]*\"|'[^']*'|[A-Za-z0-9_-]+)\s*=", stripped)
+        if found and current == table and found.group(1).strip("\"'") in wanted:
+            return number
+    return None
+
+
+def file_key_line(file: Path, table: str, name: str, section: Section) -> str:
+    """``FILE, line N`` of the key that set field ``name`` of ``[table]`` (any spelling)."""
+    try:
+        text = file.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return str(file)
+    flag = section.flag_name(name)[2:] if name in section.model.model_fields else name
+    aliases = (name.replace("_", "-"), flag, "no_" + name, "no-" + name.replace("_", "-"))
+    line = key_line(text, table, name, aliases)
+    return f"{file}, line {line}" if line is not None else str(file)
 
 
 KNOWN_SECTIONS = ("run", "sim", "llm", "oracle")
@@ -383,7 +461,8 @@ def validated(
         name = str(err["loc"][0]) if err["loc"] else ""
         msg = str(err["msg"]).removeprefix("Value error, ")
         if file is not None and cli is not None and name in values and name not in cli:
-            raise CpartnrError(f"{file}: {section.key}.{name}: {msg}") from None
+            where = file_key_line(file, section.key, name, section)
+            raise CpartnrError(f"{where}: [{section.key}] {name}: {msg}") from None
         where = section.flag_name(name) if name in section.model.model_fields else name
         raise CpartnrError(f"{where}: {msg}") from None
 

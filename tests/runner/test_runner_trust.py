@@ -1,0 +1,212 @@
+"""Runs a researcher can trust: Ctrl-C, workers that die with the driver, agent errors,
+agent options checked first, failed starts, all through the real command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.runner.helpers import comparable
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# A user's agent module: a factory with a typed option, and one whose act raises once.
+PLUGIN = '''
+from cpartnr.agents.scripted import make_scripted
+
+
+def make_typed(agent_id, k: int = 1):
+    return make_scripted(agent_id)
+
+
+class Boom:
+    kind = "boom"
+
+    def __init__(self, agent_id, fail_on: str = ""):
+        self.agent_id = agent_id
+        self.fail_on = fail_on
+        self.inner = make_scripted(agent_id)
+
+    def reset(self, view):
+        self.episode = view.episode_id if hasattr(view, "episode_id") else ""
+        self.inner.reset(view)
+
+    async def act(self, observation):
+        if self.fail_on and self.fail_on == self.episode:
+            raise ZeroDivisionError("the agent divided by zero")
+        return await self.inner.act(observation)
+
+    def usage(self):
+        return self.inner.usage()
+'''
+
+
+def cli(*args: str, cwd: Path | None = None, **popen: object) -> subprocess.Popen[str]:
+    """``python -m cpartnr ARGS`` as a real process in its own process group."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), str(cwd or "")) if p)}
+    return subprocess.Popen(
+        [sys.executable, "-m", "cpartnr", *args],
+        cwd=cwd or ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **popen,  # type: ignore[call-overload]
+    )
+
+
+def run(*args: str, cwd: Path | None = None, timeout: float = 120) -> tuple[int, str, str]:
+    proc = cli(*args, cwd=cwd)
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err
+
+
+def wait_for_lines(results: Path, n: int, timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if results.exists() and results.read_text().count("\n") >= n:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{results} never reached {n} lines")
+
+
+def children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` or that were in its process group."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        state, ppid, pgrp = fields[0], int(fields[1]), int(fields[2])
+        if state != "Z" and (ppid == pid or pgrp == pid) and int(entry.name) != pid:
+            found.append(int(entry.name))
+    return found
+
+
+SWEEP = ("ablate", "--limit", "1000", "--workers", "2", "--no-oracle", "--no-report")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
+def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean_run(
+    tmp_path: Path, mini_split: Path
+) -> None:
+    out = tmp_path / "run"
+    args = ("run", "--split", str(mini_split), "--condition", "all", "--workers", "2")
+    proc = cli(*args, "--out", str(out), "--samples", "1")
+    wait_for_lines(out / "results.jsonl", 20)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    took = time.monotonic() - started
+    assert proc.returncode == 130, err
+    assert took < 2.0, took
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    lines = [line for line in err.splitlines() if line.startswith("interrupted:")]
+    assert len(lines) == 1, err
+    assert "--resume" in lines[0] and str(out) in lines[0]
+    assert not children(proc.pid)
+    done = (out / "results.jsonl").read_text().count("\n")
+    assert 0 < done < 300
+    code, _, err = run(*args, "--out", str(out), "--samples", "1", "--resume")
+    assert code == 0, err
+    clean = tmp_path / "clean"
+    code, _, err = run(*args, "--out", str(clean), "--samples", "1")
+    assert code == 0, err
+    assert comparable(out) == comparable(clean)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
+def test_a_second_ctrl_c_stops_at_once(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli(*SWEEP, "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 1)
+    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
+    started = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - started < 2.0
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
+def test_workers_die_with_a_killed_driver(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli(*SWEEP, "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 1)
+    workers = children(proc.pid)
+    assert len(workers) >= 2, workers
+    proc.kill()  # SIGKILL to the driver alone
+    proc.communicate(timeout=30)
+    time.sleep(2.0)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists() and children(proc.pid)]
+    assert not alive, alive
+
+
+def test_an_agent_option_of_the_wrong_type_is_refused_before_anything_runs(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    (tmp_path / "myagents.py").write_text(PLUGIN)
+    out = tmp_path / "run"
+    code, _, err = run(
+        "run", "--split", str(tiny_split), "--agents", "myagents:make_typed",
+        "--robot-option", "k=abc", "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert "k='abc'" in err and "int" in err
+    assert not out.exists()
+    code, _, err = run(
+        "run", "--split", str(tiny_split), "--agents", "myagents:make_typed",
+        "--robot-option", "k=3", "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert code == 0, err
+
+
+def test_an_agent_that_raises_fails_its_own_episode(tmp_path: Path, tiny_split: Path) -> None:
+    (tmp_path / "myagents.py").write_text(PLUGIN)
+    first = json.loads((tiny_split / "episodes.jsonl").read_text().splitlines()[0])["episode_id"]
+    out = tmp_path / "run"
+    args = (
+        "run", "--split", str(tiny_split), "--agents", "myagents:Boom", "--workers", "2",
+        "--robot-option", f"fail_on={first}", "--out", str(out), "--condition", "all",
+    )  # fmt: skip
+    code, _, err = run(*args, cwd=tmp_path)
+    assert code == 1, err  # errors above --max-error-rate 0
+    assert "Traceback" not in err
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 6 * 5
+    bad = [r for r in rows if r["status"] == "error"]
+    assert {r["episode_id"] for r in bad} == {first} and len(bad) == 5
+    assert bad[0]["error"] == "the episode raised ZeroDivisionError: the agent divided by zero"
+    log = (out / "errors.log").read_text()
+    assert log.count("Traceback (most recent call last)") == 5
+    assert "raise ZeroDivisionError" in log
+    code, _, err = run(*args, "--resume", "--max-error-rate", "0.2", cwd=tmp_path)
+    assert code == 0, err
+
+
+def test_a_failed_start_leaves_no_run_directory(tmp_path: Path, tiny_split: Path) -> None:
+    # The executor fails after the run directory is made (a Ray installation that cannot
+    # be imported); the directory and the parents made for it go, so a retry just works.
+    (tmp_path / "ray.py").write_text('raise ImportError("a broken installation")\n')
+    out = tmp_path / "deep" / "run"
+    args = ("run", "--split", str(tiny_split), "--out", str(out))
+    code, _, err = run(*args, "--executor", "ray", cwd=tmp_path)
+    assert code == 2, err
+    assert "needs ray" in err
+    assert not (tmp_path / "deep").exists()
+    code, _, err = run(*args, cwd=tmp_path)
+    assert code == 0, err
