@@ -1,11 +1,13 @@
 """Merging the run directories of one sweep's shards into one run directory.
 
 :func:`merge` checks that the runs are parts of one sweep (their configurations agree
-once the options that cannot change results and the shard are left out, see
-:mod:`cpartnr.runner.resume_key`), then writes a new run directory: the result lines of
+once the options that cannot change results and the selection are left out, see
+:mod:`cpartnr.runner.resume_key`: shards, but also a pilot and the run that grew from it,
+or runs of other episodes or conditions), then writes a new run directory: the result lines of
 every part (a key seen twice is kept once, and two copies that disagree on anything but
 their wall time and run id stop the merge), the event logs, and a run.json made from the
-first part's with the shard removed. The result lines get the merged run's id, the id a
+first part's with the shard removed, every part's conditions, and what each part
+selected under ``merged_from``. The result lines get the merged run's id, the id a
 resume of the merged directory writes too. The sources are only read.
 """
 
@@ -105,7 +107,7 @@ def check_parts(runs: Sequence[tuple[Path, dict[str, Any]]]) -> None:
         if diff is not None:
             raise ConfigMismatchError(
                 f"{path} and {first_path} are not parts of one sweep ({diff}); "
-                "merge only the shards of one command"
+                "merge only runs of one configuration"
             )
 
 
@@ -181,8 +183,19 @@ def merged_meta(
         meta["options"] = {**options, "run": {**options["run"], "shard": None}}
     meta["started_at"] = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     meta["command"] = list(command)
-    meta["merged_from"] = [{"path": str(p), "run_id": m.get("run_id", p.name)} for p, m in runs]
+    meta["merged_from"] = [
+        {"path": str(p), "run_id": m.get("run_id", p.name), **_covers(m["config"])}
+        for p, m in runs
+    ]
+    conditions = [c for _, m in runs for c in m["config"].get("conditions", [])]
+    if conditions:
+        meta["config"]["conditions"] = list(dict.fromkeys(conditions))
     return meta
+
+
+def _covers(config: dict[str, Any]) -> dict[str, Any]:
+    """What one part selected (its episodes, conditions, samples), for ``merged_from``."""
+    return {k: config[k] for k in ("selection", "conditions", "samples") if k in config}
 
 
 def merge(

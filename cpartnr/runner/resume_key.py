@@ -1,5 +1,12 @@
 """The part of a run's configuration that decides its results (what a resume must repeat).
 
+The selection (``--limit``, ``--episodes``, ``--categories``, the shard), the conditions
+and the number of samples say which results a run holds, not what any of them is: they
+are left out too (:data:`SELECTION`), so ``--resume`` with a larger ``--limit``, more
+episodes, more conditions or more samples grows a run by the missing work only, and
+``merge`` joins runs of one configuration whatever each one selected. One sample and
+several are told apart (a line of a one-sample run has no ``sample`` field).
+
 A run's ``config`` (run.json) also records options that change how a run goes but not
 what it finds: where the LLM server is, how many requests are in flight, timeouts and
 retries, how many workers, which executor, the Ray address, which shard. A resume that
@@ -42,6 +49,10 @@ existed.
 """
 
 
+SELECTION: tuple[str, ...] = ("selection", "conditions", "samples")
+"""Dotted paths of what a run covers (which episodes, conditions and samples)."""
+
+
 def _drop(tree: dict[str, Any], path: str) -> None:
     head, _, rest = path.partition(".")
     if not rest:
@@ -53,14 +64,17 @@ def _drop(tree: dict[str, Any], path: str) -> None:
 
 
 def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The configuration without the options of :data:`VOLATILE` (a deep copy).
+    """The configuration without the options of :data:`VOLATILE` and :data:`SELECTION`.
 
     Two runs whose keys are equal give the same result lines (wall times aside), so one
     may resume or be merged with the other.
     """
     key: dict[str, Any] = copy.deepcopy(dict(config))
-    for path in VOLATILE:
+    sampled = int(key.get("samples") or 1) > 1
+    for path in (*VOLATILE, *SELECTION):
         _drop(key, path)
+    if sampled:
+        key["sampled"] = True  # lines with a sample index; a one-sample run's have none
     return key
 
 

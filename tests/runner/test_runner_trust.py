@@ -103,8 +103,8 @@ def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean
     tmp_path: Path, mini_split: Path
 ) -> None:
     out = tmp_path / "run"
-    args = ("run", "--split", str(mini_split), "--condition", "all", "--workers", "2")
-    proc = cli(*args, "--out", str(out), "--samples", "1")
+    args = ("ablate", "--split", str(mini_split), "--workers", "2", "--no-oracle", "--no-report")
+    proc = cli(*args, "--out", str(out))
     wait_for_lines(out / "results.jsonl", 20)
     started = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
@@ -119,10 +119,10 @@ def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean
     assert not children(proc.pid)
     done = (out / "results.jsonl").read_text().count("\n")
     assert 0 < done < 300
-    code, _, err = run(*args, "--out", str(out), "--samples", "1", "--resume")
+    code, _, err = run(*args, "--out", str(out), "--resume")
     assert code == 0, err
     clean = tmp_path / "clean"
-    code, _, err = run(*args, "--out", str(clean), "--samples", "1")
+    code, _, err = run(*args, "--out", str(clean))
     assert code == 0, err
     assert comparable(out) == comparable(clean)
 
@@ -210,3 +210,51 @@ def test_a_failed_start_leaves_no_run_directory(tmp_path: Path, tiny_split: Path
     assert not (tmp_path / "deep").exists()
     code, _, err = run(*args, cwd=tmp_path)
     assert code == 0, err
+
+
+def _tiny(*more: str, split: Path, out: Path) -> tuple[int, str, str]:
+    return run("ablate", "--split", str(split), "--no-oracle", "--no-report", "--workers", "1",
+               "--out", str(out), *more)  # fmt: skip
+
+
+def test_a_run_grows_by_the_missing_work_only(tmp_path: Path, tiny_split: Path) -> None:
+    grown, clean = tmp_path / "grown", tmp_path / "clean"
+    code, _, err = run("run", "--split", str(tiny_split), "--limit", "2", "--out", str(grown))
+    assert code == 0, err
+    code, out, err = run(
+        "run", "--split", str(tiny_split), "--limit", "4", "--out", str(grown), "--resume"
+    )
+    assert code == 0, err
+    assert "2 episodes run (2 already done)" in out
+    code, out, err = _tiny("--limit", "4", "--resume", split=tiny_split, out=grown)
+    assert code == 0, err
+    assert "16 episodes run (4 already done)" in out  # the four other conditions
+    code, out, err = _tiny("--resume", split=tiny_split, out=grown)
+    assert code == 0, err
+    assert "10 episodes run (20 already done)" in out
+    code, _, err = _tiny(split=tiny_split, out=clean)
+    assert code == 0, err
+    assert comparable(grown) == comparable(clean)
+    meta = json.loads((grown / "run.json").read_text())
+    assert [r["changed"].get("config.selection.limit", "-") for r in meta["resumed"]][:2] == [4, 4]
+    # What decides a result still must not change.
+    code, _, err = _tiny("--resume", "--step-limit", "10", split=tiny_split, out=grown)
+    assert code == 2 and "step_limit" in err, err
+
+
+def test_merge_joins_runs_of_one_configuration_and_other_selections(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    a, b, bad, merged = (tmp_path / n for n in ("a", "b", "bad", "merged"))
+    assert _tiny("--limit", "2", split=tiny_split, out=a)[0] == 0
+    assert run("run", "--split", str(tiny_split), "--out", str(b))[0] == 0
+    code, out, err = run("merge", str(a), str(b), "--out", str(merged))
+    assert code == 0, err
+    rows = (merged / "results.jsonl").read_text().splitlines()
+    assert len(rows) == 2 * 5 + 6 - 2  # a's 10, b's 6 of which 2 are a's too
+    meta = json.loads((merged / "run.json").read_text())
+    assert len(meta["config"]["conditions"]) == 5
+    assert [p["selection"]["limit"] for p in meta["merged_from"]] == [2, None]
+    assert _tiny("--limit", "2", "--step-limit", "10", split=tiny_split, out=bad)[0] == 0
+    code, _, err = run("merge", str(a), str(bad), "--out", str(tmp_path / "m2"))
+    assert code == 2 and "step_limit" in err, err
