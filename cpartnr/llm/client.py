@@ -31,7 +31,7 @@ import httpx
 from cpartnr.errors import LLMError
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
-from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
+from cpartnr.llm.retry import Backoff, ServerWait, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
 from cpartnr.llm.transport import Answer, StreamTransport, Timeouts, needs_default_transport
 
@@ -162,6 +162,7 @@ class LLMClient:
         self._limit = asyncio.Semaphore(options.max_in_flight)
         self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
         self._sleep = sleep or asyncio.sleep
+        self._outage = ServerWait(options.server_wait_s if health is None else 0.0, self._sleep)
         self._turn = 0
         self._inflight: dict[str, asyncio.Future[CachedResponse]] = {}
         self.tokens = TokenCounter(options.urls[0], options.model, self._pools[0], health)
@@ -311,7 +312,9 @@ class LLMClient:
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""
         tries = self.options.max_retries + 1
-        for attempt in range(tries):
+        attempt = -1
+        while attempt + 1 < tries:
+            attempt += 1
             url = self._next_url()
             retry_after: float | None = None
             if self._health is not None:
@@ -327,6 +330,10 @@ class LLMClient:
                     await asyncio.sleep(0.05)  # the child's exit status arrives just after
                     self._health()
                 fault = f"{type(exc).__name__} from {url}: {exc}".rstrip(": ")
+                if isinstance(exc, httpx.ConnectError | httpx.ConnectTimeout):
+                    if await self._outage.until_back(url):
+                        attempt -= 1  # the server was down, now back: try again
+                        continue
             else:
                 if reply.status_code == 200:
                     try:

@@ -78,6 +78,8 @@ class LLMOptions(BaseModel):
             limit: the whole history, the original's behaviour).
         context_chars: a prompt budget in characters instead (for a server whose length
             is unknown); None: none.
+        server_wait_s: how long to pause for a server that stopped accepting connections
+            before its requests fail (0: do not wait).
         backoff_s: the first retry's mean back-off; it doubles per retry.
         max_backoff_s: the cap of one back-off (a longer Retry-After is still honoured).
         lenient_parser: read a ReAct answer by our lenient rules instead of the original's:
@@ -126,6 +128,7 @@ class LLMOptions(BaseModel):
         "server's, else none); the oldest history is shortened so prompt and answer fit",
     )
     context_chars: int | None = Field(default=None, ge=1000)
+    server_wait_s: float = Field(default=300.0, ge=0.0)
     backoff_s: float = Field(default=0.5, ge=0.0)
     max_backoff_s: float = Field(default=30.0, ge=0.0)
     lenient_parser: bool = False

@@ -5,11 +5,21 @@ timeout or drops; a 5xx; a 429 or 408; a body that is not the JSON of a completi
 Any other 4xx is the request's own fault and fails at once. Waits grow exponentially with
 full jitter (AWS's "exponential backoff and jitter"), from a seeded generator, and never
 undercut a server's ``Retry-After``.
+
+A server that refuses connections is down, not faulty: :class:`ServerWait` pauses every
+request to it (one probe, the others wait on it, a progress line says so) until it
+accepts connections again or ``--server-wait`` seconds have passed; only then do the
+requests go on failing their retries.
 """
 
 from __future__ import annotations
 
+import asyncio
 import random
+import sys
+import time
+from collections.abc import Awaitable, Callable
+from urllib.parse import urlsplit
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from email.utils import parsedate_to_datetime
@@ -72,3 +82,86 @@ class Backoff:
         if retry_after is not None:
             wait = max(wait, retry_after)
         return wait
+
+
+SERVER_WAIT_S = 300.0
+"""How long a sweep waits by default for a server that stopped accepting connections."""
+
+
+async def can_connect(url: str, timeout: float = 2.0) -> bool:
+    """Whether the host and port of ``url`` accept a TCP connection now."""
+    parts = urlsplit(url)
+    port = parts.port or (443 if parts.scheme == "https" else 80)
+    try:
+        _, writer = await asyncio.wait_for(
+            asyncio.open_connection(parts.hostname or "127.0.0.1", port), timeout
+        )
+    except (OSError, TimeoutError):
+        return False
+    writer.close()
+    return True
+
+
+class ServerWait:
+    """Waits out a server that stopped accepting connections (shared by a client's requests).
+
+    :meth:`until_back` returns True once the server accepts connections again (the
+    request then tries again, the fault not counted), False when the wait is off or was
+    already spent once (the request then fails its retries as before). The first request
+    to find the server down probes it, with waits doubling from one second up to 30; the
+    others wait for that probe. A line on stderr says when the pause starts and ends.
+
+    Args:
+        limit_s: the longest pause (0: no pause).
+        sleep: how to wait between probes.
+        probe: whether the server accepts connections (:func:`can_connect`).
+        say: where the pause's lines go (stderr).
+    """
+
+    def __init__(
+        self,
+        limit_s: float = SERVER_WAIT_S,
+        sleep: Callable[[float], Awaitable[None]] | None = None,
+        probe: Callable[[str], Awaitable[bool]] | None = None,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
+        self.limit_s = limit_s
+        self._sleep = sleep or asyncio.sleep
+        self._probe = probe or can_connect
+        self._say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+        self._waiting: asyncio.Future[bool] | None = None
+        self.spent = False
+        self.pauses = 0
+
+    async def until_back(self, url: str) -> bool:
+        """Wait until the server of ``url`` accepts connections; False if it did not in time."""
+        if self.limit_s <= 0 or self.spent:
+            return False
+        if self._waiting is None or self._waiting.done():
+            self._waiting = asyncio.ensure_future(self._wait(url))
+        return await asyncio.shield(self._waiting)
+
+    async def _wait(self, url: str) -> bool:
+        host = urlsplit(url)._replace(path="", query="", fragment="").geturl()
+        started = time.monotonic()
+        self.pauses += 1
+        self._say(
+            f"progress: paused: the LLM server {host} does not accept connections; "
+            f"waiting up to {self.limit_s:g} s for it (--server-wait)"
+        )
+        delay = 1.0
+        while True:
+            if await self._probe(url):
+                waited = time.monotonic() - started
+                self._say(f"progress: the LLM server {host} is back after {waited:.0f} s; going on")
+                return True
+            left = self.limit_s - (time.monotonic() - started)
+            if left <= 0:
+                self.spent = True
+                self._say(
+                    f"progress: the LLM server {host} did not come back in {self.limit_s:g} s "
+                    "(--server-wait); its requests now fail"
+                )
+                return False
+            await self._sleep(min(delay, left))
+            delay = min(delay * 2, 30.0)

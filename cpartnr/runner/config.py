@@ -306,6 +306,7 @@ LLM = Section(
         "prompts_dir": "--prompts",
         "timeout_s": "--llm-timeout",
         "max_retries": "--llm-retries",
+        "server_wait_s": "--server-wait",
         "extra": "--llm-extra",
         "robot_urls": "--robot-llm",
         "human_urls": "--human-llm",

@@ -184,8 +184,7 @@ def merged_meta(
     meta["started_at"] = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     meta["command"] = list(command)
     meta["merged_from"] = [
-        {"path": str(p), "run_id": m.get("run_id", p.name), **_covers(m["config"])}
-        for p, m in runs
+        {"path": str(p), "run_id": m.get("run_id", p.name), **_covers(m["config"])} for p, m in runs
     ]
     conditions = [c for _, m in runs for c in m["config"].get("conditions", [])]
     if conditions:

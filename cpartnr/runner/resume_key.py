@@ -32,6 +32,7 @@ VOLATILE: tuple[str, ...] = (
     "llm.max_in_flight",
     "llm.timeout_s",
     "llm.max_retries",
+    "llm.server_wait_s",
     "llm.backoff_s",
     "llm.max_backoff_s",
     "llm.api_key_env",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -18,7 +19,7 @@ from tests.runner.helpers import comparable
 ROOT = Path(__file__).resolve().parents[2]
 
 # A user's agent module: a factory with a typed option, and one whose act raises once.
-PLUGIN = '''
+PLUGIN = """
 from cpartnr.agents.scripted import make_scripted
 
 
@@ -45,7 +46,7 @@ class Boom:
 
     def usage(self):
         return self.inner.usage()
-'''
+"""
 
 
 def cli(*args: str, cwd: Path | None = None, **popen: object) -> subprocess.Popen[str]:
@@ -180,8 +181,8 @@ def test_an_agent_that_raises_fails_its_own_episode(tmp_path: Path, tiny_split: 
     first = json.loads((tiny_split / "episodes.jsonl").read_text().splitlines()[0])["episode_id"]
     out = tmp_path / "run"
     args = (
-        "run", "--split", str(tiny_split), "--agents", "myagents:Boom", "--workers", "2",
-        "--robot-option", f"fail_on={first}", "--out", str(out), "--condition", "all",
+        "ablate", "--split", str(tiny_split), "--agents", "myagents:Boom", "--workers", "2",
+        "--robot-option", f"fail_on={first}", "--out", str(out), "--no-oracle", "--no-report",
     )  # fmt: skip
     code, _, err = run(*args, cwd=tmp_path)
     assert code == 1, err  # errors above --max-error-rate 0
@@ -248,7 +249,7 @@ def test_merge_joins_runs_of_one_configuration_and_other_selections(
     a, b, bad, merged = (tmp_path / n for n in ("a", "b", "bad", "merged"))
     assert _tiny("--limit", "2", split=tiny_split, out=a)[0] == 0
     assert run("run", "--split", str(tiny_split), "--out", str(b))[0] == 0
-    code, out, err = run("merge", str(a), str(b), "--out", str(merged))
+    code, _, err = run("merge", str(a), str(b), "--out", str(merged))
     assert code == 0, err
     rows = (merged / "results.jsonl").read_text().splitlines()
     assert len(rows) == 2 * 5 + 6 - 2  # a's 10, b's 6 of which 2 are a's too
@@ -258,3 +259,105 @@ def test_merge_joins_runs_of_one_configuration_and_other_selections(
     assert _tiny("--limit", "2", "--step-limit", "10", split=tiny_split, out=bad)[0] == 0
     code, _, err = run("merge", str(a), str(bad), "--out", str(tmp_path / "m2"))
     assert code == 2 and "step_limit" in err, err
+
+
+# A real OpenAI-compatible server process that answers slowly (a test stops and restarts it).
+SERVER = """
+import json, sys, time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+class H(BaseHTTPRequestHandler):
+    def log_message(self, *a):
+        pass
+    def _send(self, body):
+        data = json.dumps(body).encode()
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.end_headers()
+        self.wfile.write(data)
+    def do_GET(self):
+        self._send({"object": "list", "data": [{"id": "m"}]})
+    def do_POST(self):
+        self.rfile.read(int(self.headers.get("Content-Length") or 0))
+        time.sleep(0.1)
+        message = {"role": "assistant", "content": "Thought: I wait.\\nWait[]"}
+        choice = {"index": 0, "message": message, "finish_reason": "stop"}
+        self._send({"choices": [choice], "usage": {"prompt_tokens": 5, "completion_tokens": 5}})
+
+ThreadingHTTPServer.allow_reuse_address = True
+ThreadingHTTPServer(("127.0.0.1", int(sys.argv[1])), H).serve_forever()
+"""
+
+
+def _serve(script: Path, port: int) -> subprocess.Popen[bytes]:
+    proc = subprocess.Popen([sys.executable, str(script), str(port)])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return proc
+        except OSError:
+            time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("the test server did not start")
+
+
+def _llm_sweep(split: Path, out: Path, port: int, *more: str) -> subprocess.Popen[str]:
+    return cli(
+        "run", "--agents", "llm", "--llm", f"http://127.0.0.1:{port}/v1", "--model", "m",
+        "--split", str(split), "--out", str(out), "--max-planning-cycles", "4",
+        "--max-in-flight", "1", "--no-llm-cache", "--llm-retries", "1", *more,
+    )  # fmt: skip
+
+
+def test_a_sweep_pauses_while_its_server_is_down_and_goes_on_when_it_is_back(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = _serve(script, port)
+    out = tmp_path / "run"
+    sweep = _llm_sweep(tiny_split, out, port, "--server-wait", "60")
+    try:
+        wait_for_lines(out / "results.jsonl", 1)
+        server.kill()
+        server.wait()
+        time.sleep(3.0)  # longer than every retry of the old client together
+        assert sweep.poll() is None  # paused, not failed
+        server = _serve(script, port)
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        server.kill()
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 0, err
+    assert "progress: paused: the LLM server" in err and "is back after" in err, err
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 6 and all(r["status"] == "ok" for r in rows), rows
+
+
+def test_a_server_that_stays_down_fails_its_episodes_after_the_wait(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = _serve(script, port)
+    out = tmp_path / "run"
+    sweep = _llm_sweep(tiny_split, out, port, "--server-wait", "2")
+    try:
+        wait_for_lines(out / "results.jsonl", 1)
+        server.kill()
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        server.kill()
+    assert sweep.returncode == 1, err
+    assert "did not come back in 2 s" in err, err
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 6 and any(r["status"] == "error" for r in rows)
