@@ -330,10 +330,10 @@ class LLMClient:
                     await asyncio.sleep(0.05)  # the child's exit status arrives just after
                     self._health()
                 fault = f"{type(exc).__name__} from {url}: {exc}".rstrip(": ")
-                if isinstance(exc, httpx.ConnectError | httpx.ConnectTimeout):
-                    if await self._outage.until_back(url):
-                        attempt -= 1  # the server was down, now back: try again
-                        continue
+                down = isinstance(exc, httpx.ConnectError | httpx.ConnectTimeout)
+                if down and await self._outage.until_back(url):
+                    attempt -= 1  # the server was down and is back: try again
+                    continue
             else:
                 if reply.status_code == 200:
                     try:

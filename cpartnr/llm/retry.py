@@ -19,10 +19,10 @@ import random
 import sys
 import time
 from collections.abc import Awaitable, Callable
-from urllib.parse import urlsplit
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from email.utils import parsedate_to_datetime
+from urllib.parse import urlsplit
 
 RETRYABLE_STATUS = frozenset({408, 429})
 MAX_RETRY_AFTER_S = 300.0
