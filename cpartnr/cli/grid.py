@@ -67,7 +67,7 @@ def grid_command(
 ) -> None:
     """Sweep scripted agents over every combination of the given option values."""
     from cpartnr.runner.grid import parse_axis, run_grid
-    from cpartnr.runner.progress import RichProgress
+    from cpartnr.runner.progress import progress_for
 
     base = _base_request(split, limit, episodes, categories, conditions, workers)
     parsed = [parse_axis(name, text) for name, text in axes.items() if text is not None]
@@ -82,7 +82,7 @@ def grid_command(
         base,
         root,
         command=sys.argv,
-        progress=lambda cell: RichProgress(cell.name),
+        progress=lambda cell: progress_for(cell.name),
         on_cell=shown,
     )
     typer.echo(f"grid: {root}")

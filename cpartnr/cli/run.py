@@ -21,6 +21,12 @@ from cpartnr.cli.options import Given, add_lazy, with_sections
 def run_command(given: Given) -> None:
     """Play episodes under one condition into a run directory."""
     cfg = given.sweep()
+    if "condition" not in given.merged()["sim"]:
+        # One condition, said out loud: a user who expected all five learns of ablate.
+        output.console().print(
+            f"condition: {cfg.sim.condition} (the default; --condition NAME plays another, "
+            "cpartnr ablate plays all five)"
+        )
     _execute("run", (cfg.sim.condition,), cfg, oracle=None, report=False)
 
 
@@ -67,12 +73,12 @@ def _execute(
     report: bool,
     oracle_workers: int | None = None,
 ) -> None:
-    from cpartnr.runner.progress import LineProgress, RichProgress
+    from cpartnr.runner.progress import progress_for
     from cpartnr.runner.sweep import run_sweep
 
     console = output.console()
     every = cfg.run.progress_every
-    progress = RichProgress(command) if sys.stderr.isatty() else LineProgress(command, every)
+    progress = progress_for(command, every)
     from cpartnr.runner.sweep import SweepInterrupted
 
     try:

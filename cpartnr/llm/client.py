@@ -162,7 +162,10 @@ class LLMClient:
         self._limit = asyncio.Semaphore(options.max_in_flight)
         self._backoff = Backoff(options.backoff_s, options.max_backoff_s, options.seed)
         self._sleep = sleep or asyncio.sleep
-        self._outage = ServerWait(options.server_wait_s if health is None else 0.0, self._sleep)
+        # Only over the network: the embedded server's health check says when it is gone,
+        # and a test's transport fails on purpose.
+        wait = options.server_wait_s if health is None and transport is None else 0.0
+        self._outage = ServerWait(wait, self._sleep)
         self._turn = 0
         self._inflight: dict[str, asyncio.Future[CachedResponse]] = {}
         self.tokens = TokenCounter(options.urls[0], options.model, self._pools[0], health)

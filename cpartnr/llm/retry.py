@@ -149,13 +149,13 @@ class ServerWait:
             f"progress: paused: the LLM server {host} does not accept connections; "
             f"waiting up to {self.limit_s:g} s for it (--server-wait)"
         )
-        delay = 1.0
+        delay, waited = 1.0, 0.0
         while True:
             if await self._probe(url):
-                waited = time.monotonic() - started
-                self._say(f"progress: the LLM server {host} is back after {waited:.0f} s; going on")
+                took = time.monotonic() - started
+                self._say(f"progress: the LLM server {host} is back after {took:.0f} s; going on")
                 return True
-            left = self.limit_s - (time.monotonic() - started)
+            left = self.limit_s - waited  # the waits' sum: probes themselves take little
             if left <= 0:
                 self.spent = True
                 self._say(
@@ -164,4 +164,5 @@ class ServerWait:
                 )
                 return False
             await self._sleep(min(delay, left))
+            waited += min(delay, left)
             delay = min(delay * 2, 30.0)

@@ -353,7 +353,7 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
         if key not in KNOWN_SECTIONS or not isinstance(table, dict):
             where = _where(path, text, None, key)
             raise CpartnrError(
-                f"{where}: unknown table {key!r}; use the tables {', '.join(KNOWN_SECTIONS)}"
+                f"{where}: unknown key {key!r}; use the tables {', '.join(KNOWN_SECTIONS)}"
             )
         section = sections.get(key)
         if section is None:
@@ -367,14 +367,11 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
             if name not in names and negated in names and "/--no-" in section.flag(negated):
                 if not isinstance(value, bool):
                     where = _where(path, text, key, raw)
-                    raise CpartnrError(f"{where}: [{key}] {raw}: must be true or false")
+                    raise CpartnrError(f"{where}: {key}.{raw}: must be true or false")
                 name, value = negated, not value
             if name not in names:
                 where = _where(path, text, key, raw)
-                raise CpartnrError(
-                    f"{where}: [{key}] {raw}: unknown key (not an option of this command; "
-                    f"the keys are {', '.join(names)})"
-                )
+                raise CpartnrError(f"{where}: unknown key {key}.{raw} (not an option here)")
             values[name] = value
         out[key] = values
     return out
@@ -463,7 +460,7 @@ def validated(
         msg = str(err["msg"]).removeprefix("Value error, ")
         if file is not None and cli is not None and name in values and name not in cli:
             where = file_key_line(file, section.key, name, section)
-            raise CpartnrError(f"{where}: [{section.key}] {name}: {msg}") from None
+            raise CpartnrError(f"{where}: {section.key}.{name}: {msg}") from None
         where = section.flag_name(name) if name in section.model.model_fields else name
         raise CpartnrError(f"{where}: {msg}") from None
 

@@ -8,6 +8,15 @@ from typing import Any
 from cpartnr.runner.episode import Finished
 
 
+def progress_for(description: str, every: float = 30.0) -> RichProgress | LineProgress:
+    """A bar when stderr is a terminal, else whole lines (never cut to a width in a log)."""
+    import sys
+
+    if sys.stderr.isatty():
+        return RichProgress(description)
+    return LineProgress(description, every)
+
+
 class RichProgress:
     """A rich progress bar on stderr (results and summaries go to stdout)."""
 

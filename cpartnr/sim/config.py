@@ -99,7 +99,8 @@ class SimConfig(BaseModel):
     step_limit: int = Field(default=STEP_LIMIT, ge=1)
     """Steps before an episode is cut."""
     max_planning_cycles: int = Field(default=MAX_PLANNING_CYCLES, ge=1)
-    """Planning cycles before an agent is made Done."""
+    """Planning cycles before an agent is made Done; an agent that hits the cap reports N+1
+    (the original counts the capped call, whose answer is discarded)."""
     list_states: bool = False
     """List object states (is_clean, is_filled, ...) in the LLM agents' world texts."""
     full_observability: bool = False

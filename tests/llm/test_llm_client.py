@@ -332,7 +332,9 @@ async def test_a_real_server_failing_too_often_gives_llm_error(flaky: type[_Flak
 
 
 async def test_a_refused_port_gives_llm_error() -> None:
-    options = LLMOptions(urls=["http://127.0.0.1:9"], model="m", max_retries=1, backoff_s=0.0)
+    options = LLMOptions(
+        urls=["http://127.0.0.1:9"], model="m", max_retries=1, backoff_s=0.0, server_wait_s=0
+    )
     async with LLMClient(options) as client:
         with pytest.raises(LLMError, match="ConnectError"):
             await client.complete(CHAT)

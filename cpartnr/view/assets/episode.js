@@ -40,6 +40,9 @@
     return w;
   }
 
+  const FURN_EM = 0.26;  // the furniture labels' font size (view.css .furnlabel)
+  const LABEL_EM = 0.68;  // an upper bound of a character's advance, in ems
+  const ROOM_EM = 0.8;  // the same for the room names' bold face
   const furniture = {};
   for (const f of D.scene.furniture) furniture[f[0]] = f;
   const rooms = D.scene.rooms;
@@ -70,22 +73,54 @@
         : { x1: d[0], y1: d[1] - h, x2: d[0], y2: d[1] + h, class: "door" }));
       g.appendChild(sv("circle", { cx: d[0], cy: d[1], r: 0.07, class: "doordot" }));
     }
+    // Labels never overlap: each takes the first free spot of a few around its anchor
+    // (boxes estimated from the text's length, wider than any glyph run); one with no free
+    // spot is drawn smaller, else left to its tooltip.
+    const taken = [];
+    const free = b => !taken.some(t => b[0] < t[2] && t[0] < b[2] && b[1] < t[3] && t[1] < b[3]);
+    const textBox = (x, base, text, size, em = LABEL_EM) => [x, base - 1.0 * size, x + em * size * text.length, base + 0.3 * size];
     for (const r of rooms) {
       // Small rooms get a smaller label, so that names stay inside their walls.
       const size = Math.min(0.42, 1.5 * (r[4] - 0.3) / Math.max(1, r[0].length));
       const label = sv("text", { x: r[2] + 0.15, y: r[3] + 0.15 + size, class: "roomname" }, r[0]);
       label.style.fontSize = size.toFixed(3) + "px";
       g.appendChild(label);
+      taken.push(textBox(r[2] + 0.15, r[3] + 0.15 + size, r[0], size, ROOM_EM));
     }
-    for (const f of D.scene.furniture) {
-      if (f[4]) continue;
-      const s = 0.34;
+    const s = 0.34;
+    const shown = D.scene.furniture.filter(f => !f[4]);
+    for (const f of shown) {
       const box = sv("rect", { x: f[2] - s / 2, y: f[3] - s / 2, width: s, height: s, rx: 0.05, class: "furn" });
       box.appendChild(sv("title", {}, f[0] + " (" + f[1] + ")"));
       g.appendChild(box);
-      g.appendChild(sv("text", { x: f[2] + s / 2 + 0.05, y: f[3] + 0.09, class: "furnlabel" }, f[0]));
+      taken.push([f[2] - s / 2, f[3] - s / 2, f[2] + s / 2, f[3] + s / 2]);
+    }
+    for (const f of shown) {
+      const spot = labelSpot(f, s, free, textBox);
+      if (spot === null) continue;
+      const label = sv("text", { x: spot[0].toFixed(3), y: spot[1].toFixed(3), class: "furnlabel" }, f[0]);
+      if (spot[2] !== FURN_EM) label.style.fontSize = spot[2].toFixed(3) + "px";
+      g.appendChild(label);
+      taken.push(textBox(spot[0], spot[1], f[0], spot[2]));
     }
     svg.appendChild(g);
+  }
+
+  // The first free spot of a furniture label: right, left, above, below its box, then the
+  // same a line up or down; at the full size, then smaller. [x, baseline, font size] or null.
+  function labelSpot(f, s, free, textBox) {
+    for (const size of [FURN_EM, 0.8 * FURN_EM, 0.62 * FURN_EM]) {
+      const w = LABEL_EM * size * f[0].length, line = 1.3 * size, mid = f[3] + 0.35 * size;
+      const spots = [
+        [f[2] + s / 2 + 0.05, mid], [f[2] - s / 2 - 0.05 - w, mid],
+        [f[2] - w / 2, f[3] - s / 2 - 0.3 * size - 0.03], [f[2] - w / 2, f[3] + s / 2 + size + 0.03],
+      ];
+      for (const k of [1, -1, 2, -2]) {
+        spots.push([f[2] + s / 2 + 0.05, mid + k * line], [f[2] - s / 2 - 0.05 - w, mid + k * line]);
+      }
+      for (const [x, base] of spots) if (free(textBox(x, base, f[0], size))) return [x, base, size];
+    }
+    return null;
   }
 
   // --- one condition's panel -----------------------------------------------------------

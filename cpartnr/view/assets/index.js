@@ -55,6 +55,7 @@
   prev.addEventListener("click", () => { page = Math.max(0, page - 1); render(); });
   next.addEventListener("click", () => { page += 1; render(); });
 
+  const EPISODE_ORDER = new Intl.Collator("en", { numeric: true });
   const gap = r => (r[C.oracle] === null ? null : r[C.steps] - r[C.oracle]);
   function filtered() {
     const q = search.value.trim();
@@ -66,7 +67,9 @@
       (logged.value === "" || r[C.view] !== null) &&
       (q === "" || r[C.episode].includes(q)));
     const key = sort.value;
-    if (key === "steps") rows = rows.slice().sort((a, b) => b[C.steps] - a[C.steps]);
+    const byEpisode = (a, b) => EPISODE_ORDER.compare(a[C.episode], b[C.episode]) || a[C.condition] - b[C.condition] || a[C.agents] - b[C.agents];
+    if (key === "episode") rows = rows.slice().sort(byEpisode);
+    else if (key === "steps") rows = rows.slice().sort((a, b) => b[C.steps] - a[C.steps]);
     else if (key === "gap") rows = rows.slice().sort((a, b) => (gap(b) ?? -Infinity) - (gap(a) ?? -Infinity));
     else if (key === "pc") rows = rows.slice().sort((a, b) => a[C.pc] - b[C.pc]);
     return rows;
