@@ -250,6 +250,8 @@ class Section:
     flags: Mapping[str, str] = field(default_factory=dict)
     panels: Mapping[str, str] = field(default_factory=dict)
     file_only: bool = False
+    others: frozenset[str] = frozenset()
+    """Keys of this table that another command reads (skipped here: one file serves all)."""
 
     @property
     def model(self) -> type[BaseModel]:
@@ -318,13 +320,14 @@ RUN = Section(
     "cpartnr.runner.config:RunConfig",
     flags={"resume": "--resume"},
     panels={"llm": LLM_PANEL},
+    others=frozenset({"oracle", "report", "no_oracle", "no_report"}),
 )
 ORACLE = Section(
     "oracle",
     "cpartnr.runner.config:OracleConfig",
     flags={"no_cache": "--no-cache"},
 )
-ABLATE_RUN = RUN.with_(model_path="cpartnr.runner.config:AblateConfig")
+ABLATE_RUN = RUN.with_(model_path="cpartnr.runner.config:AblateConfig", others=frozenset())
 """``ablate``'s run options: ``run``'s, and ``--oracle/--no-oracle``, ``--report/--no-report``."""
 ABLATE_ORACLE = ORACLE.with_(file_only=True)
 """The ``[oracle]`` table of an ``ablate --config`` file: how its oracle row is solved."""
@@ -362,6 +365,8 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
         values: dict[str, Any] = {}
         for raw, value in table.items():
             name = raw.replace("-", "_")
+            if name in section.others:
+                continue
             name = next((n for n in names if section.flag_name(n) == "--" + raw), name)
             negated = name.removeprefix("no_")
             if name not in names and negated in names and "/--no-" in section.flag(negated):
@@ -501,6 +506,10 @@ def sweep_config(
     llm = None
     if run.uses_llm:
         llm = llm_options(run, values.get("llm", {}), sections["llm"], file, cli.get("llm"))
+    elif values.get("llm") and "llm" in sections:
+        # No LLM agent plays: the [llm] table is still checked (a typo found today, not
+        # on the night an LLM run needs it).
+        llm_options(run, values["llm"], sections["llm"], file, cli.get("llm"))
     return SweepConfig(run, sim, llm)
 
 
