@@ -261,6 +261,16 @@ class RayExecutor:
             for finished in self._wait(done)[0]:
                 yield finished
 
+    def kill(self) -> None:
+        """Kill the actors at once (Ctrl-C: their episodes in flight are given up)."""
+        ray = self._ray
+        if ray is None:
+            return
+        for actor in self._actors:
+            with contextlib.suppress(Exception):
+                ray.kill(actor)
+        self._actors = []  # nothing left to close gracefully
+
     def close(self) -> None:
         """Close the actors' clients, stop the actors, and stop Ray if this executor started it."""
         ray = self._ray

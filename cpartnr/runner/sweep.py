@@ -516,6 +516,10 @@ def sweep(
                 if not interrupts.count:
                     raise
             finally:
+                if interrupts.count:
+                    kill = getattr(executor, "kill", None)
+                    if kill is not None:
+                        kill()  # Ctrl-C: no waiting for episodes in flight
                 executor.close()
                 methods = (c.tokens.method for c in clients if c.tokens.method)
                 stats.token_methods = tuple(sorted(set(methods)))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -19,14 +20,14 @@ from tests.test_docs import blocks
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def first_session() -> list[str]:
+def first_session() -> list[list[str]]:
     """The commands of the README's "A first session" block, continuation lines joined."""
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     start = text.index("### A first session")
     block = text[start:].split("```", 2)[1]
     joined = re.sub(r"\\\n\s*", " ", block)
-    commands = [line.split("  #", 1)[0].strip() for line in joined.splitlines()]
-    return [c for c in commands if c.startswith("cpartnr ")]
+    commands = [shlex.split(line, comments=True) for line in joined.splitlines()]
+    return [c for c in commands if c[:1] == ["cpartnr"]]
 
 
 @pytest.mark.slow
@@ -36,10 +37,10 @@ def test_the_readme_first_session_works_as_written(tmp_path: Path) -> None:
     (tmp_path / "explorer.py").write_text(explorer.code, encoding="utf-8")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join((str(tmp_path), str(ROOT)))}
     commands = first_session()
-    assert [c.split()[1] for c in commands] == ["tasks", "play", "ablate", "report", "view", "run"]
+    assert [c[1] for c in commands] == ["tasks", "play", "ablate", "report", "view", "run"]
     outputs = []
     for command in commands:
-        args = command.split()[1:]
+        args = command[1:]
         done = subprocess.run(
             [sys.executable, "-m", "cpartnr", *args],
             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900,
