@@ -361,3 +361,28 @@ def test_a_server_that_stays_down_fails_its_episodes_after_the_wait(
     assert "did not come back in 2 s" in err, err
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 6 and any(r["status"] == "error" for r in rows)
+
+
+def test_first_ctrl_c_stops_an_llm_sweep_with_one_line(tmp_path: Path, mini_split: Path) -> None:
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = _serve(script, port)
+    out = tmp_path / "run"
+    sweep = _llm_sweep(mini_split, out, port)
+    try:
+        wait_for_lines(out / "results.jsonl", 1)
+        started = time.monotonic()
+        os.killpg(sweep.pid, signal.SIGINT)
+        _, err = sweep.communicate(timeout=30)
+        took = time.monotonic() - started
+    finally:
+        server.kill()
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 130, err
+    assert took < 2.0, took
+    assert "Traceback" not in err, err
+    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
