@@ -17,7 +17,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import typer
 
@@ -43,12 +43,6 @@ def oracle_command(
     episodes: Path | None = typer.Option(None, help="An episodes file (with --scene)."),
     episode_id: list[str] = typer.Option([], help="Only these episodes (repeatable)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object per episode."),
-    executor: Literal["auto", "ray"] = typer.Option(
-        "auto", help="auto: this process or forked workers; ray: --workers Ray actors."
-    ),
-    ray_address: str | None = typer.Option(
-        None, help="The Ray cluster of --executor ray, as host:port (default: a local one)."
-    ),
     given: Given | None = None,
 ) -> None:
     """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
@@ -57,7 +51,7 @@ def oracle_command(
     oracle(
         dataset, scene, episodes, episode_id, cfg.planner, cfg.search, cfg.time_limit,
         cfg.workers, cfg.out, cfg.cache, cfg.no_cache, cfg.replay, as_json,
-        ray=(executor, ray_address),
+        ray=(cfg.executor, cfg.ray_address),
     )  # fmt: skip
 
 

@@ -174,7 +174,8 @@ def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int, cfg: 
     pairs, checksum = oracle.load_pairs(split, None, None, ids)
     folder = None if cfg.no_cache else (cfg.cache or cache.default_cache_dir())
     options = oracle.OracleOptions(cfg.planner, cfg.search, cfg.time_limit, folder, cfg.replay)
-    request = oracle.OracleRequest(pairs, checksum, options, workers, path, tuple(sys.argv))
+    ray = (cfg.executor, cfg.ray_address)
+    request = oracle.OracleRequest(pairs, checksum, options, workers, path, tuple(sys.argv), *ray)
     rows = oracle.run_oracle(request)
     failed = [r["episode_id"] for r in rows if not oracle.row_ok(r)]
     if failed:

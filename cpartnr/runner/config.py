@@ -207,6 +207,10 @@ class OracleConfig(BaseModel):
     """Solve again; store nothing."""
     replay: bool = True
     """Replay each plan in the simulator."""
+    executor: Literal["auto", "ray"] = "auto"
+    """auto: this process or forked workers; ray: --workers Ray actors."""
+    ray_address: str | None = None
+    """The Ray cluster of --executor ray, as host:port (default: a local one)."""
 
 
 def sweep_kinds(*, with_source: bool = False) -> list[str]:

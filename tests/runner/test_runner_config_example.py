@@ -53,6 +53,7 @@ def test_the_example_config_serves_run_play_and_oracle(tmp_path: Path) -> None:
         ("no_oracle = false", "no_oracle = 3", "line 19: run.no_oracle: must be true or false"),
         ("temperature = 0.0", "temperature = -2", "line 33: llm.temperature"),
         ("latency = 0", "latency = -1", "line 26: sim.latency"),
+        ('executor = "auto"', 'executor = "slurm"', "line 44: oracle.executor"),
     ],
 )
 def test_every_table_of_the_example_is_checked_by_ablate(
