@@ -79,7 +79,7 @@ def _execute(
     console = output.console()
     every = cfg.run.progress_every
     progress = progress_for(command, every)
-    from cpartnr.runner.sweep import SweepInterrupted
+    from cpartnr.runner.interrupts import SweepInterrupted
 
     try:
         outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=progress)

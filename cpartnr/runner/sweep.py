@@ -9,14 +9,9 @@ one process; scripted agents are CPU-bound and spread over worker processes.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import os
-import shutil
-import signal
-import sys
-import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -39,6 +34,7 @@ from cpartnr.runner.executor import (
     ProcessExecutor,
 )
 from cpartnr.runner.heap import frozen_heap
+from cpartnr.runner.interrupts import Interrupts, SweepInterrupted, no_half_run
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
 from cpartnr.runner.shard import ShardSpec, parse_shard, select_shard
@@ -355,94 +351,6 @@ async def drive(
     return stats
 
 
-class SweepInterrupted(KeyboardInterrupt):
-    """A sweep stopped by Ctrl-C (SIGINT): every line written before it is kept.
-
-    Attributes:
-        path: the run directory.
-        stats: what the sweep did before it stopped.
-    """
-
-    def __init__(self, path: Path, stats: SweepStats) -> None:
-        super().__init__(f"interrupted: {path}")
-        self.path = path
-        self.stats = stats
-
-    @property
-    def done(self) -> int:
-        """Tasks with a line, this time and before."""
-        return self.stats.skipped + self.stats.ran
-
-
-class _Interrupts:
-    """Ctrl-C while a sweep drives its executor.
-
-    The first SIGINT cancels the driving task (the executor's tasks are cancelled, its
-    workers stopped, the run directory closed, :class:`SweepInterrupted` raised); a second
-    one kills the workers and exits at once (code 130). Outside the main thread (the API
-    on a worker thread) nothing is installed.
-    """
-
-    def __init__(self, executor: Executor) -> None:
-        self.executor = executor
-        self.count = 0
-        self.loop: asyncio.AbstractEventLoop | None = None
-        self.task: asyncio.Task[Any] | None = None
-        self._old: Any = None
-
-    def __enter__(self) -> _Interrupts:
-        if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-            self._old = None
-
-    def _handle(self, signum: int, frame: object) -> None:
-        self.count += 1
-        if self.count == 1 and self.loop is not None and self.task is not None:
-            self.loop.call_soon_threadsafe(self.task.cancel)
-            return
-        kill = getattr(self.executor, "kill", None)
-        if kill is not None:
-            with contextlib.suppress(Exception):
-                kill()
-        print("interrupted again: stopped at once", file=sys.stderr, flush=True)
-        os._exit(130)
-
-    async def run(self, coro: Any) -> Any:
-        """Await ``coro`` as a task the first Ctrl-C cancels."""
-        self.loop = asyncio.get_running_loop()
-        self.task = asyncio.ensure_future(coro)
-        return await self.task
-
-
-@contextlib.contextmanager
-def no_half_run(out: Path) -> Iterator[None]:
-    """Remove ``out`` if the block fails having made it without writing a result line.
-
-    A directory that existed before is never touched; parent folders made for it go too
-    if they are left empty (a failed start leaves nothing that blocks a retry).
-    """
-    made: list[Path] = []
-    current = Path(out).absolute()
-    while not current.exists() and current != current.parent:
-        made.append(current)
-        current = current.parent
-    try:
-        yield
-    except BaseException:
-        results = Path(out) / "results.jsonl"
-        if made and Path(out).is_dir() and (not results.exists() or results.stat().st_size == 0):
-            shutil.rmtree(out, ignore_errors=True)
-            for folder in made[1:]:
-                with contextlib.suppress(OSError):
-                    folder.rmdir()
-        raise
-
-
 @dataclass
 class SweepOutcome:
     """A finished sweep call: where it wrote, and what it did."""
@@ -507,25 +415,40 @@ def sweep(
         executor = make_executor(
             request, episodes, dataset, rundir.run_id, events, len(todo), clients
         )
-        with frozen_heap(), _Interrupts(executor) as interrupts:
-            executor.start()
-            try:
-                driving = drive(executor, todo, rundir, progress or NullProgress(), stats)
-                asyncio.run(interrupts.run(driving))
-            except asyncio.CancelledError:
-                if not interrupts.count:
-                    raise
-            finally:
-                if interrupts.count:
-                    kill = getattr(executor, "kill", None)
-                    if kill is not None:
-                        kill()  # Ctrl-C: no waiting for episodes in flight
-                executor.close()
-                methods = (c.tokens.method for c in clients if c.tokens.method)
-                stats.token_methods = tuple(sorted(set(methods)))
-            if interrupts.count:
-                raise SweepInterrupted(rundir.path, stats)
+        play(executor, todo, rundir, progress or NullProgress(), stats, clients)
     return SweepOutcome(rundir.path, stats, episodes, request)
+
+
+def play(
+    executor: Executor,
+    todo: Sequence[Task],
+    rundir: RunDir,
+    progress: Progress,
+    stats: SweepStats,
+    clients: Sequence[Any] = (),
+) -> None:
+    """Start the executor, drive it to the end (or to Ctrl-C), and close it.
+
+    Raises:
+        SweepInterrupted: a Ctrl-C stopped it (every line written before is kept).
+    """
+    with frozen_heap(), Interrupts(executor) as interrupts:
+        executor.start()
+        try:
+            asyncio.run(interrupts.run(drive(executor, todo, rundir, progress, stats)))
+        except asyncio.CancelledError:
+            if not interrupts.count:
+                raise
+        finally:
+            if interrupts.count:
+                kill = getattr(executor, "kill", None)
+                if kill is not None:
+                    kill()  # Ctrl-C: no waiting for episodes in flight
+            executor.close()
+            methods = (c.tokens.method for c in clients if c.tokens.method)
+            stats.token_methods = tuple(sorted(set(methods)))
+        if interrupts.count:
+            raise SweepInterrupted(rundir.path, stats)
 
 
 def run_sweep(
