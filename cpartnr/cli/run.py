@@ -101,7 +101,13 @@ def _execute(
         console.print(_llm_line(request, stats))
     if oracle is not None:
         workers = oracle_workers or request.workers
-        console.print(_run_oracle(outcome.path, request.split, outcome.episodes, workers, oracle))
+        try:
+            row = _run_oracle(outcome.path, request.split, outcome.episodes, workers, oracle)
+        except KeyboardInterrupt:
+            stop = SweepInterrupted(outcome.path, stats)
+            print(_interrupted_line(command, stop, "during the oracle row"), file=sys.stderr)
+            raise typer.Exit(130) from None
+        console.print(row)
     records = _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
     if report:
@@ -109,7 +115,7 @@ def _execute(
     _check_errors(records, cfg.run.max_error_rate)
 
 
-def _interrupted_line(command: str, stop: Any) -> str:
+def _interrupted_line(command: str, stop: Any, when: str = "") -> str:
     """One line after Ctrl-C: what finished, where, and the command that finishes the run."""
     import shlex
 
@@ -119,8 +125,9 @@ def _interrupted_line(command: str, stop: Any) -> str:
     again = shlex.join(["cpartnr", *args, "--resume"])
     stats = stop.stats
     before = f" ({stats.skipped} before this run)" if stats.skipped else ""
+    during = f" {when}" if when else ""
     return (
-        f"interrupted: {stop.done} of {stats.total} episodes finished{before}, "
+        f"interrupted{during}: {stop.done} of {stats.total} episodes finished{before}, "
         f"kept in {stop.path}; to finish: {again}"
     )
 
