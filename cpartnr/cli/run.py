@@ -104,8 +104,8 @@ def _execute(
         try:
             row = _run_oracle(outcome.path, request.split, outcome.episodes, workers, oracle)
         except KeyboardInterrupt:
-            stop = SweepInterrupted(outcome.path, stats)
-            print(_interrupted_line(command, stop, "during the oracle row"), file=sys.stderr)
+            halted = SweepInterrupted(outcome.path, stats)
+            print(_interrupted_line(command, halted, "during the oracle row"), file=sys.stderr)
             raise typer.Exit(130) from None
         console.print(row)
     records = _print_summary(outcome.path, console)
