@@ -112,18 +112,16 @@ def own_registry(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
 
 
 @pytest.mark.usefixtures("own_registry")
-def test_an_agent_that_raises_leaves_no_directory(tmp_path: Path) -> None:
+def test_an_agent_that_raises_fails_its_own_episode(tmp_path: Path) -> None:
     cpartnr.register_agent("test_api_raises", _raises)
     cpartnr.register_agent("test_api_raises", _raises)  # a re-run cell replaces it
     out = tmp_path / "f"
-    with pytest.raises(RuntimeError, match="this agent has a bug"):
-        cpartnr.sweep(limit=1, out=out, workers=1, robot="test_api_raises")
-    assert not out.exists()
-    kept = tmp_path / "kept"
-    kept.mkdir()
-    with pytest.raises(RuntimeError):
-        cpartnr.sweep(limit=1, out=kept, workers=1, agents="test_api_raises")
-    assert kept.is_dir()  # it existed before the call
+    outcome = cpartnr.sweep(limit=2, out=out, workers=1, robot="test_api_raises")
+    lines = _lines(outcome.path)
+    assert [line["status"] for line in lines] == ["error", "error"]
+    assert lines[0]["error"] == "the episode raised RuntimeError: this agent has a bug"
+    assert outcome.stats.errors == 2
+    assert (out / "errors.log").read_text().count("RuntimeError: this agent has a bug") >= 2
 
 
 @pytest.mark.usefixtures("own_registry")

@@ -215,6 +215,21 @@ def options_record(request: SweepRequest, options: SweepConfig | None) -> dict[s
     return record
 
 
+def check_specs(request: SweepRequest) -> None:
+    """Check both agents' options against their factories (names, then annotated types).
+
+    Raises:
+        CpartnrError: an option a factory does not take, or a value of the wrong type.
+    """
+    from cpartnr.agents import registry
+    from cpartnr.protocol.agent import HUMAN, ROBOT
+    from cpartnr.runner.config import RUNNER_SUPPLIED
+
+    for agent_id, spec in ((ROBOT, request.robot), (HUMAN, request.human)):
+        supplied = RUNNER_SUPPLIED.get(spec.kind, ())
+        registry.check_options(spec.kind, spec.options, supplied, agent_id)
+
+
 def select_episodes(
     episodes: Sequence[Episode],
     limit: int | None = None,
@@ -383,6 +398,7 @@ def sweep(
         from cpartnr.llm.preflight import preflight
 
         preflight(request.agent_llm().values())  # first: fast, and before anything is written
+    check_specs(request)  # the agents' options, before anything is written
     dataset = load_dataset(request.split)
     episodes = select_episodes(
         dataset.episodes, request.limit, request.episode_ids, request.categories
