@@ -152,6 +152,19 @@ def server_command(
     ]
 
 
+def _die_with_parent() -> None:
+    """In the server's child before exec: SIGKILL when its parent dies (a killed sweep).
+
+    Only ctypes and prctl(2) run here, between fork and exec.
+    """
+    import contextlib
+    import ctypes
+
+    # Without prctl the server outlives a killed driver, as before.
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
 class LocalServer:
     """The embedded server as an async context manager.
 
@@ -230,6 +243,7 @@ class LocalServer:
             stdout=self._log,
             stderr=self._log,
             env={**os.environ, **CHILD_ENV},
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
         )
         try:
             await self._wait_ready(self._proc)
