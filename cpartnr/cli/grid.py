@@ -77,14 +77,30 @@ def grid_command(
         what = "complete, skipped" if item.stats is None else f"{item.stats.ran} episodes run"
         typer.echo(f"{item.cell.name}: {what}")
 
-    run_grid(
-        parsed,
-        base,
-        root,
-        command=sys.argv,
-        progress=lambda cell: progress_for(cell.name),
-        on_cell=shown,
-    )
+    from cpartnr.runner.interrupts import SweepInterrupted
+
+    try:
+        run_grid(
+            parsed,
+            base,
+            root,
+            command=sys.argv,
+            progress=lambda cell: progress_for(cell.name),
+            on_cell=shown,
+        )
+    except SweepInterrupted as stop:
+        import shlex
+
+        args = sys.argv[1:]
+        if not any(a == "--out" or a.startswith("--out=") for a in args):
+            args = [*args, "--out", str(root)]
+        print(
+            f"interrupted: cell {stop.path.name} stopped at {stop.done} of {stop.stats.total} "
+            f"episodes, every finished line kept in {root}; to finish, run the same command "
+            f"again: {shlex.join(['cpartnr', *args])}",
+            file=sys.stderr,
+        )
+        raise typer.Exit(130) from None
     typer.echo(f"grid: {root}")
     if report:
         from cpartnr.report import build_report

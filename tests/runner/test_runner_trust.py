@@ -386,3 +386,19 @@ def test_first_ctrl_c_stops_an_llm_sweep_with_one_line(tmp_path: Path, mini_spli
     assert took < 2.0, took
     assert "Traceback" not in err, err
     assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
+
+
+def test_ctrl_c_stops_a_grid_with_one_line(tmp_path: Path, mini_split: Path) -> None:
+    root = tmp_path / "grid"
+    proc = cli(
+        "grid", "--split", str(mini_split), "--range", "3,7", "--workers", "2", "--no-report",
+        "--out", str(root),
+    )  # fmt: skip
+    wait_for_lines(root / "range=3" / "results.jsonl", 5)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - started < 2.0
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "aborted" not in err, err
+    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
