@@ -254,7 +254,11 @@ class RayExecutor:
                 if todo:
                     running[actor.play.remote(todo.popleft())] = actor
         while running:
-            done, _ = await asyncio.to_thread(ray.wait, list(running), num_returns=1)
+            done: list[Any] = []
+            while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
+                done, _ = await asyncio.to_thread(
+                    ray.wait, list(running), num_returns=1, timeout=0.5
+                )
             actor = running.pop(done[0])
             if todo:
                 running[actor.play.remote(todo.popleft())] = actor
