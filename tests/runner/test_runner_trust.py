@@ -3,6 +3,7 @@ agent options checked first, failed starts, all through the real command line.""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
@@ -402,3 +403,21 @@ def test_ctrl_c_stops_a_grid_with_one_line(tmp_path: Path, mini_split: Path) -> 
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "aborted" not in err, err
     assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray")
+def test_first_ctrl_c_stops_a_ray_sweep_with_one_line(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli("ablate", "--limit", "300", "--executor", "ray", "--workers", "2",
+               "--no-oracle", "--no-report", "--out", str(out))  # fmt: skip
+    wait_for_lines(out / "results.jsonl", 1, timeout=180)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    took = time.monotonic() - started
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
+    # Ray's own shutdown of the local instance takes about 2 s of this on a loaded machine.
+    assert took < 5.0, took
