@@ -89,23 +89,27 @@ def grid_command(
             on_cell=shown,
         )
     except SweepInterrupted as stop:
-        import shlex
-
-        args = sys.argv[1:]
-        if not any(a == "--out" or a.startswith("--out=") for a in args):
-            args = [*args, "--out", str(root)]
-        print(
-            f"interrupted: cell {stop.path.name} stopped at {stop.done} of {stop.stats.total} "
-            f"episodes, every finished line kept in {root}; to finish, run the same command "
-            f"again: {shlex.join(['cpartnr', *args])}",
-            file=sys.stderr,
-        )
+        print(_interrupted(stop, root), file=sys.stderr)
         raise typer.Exit(130) from None
     typer.echo(f"grid: {root}")
     if report:
         from cpartnr.report import build_report
 
         typer.echo(f"report: {build_report(root)}")
+
+
+def _interrupted(stop: Any, root: Path) -> str:
+    """The one line after Ctrl-C: which cell stopped, and the command that finishes the grid."""
+    import shlex
+
+    args = sys.argv[1:]
+    if not any(a == "--out" or a.startswith("--out=") for a in args):
+        args = [*args, "--out", str(root)]
+    return (
+        f"interrupted: cell {stop.path.name} stopped at {stop.done} of {stop.stats.total} "
+        f"episodes, every finished line kept in {root}; to finish, run the same command "
+        f"again: {shlex.join(['cpartnr', *args])}"
+    )
 
 
 def _base_request(
