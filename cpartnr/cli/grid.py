@@ -76,7 +76,7 @@ def grid_command(
 ) -> None:
     """Sweep scripted (or LLM) agents over every combination of the given option values."""
     from cpartnr.runner.grid import parse_axis, run_grid
-    from cpartnr.runner.progress import RichProgress
+    from cpartnr.runner.progress import progress_for
 
     base = _base_request(split, limit, episodes, categories, conditions, workers)
     if agents not in ("scripted", "llm"):
@@ -90,19 +90,39 @@ def grid_command(
         what = "complete, skipped" if item.stats is None else f"{item.stats.ran} episodes run"
         typer.echo(f"{item.cell.name}: {what}")
 
-    run_grid(
-        parsed,
-        base,
-        root,
-        command=sys.argv,
-        progress=lambda cell: RichProgress(cell.name),
-        on_cell=shown,
-    )
+    from cpartnr.runner.interrupts import SweepInterrupted
+
+    try:
+        run_grid(
+            parsed,
+            base,
+            root,
+            command=sys.argv,
+            progress=lambda cell: progress_for(cell.name),
+            on_cell=shown,
+        )
+    except SweepInterrupted as stop:
+        print(_interrupted(stop, root), file=sys.stderr)
+        raise typer.Exit(130) from None
     typer.echo(f"grid: {root}")
     if report:
         from cpartnr.report import build_report
 
         typer.echo(f"report: {build_report(root)}")
+
+
+def _interrupted(stop: Any, root: Path) -> str:
+    """The one line after Ctrl-C: which cell stopped, and the command that finishes the grid."""
+    import shlex
+
+    args = sys.argv[1:]
+    if not any(a == "--out" or a.startswith("--out=") for a in args):
+        args = [*args, "--out", str(root)]
+    return (
+        f"interrupted: cell {stop.path.name} stopped at {stop.done} of {stop.stats.total} "
+        f"episodes, every finished line kept in {root}; to finish, run the same command "
+        f"again: {shlex.join(['cpartnr', *args])}"
+    )
 
 
 def _base_request(

@@ -24,19 +24,26 @@ if TYPE_CHECKING:
 def run_command(given: Given) -> None:
     """Play episodes under one condition into a run directory."""
     cfg = given.sweep()
-    _execute("run", (cfg.sim.condition,), cfg, oracle=False, report=False)
+    if "condition" not in given.merged()["sim"]:
+        # One condition, said out loud: a user who expected all five learns of ablate.
+        output.console().print(
+            f"condition: {cfg.sim.condition} (the default; --condition NAME plays another, "
+            "cpartnr ablate plays all five)"
+        )
+    _execute("run", (cfg.sim.condition,), cfg, oracle=None, report=False)
 
 
-def ablate_command(
-    oracle: bool = typer.Option(True, "--oracle/--no-oracle", help="Add the oracle's row."),
-    report: bool = typer.Option(True, "--report/--no-report", help="Build the report at the end."),
-    given: Given | None = None,
-) -> None:
+def ablate_command(given: Given | None = None) -> None:
     """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
     from cpartnr.sim.config import CONDITIONS
 
     assert given is not None
-    _execute("ablate", CONDITIONS, given.sweep(), oracle=oracle, report=report)
+    cfg = given.sweep()
+    oracle = given.model("oracle") if cfg.run.oracle else None  # [oracle] checked first
+    workers = given.merged()["oracle"].get("workers")
+    _execute(
+        "ablate", CONDITIONS, cfg, oracle=oracle, report=cfg.run.report, oracle_workers=workers
+    )
 
 
 def _run() -> Any:
@@ -48,10 +55,10 @@ def _run() -> Any:
 
 def _ablate() -> Any:
     """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
-    from cpartnr.runner.config import LLM, RUN, SIM
+    from cpartnr.runner.config import ABLATE_ORACLE, ABLATE_RUN, LLM, SIM
 
     sim = SIM.with_(exclude=SIM.exclude | {"condition"})
-    return with_sections(ablate_command, [RUN, sim, LLM])
+    return with_sections(ablate_command, [ABLATE_RUN, sim, LLM, ABLATE_ORACLE])
 
 
 def register(app: typer.Typer) -> None:
@@ -61,15 +68,27 @@ def register(app: typer.Typer) -> None:
 
 
 def _execute(
-    command: str, conditions: "tuple[Condition, ...]", cfg: Any, *, oracle: bool, report: bool
+    command: str,
+    conditions: "tuple[Condition, ...]",
+    cfg: Any,
+    *,
+    oracle: Any,
+    report: bool,
+    oracle_workers: int | None = None,
 ) -> None:
-    from cpartnr.runner.progress import LineProgress, RichProgress
+    from cpartnr.runner.progress import progress_for
     from cpartnr.runner.sweep import run_sweep
 
     console = output.console()
     every = cfg.run.progress_every
-    progress = RichProgress(command) if sys.stderr.isatty() else LineProgress(command, every)
-    outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=progress)
+    progress = progress_for(command, every)
+    from cpartnr.runner.interrupts import SweepInterrupted
+
+    try:
+        outcome = run_sweep(command, conditions, cfg, argv=sys.argv, progress=progress)
+    except SweepInterrupted as stop:
+        print(_interrupted_line(command, stop), file=sys.stderr, flush=True)
+        raise typer.Exit(130) from None
     stats, request = outcome.stats, outcome.request
     assert request is not None
     how = (
@@ -83,13 +102,37 @@ def _execute(
     )
     if request.uses_llm:
         console.print(_llm_line(request, stats))
-    if oracle:
-        console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))
+    if oracle is not None:
+        workers = oracle_workers or request.workers
+        try:
+            row = _run_oracle(outcome.path, request.split, outcome.episodes, workers, oracle)
+        except KeyboardInterrupt:
+            halted = SweepInterrupted(outcome.path, stats)
+            print(_interrupted_line(command, halted, "during the oracle row"), file=sys.stderr)
+            raise typer.Exit(130) from None
+        console.print(row)
     records = _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
     if report:
         console.print(_build_report(outcome.path))
     _check_errors(records, cfg.run.max_error_rate)
+
+
+def _interrupted_line(command: str, stop: Any, when: str = "") -> str:
+    """One line after Ctrl-C: what finished, where, and the command that finishes the run."""
+    import shlex
+
+    args = [a for a in sys.argv[1:] if a != "--resume"]
+    if not any(a == "--out" or a.startswith("--out=") for a in args):
+        args += ["--out", str(stop.path)]
+    again = shlex.join(["cpartnr", *args, "--resume"])
+    stats = stop.stats
+    before = f" ({stats.skipped} before this run)" if stats.skipped else ""
+    during = f" {when}" if when else ""
+    return (
+        f"interrupted{during}: {stop.done} of {stats.total} episodes finished{before}, "
+        f"kept in {stop.path}; to finish: {again}"
+    )
 
 
 def _llm_line(request: Any, stats: Any) -> str:
@@ -125,11 +168,12 @@ def _print_summary(path: Path, console: Any) -> list[Any]:
     return records
 
 
-def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> str:
+def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int, cfg: Any) -> str:
     """Add the oracle's lines for these episodes to the run directory, if the oracle exists.
 
-    The oracle caches its plans by episode checksum (in the user cache folder), so a
-    second ablation costs little.
+    ``cfg`` is the :class:`~cpartnr.runner.config.OracleConfig` of the ``[oracle]`` table
+    (its ``out`` is the run directory itself). The oracle caches its plans by episode
+    checksum (in the user cache folder), so a second ablation costs little.
     """
     try:
         oracle = importlib.import_module("cpartnr.runner.oracle")
@@ -138,8 +182,10 @@ def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> st
         return "oracle: not installed here; no oracle row"
     ids = [e.episode_id for e in episodes]
     pairs, checksum = oracle.load_pairs(split, None, None, ids)
-    options = oracle.OracleOptions(cache=cache.default_cache_dir())
-    request = oracle.OracleRequest(pairs, checksum, options, workers, path, tuple(sys.argv))
+    folder = None if cfg.no_cache else (cfg.cache or cache.default_cache_dir())
+    options = oracle.OracleOptions(cfg.planner, cfg.search, cfg.time_limit, folder, cfg.replay)
+    ray = (cfg.executor, cfg.ray_address)
+    request = oracle.OracleRequest(pairs, checksum, options, workers, path, tuple(sys.argv), *ray)
     rows = oracle.run_oracle(request)
     failed = [r["episode_id"] for r in rows if not oracle.row_ok(r)]
     if failed:

@@ -29,7 +29,6 @@ take are ignored, so one file can serve every command. The options' meaning is i
 from __future__ import annotations
 
 import importlib
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +37,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from cpartnr.errors import CpartnrError
+from cpartnr.runner.config_file import KNOWN_SECTIONS as KNOWN_SECTIONS
+from cpartnr.runner.config_file import file_key_line, read_file
 
 SWEEP_KINDS = ("scripted", "llm")
 """The built-in agent kinds that can play a sweep (the others need per-episode inputs)."""
@@ -171,6 +172,18 @@ class RunConfig(BaseModel):
         return split_list(self.categories)
 
 
+class AblateConfig(RunConfig):
+    """``ablate``'s run-level options: a sweep's, and what it adds after the sweep.
+
+    Each field's docstring is its description, shown as the help of its flag.
+    """
+
+    oracle: bool = True
+    """Add the oracle's row (in a --config file: oracle = false, or no_oracle = true)."""
+    report: bool = True
+    """Build the report at the end (in a --config file: report = false, or no_report = true)."""
+
+
 class OracleConfig(BaseModel):
     """How ``oracle`` solves and replays episodes.
 
@@ -195,6 +208,10 @@ class OracleConfig(BaseModel):
     """Solve again; store nothing."""
     replay: bool = True
     """Replay each plan in the simulator."""
+    executor: Literal["auto", "ray"] = "auto"
+    """auto: this process or forked workers; ray: --workers Ray actors."""
+    ray_address: str | None = None
+    """The Ray cluster of --executor ray, as host:port (default: a local one)."""
 
 
 def sweep_kinds(*, with_source: bool = False) -> list[str]:
@@ -227,6 +244,8 @@ class Section:
         flags: field -> flag declaration, where it is not ``--field-name`` (a bool
             field gets ``--x/--no-x``; a declaration without ``/`` is a plain flag).
         panels: field -> help panel, where it is not ``panel``.
+        file_only: a table of the ``--config`` file only (no flags): ``ablate`` reads
+            ``[oracle]`` for its oracle row, whose flags are ``oracle``'s.
     """
 
     key: str
@@ -235,6 +254,9 @@ class Section:
     exclude: frozenset[str] = frozenset()
     flags: Mapping[str, str] = field(default_factory=dict)
     panels: Mapping[str, str] = field(default_factory=dict)
+    file_only: bool = False
+    others: frozenset[str] = frozenset()
+    """Keys of this table that another command reads (skipped here: one file serves all)."""
 
     @property
     def model(self) -> type[BaseModel]:
@@ -291,6 +313,7 @@ LLM = Section(
         "prompts_dir": "--prompts",
         "timeout_s": "--llm-timeout",
         "max_retries": "--llm-retries",
+        "server_wait_s": "--server-wait",
         "extra": "--llm-extra",
         "robot_urls": "--robot-llm",
         "human_urls": "--human-llm",
@@ -302,48 +325,17 @@ RUN = Section(
     "cpartnr.runner.config:RunConfig",
     flags={"resume": "--resume"},
     panels={"llm": LLM_PANEL},
+    others=frozenset({"oracle", "report", "no_oracle", "no_report"}),
 )
 ORACLE = Section(
     "oracle",
     "cpartnr.runner.config:OracleConfig",
     flags={"no_cache": "--no-cache"},
 )
-
-
-def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str, Any]]:
-    """A ``--config`` file's options per section (keys normalised to field names).
-
-    Raises:
-        CpartnrError: the file cannot be read, or holds a key that is not an option here.
-    """
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CpartnrError(f"--config: {path} cannot be read ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CpartnrError(f"--config: {path} is not valid TOML ({exc})") from None
-    out: dict[str, dict[str, Any]] = {}
-    for key, table in data.items():
-        if key not in KNOWN_SECTIONS or not isinstance(table, dict):
-            raise CpartnrError(
-                f"{path}: unknown key {key!r}; use the tables {', '.join(KNOWN_SECTIONS)}"
-            )
-        section = sections.get(key)
-        if section is None:
-            continue
-        names = section.fields()
-        values: dict[str, Any] = {}
-        for raw, value in table.items():
-            name = raw.replace("-", "_")
-            name = next((n for n in names if section.flag_name(n) == "--" + raw), name)
-            if name not in names:
-                raise CpartnrError(f"{path}: unknown key {key}.{raw} (not an option here)")
-            values[name] = value
-        out[key] = values
-    return out
-
-
-KNOWN_SECTIONS = ("run", "sim", "llm", "oracle")
+ABLATE_RUN = RUN.with_(model_path="cpartnr.runner.config:AblateConfig", others=frozenset())
+"""``ablate``'s run options: ``run``'s, and ``--oracle/--no-oracle``, ``--report/--no-report``."""
+ABLATE_ORACLE = ORACLE.with_(file_only=True)
+"""The ``[oracle]`` table of an ``ablate --config`` file: how its oracle row is solved."""
 
 
 def merged(
@@ -383,7 +375,8 @@ def validated(
         name = str(err["loc"][0]) if err["loc"] else ""
         msg = str(err["msg"]).removeprefix("Value error, ")
         if file is not None and cli is not None and name in values and name not in cli:
-            raise CpartnrError(f"{file}: {section.key}.{name}: {msg}") from None
+            where = file_key_line(file, section.key, name, section)
+            raise CpartnrError(f"{where}: {section.key}.{name}: {msg}") from None
         where = section.flag_name(name) if name in section.model.model_fields else name
         raise CpartnrError(f"{where}: {msg}") from None
 
@@ -424,6 +417,10 @@ def sweep_config(
     llm = None
     if run.uses_llm:
         llm = llm_options(run, values.get("llm", {}), sections["llm"], file, cli.get("llm"))
+    elif values.get("llm") and "llm" in sections:
+        # No LLM agent plays: the [llm] table is still checked (a typo found today, not
+        # on the night an LLM run needs it).
+        llm_options(run, values["llm"], sections["llm"], file, cli.get("llm"))
     return SweepConfig(run, sim, llm)
 
 

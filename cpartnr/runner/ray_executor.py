@@ -36,7 +36,7 @@ from cpartnr.runner.episode import (
     Task,
     registry_factory,
 )
-from cpartnr.runner.executor import AsyncExecutor, RunnerFactory, TaskRunner
+from cpartnr.runner.executor import AsyncExecutor, GuardedRunner, RunnerFactory, TaskRunner
 from cpartnr.sim.config import SimConfig
 
 if TYPE_CHECKING:
@@ -85,7 +85,7 @@ class RunnerSpec:
             llm=request.llm if request.uses_llm else None,
         )
 
-    def build(self, client: Any = None) -> EpisodeRunner:
+    def build(self, client: Any = None) -> GuardedRunner:
         """Load the split and build the runner (as the sweep's fork workers do)."""
         from cpartnr.agents.policy.goals import GoalCache
         from cpartnr.tasks.dataset import load_dataset
@@ -95,11 +95,13 @@ class RunnerSpec:
         by_id = {e.episode_id: e for e in dataset.episodes if e.episode_id in wanted}
         shared = AgentResources(client, self.llm, self.sim.list_states, goal_cache=GoalCache())
         make = registry_factory(self.robot, self.human, shared)
-        return EpisodeRunner(
-            dataset.scenes, by_id, self.sim, make, self.run_id, self.label, self.events_dir
+        return GuardedRunner(
+            EpisodeRunner(
+                dataset.scenes, by_id, self.sim, make, self.run_id, self.label, self.events_dir
+            )
         )
 
-    def __call__(self) -> EpisodeRunner:
+    def __call__(self) -> GuardedRunner:
         """The runner of a scripted sweep."""
         return self.build()
 
@@ -252,12 +254,26 @@ class RayExecutor:
                 if todo:
                     running[actor.play.remote(todo.popleft())] = actor
         while running:
-            done, _ = await asyncio.to_thread(ray.wait, list(running), num_returns=1)
+            done: list[Any] = []
+            while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
+                done, _ = await asyncio.to_thread(
+                    ray.wait, list(running), num_returns=1, timeout=0.5
+                )
             actor = running.pop(done[0])
             if todo:
                 running[actor.play.remote(todo.popleft())] = actor
             for finished in self._wait(done)[0]:
                 yield finished
+
+    def kill(self) -> None:
+        """Kill the actors at once (Ctrl-C: their episodes in flight are given up)."""
+        ray = self._ray
+        if ray is None:
+            return
+        for actor in self._actors:
+            with contextlib.suppress(Exception):
+                ray.kill(actor)
+        self._actors = []  # nothing left to close gracefully
 
     def close(self) -> None:
         """Close the actors' clients, stop the actors, and stop Ray if this executor started it."""

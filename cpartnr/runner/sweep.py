@@ -28,8 +28,15 @@ from cpartnr.runner.episode import (
     agents_label,
     registry_factory,
 )
-from cpartnr.runner.executor import AsyncExecutor, Executor, InlineExecutor, ProcessExecutor
+from cpartnr.runner.executor import (
+    AsyncExecutor,
+    Executor,
+    GuardedRunner,
+    InlineExecutor,
+    ProcessExecutor,
+)
 from cpartnr.runner.heap import frozen_heap
+from cpartnr.runner.interrupts import Interrupts, SweepInterrupted, no_half_run
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
 from cpartnr.runner.shard import ShardSpec, parse_shard, select_shard
@@ -38,6 +45,10 @@ from cpartnr.tasks.models import CATEGORIES, Episode
 
 if TYPE_CHECKING:
     from cpartnr.tasks.dataset import Dataset
+
+
+ERRORS_LOG = "errors.log"
+"""The run directory's log of episodes that raised: one traceback per failed task."""
 
 
 class Progress(Protocol):
@@ -211,6 +222,21 @@ def options_record(request: SweepRequest, options: SweepConfig | None) -> dict[s
     return record
 
 
+def check_specs(request: SweepRequest) -> None:
+    """Check both agents' options against their factories (names, then annotated types).
+
+    Raises:
+        CpartnrError: an option a factory does not take, or a value of the wrong type.
+    """
+    from cpartnr.agents import registry
+    from cpartnr.protocol.agent import HUMAN, ROBOT
+    from cpartnr.runner.config import RUNNER_SUPPLIED
+
+    for agent_id, spec in ((ROBOT, request.robot), (HUMAN, request.human)):
+        supplied = RUNNER_SUPPLIED.get(spec.kind, ())
+        registry.check_options(spec.kind, spec.options, supplied, agent_id)
+
+
 def select_episodes(
     episodes: Sequence[Episode],
     limit: int | None = None,
@@ -290,19 +316,21 @@ def make_executor(
     person = "browser" in (request.robot.kind, request.human.kind)
     label = request.label
 
-    def runner(resources: AgentResources | None = None) -> EpisodeRunner:
+    def runner(resources: AgentResources | None = None) -> GuardedRunner:
         from cpartnr.agents.policy.goals import GoalCache
 
         # Built in each worker: one cache of compiled subgoals per process.
         shared = dataclasses.replace(resources or AgentResources(), goal_cache=GoalCache())
         make = registry_factory(request.robot, request.human, shared)
-        return EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
+        return GuardedRunner(
+            EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
+        )
 
     if request.uses_llm:
         llm = request.llm
         from cpartnr.llm.client import open_llm
 
-        def llm_runner(client: Any) -> EpisodeRunner:
+        def llm_runner(client: Any) -> GuardedRunner:
             # Each LLM agent sees the shared client through its own model and sampling.
             own = {
                 agent: {"client": client.view(**llm.role_overrides(role)), "options": opts}
@@ -337,6 +365,9 @@ async def drive(
     try:
         async for finished in executor.results(tasks):
             rundir.append(finished.line)
+            if finished.log is not None:
+                with (rundir.path / ERRORS_LOG).open("a", encoding="utf-8") as log:
+                    log.write(finished.log.rstrip("\n") + "\n")
             stats.ran += 1
             stats.successes += int(finished.success)
             stats.errors += int(not finished.ok)
@@ -379,6 +410,7 @@ def sweep(
         from cpartnr.llm.preflight import preflight
 
         preflight(request.agent_llm().values())  # first: fast, and before anything is written
+    check_specs(request)  # the agents' options, before anything is written
     dataset = load_dataset(request.split)
     episodes = select_episodes(
         dataset.episodes, request.limit, request.episode_ids, request.categories
@@ -387,6 +419,7 @@ def sweep(
     checksum = dataset_checksum(request.split)
     # One writer per run directory: a second sweep on it is refused before it reads anything.
     with (
+        no_half_run(Path(out)),
         RunLock(out),
         RunDir.open(
             out,
@@ -410,15 +443,40 @@ def sweep(
         executor = make_executor(
             request, episodes, dataset, rundir.run_id, events, len(todo), clients
         )
-        with frozen_heap():
-            executor.start()
-            try:
-                asyncio.run(drive(executor, todo, rundir, progress or NullProgress(), stats))
-            finally:
-                executor.close()
-                methods = (c.tokens.method for c in clients if c.tokens.method)
-                stats.token_methods = tuple(sorted(set(methods)))
+        play(executor, todo, rundir, progress or NullProgress(), stats, clients)
     return SweepOutcome(rundir.path, stats, episodes, request)
+
+
+def play(
+    executor: Executor,
+    todo: Sequence[Task],
+    rundir: RunDir,
+    progress: Progress,
+    stats: SweepStats,
+    clients: Sequence[Any] = (),
+) -> None:
+    """Start the executor, drive it to the end (or to Ctrl-C), and close it.
+
+    Raises:
+        SweepInterrupted: a Ctrl-C stopped it (every line written before is kept).
+    """
+    with frozen_heap(), Interrupts(executor) as interrupts:
+        executor.start()
+        try:
+            asyncio.run(interrupts.run(drive(executor, todo, rundir, progress, stats)))
+        except asyncio.CancelledError:
+            if not interrupts.count:
+                raise
+        finally:
+            if interrupts.count:
+                kill = getattr(executor, "kill", None)
+                if kill is not None:
+                    kill()  # Ctrl-C: no waiting for episodes in flight
+            executor.close()
+            methods = (c.tokens.method for c in clients if c.tokens.method)
+            stats.token_methods = tuple(sorted(set(methods)))
+        if interrupts.count:
+            raise SweepInterrupted(rundir.path, stats)
 
 
 def run_sweep(

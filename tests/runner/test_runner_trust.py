@@ -1,0 +1,423 @@
+"""Runs a researcher can trust: Ctrl-C, workers that die with the driver, agent errors,
+agent options checked first, failed starts, all through the real command line."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.runner.helpers import comparable
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# A user's agent module: a factory with a typed option, and one whose act raises once.
+PLUGIN = """
+from cpartnr.agents.scripted import make_scripted
+
+
+def make_typed(agent_id, k: int = 1):
+    return make_scripted(agent_id)
+
+
+class Boom:
+    kind = "boom"
+
+    def __init__(self, agent_id, fail_on: str = ""):
+        self.agent_id = agent_id
+        self.fail_on = fail_on
+        self.inner = make_scripted(agent_id)
+
+    def reset(self, view):
+        self.episode = view.episode_id if hasattr(view, "episode_id") else ""
+        self.inner.reset(view)
+
+    async def act(self, observation):
+        if self.fail_on and self.fail_on == self.episode:
+            raise ZeroDivisionError("the agent divided by zero")
+        return await self.inner.act(observation)
+
+    def usage(self):
+        return self.inner.usage()
+"""
+
+
+def cli(*args: str, cwd: Path | None = None, **popen: object) -> subprocess.Popen[str]:
+    """``python -m cpartnr ARGS`` as a real process in its own process group."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), str(cwd or "")) if p)}
+    return subprocess.Popen(
+        [sys.executable, "-m", "cpartnr", *args],
+        cwd=cwd or ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **popen,  # type: ignore[call-overload]
+    )
+
+
+def run(*args: str, cwd: Path | None = None, timeout: float = 120) -> tuple[int, str, str]:
+    proc = cli(*args, cwd=cwd)
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err
+
+
+def wait_for_lines(results: Path, n: int, timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if results.exists() and results.read_text().count("\n") >= n:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{results} never reached {n} lines")
+
+
+def children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` or that were in its process group."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        state, ppid, pgrp = fields[0], int(fields[1]), int(fields[2])
+        if state != "Z" and (ppid == pid or pgrp == pid) and int(entry.name) != pid:
+            found.append(int(entry.name))
+    return found
+
+
+SWEEP = ("ablate", "--limit", "1000", "--workers", "2", "--no-oracle", "--no-report")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
+def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean_run(
+    tmp_path: Path, mini_split: Path
+) -> None:
+    out = tmp_path / "run"
+    args = ("ablate", "--split", str(mini_split), "--workers", "2", "--no-oracle", "--no-report")
+    proc = cli(*args, "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 20)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    took = time.monotonic() - started
+    assert proc.returncode == 130, err
+    assert took < 2.0, took
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    lines = [line for line in err.splitlines() if line.startswith("interrupted:")]
+    assert len(lines) == 1, err
+    assert "--resume" in lines[0] and str(out) in lines[0]
+    assert not children(proc.pid)
+    done = (out / "results.jsonl").read_text().count("\n")
+    assert 0 < done < 300
+    code, _, err = run(*args, "--out", str(out), "--resume")
+    assert code == 0, err
+    clean = tmp_path / "clean"
+    code, _, err = run(*args, "--out", str(clean))
+    assert code == 0, err
+    assert comparable(out) == comparable(clean)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
+def test_a_second_ctrl_c_stops_at_once(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli(*SWEEP, "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 1)
+    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
+    started = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - started < 2.0
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
+def test_workers_die_with_a_killed_driver(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli(*SWEEP, "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 1)
+    workers = children(proc.pid)
+    assert len(workers) >= 2, workers
+    proc.kill()  # SIGKILL to the driver alone
+    proc.communicate(timeout=30)
+    time.sleep(2.0)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists() and children(proc.pid)]
+    assert not alive, alive
+
+
+def test_an_agent_option_of_the_wrong_type_is_refused_before_anything_runs(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    (tmp_path / "myagents.py").write_text(PLUGIN)
+    out = tmp_path / "run"
+    code, _, err = run(
+        "run", "--split", str(tiny_split), "--agents", "myagents:make_typed",
+        "--robot-option", "k=abc", "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert "k='abc'" in err and "int" in err
+    assert not out.exists()
+    code, _, err = run(
+        "run", "--split", str(tiny_split), "--agents", "myagents:make_typed",
+        "--robot-option", "k=3", "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert code == 0, err
+
+
+def test_an_agent_that_raises_fails_its_own_episode(tmp_path: Path, tiny_split: Path) -> None:
+    (tmp_path / "myagents.py").write_text(PLUGIN)
+    first = json.loads((tiny_split / "episodes.jsonl").read_text().splitlines()[0])["episode_id"]
+    out = tmp_path / "run"
+    args = (
+        "ablate", "--split", str(tiny_split), "--agents", "myagents:Boom", "--workers", "2",
+        "--robot-option", f"fail_on={first}", "--out", str(out), "--no-oracle", "--no-report",
+    )  # fmt: skip
+    code, _, err = run(*args, cwd=tmp_path)
+    assert code == 1, err  # errors above --max-error-rate 0
+    assert "Traceback" not in err
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 6 * 5
+    bad = [r for r in rows if r["status"] == "error"]
+    assert {r["episode_id"] for r in bad} == {first} and len(bad) == 5
+    assert bad[0]["error"] == "the episode raised ZeroDivisionError: the agent divided by zero"
+    log = (out / "errors.log").read_text()
+    assert log.count("Traceback (most recent call last)") == 5
+    assert "raise ZeroDivisionError" in log
+    code, _, err = run(*args, "--resume", "--max-error-rate", "0.2", cwd=tmp_path)
+    assert code == 0, err
+
+
+def test_a_failed_start_leaves_no_run_directory(tmp_path: Path, tiny_split: Path) -> None:
+    # The executor fails after the run directory is made (a Ray installation that cannot
+    # be imported); the directory and the parents made for it go, so a retry just works.
+    (tmp_path / "ray.py").write_text('raise ImportError("a broken installation")\n')
+    out = tmp_path / "deep" / "run"
+    args = ("run", "--split", str(tiny_split), "--out", str(out))
+    code, _, err = run(*args, "--executor", "ray", cwd=tmp_path)
+    assert code == 2, err
+    assert "needs ray" in err
+    assert not (tmp_path / "deep").exists()
+    code, _, err = run(*args, cwd=tmp_path)
+    assert code == 0, err
+
+
+def _tiny(*more: str, split: Path, out: Path) -> tuple[int, str, str]:
+    return run("ablate", "--split", str(split), "--no-oracle", "--no-report", "--workers", "1",
+               "--out", str(out), *more)  # fmt: skip
+
+
+def test_a_run_grows_by_the_missing_work_only(tmp_path: Path, tiny_split: Path) -> None:
+    grown, clean = tmp_path / "grown", tmp_path / "clean"
+    code, _, err = run("run", "--split", str(tiny_split), "--limit", "2", "--out", str(grown))
+    assert code == 0, err
+    code, out, err = run(
+        "run", "--split", str(tiny_split), "--limit", "4", "--out", str(grown), "--resume"
+    )
+    assert code == 0, err
+    assert "2 episodes run (2 already done)" in out
+    code, out, err = _tiny("--limit", "4", "--resume", split=tiny_split, out=grown)
+    assert code == 0, err
+    assert "16 episodes run (4 already done)" in out  # the four other conditions
+    code, out, err = _tiny("--resume", split=tiny_split, out=grown)
+    assert code == 0, err
+    assert "10 episodes run (20 already done)" in out
+    code, _, err = _tiny(split=tiny_split, out=clean)
+    assert code == 0, err
+    assert comparable(grown) == comparable(clean)
+    meta = json.loads((grown / "run.json").read_text())
+    assert [r["changed"].get("config.selection.limit", "-") for r in meta["resumed"]][:2] == [4, 4]
+    # What decides a result still must not change.
+    code, _, err = _tiny("--resume", "--step-limit", "10", split=tiny_split, out=grown)
+    assert code == 2 and "step_limit" in err, err
+
+
+def test_merge_joins_runs_of_one_configuration_and_other_selections(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    a, b, bad, merged = (tmp_path / n for n in ("a", "b", "bad", "merged"))
+    assert _tiny("--limit", "2", split=tiny_split, out=a)[0] == 0
+    assert run("run", "--split", str(tiny_split), "--out", str(b))[0] == 0
+    code, _, err = run("merge", str(a), str(b), "--out", str(merged))
+    assert code == 0, err
+    rows = (merged / "results.jsonl").read_text().splitlines()
+    assert len(rows) == 2 * 5 + 6 - 2  # a's 10, b's 6 of which 2 are a's too
+    meta = json.loads((merged / "run.json").read_text())
+    assert len(meta["config"]["conditions"]) == 5
+    assert [p["selection"]["limit"] for p in meta["merged_from"]] == [2, None]
+    assert _tiny("--limit", "2", "--step-limit", "10", split=tiny_split, out=bad)[0] == 0
+    code, _, err = run("merge", str(a), str(bad), "--out", str(tmp_path / "m2"))
+    assert code == 2 and "step_limit" in err, err
+
+
+# A real OpenAI-compatible server process that answers slowly (a test stops and restarts it).
+SERVER = """
+import json, sys, time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+class H(BaseHTTPRequestHandler):
+    def log_message(self, *a):
+        pass
+    def _send(self, body):
+        data = json.dumps(body).encode()
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.end_headers()
+        self.wfile.write(data)
+    def do_GET(self):
+        self._send({"object": "list", "data": [{"id": "m"}]})
+    def do_POST(self):
+        self.rfile.read(int(self.headers.get("Content-Length") or 0))
+        time.sleep(0.1)
+        message = {"role": "assistant", "content": "Thought: I wait.\\nWait[]"}
+        choice = {"index": 0, "message": message, "finish_reason": "stop"}
+        self._send({"choices": [choice], "usage": {"prompt_tokens": 5, "completion_tokens": 5}})
+
+ThreadingHTTPServer.allow_reuse_address = True
+ThreadingHTTPServer(("127.0.0.1", int(sys.argv[1])), H).serve_forever()
+"""
+
+
+def _serve(script: Path, port: int) -> subprocess.Popen[bytes]:
+    proc = subprocess.Popen([sys.executable, str(script), str(port)])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return proc
+        except OSError:
+            time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("the test server did not start")
+
+
+def _llm_sweep(split: Path, out: Path, port: int, *more: str) -> subprocess.Popen[str]:
+    return cli(
+        "run", "--agents", "llm", "--llm", f"http://127.0.0.1:{port}/v1", "--model", "m",
+        "--split", str(split), "--out", str(out), "--max-planning-cycles", "4",
+        "--max-in-flight", "1", "--no-llm-cache", "--llm-retries", "1", *more,
+    )  # fmt: skip
+
+
+def test_a_sweep_pauses_while_its_server_is_down_and_goes_on_when_it_is_back(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = _serve(script, port)
+    out = tmp_path / "run"
+    sweep = _llm_sweep(tiny_split, out, port, "--server-wait", "60")
+    try:
+        wait_for_lines(out / "results.jsonl", 1)
+        server.kill()
+        server.wait()
+        time.sleep(3.0)  # longer than every retry of the old client together
+        assert sweep.poll() is None  # paused, not failed
+        server = _serve(script, port)
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        server.kill()
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 0, err
+    assert "progress: paused: the LLM server" in err and "is back after" in err, err
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 6 and all(r["status"] == "ok" for r in rows), rows
+
+
+def test_a_server_that_stays_down_fails_its_episodes_after_the_wait(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = _serve(script, port)
+    out = tmp_path / "run"
+    sweep = _llm_sweep(tiny_split, out, port, "--server-wait", "2")
+    try:
+        wait_for_lines(out / "results.jsonl", 1)
+        server.kill()
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        server.kill()
+    assert sweep.returncode == 1, err
+    assert "did not come back in 2 s" in err, err
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 6 and any(r["status"] == "error" for r in rows)
+
+
+def test_first_ctrl_c_stops_an_llm_sweep_with_one_line(tmp_path: Path, mini_split: Path) -> None:
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = _serve(script, port)
+    out = tmp_path / "run"
+    sweep = _llm_sweep(mini_split, out, port)
+    try:
+        wait_for_lines(out / "results.jsonl", 1)
+        started = time.monotonic()
+        os.killpg(sweep.pid, signal.SIGINT)
+        _, err = sweep.communicate(timeout=30)
+        took = time.monotonic() - started
+    finally:
+        server.kill()
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 130, err
+    assert took < 2.0, took
+    assert "Traceback" not in err, err
+    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
+
+
+def test_ctrl_c_stops_a_grid_with_one_line(tmp_path: Path, mini_split: Path) -> None:
+    root = tmp_path / "grid"
+    proc = cli(
+        "grid", "--split", str(mini_split), "--range", "3,7", "--workers", "2", "--no-report",
+        "--out", str(root),
+    )  # fmt: skip
+    wait_for_lines(root / "range=3" / "results.jsonl", 5)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - started < 2.0
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "aborted" not in err, err
+    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray")
+def test_first_ctrl_c_stops_a_ray_sweep_with_one_line(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli("ablate", "--limit", "300", "--executor", "ray", "--workers", "2",
+               "--no-oracle", "--no-report", "--out", str(out))  # fmt: skip
+    wait_for_lines(out / "results.jsonl", 1, timeout=180)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    took = time.monotonic() - started
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
+    # Ray's own shutdown of the local instance takes about 2 s of this on a loaded machine.
+    assert took < 5.0, took
