@@ -6,7 +6,9 @@ one sentence on stderr and exit code 2, never a traceback::
     CpartnrError            a user mistake: bad file, bad flag mix, bad config
     ├── InputFileError      a file that does not parse or validate (names file, field, reason)
     ├── ConfigMismatchError --resume with a configuration that differs from run.json
-    └── UnknownNameError    an agent kind, planner, provider or episode id that does not exist
+    ├── UnknownNameError    an agent kind, planner, provider or episode id that does not exist
+    └── WriteError          a file that cannot be written (full disk, read-only folder) or
+                            would land outside its run directory
     InfrastructureError     not the user's fault: LLM server gone, planner crashed
     └── LLMError            the LLM server could not give an answer within the retry limit
 """
@@ -54,6 +56,13 @@ class ConfigMismatchError(CpartnrError):
 
 class UnknownNameError(CpartnrError):
     """A name (agent kind, planner, episode id, ...) that is not registered or not present."""
+
+
+class WriteError(CpartnrError):
+    """A file the command cannot write, or must not (a path leaving its run directory).
+
+    The message is one sentence naming the file and why; nothing half written is left.
+    """
 
 
 class InfrastructureError(Exception):

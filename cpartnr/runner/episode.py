@@ -227,12 +227,12 @@ class EpisodeRunner:
 
 def write_events(events_dir: Path, task: Task, events: EventLog) -> Path:
     """Write an episode's event log atomically (a kill leaves no half file)."""
-    folder = events_dir / task.condition
-    folder.mkdir(parents=True, exist_ok=True)
+    from cpartnr.io import inside, write_atomic
+
     # Sample 0 keeps the plain name, so the viewer and the report find it as before.
     name = f"{task.episode_id}.sample{task.sample}" if task.sample else task.episode_id
-    path = folder / f"{name}.jsonl"
-    tmp = path.with_suffix(".jsonl.tmp")
-    events.write_jsonl(tmp)
-    tmp.replace(path)
+    # Checked inside the run directory (events_dir's parent): a link planted there is refused.
+    path = inside(events_dir.parent, events_dir.name, task.condition, f"{name}.jsonl")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, events.to_jsonl())
     return path

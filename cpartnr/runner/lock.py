@@ -18,6 +18,7 @@ from pathlib import Path
 from types import TracebackType
 
 from cpartnr.errors import CpartnrError
+from cpartnr.io import inside, write_error
 
 LOCK_FILE = ".lock"
 
@@ -35,6 +36,11 @@ def _holder(path: Path) -> str:
     except OSError:
         return ""
     return f" (pid {text})" if text.isdigit() else ""
+
+
+def held(path: Path | str) -> bool:
+    """Whether this process holds the lock of the run directory ``path``."""
+    return Path(path).resolve() in _HELD
 
 
 class RunLock:
@@ -57,27 +63,44 @@ class RunLock:
         return self.path / LOCK_FILE
 
     def acquire(self) -> None:
-        """Take the lock now, or refuse at once."""
-        self.path.mkdir(parents=True, exist_ok=True)
+        """Take the lock now, or refuse at once.
+
+        Raises:
+            RunLockedError: another process (or this one) holds it.
+            WriteError: the folder cannot be written (read-only, full, a planted link).
+        """
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise write_error(self.path, exc) from None
         key = self.path.resolve()
         if key in _HELD:
             # Not _holder(): opening and closing .lock here would drop this process's lock.
             raise self._busy(f" (pid {os.getpid()})")
-        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        lock_path = inside(self.path, LOCK_FILE)
+        try:
+            # O_NOFOLLOW: a link planted as .lock is refused, never truncated through.
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise write_error(lock_path, exc) from None
         try:
             fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             os.close(fd)
             raise self._busy(_holder(self.lock_path)) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        except OSError as exc:
+            os.close(fd)
+            raise write_error(lock_path, exc) from None
         self._fd = fd
         _HELD.add(key)
 
     def _busy(self, holder: str) -> RunLockedError:
         return RunLockedError(
-            f"{self.path} is being written by another sweep{holder}; "
-            "wait for it to finish or choose another --out"
+            f"{self.path} is being written by another process{holder} (a sweep, an oracle "
+            "run or a merge); wait for it to finish or choose another --out"
         )
 
     def release(self) -> None:

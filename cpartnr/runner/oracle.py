@@ -253,6 +253,26 @@ def run_oracle(
     if request.workers < 1:
         raise CpartnrError("--workers must be at least 1")
     pairs = list(request.pairs)
+    lock = None
+    if request.out is not None:
+        from cpartnr.runner.lock import RunLock
+
+        # One writer per run directory, as for a sweep: taken before anything is read.
+        lock = RunLock(request.out)
+        lock.acquire()
+    try:
+        return _run_locked(request, pairs, on_row, on_skip)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run_locked(
+    request: OracleRequest,
+    pairs: list[Pair],
+    on_row: Callable[[Row], None] | None,
+    on_skip: Callable[[int], None] | None,
+) -> list[Row]:
     rundir = None
     if request.out is not None:
         opts = request.options

@@ -18,6 +18,8 @@ from pydantic import (
     model_serializer,
 )
 
+from cpartnr.io import SafeId
+
 if TYPE_CHECKING:
     from cpartnr.protocol.agent import AgentUsage
     from cpartnr.sim.outcome import EpisodeMetrics
@@ -88,10 +90,10 @@ class ResultRecord(_Strict):
     sample writes no ``sample`` field (its lines and keys are as before).
     """
 
-    run_id: str
-    episode_id: str
-    scene_id: str
-    condition: str
+    run_id: SafeId
+    episode_id: SafeId
+    scene_id: SafeId
+    condition: SafeId
     agents: str
     categories: list[str]
     sample: int | None = Field(default=None, ge=0)

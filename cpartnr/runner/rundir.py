@@ -31,6 +31,9 @@ from typing import TYPE_CHECKING, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
+from cpartnr.io import SafeId, id_problem, inside
+from cpartnr.io import write_atomic as _write_atomic
+from cpartnr.runner.lock import RunLock, held
 from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.resume_key import differences, resume_key
 
@@ -131,7 +134,7 @@ class RunRecord(BaseModel):
 
     model_config = ConfigDict(extra="allow")
 
-    run_id: str
+    run_id: SafeId
     """The run's id (the directory's name)."""
     config: dict[str, Any]
     """The configuration a resume must repeat (the results depend on it)."""
@@ -175,13 +178,27 @@ def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a synced temporary file, so a kill leaves old or new."""
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", encoding="utf-8", newline="\n") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
+    """Write ``text`` to ``path`` through a synced temporary file, so a kill leaves old or new.
+
+    The path must lie inside its folder once resolved (:func:`cpartnr.io.inside`).
+
+    Raises:
+        WriteError: the file cannot be written, or a link would send it elsewhere.
+    """
+    _write_atomic(inside(path.parent, path.name), text)
+
+
+def run_id_of(root: Path) -> str:
+    """The run id of a run directory: its name, which must be a safe id.
+
+    Raises:
+        CpartnrError: the name is not a safe id.
+    """
+    name = root.name or root.resolve().name
+    problem = id_problem(name)
+    if problem is not None:
+        raise CpartnrError(f"{root}: the run directory's name {problem}; choose another --out")
+    return name
 
 
 class RunDir:
@@ -195,7 +212,7 @@ class RunDir:
         self.path = path
         self.run_id = run_id
         self.records = records
-        self._fh = (path / RESULTS_FILE).open("a", encoding="utf-8", newline="\n")
+        self._fh = inside(path, RESULTS_FILE).open("a", encoding="utf-8", newline="\n")
         self._synced = time.monotonic()
 
     @property
@@ -230,7 +247,9 @@ class RunDir:
             InputFileError: run.json or a results line (other than a cut last one) is broken.
         """
         root = Path(path)
-        run_file = root / RUN_FILE
+        run_id = run_id_of(root)
+        run_file = inside(root, RUN_FILE)
+        inside(root, RESULTS_FILE)  # a link planted there is refused before it is read
         wanted = jsonable(dict(config))
         if run_file.exists():
             if not resume:
@@ -261,7 +280,7 @@ class RunDir:
             )
         root.mkdir(parents=True, exist_ok=True)
         RunRecord(
-            run_id=root.name,
+            run_id=run_id,
             config=wanted,
             options=None if options is None else jsonable(dict(options)),
             dataset_checksum=dataset_checksum,
@@ -270,7 +289,7 @@ class RunDir:
             started_at=_now(),
             command=redact_argv(command),
         ).write(run_file)
-        return cls(root, root.name, [])
+        return cls(root, run_id, [])
 
     def finished(self) -> set[Key]:
         """Keys (episode, condition, agents) that already have an ``ok`` line."""
@@ -359,6 +378,11 @@ def load_results(path: Path) -> list[ResultRecord]:
         seen.add(record.key)
         kept.append((record, raw))
     if cut or len(kept) != len(records):
+        if not held(path.parent):
+            # Rewrites happen only under the run lock: a caller that holds none takes it
+            # and reads the file again (another writer may have appended meanwhile).
+            with RunLock(path.parent):
+                return load_results(path)
         write_atomic(path, "".join(raw.decode("utf-8") + "\n" for _, raw in kept))
     return [record for record, _ in kept]
 
@@ -378,12 +402,13 @@ def save_dataset(root: Path, scenes: Iterable[Scene], episodes: Iterable[Episode
         InputFileError: the folder cannot be written.
     """
     folder = root / DATASET_DIR
+    inside(root, DATASET_DIR, "scenes")
     try:
         (folder / "scenes").mkdir(parents=True, exist_ok=True)
         for scene in scenes:
             text = scene.model_dump_json(indent=1) + "\n"
-            (folder / "scenes" / f"{scene.scene_id}.json").write_text(text, encoding="utf-8")
+            _write_atomic(inside(root, DATASET_DIR, "scenes", f"{scene.scene_id}.json"), text)
         lines = "".join(episode.model_dump_json() + "\n" for episode in episodes)
-        write_atomic(folder / "episodes.jsonl", lines)
+        _write_atomic(inside(root, DATASET_DIR, "episodes.jsonl"), lines)
     except OSError as exc:
         raise InputFileError(folder, "", f"cannot be written ({exc.strerror})") from None

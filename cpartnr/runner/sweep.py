@@ -392,6 +392,11 @@ def sweep(
         stats = SweepStats(total=len(planned), skipped=len(planned) - len(todo))
         events = rundir.events_dir if request.save_events else None
         if events is not None:
+            from cpartnr.io import inside
+
+            # Before any worker starts: a link planted in the run directory is refused here.
+            for condition in request.conditions:
+                inside(rundir.path, events.name, condition)
             scenes = {e.scene_id: dataset.scene_of(e) for e in episodes}
             save_dataset(rundir.path, scenes.values(), episodes)
         clients: list[Any] = []

@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cpartnr.errors import FieldError
+from cpartnr.io import Bool, Finite, SafeId
 
 EPS = 1e-6
 Relation = Literal["on", "within"]
@@ -28,10 +29,10 @@ class Room(_Strict):
 
     id: str = Field(min_length=1)
     type: str = Field(min_length=1)
-    x: float
-    y: float
-    width: float = Field(gt=0)
-    depth: float = Field(gt=0)
+    x: Finite
+    y: Finite
+    width: Finite = Field(gt=0)
+    depth: Finite = Field(gt=0)
 
     @property
     def centre(self) -> tuple[float, float]:
@@ -70,8 +71,8 @@ class Door(_Strict):
     """A door: a point on the wall that two rooms share."""
 
     rooms: tuple[str, str]
-    x: float
-    y: float
+    x: Finite
+    y: Finite
 
 
 class Furniture(_Strict):
@@ -80,11 +81,11 @@ class Furniture(_Strict):
     id: str = Field(min_length=1)
     type: str = Field(min_length=1)
     room: str
-    x: float
-    y: float
+    x: Finite
+    y: Finite
     supports: tuple[Relation, ...] = ("on",)
-    articulated: bool = False
-    has_faucet: bool = False
+    articulated: Bool = False
+    has_faucet: Bool = False
 
     @model_validator(mode="after")
     def _supports_non_empty(self) -> Furniture:
@@ -108,7 +109,7 @@ def floor_id(room_id: str) -> str:
 class Scene(_Strict):
     """A house without movable objects; validated on construction."""
 
-    scene_id: str = Field(min_length=1)
+    scene_id: SafeId
     rooms: tuple[Room, ...] = Field(min_length=1)
     doors: tuple[Door, ...] = ()
     furniture: tuple[Furniture, ...] = ()

@@ -13,7 +13,6 @@ oracle's; this layer knows nothing of planning).
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,16 +84,85 @@ def resolve(split_or_path: str | Path) -> Path:
     raise InputFileError(path, "", "no such dataset folder (give a split name or a folder)")
 
 
-def load_dataset(split_or_path: str | Path) -> Dataset:
-    """Load and validate every scene and episode of a dataset folder."""
-    from cpartnr.tasks.models import load_episodes
+def load_dataset(split_or_path: str | Path, *, check: bool = True) -> Dataset:
+    """Load and validate every scene and episode of a dataset folder.
 
+    With ``check`` (the default: what ``run``, ``play``, the API and the env load), the
+    episodes also pass the semantic checks of ``tasks verify`` (:func:`check_episodes`),
+    once per content: a folder whose files were checked before in this process is not
+    checked again.
+
+    Raises:
+        InputFileError: the first problem, naming the file, the line and the field.
+    """
     path = resolve(split_or_path)
     scenes = {}
+    digest = hashlib.sha256()
     for file in sorted((path / SCENES_DIR).glob("*.json")):
         scene = load_scene(file)
+        if scene.scene_id != file.stem:
+            reason = f"{scene.scene_id!r} differs from the file name"
+            raise InputFileError(file, "scene_id", reason)
         scenes[scene.scene_id] = scene
-    return Dataset(path, scenes, load_episodes(path / EPISODES_FILE))
+        digest.update(file.name.encode() + b"\0" + file.read_bytes() + b"\0")
+    file = path / EPISODES_FILE
+    lines = load_episode_lines(file)
+    if check:
+        digest.update(file.read_bytes())
+        check_episodes(scenes, lines, file, key=digest.hexdigest())
+    return Dataset(path, scenes, [e for _, e in lines])
+
+
+def load_episode_lines(path: Path | str) -> list[tuple[int, Episode]]:
+    """Every episode of a JSONL file with its line number, validated (no semantic checks)."""
+    from cpartnr.io import iter_json_lines
+
+    return [
+        (n, validate(Episode, data, path, prefix=f"line {n}")) for n, data in iter_json_lines(path)
+    ]
+
+
+_CHECKED: set[str] = set()
+"""Content hashes of the datasets (or scene and episode files) checked in this process."""
+
+
+def check_episodes(
+    scenes: dict[str, Scene],
+    lines: list[tuple[int, Episode]],
+    file: Path | str,
+    *,
+    key: str | None = None,
+) -> None:
+    """The semantic checks of ``tasks verify`` on loaded episodes; the first problem raised.
+
+    Ids used twice, a scene that is not there, and every :func:`episode_problems` line.
+    ``key`` (a hash of the files' contents) skips a check already passed in this process.
+
+    Raises:
+        InputFileError: naming the file, the line, the episode and the problem.
+    """
+    if key is not None and key in _CHECKED:
+        return
+    seen: set[str] = set()
+    for n, episode in lines:
+        where = f"line {n} ({episode.episode_id})"
+        if episode.episode_id in seen:
+            raise InputFileError(file, where, "episode_id: used twice")
+        seen.add(episode.episode_id)
+        scene = scenes.get(episode.scene_id)
+        if scene is None:
+            raise InputFileError(file, where, f"scene_id: unknown scene {episode.scene_id!r}")
+        found = episode_problems(scene, episode)
+        if found:
+            raise InputFileError(file, where, found[0])
+    if key is not None:
+        _CHECKED.add(key)
+
+
+def check_episode(scene: Scene, episode: Episode, file: Path | str, line: int) -> None:
+    """:func:`check_episodes` of one episode in its scene (``play`` and the oracle's files)."""
+    digest = hashlib.sha256(scene.model_dump_json().encode() + b"\0" + episode.dump_line().encode())
+    check_episodes({scene.scene_id: scene}, [(line, episode)], file, key=digest.hexdigest())
 
 
 # --- checksums ------------------------------------------------------------------------
@@ -293,19 +361,20 @@ def _scene_problems(path: Path) -> tuple[dict[str, Scene], list[str]]:
 
 
 def _episode_lines(file: Path) -> tuple[list[tuple[int, Episode]], list[str]]:
+    from cpartnr.io import iter_text_lines, parse_json
+
     if not file.is_file():
         return [], [f"{file}: no such file"]
     episodes, problems = [], []
-    with file.open(encoding="utf-8") as fh:
-        for n, line in enumerate(fh, start=1):
-            if not line.strip():
-                continue
+    try:
+        for n, line in iter_text_lines(file):
             try:
-                episodes.append((n, validate(Episode, json.loads(line), file, prefix=f"line {n}")))
-            except json.JSONDecodeError as exc:
-                problems.append(f"{file}: line {n}: not valid JSON ({exc.msg})")
+                data = parse_json(line, file, f"line {n}")
+                episodes.append((n, validate(Episode, data, file, prefix=f"line {n}")))
             except InputFileError as exc:
                 problems.append(str(exc))
+    except InputFileError as exc:  # a line that is not UTF-8: the rest cannot be read
+        problems.append(str(exc))
     if not episodes and not problems:
         problems.append(f"{file}: no episodes")
     return episodes, problems

@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cpartnr.errors import FieldError
+from cpartnr.io import Bool, Finite, Int, SafeId
 
 STATES = ("is_clean", "is_filled", "is_powered_on")
 """The object states an object may afford."""
@@ -42,6 +43,11 @@ STATE_FUNCTIONS = {
 
 CATEGORIES = ("constraint_free", "spatial", "temporal", "heterogeneous")
 
+MAX_NUMBER = 1000
+"""The largest ``number`` of a proposition (PARTNR unrolls it into that many copies)."""
+MAX_ITEMS = 100_000
+"""The longest list of an episode (objects, handles, propositions, edges)."""
+
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -50,8 +56,8 @@ class _Strict(BaseModel):
 class Point(_Strict):
     """A point in metres."""
 
-    x: float
-    y: float
+    x: Finite
+    y: Finite
 
 
 class ObjectSpec(_Strict):
@@ -61,7 +67,7 @@ class ObjectSpec(_Strict):
     type: str = Field(min_length=1)
     on: str | None = None
     within: str | None = None
-    states: dict[Literal["is_clean", "is_filled", "is_powered_on"], bool] = Field(
+    states: dict[Literal["is_clean", "is_filled", "is_powered_on"], Bool] = Field(
         default_factory=dict
     )
 
@@ -86,34 +92,34 @@ class ObjectSpec(_Strict):
 
 
 class _PlacementArgs(_Strict):
-    object_handles: list[str] = Field(min_length=1)
-    receptacle_handles: list[str] = Field(min_length=1)
-    number: int = Field(default=1, ge=1)
-    is_same_receptacle: bool = False
+    object_handles: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    receptacle_handles: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    number: Int = Field(default=1, ge=1, le=MAX_NUMBER)
+    is_same_receptacle: Bool = False
 
 
 class _RoomArgs(_Strict):
-    object_handles: list[str] = Field(min_length=1)
-    room_ids: list[str] = Field(min_length=1)
-    number: int = Field(default=1, ge=1)
-    is_same_room: bool = False
+    object_handles: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    room_ids: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    number: Int = Field(default=1, ge=1, le=MAX_NUMBER)
+    is_same_room: Bool = False
 
 
 class _FloorArgs(_Strict):
-    object_handles: list[str] = Field(min_length=1)
-    number: int = Field(default=1, ge=1)
+    object_handles: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    number: Int = Field(default=1, ge=1, le=MAX_NUMBER)
 
 
 class _NextToArgs(_Strict):
-    entity_handles_a: list[str] = Field(min_length=1)
-    entity_handles_b: list[str] = Field(min_length=1)
-    number: int = Field(default=1, ge=1)
-    is_same_b: bool = False
+    entity_handles_a: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    entity_handles_b: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    number: Int = Field(default=1, ge=1, le=MAX_NUMBER)
+    is_same_b: Bool = False
 
 
 class _StateArgs(_Strict):
-    object_handles: list[str] = Field(min_length=1)
-    number: int = Field(default=1, ge=1)
+    object_handles: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
+    number: Int = Field(default=1, ge=1, le=MAX_NUMBER)
 
 
 class OnTop(_Strict):
@@ -172,8 +178,8 @@ Proposition = Annotated[AnyProposition, Field(discriminator="function")]
 class Dependency(_Strict):
     """When some propositions are checked at all, relative to others (PARTNR)."""
 
-    proposition_indices: list[int] = Field(min_length=1)
-    depends_on: list[int] = Field(min_length=1)
+    proposition_indices: list[Int] = Field(min_length=1, max_length=MAX_ITEMS)
+    depends_on: list[Int] = Field(min_length=1, max_length=MAX_ITEMS)
     relation_type: Literal[
         "while_satisfied", "after_satisfied", "after_unsatisfied", "before_satisfied"
     ]
@@ -181,7 +187,7 @@ class Dependency(_Strict):
 
 
 class _TemporalArgs(_Strict):
-    dag_edges: list[tuple[int, int]] = Field(default_factory=list)
+    dag_edges: list[tuple[Int, Int]] = Field(default_factory=list, max_length=MAX_ITEMS)
 
 
 class _ArgConstraintArgs(_Strict):
@@ -193,7 +199,7 @@ class _ArgConstraintArgs(_Strict):
     """
 
     proposition_indices: list[int] = Field(min_length=2)
-    arg_names: list[str] = Field(min_length=1)
+    arg_names: list[str] = Field(min_length=1, max_length=MAX_ITEMS)
 
     @model_validator(mode="before")
     @classmethod
@@ -216,7 +222,7 @@ class _ArgConstraintArgs(_Strict):
 
 
 class _TerminalArgs(_Strict):
-    proposition_indices: list[int] = Field(min_length=1)
+    proposition_indices: list[Int] = Field(min_length=1, max_length=MAX_ITEMS)
 
 
 class TemporalConstraint(_Strict):
@@ -259,9 +265,9 @@ Constraint = Annotated[
 class Evaluation(_Strict):
     """Propositions, dependencies and constraints, with index checks."""
 
-    propositions: list[Proposition] = Field(min_length=1)
-    dependencies: list[Dependency] = Field(default_factory=list)
-    constraints: list[Constraint] = Field(default_factory=list)
+    propositions: list[Proposition] = Field(min_length=1, max_length=MAX_ITEMS)
+    dependencies: list[Dependency] = Field(default_factory=list, max_length=MAX_ITEMS)
+    constraints: list[Constraint] = Field(default_factory=list, max_length=MAX_ITEMS)
 
     @model_validator(mode="after")
     def _indices(self) -> Evaluation:
@@ -274,47 +280,61 @@ class Evaluation(_Strict):
 
         for k, dep in enumerate(self.dependencies):
             check(f"dependencies.{k}", dep.proposition_indices + dep.depends_on)
+        # A proposition checked only once another is, which waits for the first: never checked.
+        edges = [
+            (d, p)
+            for dep in self.dependencies
+            for d in dep.depends_on
+            for p in dep.proposition_indices
+        ]
+        _check_acyclic("dependencies", n, edges, "dependency")
         for k, con in enumerate(self.constraints):
             field = f"constraints.{k}.args"
             if isinstance(con, TemporalConstraint):
                 check(field, [i for edge in con.args.dag_edges for i in edge])
-                _check_acyclic(field, n, con.args.dag_edges)
+                _check_acyclic(field, n, con.args.dag_edges, "dag edge")
             else:
                 check(field, con.args.proposition_indices)
         return self
 
 
-def _check_acyclic(field: str, n: int, edges: list[tuple[int, int]]) -> None:
+def _check_acyclic(field: str, n: int, edges: list[tuple[int, int]], what: str) -> None:
+    """Refuse a loop or a cycle among ``edges`` (``what`` names them in the message)."""
     children: dict[int, list[int]] = {i: [] for i in range(n)}
     for a, b in edges:
         if a == b:
-            raise FieldError(field, f"dag edge [{a}, {b}] is a loop")
+            raise FieldError(field, f"{what} [{a}, {b}] is a loop")
         children[a].append(b)
     state = [0] * n  # 0 new, 1 on stack, 2 done
-
-    def visit(i: int) -> None:
-        state[i] = 1
-        for j in children[i]:
-            if state[j] == 1:
-                raise FieldError(field, "dag_edges contain a cycle")
-            if state[j] == 0:
-                visit(j)
-        state[i] = 2
-
-    for i in range(n):
-        if state[i] == 0:
-            visit(i)
+    for root in range(n):
+        if state[root]:
+            continue
+        # Iterative depth-first search: no recursion limit on a long chain.
+        stack = [(root, iter(children[root]))]
+        state[root] = 1
+        while stack:
+            node, todo = stack[-1]
+            nxt = next(todo, None)
+            if nxt is None:
+                state[node] = 2
+                stack.pop()
+            elif state[nxt] == 1:
+                plural = "dag_edges" if what == "dag edge" else "dependencies"
+                raise FieldError(field, f"{plural} contain a cycle")
+            elif state[nxt] == 0:
+                state[nxt] = 1
+                stack.append((nxt, iter(children[nxt])))
 
 
 class Episode(_Strict):
     """One task in one scene: objects, agent starts, instruction and evaluation."""
 
-    episode_id: str = Field(min_length=1)
-    scene_id: str = Field(min_length=1)
+    episode_id: SafeId
+    scene_id: SafeId
     instruction: str = Field(min_length=1)
-    objects: list[ObjectSpec] = Field(min_length=1)
-    next_to: list[tuple[str, str]] = Field(default_factory=list)
-    open: dict[str, bool] = Field(default_factory=dict)
+    objects: list[ObjectSpec] = Field(min_length=1, max_length=MAX_ITEMS)
+    next_to: list[tuple[str, str]] = Field(default_factory=list, max_length=MAX_ITEMS)
+    open: dict[str, Bool] = Field(default_factory=dict)
     agents: dict[Literal["agent_0", "agent_1"], Point]
     evaluation: Evaluation
 

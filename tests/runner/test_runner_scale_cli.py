@@ -99,7 +99,8 @@ def test_a_second_writer_is_refused_and_a_killed_sweep_resumes_on_another_host(
             assert proc.poll() is None, "the first sweep must still be running"
             assert second.returncode == 2
             assert second.stderr == (
-                f"error: {out} is being written by another sweep (pid {proc.pid}); "
+                f"error: {out} is being written by another process (pid {proc.pid}) "
+                "(a sweep, an oracle run or a merge); "
                 "wait for it to finish or choose another --out\n"
             )
             while results.read_bytes().count(b"\n") < 3 and time.monotonic() < deadline:

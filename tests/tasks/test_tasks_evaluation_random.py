@@ -58,19 +58,19 @@ def episodes(draw: st.DrawFn) -> Episode:
     relation = st.sampled_from(
         ["while_satisfied", "after_satisfied", "after_unsatisfied", "before_satisfied"]
     )
-    deps = draw(
-        st.lists(
-            st.fixed_dictionaries(
-                {
-                    "proposition_indices": st.lists(index, min_size=1, max_size=2),
-                    "depends_on": st.lists(index, min_size=1, max_size=2),
-                    "relation_type": relation,
-                    "dependency_mode": st.sampled_from(["all", "any"]),
-                }
-            ),
-            max_size=3,
+    # Dependencies must be acyclic: each one's depends_on lie before its propositions.
+    split = st.integers(1, n - 1) if n > 1 else st.nothing()
+    dependency = split.flatmap(
+        lambda k: st.fixed_dictionaries(
+            {
+                "proposition_indices": st.lists(st.integers(k, n - 1), min_size=1, max_size=2),
+                "depends_on": st.lists(st.integers(0, k - 1), min_size=1, max_size=2),
+                "relation_type": relation,
+                "dependency_mode": st.sampled_from(["all", "any"]),
+            }
         )
     )
+    deps = draw(st.lists(dependency, max_size=3 if n > 1 else 0))
     edges = draw(st.lists(st.tuples(index, index).filter(lambda e: e[0] < e[1]), max_size=3))
     cons: list[dict[str, Any]] = [{"type": "TemporalConstraint", "args": {"dag_edges": edges}}]
     terminal = draw(st.lists(index, min_size=1, max_size=2))
