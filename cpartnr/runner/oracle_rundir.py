@@ -12,13 +12,12 @@ oracle's under ``oracle`` (with the dataset checksum, which must be the run's).
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 from cpartnr.errors import ConfigMismatchError
 from cpartnr.runner.records import PlanningCycles, ResultRecord
-from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results
+from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results, write_atomic
 
 ORACLE = "oracle"
 """The ``condition`` and ``agents`` of every oracle line."""
@@ -68,9 +67,7 @@ def _check_or_store(path: Path, meta: dict[str, Any], wanted: dict[str, str]) ->
             if value is not None and value != wanted[key]:
                 _refuse(path, f"oracle.{key}", value, wanted[key])
         meta["oracle"] = wanted
-        tmp = path / (RUN_FILE + ".tmp")
-        tmp.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-        os.replace(tmp, path / RUN_FILE)
+        write_atomic(path / RUN_FILE, json.dumps(meta, indent=2) + "\n")
         return
     for key in sorted(set(before) | set(wanted)):
         if before.get(key) != wanted.get(key):
