@@ -96,12 +96,13 @@ def play(
     from cpartnr.errors import InputFileError
     from cpartnr.scene.models import load_scene
     from cpartnr.sim.engine import play_episode
-    from cpartnr.tasks.models import load_episodes
+    from cpartnr.tasks.dataset import check_episode, load_episode_lines
 
     assert given is not None
     config = given.model("sim")
     the_scene = load_scene(scene)
-    episode = _pick_episode(load_episodes(episodes), episode_id, episodes)
+    lines = load_episode_lines(episodes)
+    episode = _pick_episode([e for _, e in lines], episode_id, episodes)
     if episode.scene_id != the_scene.scene_id:
         raise InputFileError(
             episodes,
@@ -109,6 +110,8 @@ def play(
             f"episode {episode.episode_id!r} is for scene {episode.scene_id!r}, "
             f"not {the_scene.scene_id!r}",
         )
+    # The checks of `tasks verify` (handles, rooms, counts): a bad file is one sentence.
+    check_episode(the_scene, episode, episodes, next(n for n, e in lines if e is episode))
     agents = {
         agent_id: ScriptAgent(agent_id, path)
         for agent_id, path in (("agent_0", robot), ("agent_1", human))
