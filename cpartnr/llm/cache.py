@@ -4,7 +4,8 @@ Like inspect_ai's model cache, the key hashes only what changes the answer: the 
 the messages or prompt, the sampling parameters and a sample index; never a URL, a
 timeout or an API key. The first answer stored for a key is the answer: a writer that
 finds the key taken adopts the stored one, so a live run and its replay from the cache
-see the same texts, byte for byte.
+see the same texts, byte for byte. Only complete answers are stored by default (text
+not empty, not cut by ``max_tokens``; :func:`cpartnr.llm.client.complete_answer`).
 """
 
 from __future__ import annotations
@@ -44,15 +45,23 @@ def cache_key(
     prompt: str | None,
     sampling: Mapping[str, Any],
     sample_index: int,
+    policy: str | None = None,
 ) -> str:
-    """The SHA-256 of the canonical JSON of what decides an answer."""
-    payload = {
+    """The SHA-256 of the canonical JSON of what decides an answer.
+
+    ``policy`` names what the cache keeps when it is not the default (complete answers
+    only): a client that keeps answers cut by ``max_tokens`` (``keep-cut-answers``) has keys of its
+    own. The default adds nothing, so the keys of earlier caches stay valid.
+    """
+    payload: dict[str, Any] = {
         "model": model,
         "messages": messages,
         "prompt": prompt,
         "sampling": dict(sampling),
         "sample_index": sample_index,
     }
+    if policy is not None:
+        payload["policy"] = policy
     canonical = json.dumps(payload, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
 
@@ -124,6 +133,10 @@ class ResponseCache:
         )
         stored = self.get(key)
         return response if stored is None else stored
+
+    def discard(self, key: str) -> None:
+        """Forget one answer (a stored answer that is not complete, see the client)."""
+        self._db.execute("DELETE FROM responses WHERE key = ?", (key,))
 
     def stats(self) -> CacheStats:
         """Entries in total and per model, and the file size."""

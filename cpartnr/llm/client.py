@@ -33,13 +33,39 @@ from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
-from cpartnr.llm.transport import Answer, StreamTransport, Timeouts, needs_default_transport
+from cpartnr.llm.transport import (
+    Answer,
+    AnswerTooLarge,
+    StreamTransport,
+    Timeouts,
+    needs_default_transport,
+)
 
 ChatMessage = dict[str, str]
 POOL_SIZE = 16
 """Connections of one pool; the client opens enough pools for max_in_flight requests."""
 USER_AGENT = "cpartnr"
 """What every request says it is."""
+ANSWER_BASE_BYTES = 65536
+ANSWER_BYTES_PER_TOKEN = 128
+"""An answer's body may hold ANSWER_BASE_BYTES plus this much per ``max_tokens`` (a
+token is at most a few bytes, JSON escaping can make it six times that; the rest is the
+envelope), before and after decompression; a larger one is a fault, retried."""
+
+
+def answer_limit(max_tokens: int) -> int:
+    """The largest answer body a completion of ``max_tokens`` may have, in bytes."""
+    return ANSWER_BASE_BYTES + ANSWER_BYTES_PER_TOKEN * max_tokens
+
+
+def complete_answer(answer: CachedResponse, keep_cut: bool = False) -> bool:
+    """Whether the cache may keep an answer: well formed and complete.
+
+    Not when its text is empty (null content, a tool call without text), nor when it was
+    cut by ``max_tokens`` (``finish_reason: length``) unless ``keep_cut``
+    (``--llm-keep-cut-answers``).
+    """
+    return bool(answer.text.strip()) and (keep_cut or answer.finish_reason != "length")
 
 
 @dataclass(frozen=True)
@@ -116,6 +142,9 @@ class LLMClient:
             the server is known to be gone (the embedded server's
             :meth:`~cpartnr.llm.server.LocalServer.check`), so no request waits for the
             retries of a dead server.
+
+    Only complete answers are cached (:func:`complete_answer`; cut ones too with
+    ``options.keep_cut_answers``), and a stored answer that is not is not replayed.
     """
 
     def __init__(
@@ -227,7 +256,11 @@ class LLMClient:
         return view
 
     def key(self, request: LLMRequest) -> str:
-        """The cache key: model, messages or prompt, sampling parameters, sample index."""
+        """The cache key: model, messages or prompt, sampling parameters, sample index.
+
+        A client that keeps cut answers keys them apart (``policy`` in the key), so a run
+        that keeps them never hands them to one that does not.
+        """
         chat = self.options.endpoint == "chat"
         return cache_key(
             self.options.model,
@@ -235,6 +268,7 @@ class LLMClient:
             prompt=None if chat else (request.prompt or ""),
             sampling=self.sampling(request),
             sample_index=request.sample_index,
+            policy="keep-cut-answers" if self.options.keep_cut_answers else None,
         )
 
     async def complete(self, request: LLMRequest) -> LLMResponse:
@@ -261,7 +295,8 @@ class LLMClient:
         self._inflight[key] = future
         try:
             answer, attempts = await self._generate(request)
-            answer = self.cache.put(key, self.options.model, answer)
+            if complete_answer(answer, self.options.keep_cut_answers):
+                answer = self.cache.put(key, self.options.model, answer)
         except asyncio.CancelledError:
             future.cancel()
             raise
@@ -278,6 +313,9 @@ class LLMClient:
         """The cached answer, waiting for an identical request in flight if there is one."""
         while True:
             hit = cache.get(key)
+            if hit is not None and not complete_answer(hit, self.options.keep_cut_answers):
+                cache.discard(key)  # stored by an older version: asked again, replaced
+                hit = None
             pending = self._inflight.get(key)
             if hit is not None or pending is None:
                 return hit
@@ -296,17 +334,28 @@ class LLMClient:
 
     async def _send(self, url: str, body: dict[str, Any]) -> Answer:
         """POST the body as JSON: by the lean transport, else the least busy httpx pool."""
+        limit = answer_limit(self.options.max_tokens)
         if self._lean is not None:
             data = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
-            return await self._lean.post(url, data.encode(), self._post_headers, self._timeouts)
+            return await self._lean.post(
+                url, data.encode(), self._post_headers, self._timeouts, limit
+            )
         shard = min(range(len(self._pools)), key=self._busy.__getitem__)
         self._busy[shard] += 1
         try:
-            reply = await self._pools[shard].post(url, json=body)
+            async with self._pools[shard].stream("POST", url, json=body) as reply:
+                # Read (and decoded) piece by piece, refused as soon as it passes the limit.
+                parts: list[bytes] = []
+                total = 0
+                async for piece in reply.aiter_bytes():
+                    total += len(piece)
+                    if total > limit:
+                        raise AnswerTooLarge(limit)
+                    parts.append(piece)
         finally:
             self._busy[shard] -= 1
         reason = reply.reason_phrase.encode()
-        return Answer(reply.status_code, reason, tuple(reply.headers.raw), reply.content)
+        return Answer(reply.status_code, reason, tuple(reply.headers.raw), b"".join(parts))
 
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""

@@ -148,6 +148,11 @@ class LLMOptions(BaseModel):
     human_temperature: float | None = Field(
         default=None, ge=0.0, le=2.0, description="the human's own sampling temperature"
     )
+    keep_cut_answers: bool = Field(
+        default=False,
+        description="also cache answers cut by max_tokens (finish_reason length), under "
+        "cache keys of their own; by default only complete answers are cached",
+    )
 
     @model_validator(mode="before")
     @classmethod

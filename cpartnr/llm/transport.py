@@ -18,6 +18,11 @@ This module does the job for what an LLM sweep sends, in a tenth of that:
   ``Transfer-Encoding: chunked``, ``Content-Length`` or the close of the connection; a
   connection whose exchange did not end cleanly, that was cancelled mid-way, or whose
   answer said ``Connection: close`` is closed, never reused;
+- an answer's body may be bounded (``limit`` bytes, before and after decompression), checked
+  while it is read: a ``Content-Length`` above it is refused before a byte of the body is
+  read, a chunked or close-delimited body as soon as it passes it, and a gzip or deflate
+  body is inflated at most to the limit (a small compressed bomb cannot fill the memory);
+  over it, :class:`AnswerTooLarge` (a ``RemoteProtocolError``, retried like any fault);
 - timeouts (``connect``, ``read``, ``write``, ``pool``) apply, and every fault is raised
   as the httpx exception httpx's own transport raises (``ConnectError``, ``ReadTimeout``,
   ``RemoteProtocolError``, ...), so retries see no difference.
@@ -47,6 +52,16 @@ Headers = Sequence[tuple[bytes, bytes]]
 HEAD_LIMIT = 65536
 """The longest answer head (status line and headers) read, in bytes."""
 NO_BODY = frozenset({204, 304})
+READ_SIZE = 65536
+"""The largest piece of a close-delimited body read at once."""
+
+
+class AnswerTooLarge(httpx.RemoteProtocolError):
+    """An answer's body, as sent or once decompressed, is larger than the limit allowed."""
+
+    def __init__(self, limit: int, what: str = "body") -> None:
+        super().__init__(f"the answer's {what} is larger than {limit:,} bytes")
+        self.limit = limit
 
 
 @dataclass(frozen=True, slots=True)
@@ -137,15 +152,25 @@ class StreamTransport(httpx.AsyncBaseTransport):
         self.opened = 0
         """Connections opened so far (tests read it to see reuse)."""
 
-    async def post(self, url: str, body: bytes, headers: Headers, timeouts: Timeouts) -> Answer:
+    async def post(
+        self,
+        url: str,
+        body: bytes,
+        headers: Headers,
+        timeouts: Timeouts,
+        limit: int | None = None,
+    ) -> Answer:
         """POST ``body`` to ``url`` with ``headers`` (Host and Content-Length are added).
 
         The answer's body is decoded (gzip, deflate) when its ``Content-Encoding`` says so.
+
+        Raises:
+            AnswerTooLarge: the body is longer than ``limit`` bytes, as sent or decoded.
         """
         origin, target, host = _target(url)
         head = [(b"Host", host), *headers, (b"Content-Length", str(len(body)).encode())]
-        answer = await self.exchange(origin, b"POST", target, head, body, timeouts)
-        return _decoded(answer)
+        answer = await self.exchange(origin, b"POST", target, head, body, timeouts, limit)
+        return _decoded(answer, limit)
 
     async def handle_async_request(self, request: httpx.Request) -> httpx.Response:
         """Send one httpx request and read its whole answer (httpx decodes the body)."""
@@ -177,6 +202,7 @@ class StreamTransport(httpx.AsyncBaseTransport):
         headers: Headers,
         body: bytes,
         timeouts: Timeouts,
+        limit: int | None = None,
     ) -> Answer:
         """One request on a pooled connection; httpx exceptions for every fault."""
         if self._closed:
@@ -195,7 +221,7 @@ class StreamTransport(httpx.AsyncBaseTransport):
                 conn = await self._connect(origin, timeouts.connect)
             try:
                 await _write(conn, _request_head(method, target, headers) + body, timeouts.write)
-                answer, keep = await _read_answer(conn.reader, method, timeouts.read)
+                answer, keep = await _read_answer(conn.reader, method, timeouts.read, limit)
             except BaseException:
                 conn.close()
                 raise
@@ -275,12 +301,12 @@ async def _write(conn: _Connection, data: bytes, timeout: float | None) -> None:
 
 
 async def _read_answer(
-    reader: asyncio.StreamReader, method: bytes, timeout: float | None
+    reader: asyncio.StreamReader, method: bytes, timeout: float | None, limit: int | None = None
 ) -> tuple[Answer, bool]:
     """The answer and whether its connection may carry another request."""
     try:
         async with asyncio.timeout(timeout):
-            return await _read_parts(reader, method)
+            return await _read_parts(reader, method, limit)
     except TimeoutError:
         raise httpx.ReadTimeout("reading the answer timed out") from None
     except asyncio.IncompleteReadError:
@@ -293,7 +319,9 @@ async def _read_answer(
         raise httpx.ReadError(str(exc) or type(exc).__name__) from exc
 
 
-async def _read_parts(reader: asyncio.StreamReader, method: bytes) -> tuple[Answer, bool]:
+async def _read_parts(
+    reader: asyncio.StreamReader, method: bytes, limit: int | None = None
+) -> tuple[Answer, bool]:
     while True:
         version, status, reason, headers = _parse_head(await reader.readuntil(b"\r\n\r\n"))
         if not 100 <= status < 200 or status == 101:
@@ -306,16 +334,32 @@ async def _read_parts(reader: asyncio.StreamReader, method: bytes) -> tuple[Answ
     lengths = {v.strip() for n, v in headers if n.lower() == b"content-length"}
     if codings:
         if codings[-1].split(b",")[-1].strip().lower() != b"chunked":
-            return Answer(status, reason, headers, await reader.read()), False
-        return Answer(status, reason, headers, await _read_chunked(reader)), keep
+            return Answer(status, reason, headers, await _read_to_end(reader, limit)), False
+        return Answer(status, reason, headers, await _read_chunked(reader, limit)), keep
     if lengths:
         if len(lengths) > 1:
             raise ValueError("conflicting Content-Length headers")
         length = int(lengths.pop())
         if length < 0:
             raise ValueError("negative Content-Length")
+        if limit is not None and length > limit:
+            raise AnswerTooLarge(limit)  # refused before a byte of it is read
         return Answer(status, reason, headers, await reader.readexactly(length)), keep
-    return Answer(status, reason, headers, await reader.read()), False
+    return Answer(status, reason, headers, await _read_to_end(reader, limit)), False
+
+
+async def _read_to_end(reader: asyncio.StreamReader, limit: int | None) -> bytes:
+    """A close-delimited body, refused as soon as it passes ``limit``."""
+    if limit is None:
+        return await reader.read()
+    parts: list[bytes] = []
+    total = 0
+    while piece := await reader.read(READ_SIZE):
+        total += len(piece)
+        if total > limit:
+            raise AnswerTooLarge(limit)
+        parts.append(piece)
+    return b"".join(parts)
 
 
 def _parse_head(head: bytes) -> tuple[bytes, int, bytes, tuple[tuple[bytes, bytes], ...]]:
@@ -341,10 +385,14 @@ def _connection_tokens(headers: Iterable[tuple[bytes, bytes]]) -> set[bytes]:
     }
 
 
-async def _read_chunked(reader: asyncio.StreamReader) -> bytes:
+async def _read_chunked(reader: asyncio.StreamReader, limit: int | None = None) -> bytes:
     chunks: list[bytes] = []
+    total = 0
     while True:
         size = int((await reader.readuntil(b"\r\n")).split(b";", 1)[0].strip(), 16)
+        total += size
+        if limit is not None and total > limit:
+            raise AnswerTooLarge(limit)  # refused before the chunk is read
         if size == 0:
             while await reader.readuntil(b"\r\n") != b"\r\n":
                 pass  # trailer fields
@@ -354,23 +402,39 @@ async def _read_chunked(reader: asyncio.StreamReader) -> bytes:
             raise ValueError("a chunk does not end with CRLF")
 
 
-def _decoded(answer: Answer) -> Answer:
+def _decoded(answer: Answer, limit: int | None = None) -> Answer:
     coding = (answer.header("content-encoding") or "identity").strip().lower()
     if coding == "identity" or not answer.content:
         return answer
     try:
         if coding in ("gzip", "x-gzip"):
-            content = zlib.decompress(answer.content, 16 + zlib.MAX_WBITS)
+            content = _inflate(answer.content, 16 + zlib.MAX_WBITS, limit)
         elif coding == "deflate":
             try:
-                content = zlib.decompress(answer.content)
+                content = _inflate(answer.content, zlib.MAX_WBITS, limit)
             except zlib.error:
-                content = zlib.decompress(answer.content, -zlib.MAX_WBITS)
+                content = _inflate(answer.content, -zlib.MAX_WBITS, limit)
         else:
             raise httpx.DecodingError(f"the answer's Content-Encoding {coding!r} is not known")
     except zlib.error as exc:
         raise httpx.DecodingError(f"the answer's {coding} body is corrupt: {exc}") from None
     return Answer(answer.status_code, answer.reason, answer.headers, content)
+
+
+def _inflate(data: bytes, wbits: int, limit: int | None) -> bytes:
+    """Decompress, producing at most ``limit`` bytes (more: :class:`AnswerTooLarge`)."""
+    if limit is None:
+        return zlib.decompress(data, wbits)
+    inflater = zlib.decompressobj(wbits)
+    out = inflater.decompress(data, limit + 1)
+    if len(out) > limit or inflater.unconsumed_tail:
+        raise AnswerTooLarge(limit, "decompressed body")
+    out += inflater.flush()
+    if len(out) > limit:
+        raise AnswerTooLarge(limit, "decompressed body")
+    if not inflater.eof:
+        raise zlib.error("incomplete or truncated stream")
+    return out
 
 
 @functools.lru_cache(maxsize=256)

@@ -294,6 +294,7 @@ LLM = Section(
         "extra": "--llm-extra",
         "robot_urls": "--robot-llm",
         "human_urls": "--human-llm",
+        "keep_cut_answers": "--llm-keep-cut-answers",
     },
 )
 """The LLM options (the servers are ``run.llm``, the seed ``run.seed``)."""

@@ -30,6 +30,7 @@ VOLATILE: tuple[str, ...] = (
     "llm.api_key_env",
     "llm.cache_path",
     "llm.no_cache",
+    "llm.keep_cut_answers",
 )
 """Dotted paths of the configuration options that cannot change a result line.
 

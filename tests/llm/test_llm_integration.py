@@ -74,6 +74,7 @@ def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -
         cache_path=tmp_path / "cache.sqlite",
         max_retries=1,
         schema_format="json_object",  # the replay, not local, must send the same requests
+        keep_cut_answers=True,  # 48 tokens cut most answers: the replay needs them all
     )
 
     async def live() -> dict[str, Any]:
