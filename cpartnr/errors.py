@@ -15,7 +15,10 @@ one sentence on stderr and exit code 2, never a traceback::
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 
 class CpartnrError(Exception):
@@ -71,3 +74,83 @@ class InfrastructureError(Exception):
 
 class LLMError(InfrastructureError):
     """The LLM server gave no usable answer within the retry limit."""
+
+
+# --- secrets --------------------------------------------------------------------------
+
+_BEARER = re.compile(r"(?i)\b(bearer|basic)\s+[A-Za-z0-9._~+/=:-]{4,}")
+_SECRET_VALUE = re.compile(
+    r"""(?ix)
+    (["']?\b(?:api[_-]?key|apikey|x-api-key|authorization|access[_-]?token|auth[_-]?token
+    |secret|client[_-]?secret|password|passwd)\b["']?)   # the name, maybe quoted
+    (\s*[:=]\s*)                                          # its separator
+    (?!\*\*\*)(["']?)(?:bearer\s+|basic\s+)?[^\s"',;&}]+\3?  # the value (not yet hidden)
+    """
+)
+_USERINFO = re.compile(r"(https?://)[^/@\s]+@")
+SECRET_KEY_NAMES = re.compile(
+    r"(?i)^(?:.*(?:api[_-]?key|apikey|secret|password|passwd|authorization|bearer"
+    r"|access[_-]?token|auth[_-]?token).*|key|token|auth)$"
+)
+"""Names of fields whose values are secrets (``api_key``, ``Authorization``, ``token``)."""
+HIDDEN = "***"
+
+
+def scrub(text: str, secrets: Iterable[str] = ()) -> str:
+    """``text`` with every secret replaced by ``***`` before it is recorded or printed.
+
+    The given secrets (the API key) wherever they appear, any ``Bearer``/``Basic``
+    credential, the value of any ``api_key``/``Authorization``/``token``/``password``
+    field (``name: value``, ``name=value``, JSON ``"name": "value"``), and the user
+    part of a URL.
+    """
+    for secret in sorted({s for s in secrets if len(s) >= 4}, key=len, reverse=True):
+        text = text.replace(secret, HIDDEN)
+    text = _SECRET_VALUE.sub(
+        lambda m: f"{m.group(1)}{m.group(2)}{m.group(3)}{HIDDEN}{m.group(3)}", text
+    )
+    text = _BEARER.sub(lambda m: f"{m.group(1)} {HIDDEN}", text)
+    return _USERINFO.sub(rf"\1{HIDDEN}@", text)
+
+
+def redact_tree(value: Any) -> Any:
+    """A JSON-like value with its secrets hidden (``***``).
+
+    The values of secret-named fields, the secret fields of a JSON object held in a
+    string (``--llm-extra``), and whatever :func:`scrub` finds in the other strings.
+    """
+    if isinstance(value, dict):
+        out: dict[Any, Any] = {}
+        for key, item in value.items():
+            secret = (
+                isinstance(key, str) and SECRET_KEY_NAMES.match(key) and not key.endswith("_env")
+            )
+            out[key] = HIDDEN if secret and item not in (None, "") else redact_tree(item)
+        return out
+    if isinstance(value, list | tuple):
+        return [redact_tree(v) for v in value]
+    if isinstance(value, str):
+        return redact_json_text(value)
+    return value
+
+
+def redact_json_text(text: str) -> str:
+    """A string with its secrets hidden.
+
+    One that holds a JSON object (``--llm-extra``) loses the values of its secret
+    fields (re-dumped canonically; unchanged when there are none); any other is scrubbed.
+    """
+    import json
+
+    stripped = text.strip()
+    if stripped.startswith("{"):
+        try:
+            data = json.loads(stripped)
+        except (ValueError, RecursionError):
+            return scrub(text)
+        if isinstance(data, dict):
+            hidden = redact_tree(data)
+            if hidden == data:
+                return text  # nothing secret: the same bytes as before
+            return json.dumps(hidden, sort_keys=True, separators=(",", ":"))
+    return scrub(text)

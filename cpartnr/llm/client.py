@@ -28,7 +28,7 @@ from typing import Any
 
 import httpx
 
-from cpartnr.errors import LLMError
+from cpartnr.errors import LLMError, scrub
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
@@ -386,12 +386,18 @@ class LLMClient:
                     fault = f"HTTP {reply.status_code} from {url}"
                     retry_after = parse_retry_after(reply.header("retry-after"))
                 else:
-                    raise LLMError(f"HTTP {reply.status_code} from {url}: {_snippet(reply.text)}")
+                    text = f"HTTP {reply.status_code} from {url}: {_snippet(reply.text)}"
+                    raise LLMError(self._scrub(text))
             kind = fault.split(" ", 1)[0]
             self.totals.faults[kind] = self.totals.faults.get(kind, 0) + 1
             if attempt + 1 < tries:
                 await self._sleep(self._backoff.delay(attempt, retry_after))
-        raise LLMError(f"no answer after {tries} attempts; last: {fault}")
+        raise LLMError(self._scrub(f"no answer after {tries} attempts; last: {fault}"))
+
+    def _scrub(self, text: str) -> str:
+        """A server's words without the API key or any credential (before they are kept)."""
+        key = os.environ.get(self.options.api_key_env, "")
+        return scrub(text, [key] if key else [])
 
     def _next_url(self) -> str:
         urls = self.options.urls

@@ -30,7 +30,13 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
+from cpartnr.errors import (
+    ConfigMismatchError,
+    CpartnrError,
+    InputFileError,
+    redact_json_text,
+    redact_tree,
+)
 from cpartnr.io import SafeId, id_problem, inside
 from cpartnr.io import write_atomic as _write_atomic
 from cpartnr.runner.lock import RunLock, held
@@ -51,7 +57,6 @@ _PACKAGES = ("cpartnr", "pydantic", "simpy", "networkx", "typer", "rich", "httpx
 FSYNC_INTERVAL_S = 1.0
 """How often results.jsonl is synced to disk (every line is flushed at once)."""
 _SECRET = re.compile(r"(key|token|secret|password|passwd)", re.IGNORECASE)
-_USERINFO = re.compile(r"(https?://)[^/@\s]+@")
 
 Key = tuple[str, str, str] | tuple[str, str, str, int]
 
@@ -85,7 +90,8 @@ def redact_argv(argv: Sequence[str]) -> list[str]:
                 out.append(arg)
                 hide_next = True
             continue
-        out.append(_USERINFO.sub(r"\1***@", arg))
+        # A JSON value (--llm-extra) loses its secret fields; any other is scrubbed.
+        out.append(redact_json_text(arg))
     return out
 
 
@@ -250,7 +256,10 @@ class RunDir:
         run_id = run_id_of(root)
         run_file = inside(root, RUN_FILE)
         inside(root, RESULTS_FILE)  # a link planted there is refused before it is read
-        wanted = jsonable(dict(config))
+        # Secrets (an api_key in --llm-extra, a header) never reach run.json: the resume
+        # check compares the redacted forms.
+        wanted = redact_tree(jsonable(dict(config)))
+        options = None if options is None else redact_tree(jsonable(dict(options)))
         if run_file.exists():
             if not resume:
                 raise CpartnrError(

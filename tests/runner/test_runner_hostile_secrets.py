@@ -1,0 +1,74 @@
+"""The API key never reaches disk or the terminal (issue 28, finding 8).
+
+A server's 401 that quotes the header landed in results.jsonl's ``error`` and on stderr;
+``--llm-extra '{"api_key": ...}'`` was written to run.json, report.html, report.md and
+configuration.tex. Through the real command line, against a real server on 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.llm.hostile_server import HostileServer
+
+ROOT = Path(__file__).resolve().parents[2]
+KEY = "sk-header-0123456789abcdefSECRET"
+EXTRA_KEY = "sk-extra-9876543210SECRET"
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENAI_API_KEY": KEY}
+    env["CPARTNR_CACHE_DIR"] = str(cwd / "cache")
+    return subprocess.run(
+        [sys.executable, "-m", "cpartnr", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+
+
+def leaks(root: Path) -> list[str]:
+    """Every file under ``root`` that holds either secret (or their distinctive part)."""
+    found = []
+    for path in sorted(root.rglob("*")):
+        if path.is_file():
+            data = path.read_bytes()
+            if b"SECRET" in data or KEY.encode() in data or EXTRA_KEY.encode() in data:
+                found.append(str(path.relative_to(root)))
+    return found
+
+
+def test_no_secret_in_any_file_of_a_run_its_report_its_view_or_its_output(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    out = tmp_path / "run"
+    extra = json.dumps({"api_key": EXTRA_KEY, "top_p": 0.9})
+    with HostileServer(["401"]) as server:
+        done = cli(
+            "run", "--agents", "llm", "--llm", server.url, "--model", "m",
+            "--split", str(tiny_split), "--out", str(out), "--limit", "1",
+            "--condition", "opaque", "--max-planning-cycles", "2", "--llm-retries", "0",
+            "--llm-extra", extra, "--save-events",
+            cwd=tmp_path,
+        )  # fmt: skip
+        quoted = [h.get("Authorization", "") for h in server.seen_headers]
+    assert quoted and all(KEY in q for q in quoted)  # the server was sent the key, and quoted it
+    assert done.returncode != 0  # every episode failed
+    assert "SECRET" not in done.stdout + done.stderr, done.stderr
+    lines = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert lines and all(r["status"] == "error" and "HTTP 401" in r["error"] for r in lines)
+    assert "***" in lines[0]["error"]
+    run = json.loads((out / "run.json").read_text())
+    assert json.loads(run["config"]["llm"]["extra"]) == {"api_key": "***", "top_p": 0.9}
+    report = cli("report", str(out), cwd=tmp_path)
+    assert report.returncode == 0, report.stderr
+    view = cli("view", str(out), "--out", str(tmp_path / "view.html"), cwd=tmp_path)
+    assert "SECRET" not in report.stdout + report.stderr + view.stdout + view.stderr
+    assert any(out.rglob("report.md")) and any(out.rglob("*.tex"))
+    assert leaks(tmp_path) == []  # run dir, report, tables, view, cache: no secret anywhere
