@@ -6,6 +6,7 @@ A :class:`~cpartnr.errors.CpartnrError` becomes one sentence on stderr and exit 
 
 from __future__ import annotations
 
+import errno
 import importlib
 import sys
 from typing import Any
@@ -97,7 +98,21 @@ def main() -> None:
     except typer.Abort:
         print("aborted", file=sys.stderr)
         sys.exit(1)
+    except OSError as exc:
+        # A full disk, a read-only folder, a missing permission, wherever it struck: one
+        # sentence and exit 1 (what was written before stays; files are replaced atomically).
+        if exc.errno not in _DISK_ERRORS:
+            raise
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        sys.exit(1)
+    except RecursionError:
+        print("error: an input is nested too deeply to be read", file=sys.stderr)
+        sys.exit(2)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+_DISK_ERRORS = frozenset({errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EACCES, errno.EPERM})
 
 
 def _usage_error_type() -> type[Any]:

@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from cpartnr.io import write_atomic
 from cpartnr.report.doc import Figure
 from cpartnr.report.load import CATEGORIES
 from cpartnr.report.tables import CONDITION_ORDER, FEEDBACK_MODES
@@ -69,10 +70,14 @@ def save(fig: Any, name: str, caption: str, out_dir: Path) -> Figure:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     png = buf.getvalue()
-    (folder / f"{name}.png").write_bytes(png)
-    fig.savefig(folder / f"{name}.svg", format="svg", metadata={"Date": None})
+    write_atomic(folder / f"{name}.png", png)
+    svg = io.BytesIO()
+    fig.savefig(svg, format="svg", metadata={"Date": None})
+    write_atomic(folder / f"{name}.svg", svg.getvalue())
     # No creation date: the same run gives the same bytes.
-    fig.savefig(folder / f"{name}.pdf", format="pdf", metadata={"CreationDate": None})
+    pdf = io.BytesIO()
+    fig.savefig(pdf, format="pdf", metadata={"CreationDate": None})
+    write_atomic(folder / f"{name}.pdf", pdf.getvalue())
     files = [f"figures/{name}.{ext}" for ext in ("png", "svg", "pdf")]
     return Figure(name, caption, png, files)
 

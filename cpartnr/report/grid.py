@@ -201,7 +201,9 @@ def grid_report_sections(
     document = read_grid(top)
     frame = grid_frame(top, document, seed=seed)
     (out / "tables").mkdir(parents=True, exist_ok=True)
-    frame.to_csv(out / "tables" / "grid.csv", index=False, float_format="%.6g")
+    from cpartnr.io import write_atomic
+
+    write_atomic(out / "tables" / "grid.csv", frame.to_csv(index=False, float_format="%.6g"))
     figure = None
     varying = varying_axes(document)
     if len(varying) == 2 and not frame.empty:

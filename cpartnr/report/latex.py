@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from cpartnr.io import write_atomic
 from cpartnr.report.doc import Section, Table
 
 _ESCAPES = {
@@ -104,6 +105,6 @@ def write_latex(sections: list[Section], out: Path) -> list[Path]:
     paths = []
     for name, table in table_names(sections):
         path = folder / f"{name}.tex"
-        path.write_text(latex_table(table, name), encoding="utf-8")
+        write_atomic(path, latex_table(table, name))
         paths.append(path)
     return paths

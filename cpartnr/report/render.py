@@ -129,7 +129,9 @@ def render_markdown(title: str, sections: list[Section]) -> str:
 def _write_csv(frame: pd.DataFrame, out: Path, name: str) -> None:
     folder = out / "tables"
     folder.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(folder / f"{name}.csv", index=False, float_format="%.6g")
+    from cpartnr.io import write_atomic
+
+    write_atomic(folder / f"{name}.csv", frame.to_csv(index=False, float_format="%.6g"))
 
 
 def choose_episode(df: pd.DataFrame, run_dir: Path) -> str | None:
@@ -305,7 +307,10 @@ def _write(out: Path, title: str, sections: list[Section]) -> Path:
     """Write ``report.md`` and ``report.html`` into ``out``; returns the HTML's path."""
     out.mkdir(parents=True, exist_ok=True)
     write_latex(sections, out)
-    (out / "report.md").write_text(render_markdown(title, sections), encoding="utf-8")
+    from cpartnr.io import write_atomic
+
+    # Atomic: a full disk or a kill leaves the report before, never half of one.
+    write_atomic(out / "report.md", render_markdown(title, sections))
     html_path = out / "report.html"
-    html_path.write_text(render_html(title, sections), encoding="utf-8")
+    write_atomic(html_path, render_html(title, sections))
     return html_path

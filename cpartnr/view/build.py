@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
+from cpartnr.io import write_atomic
 from cpartnr.view.episode import episode_data
 from cpartnr.view.html import page
 from cpartnr.view.index import index_data
@@ -25,7 +26,7 @@ def page_name(episode_id: str, conditions: Sequence[str] = ()) -> str:
 def _write(path: Path, text: str) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8", newline="\n")
+        write_atomic(path, text)  # a full disk leaves the old page, never half of one
     except OSError as exc:
         raise InputFileError(path, "", f"cannot be written ({exc.strerror})") from None
     return path

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InputFileError
+from cpartnr.io import write_atomic
 
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
@@ -57,9 +58,9 @@ def write_play_dir(
     }
     try:
         (root / "episodes" / config.condition).mkdir(parents=True, exist_ok=True)
-        (root / "run.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        write_atomic(root / "run.json", json.dumps(meta, indent=2) + "\n")
         line = _record(outcome, episode, root.name)
-        (root / "results.jsonl").write_text(line + "\n", encoding="utf-8")
+        write_atomic(root / "results.jsonl", line + "\n")
         outcome.events.write_jsonl(
             root / "episodes" / config.condition / f"{episode.episode_id}.jsonl"
         )
