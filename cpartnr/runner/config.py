@@ -323,6 +323,8 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
         raise CpartnrError(f"--config: {path} cannot be read ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise CpartnrError(f"--config: {path} is not valid TOML ({exc})") from None
+    except RecursionError:
+        raise CpartnrError(f"--config: {path} is nested too deeply to be read") from None
     out: dict[str, dict[str, Any]] = {}
     for key, table in data.items():
         if key not in KNOWN_SECTIONS or not isinstance(table, dict):
@@ -425,6 +427,9 @@ def sweep_config(
     llm = None
     if run.uses_llm:
         llm = llm_options(run, values.get("llm", {}), sections["llm"], file, cli.get("llm"))
+    elif values.get("llm"):
+        # Unused without an LLM agent, but a bad value (temperature = -2) is still refused.
+        validated(sections["llm"], values["llm"], file, cli.get("llm"))
     return SweepConfig(run, sim, llm)
 
 

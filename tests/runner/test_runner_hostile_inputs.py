@@ -1,0 +1,94 @@
+"""Bad input is one sentence, never a traceback (issue 28, findings 10 and 13).
+
+Deeply nested JSON was a RecursionError in verify, run and play; a latin-1 byte in
+episodes.jsonl a UnicodeDecodeError (verify too); a 5,000-deep TOML a RecursionError;
+``temperature = -2`` in a config file was accepted when no LLM agent played.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "tests" / "data"
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CPARTNR_CACHE_DIR": str(cwd / "cache")}
+    return subprocess.run(
+        [sys.executable, "-m", "cpartnr", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def split_of(root: Path, episodes: bytes) -> Path:
+    split = root / "split"
+    (split / "scenes").mkdir(parents=True)
+    shutil.copy(DATA / "tiny_scene.json", split / "scenes" / "tiny_house.json")
+    (split / "episodes.jsonl").write_bytes(episodes)
+    return split
+
+
+DEEP = b'{"a":' * 5000 + b"1" + b"}" * 5000 + b"\n"
+LATIN = (
+    (DATA / "tiny_episodes.jsonl").read_bytes().replace(b"Move the cup", b"Move the caf\xe9 cup")
+)
+
+
+@pytest.mark.parametrize(
+    ("episodes", "reason"),
+    [(DEEP, "nested more than 200 levels deep"), (LATIN, "not UTF-8 text (byte 0xe9")],
+    ids=["deep", "latin-1"],
+)
+@pytest.mark.parametrize("command", ["verify", "run", "play"])
+def test_a_hostile_episodes_file_is_one_sentence(
+    tmp_path: Path, episodes: bytes, reason: str, command: str
+) -> None:
+    split = split_of(tmp_path, episodes)
+    args = {
+        "verify": ("tasks", "verify", str(split)),
+        "run": ("run", "--split", str(split), "--out", str(tmp_path / "out"), "--limit", "1"),
+        "play": (
+            "play",
+            "--scene",
+            str(split / "scenes" / "tiny_house.json"),
+            "--episodes",
+            str(split / "episodes.jsonl"),
+            "--episode-id",
+            "tiny_move",
+        ),
+    }[command]
+    done = cli(*args, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr[-500:]
+    text = (done.stdout + done.stderr).strip()
+    assert "Traceback" not in text and reason in text, text[-500:]
+    assert "episodes.jsonl: line 1" in text
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_deeply_nested_config_file_is_one_sentence(tmp_path: Path, tiny_split: Path) -> None:
+    config = tmp_path / "deep.toml"
+    config.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    done = cli("run", "--config", str(config), "--split", str(tiny_split), cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr == f"error: --config: {config} is nested too deeply to be read\n"
+
+
+def test_an_unused_llm_value_is_still_checked(tmp_path: Path, tiny_split: Path) -> None:
+    config = tmp_path / "bad.toml"
+    config.write_text("[llm]\ntemperature = -2\n")
+    out = tmp_path / "out"
+    args = ("run", "--config", str(config), "--split", str(tiny_split), "--out", str(out))
+    done = cli(*args, cwd=tmp_path)
+    assert done.returncode == 2 and "llm.temperature" in done.stderr
+    assert not out.exists()
