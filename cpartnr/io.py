@@ -14,7 +14,7 @@ import json
 import os
 import re
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, TypeVar
 
@@ -228,8 +228,11 @@ def load_json_model(model: type[M], path: Path | str) -> M:
     return validate(model, read_json(path), path)
 
 
-def iter_text_lines(path: Path | str) -> Iterator[tuple[int, str]]:
+def iter_text_lines(path: Path | str, lenient_last: bool = False) -> Iterator[tuple[int, str]]:
     """A UTF-8 text file's non-blank lines: (line number, text).
+
+    ``lenient_last``: a last line without its newline (cut off by a kill, maybe inside a
+    character) is given as it is, undecodable bytes replaced, for the reader to judge.
 
     Raises:
         InputFileError: the file is missing or unreadable, or a line is not UTF-8.
@@ -246,19 +249,63 @@ def iter_text_lines(path: Path | str) -> Iterator[tuple[int, str]]:
             try:
                 line = raw.decode("utf-8")
             except UnicodeDecodeError as exc:
+                if lenient_last and not raw.endswith(b"\n"):
+                    yield lineno, raw.decode("utf-8", errors="replace")
+                    return
                 reason = f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at column {exc.start + 1})"
                 raise InputFileError(p, f"line {lineno}", reason) from None
             if line.strip():
                 yield lineno, line
 
 
-def iter_json_lines(path: Path | str) -> Iterator[tuple[int, object]]:
-    """Parse a JSONL file line by line: (line number, value); blank lines are skipped."""
-    for lineno, line in iter_text_lines(path):
-        yield lineno, parse_json(line, path, f"line {lineno}")
+def iter_json_lines(
+    path: Path | str, on_torn: Callable[[int], None] | None = None
+) -> Iterator[tuple[int, object]]:
+    """Parse a JSONL file line by line: (line number, value); blank lines are skipped.
+
+    ``on_torn``: a last line that is cut off (no newline, not valid JSON: a writer was
+    killed mid-line) is left out and its number handed to ``on_torn`` instead of raising.
+    """
+    for lineno, line in iter_text_lines(path, lenient_last=on_torn is not None):
+        try:
+            yield lineno, parse_json(line, path, f"line {lineno}")
+        except InputFileError:
+            if on_torn is None or line.endswith("\n"):
+                raise
+            on_torn(lineno)
 
 
-def iter_jsonl_models(model: type[M], path: Path | str) -> Iterator[M]:
-    """Read a JSONL file line by line as validated models (blank lines are skipped)."""
-    for lineno, data in iter_json_lines(path):
+def iter_jsonl_models(
+    model: type[M], path: Path | str, on_torn: Callable[[int], None] | None = None
+) -> Iterator[M]:
+    """Read a JSONL file line by line as validated models (blank lines are skipped).
+
+    ``on_torn``: see :func:`iter_json_lines` (a cut-off last line is left out).
+    """
+    for lineno, data in iter_json_lines(path, on_torn):
         yield validate(model, data, path, prefix=f"line {lineno}")
+
+
+_TOLD: set[tuple[str, int]] = set()
+"""The cut-off lines already told of in this process (a report reads a file twice)."""
+
+
+def torn_notice(path: Path | str) -> Callable[[int], None]:
+    """An ``on_torn`` that says in one line on stderr that a cut-off last line is left out.
+
+    Once per file and line in a process.
+    """
+    import sys
+
+    def notice(lineno: int) -> None:
+        told = (str(Path(path).resolve()), lineno)
+        if told in _TOLD:
+            return
+        _TOLD.add(told)
+        print(
+            f"note: {path}: line {lineno} is cut off (the run was stopped mid-write); "
+            "read without it (--resume repairs the file)",
+            file=sys.stderr,
+        )
+
+    return notice

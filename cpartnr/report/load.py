@@ -132,7 +132,8 @@ def load_results(run_dir: Path | str) -> pd.DataFrame:
     """Load a run's ``results.jsonl``: one row per episode x condition x agents.
 
     Every line is validated as a :class:`~cpartnr.runner.records.ResultRecord`; a bad line
-    raises :class:`~cpartnr.errors.InputFileError` naming the line, field and reason.
+    raises :class:`~cpartnr.errors.InputFileError` naming the line, field and reason, but
+    a cut-off last line (the run was killed mid-write) is left out with a note on stderr.
     Columns are :data:`COLUMNS`: nested fields are flattened (``planning_cycles_robot``,
     ``messages_failed_by_reason`` ...), ``cat_<category>`` flags membership of each task
     category, and ``communicated`` is true when an agent called SendMessageTool.
@@ -141,10 +142,12 @@ def load_results(run_dir: Path | str) -> pd.DataFrame:
     Args:
         run_dir: the run directory (``runs/<run_id>``).
     """
-    from cpartnr.io import iter_jsonl_models
+    from cpartnr.io import iter_jsonl_models, torn_notice
     from cpartnr.runner.records import ResultRecord
 
-    return records_frame(iter_jsonl_models(ResultRecord, results_path(run_dir)))
+    path = results_path(run_dir)
+    # A cut-off last line (a kill mid-write) is left out, and said so in one line.
+    return records_frame(iter_jsonl_models(ResultRecord, path, torn_notice(path)))
 
 
 def load_run_config(run_dir: Path | str) -> dict[str, Any]:

@@ -68,12 +68,13 @@ class RunSource:
     @cached_property
     def results(self) -> list[ResultRecord]:
         """Every ``results.jsonl`` line (a repeated key keeps its last line)."""
-        from cpartnr.io import iter_jsonl_models
+        from cpartnr.io import iter_jsonl_models, torn_notice
 
         path = self.root / RESULTS_FILE
         if not path.is_file():
             return []
-        rows = {r.key: r for r in iter_jsonl_models(ResultRecord, path)}
+        # A cut-off last line (a kill mid-write) is left out, and said so in one line.
+        rows = {r.key: r for r in iter_jsonl_models(ResultRecord, path, torn_notice(path))}
         return list(rows.values())
 
     def events_path(self, condition: str, episode_id: str) -> Path:

@@ -92,3 +92,28 @@ def test_an_unused_llm_value_is_still_checked(tmp_path: Path, tiny_split: Path) 
     done = cli(*args, cwd=tmp_path)
     assert done.returncode == 2 and "llm.temperature" in done.stderr
     assert not out.exists()
+
+
+def test_report_and_view_read_a_run_whose_last_line_is_torn(
+    tmp_path: Path, tiny_split: Path
+) -> None:
+    """After a kill -9 mid-write, the run can be reported and viewed without resuming."""
+    out = tmp_path / "run"
+    args = ("run", "--split", str(tiny_split), "--out", str(out), "--save-events")
+    assert cli(*args, cwd=tmp_path).returncode == 0
+    results = out / "results.jsonl"
+    whole = results.read_bytes()
+    lines = whole.splitlines(keepends=True)
+    results.write_bytes(whole + lines[0][: len(lines[0]) // 2])  # a line cut mid-write
+    report = cli("report", str(out), cwd=tmp_path)
+    assert report.returncode == 0, report.stderr
+    note = f"note: {results}: line {len(lines) + 1} is cut off"
+    assert report.stderr.count("\n") == 1 and report.stderr.startswith(note), report.stderr
+    view = cli("view", str(out), cwd=tmp_path)
+    assert view.returncode == 0, view.stderr
+    assert view.stderr.startswith(note) and view.stderr.count("\n") == 1, view.stderr
+    assert results.read_bytes().endswith(lines[0][: len(lines[0]) // 2])  # read, not repaired
+    # A broken line that is not the last one is still refused in one sentence.
+    results.write_bytes(lines[0][:10] + b"\n" + whole)
+    broken = cli("report", str(out), cwd=tmp_path)
+    assert broken.returncode == 2 and "line 1" in broken.stderr
