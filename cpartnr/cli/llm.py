@@ -39,7 +39,10 @@ def serve(
         server = LocalServer(port=port or None, model_alias=model, n_ctx=n_ctx, threads=threads)
         async with server:
             typer.echo(f"serving {model} at {server.url} (Ctrl-C stops it)")
-            return await server.wait()
+            code = await server.wait()
+            if code != 0:
+                server.check()  # a crash is its one sentence (ServerCrashed), not a silent exit
+            return code
 
     try:
         code = asyncio.run(main())

@@ -14,6 +14,7 @@ episode), watches it while it runs, and stops it on exit. A child that dies beco
 from __future__ import annotations
 
 import asyncio
+import errno
 import importlib.util
 import os
 import runpy
@@ -105,6 +106,62 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((HOST, 0))
         return int(sock.getsockname()[1])
+
+
+class PortInUse(CpartnrError):
+    """The port asked for is taken by another process."""
+
+
+def check_port_free(port: int) -> None:
+    """Refuse a port something already listens on (or that cannot be bound).
+
+    Raises:
+        PortInUse: one sentence naming the port.
+    """
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        # As the server binds: a port left in TIME_WAIT is free, one with a listener is not.
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((HOST, port))
+        except OSError as exc:
+            why = (
+                "is in use" if exc.errno == errno.EADDRINUSE else f"cannot be used ({exc.strerror})"
+            )
+            raise PortInUse(
+                f"port {port} on {HOST} {why}; choose another --port (0 picks a free one)"
+            ) from None
+
+
+def listener_owned_by(pid: int, port: int) -> bool | None:
+    """Whether the socket listening on ``HOST:port`` is one of process ``pid``'s.
+
+    Read from ``/proc`` (Linux): the listening socket's inode in ``/proc/net/tcp``, then
+    the process's open descriptors. None when it cannot be told (no ``/proc``).
+    """
+    try:
+        table = Path("/proc/net/tcp").read_text(encoding="ascii").splitlines()[1:]
+    except OSError:
+        return None
+    wanted = f"{port:04X}"
+    inodes = set()
+    for row in table:
+        fields = row.split()
+        local, state, inode = fields[1], fields[3], fields[9]
+        if state == "0A" and local.rsplit(":", 1)[1] == wanted:  # 0A: LISTEN
+            inodes.add(f"socket:[{inode}]")
+    if not inodes:
+        return False
+    try:
+        fds = list(Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return None
+    for fd in fds:
+        try:
+            if os.readlink(fd) in inodes:
+                return True
+        except OSError:
+            continue
+    return False
 
 
 def server_command(
@@ -218,9 +275,11 @@ class LocalServer:
         """Start the process, wait until it answers one completion, then watch it.
 
         Raises:
+            PortInUse: the port is taken.
             ServerCrashed: the process died before it was ready.
             LLMError: it gave no answer within the startup timeout.
         """
+        check_port_free(self.port)  # a busy port is one sentence, before any process starts
         # The log outlives this call (stop() closes it), so no ``with`` here.
         self._log = tempfile.TemporaryFile()  # noqa: SIM115
         self.failure = None
@@ -268,7 +327,9 @@ class LocalServer:
                     raise ServerCrashed(crash_sentence(proc.returncode, self._log_tail()))
                 try:
                     reply = await http.get(f"{self.url}/models")
-                    if reply.status_code == 200:
+                    # Only the child's own answer counts, not another server's on the port.
+                    own = listener_owned_by(proc.pid, self.port) is not False
+                    if reply.status_code == 200 and own:
                         await self._self_check(http)
                         return
                 except httpx.RequestError:
