@@ -110,7 +110,6 @@ def play(
             f"episode {episode.episode_id!r} is for scene {episode.scene_id!r}, "
             f"not {the_scene.scene_id!r}",
         )
-    # The checks of `tasks verify` (handles, rooms, counts): a bad file is one sentence.
     check_episode(the_scene, episode, episodes, next(n for n, e in lines if e is episode))
     agents = {
         agent_id: ScriptAgent(agent_id, path)

@@ -5,7 +5,7 @@ the messages or prompt, the sampling parameters and a sample index; never a URL,
 timeout or an API key. The first answer stored for a key is the answer: a writer that
 finds the key taken adopts the stored one, so a live run and its replay from the cache
 see the same texts, byte for byte. Only complete answers are stored by default (text
-not empty, not cut by ``max_tokens``; :func:`cpartnr.llm.client.complete_answer`).
+not empty, not cut by ``max_tokens``; :func:`cpartnr.llm.answers.complete_answer`).
 """
 
 from __future__ import annotations

@@ -29,16 +29,17 @@ from typing import Any
 import httpx
 
 from cpartnr.errors import LLMError, scrub
+from cpartnr.llm.answers import BadBody, answer_limit, complete_answer, parse_completion, snippet
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
 from cpartnr.llm.transport import (
     Answer,
-    AnswerTooLarge,
     StreamTransport,
     Timeouts,
     needs_default_transport,
+    read_bounded,
 )
 
 ChatMessage = dict[str, str]
@@ -46,26 +47,6 @@ POOL_SIZE = 16
 """Connections of one pool; the client opens enough pools for max_in_flight requests."""
 USER_AGENT = "cpartnr"
 """What every request says it is."""
-ANSWER_BASE_BYTES = 65536
-ANSWER_BYTES_PER_TOKEN = 128
-"""An answer's body may hold ANSWER_BASE_BYTES plus this much per ``max_tokens`` (a
-token is at most a few bytes, JSON escaping can make it six times that; the rest is the
-envelope), before and after decompression; a larger one is a fault, retried."""
-
-
-def answer_limit(max_tokens: int) -> int:
-    """The largest answer body a completion of ``max_tokens`` may have, in bytes."""
-    return ANSWER_BASE_BYTES + ANSWER_BYTES_PER_TOKEN * max_tokens
-
-
-def complete_answer(answer: CachedResponse, keep_cut: bool = False) -> bool:
-    """Whether the cache may keep an answer: well formed and complete.
-
-    Not when its text is empty (null content, a tool call without text), nor when it was
-    cut by ``max_tokens`` (``finish_reason: length``) unless ``keep_cut``
-    (``--llm-keep-cut-answers``).
-    """
-    return bool(answer.text.strip()) and (keep_cut or answer.finish_reason != "length")
 
 
 @dataclass(frozen=True)
@@ -123,10 +104,6 @@ class ClientTotals:
     prompt_tokens: int = 0
     completion_tokens: int = 0
     faults: dict[str, int] = field(default_factory=dict)
-
-
-class _BadBody(Exception):
-    """A 200 whose body is not a completion (not JSON, or no choices)."""
 
 
 class LLMClient:
@@ -344,18 +321,11 @@ class LLMClient:
         self._busy[shard] += 1
         try:
             async with self._pools[shard].stream("POST", url, json=body) as reply:
-                # Read (and decoded) piece by piece, refused as soon as it passes the limit.
-                parts: list[bytes] = []
-                total = 0
-                async for piece in reply.aiter_bytes():
-                    total += len(piece)
-                    if total > limit:
-                        raise AnswerTooLarge(limit)
-                    parts.append(piece)
+                content = await read_bounded(reply, limit)
         finally:
             self._busy[shard] -= 1
         reason = reply.reason_phrase.encode()
-        return Answer(reply.status_code, reason, tuple(reply.headers.raw), b"".join(parts))
+        return Answer(reply.status_code, reason, tuple(reply.headers.raw), content)
 
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""
@@ -379,14 +349,14 @@ class LLMClient:
             else:
                 if reply.status_code == 200:
                     try:
-                        return _parse(reply, self.options.endpoint, latency), attempt + 1
-                    except _BadBody as exc:
+                        return parse_completion(reply, self.options.endpoint, latency), attempt + 1
+                    except BadBody as exc:
                         fault = f"unreadable answer from {url}: {exc}"
                 elif is_retryable_status(reply.status_code):
                     fault = f"HTTP {reply.status_code} from {url}"
                     retry_after = parse_retry_after(reply.header("retry-after"))
                 else:
-                    text = f"HTTP {reply.status_code} from {url}: {_snippet(reply.text)}"
+                    text = f"HTTP {reply.status_code} from {url}: {snippet(reply.text)}"
                     raise LLMError(self._scrub(text))
             kind = fault.split(" ", 1)[0]
             self.totals.faults[kind] = self.totals.faults.get(kind, 0) + 1
@@ -443,26 +413,6 @@ def _post_headers(options: LLMOptions) -> tuple[tuple[bytes, bytes], ...]:
     return tuple(fixed)
 
 
-def _parse(reply: Answer, endpoint: str, latency: float) -> CachedResponse:
-    try:
-        data = json.loads(reply.content)
-        choice = data["choices"][0]
-        if endpoint == "chat":
-            text = choice["message"].get("content") or ""
-        else:
-            text = choice.get("text") or ""
-        usage = data.get("usage") or {}
-        return CachedResponse(
-            text=str(text),
-            prompt_tokens=int(usage.get("prompt_tokens") or 0),
-            completion_tokens=int(usage.get("completion_tokens") or 0),
-            latency_s=round(latency, 6),
-            finish_reason=str(choice.get("finish_reason") or ""),
-        )
-    except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
-        raise _BadBody(f"{type(exc).__name__}: {_snippet(reply.text)}") from None
-
-
 def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: int) -> LLMResponse:
     return LLMResponse(
         text=answer.text,
@@ -478,11 +428,6 @@ def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: in
 
 async def _nothing() -> None:
     """A view's close: the client it views owns the connections."""
-
-
-def _snippet(text: str, limit: int = 200) -> str:
-    flat = " ".join(text.split())
-    return flat if len(flat) <= limit else flat[:limit] + "..."
 
 
 @asynccontextmanager

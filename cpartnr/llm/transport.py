@@ -362,6 +362,18 @@ async def _read_to_end(reader: asyncio.StreamReader, limit: int | None) -> bytes
     return b"".join(parts)
 
 
+async def read_bounded(reply: httpx.Response, limit: int) -> bytes:
+    """An httpx streamed answer's (decoded) body, refused as soon as it passes ``limit``."""
+    parts: list[bytes] = []
+    total = 0
+    async for piece in reply.aiter_bytes():
+        total += len(piece)
+        if total > limit:
+            raise AnswerTooLarge(limit)
+        parts.append(piece)
+    return b"".join(parts)
+
+
 def _parse_head(head: bytes) -> tuple[bytes, int, bytes, tuple[tuple[bytes, bytes], ...]]:
     status_line, *lines = head[:-4].split(b"\r\n")
     version, status, *rest = status_line.split(b" ", 2)

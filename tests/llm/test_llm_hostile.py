@@ -14,8 +14,9 @@ from pathlib import Path
 import pytest
 
 from cpartnr.errors import LLMError
+from cpartnr.llm.answers import answer_limit
 from cpartnr.llm.cache import ResponseCache
-from cpartnr.llm.client import LLMClient, LLMRequest, answer_limit
+from cpartnr.llm.client import LLMClient, LLMRequest
 from cpartnr.llm.options import LLMOptions
 from tests.llm.hostile_server import BOMB_BYTES, GOOD, HostileServer
 
