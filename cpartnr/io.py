@@ -97,12 +97,13 @@ def write_error(path: Path | str, exc: OSError) -> WriteError:
     return WriteError(f"cannot write {path}: {reason}; nothing was changed")
 
 
-def write_atomic(path: Path | str, data: str | bytes) -> None:
+def write_atomic(path: Path | str, data: str | bytes, *, sync: bool = True) -> None:
     """Replace ``path`` with ``data``: a temporary file in the same folder, fsync, rename.
 
     A kill, a full disk or a read-only folder leaves the old file (or none) and no
     temporary file; a reader never sees half a file. Text is written as UTF-8 with
-    newline line ends.
+    newline line ends. ``sync=False`` skips the fsync (an event log per episode: a sync
+    costs more than the episode; a kill still leaves the old file or the new one).
 
     Raises:
         WriteError: the file cannot be written (one sentence; the old file is kept).
@@ -115,7 +116,8 @@ def write_atomic(path: Path | str, data: str | bytes) -> None:
         with os.fdopen(fd, "wb") as fh:
             fh.write(raw)
             fh.flush()
-            os.fsync(fh.fileno())
+            if sync:
+                os.fsync(fh.fileno())
         os.replace(tmp, target)
         tmp = None
     except OSError as exc:

@@ -234,5 +234,5 @@ def write_events(events_dir: Path, task: Task, events: EventLog) -> Path:
     # Checked inside the run directory (events_dir's parent): a link planted there is refused.
     path = inside(events_dir.parent, events_dir.name, task.condition, f"{name}.jsonl")
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, events.to_jsonl())
+    write_atomic(path, events.to_jsonl(), sync=False)  # as before: no fsync per episode
     return path
