@@ -25,7 +25,7 @@ from pydantic import ValidationError
 from cpartnr.errors import CpartnrError
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.merge import result_lines
-from cpartnr.runner.rundir import RUN_FILE
+from cpartnr.runner.rundir import RUN_FILE, write_atomic
 from cpartnr.runner.sweep import Progress, SweepRequest, SweepStats, select_episodes, sweep
 from cpartnr.sim.config import SimConfig
 
@@ -231,7 +231,7 @@ def run_grid(
     outcome = GridOutcome(top)
     with RunLock(top):
         document = json.dumps(grid_document(axes, cells, base), indent=2) + "\n"
-        (top / GRID_FILE).write_text(document, encoding="utf-8")
+        write_atomic(top / GRID_FILE, document)
         keys = planned_keys(base)
         for cell in cells:
             path = top / cell.name

@@ -22,10 +22,11 @@ from typing import Any
 from pydantic import ValidationError
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
+from cpartnr.io import inside
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.resume_key import first_difference, resume_key, without_shard
-from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE, write_atomic
+from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE, run_id_of, write_atomic
 
 IGNORED_FIELDS = ("wall_s", "run_id")
 """Fields two copies of one result line may differ in (timing, and the directory's id)."""
@@ -159,8 +160,9 @@ def copy_events(sources: Sequence[Path], out: Path) -> int:
         if not root.is_dir():
             continue
         for log in sorted(root.glob("*/*.jsonl")):
-            dest = out / EVENTS_DIR / log.parent.name / log.name
-            if dest.exists():
+            # Checked inside the merged run directory: a planted link is refused.
+            dest = inside(out, EVENTS_DIR, log.parent.name, log.name)
+            if dest.exists() or dest.is_symlink():
                 continue
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(log, dest)
@@ -208,7 +210,7 @@ def merge(
     check_parts(runs)
     lines, duplicates = merge_lines([(s, result_lines(s)) for s in sources])
     with RunLock(target):
-        run_id = target.name
+        run_id = run_id_of(target)
         text = "".join(
             ResultRecord.model_validate({**line, "run_id": run_id}).model_dump_json() + "\n"
             for line in lines
