@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 from collections.abc import Callable
@@ -26,9 +27,20 @@ DATA = ROOT / "tests" / "data"
 Edit = Callable[[dict[str, Any]], None]
 
 
+MEMORY_LIMIT = 3 << 30
+"""The child's address space: a command that grows past it fails, not the machine."""
+
+
+def _limit_memory() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+
+
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    """The real command line in a child process, with a time limit (a hang fails)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    """The real command line in a child process, with a time and a memory limit.
+
+    A hang or a runaway (``number: 1000000000`` once grew past 4.8 GB) fails the test.
+    """
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CPARTNR_CACHE_DIR": str(cwd / "cache")}
     return subprocess.run(
         [sys.executable, "-m", "cpartnr", *args],
         cwd=cwd,
@@ -36,6 +48,7 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
         capture_output=True,
         text=True,
         timeout=60,
+        preexec_fn=_limit_memory,
     )
 
 
@@ -107,13 +120,13 @@ def test_play_refuses_what_verify_refuses(tmp_path: Path, name: str) -> None:
 def test_run_refuses_what_verify_refuses_before_the_run_directory_exists(
     tmp_path: Path, name: str
 ) -> None:
-    from tests.runner.helpers import invoke
-
     edit, reason = HOSTILE[name]
     split = split_with(tmp_path, edit)
     out = tmp_path / "out"
-    code, text = invoke("run", "--split", str(split), "--out", str(out), "--limit", "1")
-    assert code == 2 and reason in text and "episodes.jsonl: line 1" in text, text
+    done = cli("run", "--split", str(split), "--out", str(out), "--limit", "1", cwd=tmp_path)
+    text = done.stderr
+    assert done.returncode == 2 and reason in text and "episodes.jsonl: line 1" in text, text
+    assert text.count("\n") == 1
     assert not out.exists()
     verify = cli("tasks", "verify", str(split), cwd=tmp_path)
     assert verify.returncode != 0 and reason in verify.stdout + verify.stderr
