@@ -175,3 +175,13 @@ def test_the_committed_split_loads_and_checks_once_per_content() -> None:
     assert len(loaded.episodes) == 1000
     assert dataset._CHECKED  # its content hash is remembered: the next load skips the check
     assert dataset.verify_dataset("val") == []
+
+
+def test_the_api_and_the_env_load_through_the_same_checks(tmp_path: Path) -> None:
+    import cpartnr
+    from cpartnr.env.aec import load_split
+
+    split = split_with(tmp_path, _furniture)
+    for load in (cpartnr.load_split, load_split):
+        with pytest.raises(InputFileError, match="unknown furniture 'no_such_table'"):
+            load(str(split))
