@@ -52,6 +52,13 @@ def _bomb() -> bytes:
     return b"".join(out)
 
 
+class _QuietServer(ThreadingHTTPServer):
+    """A client that hangs up mid-answer (the point of these tests) is not an error here."""
+
+    def handle_error(self, request: object, client_address: object) -> None:
+        """Quiet."""
+
+
 class HostileServer:
     """The server; ``answers`` and ``seen`` may be read and changed while it runs."""
 
@@ -133,7 +140,7 @@ class HostileServer:
                 else:
                     raise AssertionError(kind)
 
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self._server = _QuietServer(("127.0.0.1", 0), Handler)
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
 
