@@ -97,12 +97,13 @@ def play(
     from cpartnr.errors import InputFileError
     from cpartnr.scene.models import load_scene
     from cpartnr.sim.engine import play_episode
-    from cpartnr.tasks.models import load_episodes
+    from cpartnr.tasks.dataset import check_episode, load_episode_lines
 
     assert given is not None
     config = given.model("sim")
     the_scene = load_scene(scene)
-    episode = _pick_episode(load_episodes(episodes), episode_id, episodes)
+    lines = load_episode_lines(episodes)
+    episode = _pick_episode([e for _, e in lines], episode_id, episodes)
     if episode.scene_id != the_scene.scene_id:
         raise InputFileError(
             episodes,
@@ -110,6 +111,7 @@ def play(
             f"episode {episode.episode_id!r} is for scene {episode.scene_id!r}, "
             f"not {the_scene.scene_id!r}",
         )
+    check_episode(the_scene, episode, episodes, next(n for n, e in lines if e is episode))
     agents: dict[str, Any] = {
         agent_id: _agent(agent_id, path, host, port)
         for agent_id, path in (("agent_0", robot), ("agent_1", human))

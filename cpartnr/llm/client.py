@@ -28,12 +28,19 @@ from typing import Any
 
 import httpx
 
-from cpartnr.errors import LLMError
+from cpartnr.errors import LLMError, scrub
+from cpartnr.llm.answers import BadBody, answer_limit, complete_answer, parse_completion, snippet
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, ServerWait, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
-from cpartnr.llm.transport import Answer, StreamTransport, Timeouts, needs_default_transport
+from cpartnr.llm.transport import (
+    Answer,
+    StreamTransport,
+    Timeouts,
+    needs_default_transport,
+    read_bounded,
+)
 
 ChatMessage = dict[str, str]
 POOL_SIZE = 16
@@ -99,10 +106,6 @@ class ClientTotals:
     faults: dict[str, int] = field(default_factory=dict)
 
 
-class _BadBody(Exception):
-    """A 200 whose body is not a completion (not JSON, or no choices)."""
-
-
 class LLMClient:
     """The shared, concurrency-bounded, retrying, caching client of a run.
 
@@ -116,6 +119,9 @@ class LLMClient:
             the server is known to be gone (the embedded server's
             :meth:`~cpartnr.llm.server.LocalServer.check`), so no request waits for the
             retries of a dead server.
+
+    Only complete answers are cached (:func:`complete_answer`; cut ones too with
+    ``options.keep_cut_answers``), and a stored answer that is not is not replayed.
     """
 
     def __init__(
@@ -231,7 +237,11 @@ class LLMClient:
         return view
 
     def key(self, request: LLMRequest) -> str:
-        """The cache key: model, messages or prompt, sampling parameters, sample index."""
+        """The cache key: model, messages or prompt, sampling parameters, sample index.
+
+        A client that keeps cut answers keys them apart (``policy`` in the key), so a run
+        that keeps them never hands them to one that does not.
+        """
         chat = self.options.endpoint == "chat"
         return cache_key(
             self.options.model,
@@ -239,6 +249,7 @@ class LLMClient:
             prompt=None if chat else (request.prompt or ""),
             sampling=self.sampling(request),
             sample_index=request.sample_index,
+            policy="keep-cut-answers" if self.options.keep_cut_answers else None,
         )
 
     async def complete(self, request: LLMRequest) -> LLMResponse:
@@ -265,7 +276,8 @@ class LLMClient:
         self._inflight[key] = future
         try:
             answer, attempts = await self._generate(request)
-            answer = self.cache.put(key, self.options.model, answer)
+            if complete_answer(answer, self.options.keep_cut_answers):
+                answer = self.cache.put(key, self.options.model, answer)
         except asyncio.CancelledError:
             future.cancel()
             raise
@@ -282,6 +294,9 @@ class LLMClient:
         """The cached answer, waiting for an identical request in flight if there is one."""
         while True:
             hit = cache.get(key)
+            if hit is not None and not complete_answer(hit, self.options.keep_cut_answers):
+                cache.discard(key)  # stored by an older version: asked again, replaced
+                hit = None
             pending = self._inflight.get(key)
             if hit is not None or pending is None:
                 return hit
@@ -300,17 +315,21 @@ class LLMClient:
 
     async def _send(self, url: str, body: dict[str, Any]) -> Answer:
         """POST the body as JSON: by the lean transport, else the least busy httpx pool."""
+        limit = answer_limit(self.options.max_tokens)
         if self._lean is not None:
             data = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
-            return await self._lean.post(url, data.encode(), self._post_headers, self._timeouts)
+            return await self._lean.post(
+                url, data.encode(), self._post_headers, self._timeouts, limit
+            )
         shard = min(range(len(self._pools)), key=self._busy.__getitem__)
         self._busy[shard] += 1
         try:
-            reply = await self._pools[shard].post(url, json=body)
+            async with self._pools[shard].stream("POST", url, json=body) as reply:
+                content = await read_bounded(reply, limit)
         finally:
             self._busy[shard] -= 1
         reason = reply.reason_phrase.encode()
-        return Answer(reply.status_code, reason, tuple(reply.headers.raw), reply.content)
+        return Answer(reply.status_code, reason, tuple(reply.headers.raw), content)
 
     async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
         fault = ""
@@ -340,19 +359,25 @@ class LLMClient:
             else:
                 if reply.status_code == 200:
                     try:
-                        return _parse(reply, self.options.endpoint, latency), attempt + 1
-                    except _BadBody as exc:
+                        return parse_completion(reply, self.options.endpoint, latency), attempt + 1
+                    except BadBody as exc:
                         fault = f"unreadable answer from {url}: {exc}"
                 elif is_retryable_status(reply.status_code):
                     fault = f"HTTP {reply.status_code} from {url}"
                     retry_after = parse_retry_after(reply.header("retry-after"))
                 else:
-                    raise LLMError(f"HTTP {reply.status_code} from {url}: {_snippet(reply.text)}")
+                    text = f"HTTP {reply.status_code} from {url}: {snippet(reply.text)}"
+                    raise LLMError(self._scrub(text))
             kind = fault.split(" ", 1)[0]
             self.totals.faults[kind] = self.totals.faults.get(kind, 0) + 1
             if attempt + 1 < tries:
                 await self._sleep(self._backoff.delay(attempt, retry_after))
-        raise LLMError(f"no answer after {tries} attempts; last: {fault}")
+        raise LLMError(self._scrub(f"no answer after {tries} attempts; last: {fault}"))
+
+    def _scrub(self, text: str) -> str:
+        """A server's words without the API key or any credential (before they are kept)."""
+        key = os.environ.get(self.options.api_key_env, "")
+        return scrub(text, [key] if key else [])
 
     def _next_url(self) -> str:
         urls = self.options.urls
@@ -398,26 +423,6 @@ def _post_headers(options: LLMOptions) -> tuple[tuple[bytes, bytes], ...]:
     return tuple(fixed)
 
 
-def _parse(reply: Answer, endpoint: str, latency: float) -> CachedResponse:
-    try:
-        data = json.loads(reply.content)
-        choice = data["choices"][0]
-        if endpoint == "chat":
-            text = choice["message"].get("content") or ""
-        else:
-            text = choice.get("text") or ""
-        usage = data.get("usage") or {}
-        return CachedResponse(
-            text=str(text),
-            prompt_tokens=int(usage.get("prompt_tokens") or 0),
-            completion_tokens=int(usage.get("completion_tokens") or 0),
-            latency_s=round(latency, 6),
-            finish_reason=str(choice.get("finish_reason") or ""),
-        )
-    except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
-        raise _BadBody(f"{type(exc).__name__}: {_snippet(reply.text)}") from None
-
-
 def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: int) -> LLMResponse:
     return LLMResponse(
         text=answer.text,
@@ -433,11 +438,6 @@ def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: in
 
 async def _nothing() -> None:
     """A view's close: the client it views owns the connections."""
-
-
-def _snippet(text: str, limit: int = 200) -> str:
-    flat = " ".join(text.split())
-    return flat if len(flat) <= limit else flat[:limit] + "..."
 
 
 @asynccontextmanager

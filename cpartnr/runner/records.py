@@ -18,6 +18,7 @@ from pydantic import (
     model_serializer,
 )
 
+from cpartnr.io import SafeId
 from cpartnr.protocol.agent import LLMCounts as LLMCounts  # the results' ``llm`` field
 
 if TYPE_CHECKING:
@@ -65,10 +66,10 @@ class ResultRecord(_Strict):
     sample writes no ``sample`` field (its lines and keys are as before).
     """
 
-    run_id: str
-    episode_id: str
-    scene_id: str
-    condition: str
+    run_id: SafeId
+    episode_id: SafeId
+    scene_id: SafeId
+    condition: SafeId
     agents: str
     categories: list[str]
     sample: int | None = Field(default=None, ge=0)
