@@ -35,6 +35,9 @@ GRID_AXES: tuple[str, ...] = (
     "list_states",
     "channel_true_rooms",
     "same_room_only",
+    "channel",
+    "channel_option",
+    "feedback_mode",
 )
 """The SimConfig fields a grid sweeps (a test keeps this list equal to the model's)."""
 _PANEL = "Grid axes (comma-separated values)"

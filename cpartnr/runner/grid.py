@@ -70,6 +70,8 @@ def format_value(value: Any) -> str:
         return text[:-2] if text.endswith(".0") else text
     if value is None:
         return "none"
+    if isinstance(value, list):  # channel_option: its key=value items
+        return "+".join(map(str, value))
     return str(value)
 
 

@@ -38,59 +38,33 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Literal, get_args
+from typing import Literal
 
 from cpartnr.errors import InputFileError
 from cpartnr.paths import prompts_dir
+from cpartnr.protocol.channel import REASONS as REASONS  # re-exported
+from cpartnr.protocol.channel import UNKNOWN_ROOM as UNKNOWN_ROOM
+from cpartnr.protocol.channel import Delivery as Delivery
+from cpartnr.protocol.channel import Reason as Reason
 from cpartnr.protocol.conditions import FEEDBACK_MODES, FeedbackMode, is_feedback_mode
 from cpartnr.protocol.tools import FeedbackKind, MessageFeedback
 from cpartnr.scene.geometry import Point
 
-Reason = Literal["delivered", "out_of_range", "partner_done", "lost", "empty", "dropped"]
 Preset = Literal["paper", "original"]
 
 MODES: tuple[FeedbackMode, ...] = FEEDBACK_MODES
 """The feedback modes (:data:`cpartnr.protocol.conditions.FEEDBACK_MODES`)."""
-REASONS: tuple[Reason, ...] = get_args(Reason)
 PLACEHOLDERS = frozenset({"range", "room", "distance", "agent"})
 LINE_PLACEHOLDERS = frozenset({"sender", "text"})
 TOP_LEVEL_KEYS = ("range", "range_infinite", "distance_format", "message_line")
 DEFAULT_PRESET: Preset = "original"
 
-UNKNOWN_ROOM = "unknown"
-"""The room of an agent the robot's world graph cannot place (O :100-113)."""
 ROOM_VOTERS = 5
 """How many entities nearest an agent vote for its room (O dynamic_world_graph.py:54)."""
 EMPTY_TEXT = "Message send failed: empty message field"
 """The failure of an empty message, as the original prints it without causal (O :181)."""
 WAKE_UP_TEXT = "Received a message. Waking up from Done state."
 """The first line of a woken agent's next observation."""
-
-
-@dataclass(frozen=True)
-class Delivery:
-    """The fate of one message to one recipient.
-
-    Attributes:
-        delivered: whether the recipient receives it.
-        reason: ``delivered``, or why not: ``out_of_range``, ``partner_done`` (Done and
-            ``wake_up`` off), ``lost`` (dropped by ``loss_probability``), ``empty``,
-            ``dropped`` (no recipient: the ``first_message_drop`` quirk).
-        recipient: the recipient's agent id.
-        partner_room: the recipient's room at the send instant, as the channel sees it
-            (the robot's estimate by default, possibly ``unknown``).
-        distance: the distance between sender and recipient, rounded to 2 decimals.
-        text: the text the recipient receives (stripped, cut to ``max_chars``).
-        woken: the recipient was Done and this message wakes it.
-    """
-
-    delivered: bool
-    reason: Reason
-    recipient: str
-    partner_room: str
-    distance: float
-    text: str
-    woken: bool = False
 
 
 def rounded_distance(a: Point, b: Point) -> float:
@@ -174,6 +148,7 @@ def decide(
     loss_probability: float,
     max_chars: int | None,
     same_room_only: bool = False,
+    latency: int = 0,
 ) -> Delivery:
     """Decide whether one message reaches one recipient (O send_message_tool.py:175-211).
 
@@ -191,6 +166,7 @@ def decide(
         loss_probability: the channel's drop probability.
         max_chars: the longest text delivered (longer ones are cut), None for no limit.
         same_room_only: only the same room counts (our option).
+        latency: the steps a delivered message takes to arrive (its ``delay``).
 
     Returns:
         The Delivery; ``text`` is the text as delivered.
@@ -207,7 +183,7 @@ def decide(
         delivered = reason == "delivered"
         return Delivery(
             delivered, reason, recipient, recipient_room, distance, body,
-            woken=delivered and recipient_done,
+            woken=delivered and recipient_done, delay=latency if delivered else 0,
         )  # fmt: skip
 
     if not body:

@@ -5,9 +5,17 @@ The original's behaviour is the default; every option beyond it is off by defaul
 
 from __future__ import annotations
 
+import json
 from typing import Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, field_serializer, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_serializer,
+    field_validator,
+)
 
 from cpartnr.protocol.conditions import CONDITIONS as CONDITIONS  # re-exported
 from cpartnr.protocol.conditions import FEEDBACK_MODES as FEEDBACK_MODES
@@ -57,6 +65,19 @@ def parse_quirks(value: Any) -> frozenset[str]:
     if "all" in names:
         return frozenset(QUIRKS) | (names - {"all"})
     return names
+
+
+def parse_options(items: list[str]) -> dict[str, Any]:
+    """``key=value`` items as a dict, a later key winning; a value is JSON if it parses."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, _, raw = item.partition("=")
+        try:
+            value: Any = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out[key.strip()] = value
+    return out
 
 
 class SimConfig(BaseModel):
@@ -110,11 +131,65 @@ class SimConfig(BaseModel):
     partner's true room) instead of the robot's world-graph estimate."""
     same_room_only: bool = False
     """Improvement: only a partner in the same room hears a message; the range is ignored."""
+    channel: str = "partnr"
+    """The channel model: partnr (the paper's rules), walls, fading, an installed one, or
+    module:attr of a factory (docs/channels.md)."""
+    channel_option: list[str] = Field(default_factory=list)
+    """An option of the channel model's factory as key=value (the value is JSON if it
+    parses, else a string); repeat for several."""
+    feedback_mode: str | None = None
+    """What a sender is told: the condition's own mode (default), opaque, binary, causal,
+    traceable, an installed mode, or module:attr of a factory."""
 
     @field_validator("quirks", mode="before")
     @classmethod
     def _quirk_names(cls, value: Any) -> frozenset[str]:
         return parse_quirks(value)
+
+    @field_validator("channel")
+    @classmethod
+    def _channel_name(cls, name: str) -> str:
+        from cpartnr.sim.plugins import CHANNELS
+
+        CHANNELS.check_name(name)
+        return name
+
+    @field_validator("feedback_mode")
+    @classmethod
+    def _feedback_name(cls, name: str | None) -> str | None:
+        from cpartnr.sim.plugins import FEEDBACK
+
+        if name is not None:
+            FEEDBACK.check_name(name)
+        return name
+
+    @field_validator("channel_option", mode="before")
+    @classmethod
+    def _one_option(cls, value: Any) -> Any:
+        return [value] if isinstance(value, str) else value  # a grid axis gives one k=v
+
+    @field_validator("channel_option")
+    @classmethod
+    def _channel_options(cls, items: list[str], info: ValidationInfo) -> list[str]:
+        for item in items:
+            key, sep, _ = item.partition("=")
+            if not sep or not key.strip().isidentifier():
+                raise ValueError(f"{item!r} is not key=value (the key a Python name)")
+        name = info.data.get("channel")
+        if items and name is not None:
+            from cpartnr.errors import CpartnrError
+            from cpartnr.sim.plugins import CHANNELS
+
+            try:
+                CHANNELS.check_options(name, parse_options(items))
+            except CpartnrError as exc:
+                raise ValueError(str(exc)) from None
+        return items
+
+    @property
+    def channel_options(self) -> dict[str, Any]:
+        """``channel_option`` as a dict (values parsed as JSON where they parse)."""
+        return parse_options(self.channel_option)
 
     @field_serializer("quirks")
     def _quirks_sorted(self, quirks: frozenset[str]) -> list[str]:

@@ -32,10 +32,11 @@ from dataclasses import dataclass, field
 import simpy
 
 from cpartnr.protocol.agent import ROBOT
+from cpartnr.protocol.channel import ChannelSettings, Endpoint, FeedbackModel, Send
 from cpartnr.protocol.conditions import feedback_mode
 from cpartnr.protocol.tools import FailureKind
 from cpartnr.scene.geometry import Point
-from cpartnr.sim import channel
+from cpartnr.sim import channel, plugins
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.events import EventLog
 from cpartnr.sim.outcome import ActionRecord, EpisodeMetrics, MessageRecord
@@ -91,12 +92,23 @@ class Courier:
         self.metrics = metrics
         self.messages: list[MessageRecord] = []
         self.rng = random.Random(f"{self.config.seed}:{rt.episode.episode_id}")
+        cfg = self.config
+        self.model = plugins.make_channel(cfg.channel, cfg.channel_options)
+        self.settings = ChannelSettings(
+            range=cfg.range, range_metric=cfg.range_metric, wake_up=cfg.wake_up,
+            loss_probability=cfg.loss_probability, latency=cfg.latency,
+            max_chars=cfg.max_chars, same_room_only=cfg.same_room_only,
+        )  # fmt: skip
+        mode = feedback_mode(cfg.condition)
+        self.feedback: FeedbackModel | None = None
+        if mode is not None:
+            self.feedback = plugins.make_feedback(cfg.feedback_mode or mode, cfg.feedback_preset)
 
     def send(self, sender: Party, text: str) -> SkillResult:
         """Apply the channel's rules to one ``SendMessageTool[text]`` now; the sender's outcome.
 
-        Every other agent gets its own :func:`~cpartnr.sim.channel.decide`; the feedback
-        is the last recipient's (there is one with two agents). An empty text fails with
+        Every other agent gets its own verdict of the channel model; the feedback mode
+        tells the last recipient's (there is one with two agents). An empty text fails with
         the preset's text (the original's has no ``Unexpected failure!`` prefix:
         send_message_tool.py:175-181).
         """
@@ -108,18 +120,15 @@ class Courier:
                 channel.dropped(text, recipient=p.agent_id, max_chars=cfg.max_chars) for p in others
             ]
         else:
-            fates = [self._decide(sender_id, other, text) for other in others]
+            fates = [self._decide(sender, other, text) for other in others]
         feedback, told = "", None
-        mode = feedback_mode(cfg.condition)
-        assert mode is not None, "SendMessageTool in a condition without a channel"
+        tell = self.feedback
+        assert tell is not None, "SendMessageTool in a condition without a channel"
         for other, delivery in zip(others, fates, strict=True):
-            feedback = channel.feedback_text(
-                mode, delivery, range_m=self._range(), preset=cfg.feedback_preset
-            )
-            told = channel.feedback_kind(mode, delivery, preset=cfg.feedback_preset)
+            feedback, told = tell.observe(delivery, range_m=self._range())
             if delivery.delivered:
                 delivered_to.append(other.agent_id)
-                self._deliver_later(other, sender_id, delivery.text)
+                self._deliver_later(other, sender_id, delivery.text, delivery.delay)
             elif delivery.reason != "empty":
                 self.log.message_lost(
                     step=self.rt.now, sender=sender_id, recipient=other.agent_id,
@@ -136,23 +145,15 @@ class Courier:
         """The range the rule applies (0 is any distance; ``same_room_only`` makes it 0)."""
         return channel.effective_range(self.config.range, self.config.same_room_only)
 
-    def _decide(self, sender_id: str, other: Party, text: str) -> channel.Delivery:
-        """The rule's verdict for one recipient, measured now."""
-        cfg = self.config
-        return channel.decide(
-            text,
-            recipient=other.agent_id,
-            sender_room=self.channel_room(sender_id),
-            recipient_room=self.channel_room(other.agent_id),
-            distance_m=self._distance(sender_id, other.agent_id),
-            range_m=self._range(),
-            recipient_done=other.done,
-            wake_up=cfg.wake_up,  # a capped agent is woken too (docs/semantics.md)
-            loss_draw=self.rng.random() if cfg.loss_probability > 0 else None,
-            loss_probability=cfg.loss_probability,
-            max_chars=cfg.max_chars,
-            same_room_only=cfg.same_room_only,
-        )
+    def _decide(self, sender: Party, other: Party, text: str) -> channel.Delivery:
+        """The channel model's verdict for one recipient, measured now."""
+        rt, a, b = self.rt, sender.agent_id, other.agent_id
+        send = Send(
+            Endpoint(a, self.channel_room(a), rt.position(a), sender.done),
+            Endpoint(b, self.channel_room(b), rt.position(b), other.done),
+            text, self._distance(a, b), rt.now, self.rng, self.settings, rt.geo,
+        )  # fmt: skip
+        return self.model.deliver(send)
 
     def channel_room(self, agent_id: str) -> str:
         """The agent's room as the channel sees it: the robot's estimate, or the true room."""
@@ -196,12 +197,12 @@ class Courier:
             reason=reason,
         )
 
-    def _deliver_later(self, party: Party, sender: str, text: str) -> None:
-        """Deliver now, or ``latency`` steps from now."""
-        if self.config.latency == 0:
+    def _deliver_later(self, party: Party, sender: str, text: str, delay: int) -> None:
+        """Deliver now, or ``delay`` steps from now (the model's, ``latency`` by default)."""
+        if delay == 0:
             self._deliver(party, sender, text)
             return
-        timer = self.rt.env.timeout(self.config.latency)
+        timer = self.rt.env.timeout(delay)
         timer.callbacks.append(lambda _event: self._deliver(party, sender, text))
 
     def _deliver(self, party: Party, sender: str, text: str) -> None:

@@ -1,0 +1,228 @@
+"""Public Hypothesis strategies for houses, agents, sends, channel settings and episodes.
+
+For property tests of channel models and feedback modes (:mod:`cpartnr.testing.channel_laws`
+uses them) and of anything else that wants a small random house::
+
+    from hypothesis import given
+    from cpartnr.testing import strategies as cst
+
+    @given(cst.sends())
+    def test_my_channel_never_delivers_empty(send): ...
+
+Houses are grids of adjacent rectangular rooms (a table in each), with a door on every
+wall two rooms of a row share, one between the rows in the first column (so every room
+can be reached) and, drawn, on the other walls between rows. Positions lie
+strictly inside a room (a margin from its walls), so the room of a point is never in doubt.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Any
+
+from hypothesis import strategies as st
+
+from cpartnr.protocol.agent import HUMAN, ROBOT
+from cpartnr.protocol.channel import (
+    REASONS,
+    UNKNOWN_ROOM,
+    ChannelSettings,
+    Delivery,
+    Endpoint,
+    Send,
+)
+from cpartnr.scene.geometry import Geometry, Point
+from cpartnr.scene.models import Scene
+from cpartnr.tasks.models import Episode
+
+MARGIN = 0.2
+"""How far from a wall a drawn position stays, in metres."""
+TEXTS = st.text(
+    alphabet=st.characters(min_codepoint=32, max_codepoint=126) | st.sampled_from(" \t\n"),
+    max_size=12,
+)
+"""Message texts, empty and blank ones included."""
+
+
+@st.composite
+def houses(draw: st.DrawFn, max_cols: int = 3, max_rows: int = 2) -> Scene:
+    """A grid of ``cols x rows`` adjacent rooms with doors, as a validated Scene."""
+    cols = draw(st.integers(1, max_cols))
+    rows = draw(st.integers(1, max_rows))
+    widths = [draw(st.integers(2, 8)) * 1.0 for _ in range(cols)]
+    depths = [draw(st.integers(2, 6)) * 1.0 for _ in range(rows)]
+    xs = [sum(widths[:i]) for i in range(cols)]
+    ys = [sum(depths[:j]) for j in range(rows)]
+    rooms, doors, furniture = [], [], []
+    for j in range(rows):
+        for i in range(cols):
+            rid = f"room_{j}_{i}"
+            rooms.append(
+                {"id": rid, "type": "room", "x": xs[i], "y": ys[j], "width": widths[i],
+                 "depth": depths[j]}
+            )  # fmt: skip
+            furniture.append(
+                {"id": f"table_{j}_{i}", "type": "table", "room": rid,
+                 "x": xs[i] + widths[i] / 2, "y": ys[j] + depths[j] / 2}
+            )  # fmt: skip
+            if i:
+                at = draw(st.floats(0.25, 0.75))
+                doors.append(
+                    {"rooms": [f"room_{j}_{i - 1}", rid], "x": xs[i], "y": ys[j] + at * depths[j]}
+                )
+            if j and (i == 0 or draw(st.booleans())):
+                at = draw(st.floats(0.25, 0.75))
+                doors.append(
+                    {"rooms": [f"room_{j - 1}_{i}", rid], "x": xs[i] + at * widths[i], "y": ys[j]}
+                )
+    data = {"scene_id": f"house_{cols}x{rows}", "rooms": rooms, "doors": doors}
+    return Scene.model_validate({**data, "furniture": furniture})
+
+
+@lru_cache(maxsize=256)
+def geometry_of(scene: Scene) -> Geometry:
+    """The scene's Geometry, built once per scene."""
+    return Geometry(scene)
+
+
+@st.composite
+def positions(draw: st.DrawFn, scene: Scene, room: str | None = None) -> Point:
+    """A point strictly inside a room of ``scene`` (``room``, or any)."""
+    rooms = [r for r in scene.rooms if room is None or r.id == room]
+    r = draw(st.sampled_from(rooms))
+    x = draw(st.floats(r.x + MARGIN, r.x + r.width - MARGIN))
+    y = draw(st.floats(r.y + MARGIN, r.y + r.depth - MARGIN))
+    return (x, y)
+
+
+@st.composite
+def endpoints(
+    draw: st.DrawFn, scene: Scene, agent_id: str, room: str | None = None, done: bool | None = None
+) -> Endpoint:
+    """An agent in ``scene``: its true room, or (1 in 8) unknown to the channel."""
+    point = draw(positions(scene, room))
+    seen = geometry_of(scene).room_of(point)
+    if room is None and draw(st.integers(0, 7)) == 0:
+        seen = UNKNOWN_ROOM
+    is_done = draw(st.booleans()) if done is None else done
+    return Endpoint(agent_id, seen, point, is_done)
+
+
+@st.composite
+def channel_settings(draw: st.DrawFn, /, **fixed: Any) -> ChannelSettings:
+    """Channel options (any of them fixed by keyword, e.g. ``latency=0``)."""
+    values: dict[str, Any] = {
+        "range": draw(st.sampled_from([0.0, 3.0, 7.0, 12.0, float("inf")])),
+        "range_metric": draw(st.sampled_from(["euclidean", "geodesic"])),
+        "wake_up": draw(st.booleans()),
+        "loss_probability": draw(st.sampled_from([0.0, 0.0, 0.3, 1.0])),
+        "latency": draw(st.integers(0, 3)),
+        "max_chars": draw(st.none() | st.integers(1, 8)),
+        "same_room_only": draw(st.integers(0, 5)) == 0,
+    }
+    values.update(fixed)
+    return ChannelSettings(**values)
+
+
+def measure(scene: Scene, a: Point, b: Point, metric: str) -> float:
+    """The distance a courier measures between two points by ``metric``."""
+    geo = geometry_of(scene)
+    if metric == "geodesic":
+        return float(geo.path_length(a, b))
+    return round(math.hypot(a[0] - b[0], a[1] - b[1]), 2)
+
+
+@st.composite
+def sends(
+    draw: st.DrawFn,
+    scene: Scene | None = None,
+    *,
+    text: st.SearchStrategy[str] = TEXTS,
+    settings: st.SearchStrategy[ChannelSettings] | None = None,
+    same_room: bool = False,
+    recipient_done: bool | None = None,
+    step: int | None = None,
+) -> Send:
+    """One send from the robot to the human in a house, with a seeded RNG.
+
+    Args:
+        draw: Hypothesis's draw (given by ``st.composite``).
+        scene: the house (default: drawn by :func:`houses`).
+        text: the texts.
+        settings: the channel settings (default: :func:`channel_settings`).
+        same_room: both agents in the same room, which the channel knows.
+        recipient_done: the recipient's Done state (default: drawn).
+        step: the send instant (default: drawn).
+    """
+    house = scene if scene is not None else draw(houses())
+    sender = draw(endpoints(house, ROBOT))
+    room = None
+    if same_room:
+        room = house.rooms[draw(st.integers(0, len(house.rooms) - 1))].id
+        sender = draw(endpoints(house, ROBOT, room))
+    recipient = draw(endpoints(house, HUMAN, room, recipient_done))
+    chosen = draw(settings if settings is not None else channel_settings())
+    distance = measure(house, sender.position, recipient.position, chosen.range_metric)
+    at = step if step is not None else draw(st.integers(0, 2000))
+    rng = random.Random(draw(st.integers(0, 2**32 - 1)))
+    return Send(sender, recipient, draw(text), distance, at, rng, chosen, geometry_of(house))
+
+
+@st.composite
+def deliveries(draw: st.DrawFn, rooms: Sequence[str] = ("kitchen_1", "hallway_1")) -> Delivery:
+    """A channel model's verdict of any reason (what a feedback mode is given)."""
+    reason = draw(st.sampled_from(REASONS))
+    delivered = reason == "delivered"
+    return Delivery(
+        delivered,
+        reason,
+        draw(st.sampled_from([ROBOT, HUMAN])),
+        draw(st.sampled_from([*rooms, UNKNOWN_ROOM])),
+        draw(st.sampled_from([0.0, 1.5, 3.25, 7.0, 12.0])),
+        draw(TEXTS.filter(str.strip)) if reason != "empty" else "",
+        woken=delivered and draw(st.booleans()),
+    )
+
+
+@st.composite
+def delivery_pairs(draw: st.DrawFn) -> tuple[Delivery, Delivery]:
+    """Two verdicts that differ in a few fields only (so that texts often coincide)."""
+    first = draw(deliveries())
+    other = draw(deliveries())
+    fields = ("delivered", "recipient", "partner_room", "distance", "text", "woken")
+    keep = draw(st.sets(st.sampled_from(fields)))
+    values = {f: getattr(first if f in keep else other, f) for f in fields}
+    if draw(st.booleans()):  # the same reason, so one of the other fields decides
+        values["delivered"] = first.delivered
+        return first, Delivery(reason=first.reason, **values)
+    return first, other
+
+
+@st.composite
+def episodes(draw: st.DrawFn) -> tuple[Scene, Episode]:
+    """A whole episode in a drawn house: bring the cup from one table to another."""
+    house = draw(houses())
+    tables = [f.id for f in house.furniture]
+    start, goal = draw(st.permutations(tables))[:2] if len(tables) > 1 else (tables[0],) * 2
+    robot = draw(positions(house))
+    human = draw(positions(house))
+    episode = Episode.model_validate(
+        {
+            "episode_id": f"{house.scene_id}_cup",
+            "scene_id": house.scene_id,
+            "instruction": "Bring the cup to the other table.",
+            "objects": [{"id": "cup_0", "type": "cup", "on": start}],
+            "agents": {ROBOT: {"x": robot[0], "y": robot[1]},
+                       HUMAN: {"x": human[0], "y": human[1]}},
+            "evaluation": {
+                "propositions": [
+                    {"function": "is_on_top",
+                     "args": {"object_handles": ["cup_0"], "receptacle_handles": [goal]}}
+                ]
+            },
+        }
+    )  # fmt: skip
+    return house, episode
