@@ -67,6 +67,7 @@ COMMAND_MODULES = (
     "cpartnr.cli.llm",
     "cpartnr.cli.schema",
     "cpartnr.cli.bench",
+    "cpartnr.cli.test_channel",
 )
 
 for _name in COMMAND_MODULES:

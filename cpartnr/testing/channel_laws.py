@@ -164,10 +164,12 @@ def _max_chars(model: ChannelModel, send: Send) -> None:
 
 @st.composite
 def _range_pairs(draw: st.DrawFn) -> tuple[Send, float]:
-    finite = st.floats(0.5, 20.0).map(lambda r: round(r, 2))
+    finite = st.sampled_from([1.0, 3.0, 5.0, 7.0, 10.0]) | st.floats(0.5, 20.0).map(
+        lambda r: round(r, 2)
+    )
     chosen = draw(cst.channel_settings(range=draw(finite)))
-    send = draw(cst.sends(settings=st.just(chosen)))
-    return send, draw(st.sampled_from([0.5, 2.0, 10.0, float("inf")]))
+    send = draw(cst.sends(settings=st.just(chosen), apart=draw(st.booleans())))
+    return send, draw(st.sampled_from([0.5, 2.0, 5.0, 10.0, float("inf")]))
 
 
 @st.composite
@@ -416,3 +418,50 @@ def channel_law_meanings() -> dict[str, str]:
     out = {law: meaning for law, (meaning, _, _) in _CHANNEL.items()}
     out.update({f"feedback.{law}": meaning for law, (meaning, _, _) in _FEEDBACK.items()})
     return out
+
+
+def load_model(target: str, options: dict[str, Any] | None = None) -> Any:
+    """A channel model or a feedback mode by name or ``module:attr``, made to be checked.
+
+    A registered channel name is made with ``options``; a registered feedback mode in the
+    ``original`` preset; a ``module:attr`` factory is called with ``options`` and must make
+    either.
+
+    Raises:
+        CpartnrError: unknown, not loadable, or neither a ChannelModel nor a FeedbackModel.
+    """
+    from cpartnr.errors import CpartnrError
+    from cpartnr.sim.plugins import CHANNELS, FEEDBACK, make_channel, make_feedback
+
+    given = dict(options or {})
+    if target in CHANNELS.names():
+        return make_channel(target, given)
+    if target in FEEDBACK.names():
+        if given:
+            raise CpartnrError(f"feedback mode {target!r} takes no options")
+        return make_feedback(target, "original")
+    if ":" not in target:
+        raise CpartnrError(
+            f"unknown channel model or feedback mode {target!r}; use one of "
+            f"{', '.join((*CHANNELS.names(), *FEEDBACK.names()))} or module:attr"
+        )
+    factory = CHANNELS.factory(target)
+    try:
+        made = factory(**given)
+    except (TypeError, ValueError) as exc:
+        raise CpartnrError(f"{target}: {exc}") from None
+    if isinstance(made, FeedbackModel):
+        return made
+    if isinstance(made, ChannelModel):
+        return make_channel(target, given)  # checks its waivers too
+    raise CpartnrError(
+        f"{target} made {type(made).__name__}, neither a channel model (name, waives, "
+        "deliver) nor a feedback mode (name, refines, waives, observe)"
+    )
+
+
+def check(model: Any, max_examples: int = 60) -> list[LawResult]:
+    """The channel laws' verdicts on a channel model, the feedback laws' on a feedback mode."""
+    if isinstance(model, FeedbackModel):
+        return check_feedback(model, max_examples)
+    return check_channel(model, max_examples)

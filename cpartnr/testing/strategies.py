@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Sequence
+from dataclasses import replace
 from functools import lru_cache
 from typing import Any
 
@@ -48,9 +49,9 @@ TEXTS = st.text(
 
 
 @st.composite
-def houses(draw: st.DrawFn, max_cols: int = 3, max_rows: int = 2) -> Scene:
+def houses(draw: st.DrawFn, max_cols: int = 3, max_rows: int = 2, min_cols: int = 1) -> Scene:
     """A grid of ``cols x rows`` adjacent rooms with doors, as a validated Scene."""
-    cols = draw(st.integers(1, max_cols))
+    cols = draw(st.integers(min_cols, max(min_cols, max_cols)))
     rows = draw(st.integers(1, max_rows))
     widths = [draw(st.integers(2, 8)) * 1.0 for _ in range(cols)]
     depths = [draw(st.integers(2, 6)) * 1.0 for _ in range(rows)]
@@ -93,8 +94,10 @@ def positions(draw: st.DrawFn, scene: Scene, room: str | None = None) -> Point:
     """A point strictly inside a room of ``scene`` (``room``, or any)."""
     rooms = [r for r in scene.rooms if room is None or r.id == room]
     r = draw(st.sampled_from(rooms))
-    x = draw(st.floats(r.x + MARGIN, r.x + r.width - MARGIN))
-    y = draw(st.floats(r.y + MARGIN, r.y + r.depth - MARGIN))
+    # A share of the room on a grid of 1/64: spread over the room, and shrinking to a corner.
+    fx, fy = draw(st.integers(0, 64)) / 64, draw(st.integers(0, 64)) / 64
+    x = r.x + MARGIN + fx * (r.width - 2 * MARGIN)
+    y = r.y + MARGIN + fy * (r.depth - 2 * MARGIN)
     return (x, y)
 
 
@@ -143,6 +146,7 @@ def sends(
     text: st.SearchStrategy[str] = TEXTS,
     settings: st.SearchStrategy[ChannelSettings] | None = None,
     same_room: bool = False,
+    apart: bool = False,
     recipient_done: bool | None = None,
     step: int | None = None,
 ) -> Send:
@@ -154,16 +158,23 @@ def sends(
         text: the texts.
         settings: the channel settings (default: :func:`channel_settings`).
         same_room: both agents in the same room, which the channel knows.
+        apart: the agents in two different rooms (the house has two at least).
         recipient_done: the recipient's Done state (default: drawn).
         step: the send instant (default: drawn).
     """
-    house = scene if scene is not None else draw(houses())
+    house = scene if scene is not None else draw(houses(min_cols=2 if apart else 1))
     sender = draw(endpoints(house, ROBOT))
     room = None
-    if same_room:
+    if apart:
+        sender_room = geometry_of(house).room_of(sender.position)
+        others = [r.id for r in house.rooms if r.id != sender_room]
+        room = others[draw(st.integers(0, len(others) - 1))]
+    elif same_room:
         room = house.rooms[draw(st.integers(0, len(house.rooms) - 1))].id
         sender = draw(endpoints(house, ROBOT, room))
     recipient = draw(endpoints(house, HUMAN, room, recipient_done))
+    if apart and draw(st.integers(0, 7)) == 0:
+        recipient = Endpoint(HUMAN, UNKNOWN_ROOM, recipient.position, recipient.done)
     chosen = draw(settings if settings is not None else channel_settings())
     distance = measure(house, sender.position, recipient.position, chosen.range_metric)
     at = step if step is not None else draw(st.integers(0, 2000))
@@ -189,16 +200,21 @@ def deliveries(draw: st.DrawFn, rooms: Sequence[str] = ("kitchen_1", "hallway_1"
 
 @st.composite
 def delivery_pairs(draw: st.DrawFn) -> tuple[Delivery, Delivery]:
-    """Two verdicts that differ in a few fields only (so that texts often coincide)."""
-    first = draw(deliveries())
-    other = draw(deliveries())
-    fields = ("delivered", "recipient", "partner_room", "distance", "text", "woken")
-    keep = draw(st.sets(st.sampled_from(fields)))
-    values = {f: getattr(first if f in keep else other, f) for f in fields}
-    if draw(st.booleans()):  # the same reason, so one of the other fields decides
-        values["delivered"] = first.delivered
-        return first, Delivery(reason=first.reason, **values)
-    return first, other
+    """Two verdicts that differ in one thing: the reason, the recipient, the room, ..."""
+    first, other = draw(deliveries()), draw(deliveries())
+    change = draw(st.sampled_from(["reason", "recipient", "reason", "partner_room", "distance"]))
+    if change == "reason":  # another reason, the same for the rest
+        reason = draw(st.sampled_from([r for r in REASONS if r != first.reason]))
+        text = first.text or draw(TEXTS.filter(str.strip))
+        second = replace(
+            first, reason=reason, delivered=reason == "delivered",
+            woken=reason == "delivered" and first.woken, text="" if reason == "empty" else text,
+        )  # fmt: skip
+    elif change == "text" and first.reason == "empty":
+        second = first
+    else:
+        second = replace(first, **{change: getattr(other, change)})
+    return first, second
 
 
 @st.composite
