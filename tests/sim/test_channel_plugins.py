@@ -34,7 +34,7 @@ from cpartnr.protocol.channel import Delivery, Send
 
 class Whisper:
     name = "whisper"
-    waives: Mapping[str, str] = {}
+    waives: Mapping[str, str] = {"same_room_in_range": "a long message is lost in a room too"}
 
     def __init__(self, max_len: int = 40) -> None:
         self.max_len = max_len
@@ -121,7 +121,7 @@ def test_the_plugin_passes_the_laws_by_entry_point_and_by_module_attr(
     for target in ("whisper", "chanplug:Whisper"):
         done = _cli(installed, tmp_path, "test-channel", target, "--max-examples", "25")
         assert done.returncode == 0, done.stdout + done.stderr
-        assert "whisper: 8 passed, 0 failed, 0 waived" in done.stdout
+        assert "whisper: 7 passed, 0 failed, 1 waived" in done.stdout
 
 
 def test_the_plugin_plays_an_ablation_and_run_json_records_it(
