@@ -218,13 +218,19 @@ def delivery_pairs(draw: st.DrawFn) -> tuple[Delivery, Delivery]:
 
 
 @st.composite
-def episodes(draw: st.DrawFn) -> tuple[Scene, Episode]:
-    """A whole episode in a drawn house: bring the cup from one table to another."""
-    house = draw(houses())
+def episodes(draw: st.DrawFn, apart: bool = False) -> tuple[Scene, Episode]:
+    """A whole episode in a drawn house: bring the cup from one table to another.
+
+    Args:
+        draw: Hypothesis's draw (given by ``st.composite``).
+        apart: the agents start in two different rooms.
+    """
+    house = draw(houses(min_cols=2 if apart else 1))
     tables = [f.id for f in house.furniture]
     start, goal = draw(st.permutations(tables))[:2] if len(tables) > 1 else (tables[0],) * 2
     robot = draw(positions(house))
-    human = draw(positions(house))
+    rooms = [r.id for r in house.rooms if not apart or not r.contains(*robot)]
+    human = draw(positions(house, rooms[draw(st.integers(0, len(rooms) - 1))]))
     episode = Episode.model_validate(
         {
             "episode_id": f"{house.scene_id}_cup",

@@ -168,3 +168,25 @@ def test_partnr_is_the_papers_decide(s: Send) -> None:
     assert (got.delivered, got.reason, got.text, got.woken, got.distance) == (
         expected.delivered, expected.reason, expected.text, expected.woken, expected.distance,
     )  # fmt: skip
+
+
+@settings(max_examples=20)
+@given(cst.episodes(apart=True))
+def test_walls_in_the_engine_delivers_exactly_through_open_lines(
+    drawn: tuple[Scene, Any],
+) -> None:
+    """A whole drawn episode: the first send (no one has moved) meets the closed form."""
+    from cpartnr.agents.script import ScriptAgent
+    from cpartnr.sim.config import SimConfig
+    from cpartnr.sim.engine import play_episode
+
+    scene, episode = drawn
+    agents = {
+        "agent_0": ScriptAgent("agent_0", ["SendMessageTool[hello]"]),
+        "agent_1": ScriptAgent("agent_1", ["Wait[]"]),
+    }
+    config = SimConfig(condition="causal", channel="walls", channel_option=["max_walls=0"])
+    out = play_episode(scene, episode, agents, config, record_events=False)
+    a, b = (episode.agents[i] for i in ("agent_0", "agent_1"))
+    open_line = walls_crossed(scene, (a.x, a.y), (b.x, b.y)) == 0
+    assert out.messages[0].reason == ("delivered" if open_line else "out_of_range")
