@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import simpy
 
 from cpartnr.protocol.agent import ROBOT
-from cpartnr.protocol.channel import ChannelSettings, Endpoint, FeedbackModel, Send
+from cpartnr.protocol.channel import Endpoint, FeedbackModel, Send
 from cpartnr.protocol.conditions import feedback_mode
 from cpartnr.protocol.tools import FailureKind
 from cpartnr.scene.geometry import Point
@@ -94,10 +94,9 @@ class Courier:
         self.rng = random.Random(f"{self.config.seed}:{rt.episode.episode_id}")
         cfg = self.config
         self.model = plugins.make_channel(cfg.channel, cfg.channel_options)
-        self.settings = ChannelSettings(
-            range=cfg.range, range_metric=cfg.range_metric, wake_up=cfg.wake_up,
-            loss_probability=cfg.loss_probability, latency=cfg.latency,
-            max_chars=cfg.max_chars, same_room_only=cfg.same_room_only,
+        self.settings = plugins.channel_settings(
+            cfg.range, cfg.range_metric, cfg.wake_up, cfg.loss_probability, cfg.latency,
+            cfg.max_chars, cfg.same_room_only,
         )  # fmt: skip
         mode = feedback_mode(cfg.condition)
         self.feedback: FeedbackModel | None = None

@@ -25,6 +25,7 @@ from cpartnr.protocol.channel import (
     CHANNEL_LAWS,
     FEEDBACK_LAWS,
     ChannelModel,
+    ChannelSettings,
     FeedbackModel,
 )
 
@@ -169,24 +170,42 @@ def _checked_waivers(what: str, obj: Any, laws: tuple[str, ...]) -> None:
         )
 
 
+@lru_cache(maxsize=64)
+def _channel_factory(name: str) -> Callable[..., Any]:
+    return CHANNELS.factory(name)
+
+
+def _is_channel(obj: Any) -> bool:
+    """ChannelModel's shape, checked by attribute (``isinstance`` on a Protocol is slow)."""
+    return (
+        isinstance(getattr(obj, "name", None), str)
+        and isinstance(getattr(obj, "waives", None), Mapping)
+        and callable(getattr(obj, "deliver", None))
+    )
+
+
 def make_channel(name: str, options: Mapping[str, Any] | None = None) -> ChannelModel:
     """A channel model by name (or ``module:attr``) made with its options.
+
+    Made anew for every episode (the courier's): the factory is looked up once per name.
 
     Raises:
         CpartnrError: unknown, not loadable, refuses its options, or not a ChannelModel.
     """
-    make = CHANNELS.factory(name)
+    make = _channel_factory(name)
     try:
-        model = make(**dict(options or {}))
+        model = make(**options) if options else make()
     except (TypeError, ValueError) as exc:
         raise CpartnrError(f"channel model {name!r}: {exc}") from None
-    if not isinstance(model, ChannelModel):
+    if not _is_channel(model):
         raise CpartnrError(
             f"channel model {name!r}: its factory made {type(model).__name__}, which lacks "
             "name, waives or deliver(send)"
         )
-    _checked_waivers("channel model", model, CHANNEL_LAWS)
-    return model
+    if model.waives:
+        _checked_waivers("channel model", model, CHANNEL_LAWS)
+    checked: ChannelModel = model
+    return checked
 
 
 @lru_cache(maxsize=32)
@@ -209,3 +228,23 @@ def make_feedback(name: str, preset: str) -> FeedbackModel:
         )
     _checked_waivers("feedback mode", mode, FEEDBACK_LAWS)
     return mode
+
+
+_SETTINGS: dict[tuple[Any, ...], ChannelSettings] = {}
+
+
+def channel_settings(
+    range_m: float,
+    range_metric: Any,
+    wake_up: bool,
+    loss_probability: float,
+    latency: int,
+    max_chars: int | None,
+    same_room_only: bool,
+) -> ChannelSettings:
+    """The (immutable) ChannelSettings of these values, made once per process."""
+    key = (range_m, range_metric, wake_up, loss_probability, latency, max_chars, same_room_only)
+    found = _SETTINGS.get(key)
+    if found is None:
+        found = _SETTINGS[key] = ChannelSettings(*key)
+    return found
