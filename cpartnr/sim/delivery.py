@@ -147,10 +147,11 @@ class Courier:
     def _decide(self, sender: Party, other: Party, text: str) -> channel.Delivery:
         """The channel model's verdict for one recipient, measured now."""
         rt, a, b = self.rt, sender.agent_id, other.agent_id
+        pa, pb = rt.position(a), rt.position(b)
         send = Send(
-            Endpoint(a, self.channel_room(a), rt.position(a), sender.done),
-            Endpoint(b, self.channel_room(b), rt.position(b), other.done),
-            text, self._distance(a, b), rt.now, self.rng, self.settings, rt.geo,
+            Endpoint(a, self.channel_room(a), pa, sender.done),
+            Endpoint(b, self.channel_room(b), pb, other.done),
+            text, self._distance(a, b, pa, pb), rt.now, self.rng, self.settings, rt.geo,
         )  # fmt: skip
         return self.model.deliver(send)
 
@@ -160,10 +161,9 @@ class Courier:
             return self.rt.room(agent_id)
         return robot_estimated_room(self.rt, agent_id)
 
-    def _distance(self, a: str, b: str) -> float:
-        """The agents' distance as the range metric measures it."""
+    def _distance(self, a: str, b: str, pa: Point, pb: Point) -> float:
+        """The distance of agents ``a`` at ``pa`` and ``b`` at ``pb`` by the range metric."""
         rt = self.rt
-        pa, pb = rt.position(a), rt.position(b)
         if self.config.range_metric == "geodesic":
             return rt.geo.path_length(pa, pb, rt.room(a), rt.room(b))
         return channel.rounded_distance(pa, pb)
