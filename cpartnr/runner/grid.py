@@ -96,7 +96,10 @@ def parse_axis(name: str, text: str) -> Axis:
     for token in tokens:
         raw: Any = None if token.lower() == "none" else token
         try:
-            values.append(getattr(SimConfig(**{name: raw}), name))
+            # Alone, an axis value is checked for itself (a channel's options, by their
+            # syntax: the channel is the cell's); every cell is checked whole before it runs.
+            checked = SimConfig.model_validate({name: raw}, context={"axis": True})
+            values.append(getattr(checked, name))
         except ValidationError as exc:
             reason = exc.errors(include_url=False)[0]["msg"]
             raise CpartnrError(f"{flag}: {token!r}: {reason}") from None
@@ -123,7 +126,11 @@ def expand(axes: Sequence[Axis]) -> list[Cell]:
 def cell_request(base: SweepRequest, cell: Cell) -> SweepRequest:
     """The base sweep with the cell's values (validated as a new SimConfig)."""
     values = {**base.sim.model_dump(), **cell.as_dict()}
-    return replace(base, sim=SimConfig(**values))
+    try:
+        return replace(base, sim=SimConfig(**values))
+    except ValidationError as exc:
+        reason = str(exc.errors(include_url=False)[0]["msg"]).removeprefix("Value error, ")
+        raise CpartnrError(f"grid cell {cell.name}: {reason}") from None
 
 
 @dataclass(frozen=True)
@@ -229,6 +236,8 @@ def run_grid(
         RunLockedError: another process is running this grid.
     """
     cells = expand(axes)
+    for cell in cells:
+        cell_request(base, cell)  # an impossible combination is refused before any runs
     top = Path(root)
     outcome = GridOutcome(top)
     with RunLock(top):

@@ -42,6 +42,25 @@ existed.
 """
 
 
+ADDED: tuple[tuple[str, Any], ...] = (
+    ("sim.channel", "partnr"),
+    ("sim.channel_option", []),
+    ("sim.feedback_mode", None),
+)
+"""Options added after run directories were first written, with the value they had before.
+
+A run.json written before an option existed lacks it; its key gets the option's value of
+that time, so such a run still resumes and merges with a run of today's defaults.
+"""
+
+
+def _fill(tree: dict[str, Any], path: str, value: Any) -> None:
+    head, _, rest = path.partition(".")
+    child = tree.get(head)
+    if isinstance(child, dict) and rest not in child:
+        child[rest] = copy.deepcopy(value)
+
+
 def _drop(tree: dict[str, Any], path: str) -> None:
     head, _, rest = path.partition(".")
     if not rest:
@@ -61,6 +80,8 @@ def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
     key: dict[str, Any] = copy.deepcopy(dict(config))
     for path in VOLATILE:
         _drop(key, path)
+    for path, value in ADDED:
+        _fill(key, path, value)
     return key
 
 

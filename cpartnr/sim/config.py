@@ -176,7 +176,7 @@ class SimConfig(BaseModel):
             if not sep or not key.strip().isidentifier():
                 raise ValueError(f"{item!r} is not key=value (the key a Python name)")
         name = info.data.get("channel")
-        if items and name is not None:
+        if items and name is not None and not (info.context or {}).get("axis"):
             from cpartnr.errors import CpartnrError
             from cpartnr.sim.plugins import CHANNELS
 

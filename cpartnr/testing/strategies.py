@@ -130,6 +130,12 @@ def channel_settings(draw: st.DrawFn, /, **fixed: Any) -> ChannelSettings:
     return ChannelSettings(**values)
 
 
+def feedback_settings() -> st.SearchStrategy[tuple[str, str]]:
+    """A built-in feedback mode and a wording preset, as ``(mode, preset)``."""
+    modes = st.sampled_from(["opaque", "binary", "causal", "traceable"])
+    return st.tuples(modes, st.sampled_from(["original", "paper"]))
+
+
 def measure(scene: Scene, a: Point, b: Point, metric: str) -> float:
     """The distance a courier measures between two points by ``metric``."""
     geo = geometry_of(scene)
