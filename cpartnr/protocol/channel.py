@@ -105,7 +105,8 @@ class Send:
         sender: the sender.
         recipient: the recipient.
         text: the bracket content of ``SendMessageTool[...]``, as the agent wrote it.
-        distance: their distance in metres by ``settings.range_metric`` (not rounded).
+        distance: their distance in metres by ``settings.range_metric`` (Euclidean: rounded
+            to 2 decimals, as the original measures it; geodesic: the walking path).
         step: the send instant (sim steps).
         rng: the episode's seeded RNG; draw from it, never from ``random``, so that a
             seed replays the episode. Draw the same numbers whatever the outcome if you
@@ -138,7 +139,8 @@ class Delivery:
         partner_room: the recipient's room as the channel saw it (traceable prints it).
         distance: the distance between sender and recipient, rounded to 2 decimals.
         text: the text the recipient receives.
-        woken: the recipient was Done and this message wakes it.
+        woken: the recipient was Done at the send and this message wakes it (the courier
+            wakes a recipient that is Done when the message arrives, if ``wake_up`` is on).
         delay: steps from the send to the arrival (``settings.latency`` for the built-ins).
     """
 
@@ -173,7 +175,11 @@ class ChannelModel(Protocol):
 
 @runtime_checkable
 class FeedbackModel(Protocol):
-    """Tells the sender of a message what became of it. Made by ``factory(preset, **options)``.
+    """Tells the sender of a message what became of it. Made by ``factory(preset=...)``.
+
+    Made once per name and wording preset in a process, so ``observe`` must be a pure
+    function of its arguments. A mode may carry a ``preset`` attribute: the law
+    ``information_order`` compares it with the refined mode in that preset.
 
     Attributes:
         name: the mode's name.

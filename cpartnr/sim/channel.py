@@ -2,11 +2,12 @@
 
 Pure functions, no clock and no episode, so property tests can hammer them (semantics.md,
 "The message channel"). The courier (:mod:`cpartnr.sim.delivery`) measures the two agents
-(rooms, distance) at the send instant, draws the loss number from the episode's seeded RNG,
-and calls :func:`decide` once per recipient; :func:`feedback_text` then gives the sender's
-observation in the condition's feedback mode. The wordings are data:
-``prompts/feedback/<preset>.toml``; the default preset is ``original``, the texts the
-original code printed (HoBeom/Communicative-PARTNR,
+(rooms, distance) at the send instant and asks the episode's channel model once per
+recipient; the default model, ``partnr`` (:mod:`cpartnr.sim.channel_models`), draws the
+loss number from the episode's seeded RNG and calls :func:`decide`. :func:`feedback_text`
+then gives the sender's observation in the condition's feedback mode (docs/channels.md).
+The wordings are data: ``prompts/feedback/<preset>.toml``; the default preset is
+``original``, the texts the original code printed (HoBeom/Communicative-PARTNR,
 ``habitat_llm/tools/perception/send_message_tool.py``, "O" below).
 
 The rules, as the original has them:
