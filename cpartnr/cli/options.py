@@ -88,6 +88,8 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
             names = typing.get_args(typing.get_args(annotation)[0])
             help_text += f" Choices: all, {', '.join(names)}."
             annotation = str
+        elif typing.get_origin(annotation) is tuple:  # a repeatable option (channel_option)
+            annotation = list[typing.get_args(annotation)[0]]  # type: ignore[misc]
         option = typer.Option(
             None,
             section.flag(name),

@@ -70,7 +70,7 @@ def format_value(value: Any) -> str:
         return text[:-2] if text.endswith(".0") else text
     if value is None:
         return "none"
-    if isinstance(value, list):  # channel_option: its key=value items
+    if isinstance(value, list | tuple):  # channel_option: its key=value items
         return "+".join(map(str, value))
     return str(value)
 

@@ -6,6 +6,7 @@ The original's behaviour is the default; every option beyond it is off by defaul
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from typing import Any, Literal, get_args
 
 from pydantic import (
@@ -67,7 +68,7 @@ def parse_quirks(value: Any) -> frozenset[str]:
     return names
 
 
-def parse_options(items: list[str]) -> dict[str, Any]:
+def parse_options(items: Iterable[str]) -> dict[str, Any]:
     """``key=value`` items as a dict, a later key winning; a value is JSON if it parses."""
     out: dict[str, Any] = {}
     for item in items:
@@ -134,7 +135,7 @@ class SimConfig(BaseModel):
     channel: str = "partnr"
     """The channel model: partnr (the paper's rules), walls, fading, an installed one, or
     module:attr of a factory (docs/channels.md)."""
-    channel_option: list[str] = Field(default_factory=list)
+    channel_option: tuple[str, ...] = ()
     """An option of the channel model's factory as key=value (the value is JSON if it
     parses, else a string); repeat for several."""
     feedback_mode: str | None = None
@@ -168,9 +169,13 @@ class SimConfig(BaseModel):
     def _one_option(cls, value: Any) -> Any:
         return [value] if isinstance(value, str) else value  # a grid axis gives one k=v
 
+    @field_serializer("channel_option")
+    def _options_list(self, items: tuple[str, ...]) -> list[str]:
+        return list(items)  # run.json shows a list, as for the agents' options
+
     @field_validator("channel_option")
     @classmethod
-    def _channel_options(cls, items: list[str], info: ValidationInfo) -> list[str]:
+    def _channel_options(cls, items: tuple[str, ...], info: ValidationInfo) -> tuple[str, ...]:
         for item in items:
             key, sep, _ = item.partition("=")
             if not sep or not key.strip().isidentifier():

@@ -62,7 +62,7 @@ def test_a_grid_sweeps_the_channel_its_options_and_the_feedback_mode() -> None:
     channel = parse_axis("channel", "fading,walls")
     options = parse_axis("channel_option", "max_walls=0,max_walls=2")  # checked per cell
     modes = parse_axis("feedback_mode", "causal,traceable")
-    assert options.values == (["max_walls=0"], ["max_walls=2"])
+    assert options.values == (("max_walls=0",), ("max_walls=2",))
     names = [cell.name for cell in expand([channel, options, modes])]
     assert names[:2] == [
         "channel=fading,channel_option=max_walls=0,feedback_mode=causal",
@@ -73,9 +73,10 @@ def test_a_grid_sweeps_the_channel_its_options_and_the_feedback_mode() -> None:
         cell_request(base, expand([channel, options])[0])
     walls = cell_request(base, expand([channel, options])[2])
     assert walls.sim.channel_options == {"max_walls": 0}
-    assert SimConfig(channel="walls", channel_option=["max_walls=2"]).channel_options == {
-        "max_walls": 2
-    }
+    config = SimConfig(channel="walls", channel_option=["max_walls=2"])
+    assert config.channel_options == {"max_walls": 2}
+    assert hash(config) != hash(SimConfig())  # a frozen config stays hashable
+    assert config.model_dump()["channel_option"] == ["max_walls=2"]
 
 
 def test_a_run_json_written_before_the_channel_options_resumes_as_the_default() -> None:
