@@ -149,17 +149,20 @@ class Courier:
         rt, a, b = self.rt, sender.agent_id, other.agent_id
         pa, pb = rt.position(a), rt.position(b)
         send = Send(
-            Endpoint(a, self.channel_room(a), pa, sender.done),
-            Endpoint(b, self.channel_room(b), pb, other.done),
+            Endpoint(a, self.channel_room(a, pa), pa, sender.done),
+            Endpoint(b, self.channel_room(b, pb), pb, other.done),
             text, self._distance(a, b, pa, pb), rt.now, self.rng, self.settings, rt.geo,
         )  # fmt: skip
         return self.model.deliver(send)
 
-    def channel_room(self, agent_id: str) -> str:
-        """The agent's room as the channel sees it: the robot's estimate, or the true room."""
+    def channel_room(self, agent_id: str, point: Point | None = None) -> str:
+        """The agent's room as the channel sees it: the robot's estimate, or the true room.
+
+        ``point`` is the agent's position now, where the caller has it already.
+        """
         if self.config.channel_true_rooms:
             return self.rt.room(agent_id)
-        return robot_estimated_room(self.rt, agent_id)
+        return robot_estimated_room(self.rt, agent_id, point)
 
     def _distance(self, a: str, b: str, pa: Point, pb: Point) -> float:
         """The distance of agents ``a`` at ``pa`` and ``b`` at ``pb`` by the range metric."""
@@ -245,8 +248,8 @@ class Courier:
         env.timeout(0).callbacks.append(lambda _event: env.timeout(0).callbacks.append(interrupt))
 
 
-def robot_estimated_room(rt: Runtime, agent_id: str) -> str:
-    """The agent's room as the robot's world graph estimates it, now.
+def robot_estimated_room(rt: Runtime, agent_id: str, point: Point | None = None) -> str:
+    """The agent's room as the robot's world graph estimates it, now (at ``point`` if given).
 
     The original looks both agents up in the robot's graph (send_message_tool.py:84-113)
     and lets the entities nearest the agent vote (:func:`~cpartnr.sim.channel.estimated_room`).
@@ -269,4 +272,4 @@ def robot_estimated_room(rt: Runtime, agent_id: str) -> str:
             entities.append((rt.position(belief.held_by), None))
         elif belief.furniture is not None:
             entities.append((point_of[belief.furniture], None))
-    return channel.estimated_room(rt.position(agent_id), entities)
+    return channel.estimated_room(rt.position(agent_id) if point is None else point, entities)
