@@ -1,8 +1,8 @@
 """Channel plugins: a package installed with pip plays an ablation and a grid, and its laws pass.
 
-The package is a wheel made here (no build backend, no network), installed with
-``pip install --no-deps --target`` into the test's own folder: it is on ``PYTHONPATH`` for
-the commands this test runs, never in the shared virtualenv.
+The package (a channel model and a feedback mode) is a wheel made here (no build backend,
+no network), installed with ``pip install --no-deps --target`` into the test's own folder:
+it is on ``PYTHONPATH`` for the commands this test runs, never in the shared virtualenv.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ PLUGIN = '''
 from collections.abc import Mapping
 
 from cpartnr.protocol.channel import Delivery, Send
+from cpartnr.protocol.tools import MessageFeedback
 
 
 class Whisper:
@@ -56,6 +57,21 @@ class Whisper:
         ok = reason == "delivered"
         return Delivery(ok, reason, to.agent_id, to.room, round(send.distance, 2), text,
                         woken=ok and to.done, delay=s.latency if ok else 0)
+
+
+class Summary:
+    name = "summary"
+    refines = "binary"
+    waives: Mapping[str, str] = {}
+
+    def __init__(self, preset: str = "original") -> None:
+        self.preset = preset
+
+    def observe(self, delivery: Delivery, *, range_m: float) -> tuple[str, MessageFeedback]:
+        if delivery.delivered:
+            return f"SUMMARY to {delivery.recipient}", MessageFeedback("message_delivered", None)
+        kind = "message_empty" if delivery.reason == "empty" else "message_failed"
+        return f"SUMMARY {delivery.reason}", MessageFeedback(kind, None)
 '''
 
 
@@ -69,6 +85,7 @@ def _wheel(folder: Path) -> Path:
         ),
         "chanplug-0.1.dist-info/entry_points.txt": (
             "[cpartnr.channels]\nwhisper = chanplug:Whisper\n"
+            "[cpartnr.feedback]\nsummary = chanplug:Summary\n"
         ),
     }
     record = []
@@ -122,6 +139,9 @@ def test_the_plugin_passes_the_laws_by_entry_point_and_by_module_attr(
         done = _cli(installed, tmp_path, "test-channel", target, "--max-examples", "25")
         assert done.returncode == 0, done.stdout + done.stderr
         assert "whisper: 7 passed, 0 failed, 1 waived" in done.stdout
+    done = _cli(installed, tmp_path, "test-channel", "summary", "--max-examples", "25")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "summary: 4 passed, 0 failed, 0 waived" in done.stdout
 
 
 def test_the_plugin_plays_an_ablation_and_run_json_records_it(
@@ -140,6 +160,13 @@ def test_the_plugin_plays_an_ablation_and_run_json_records_it(
     messages = [line["messages"] for line in lines]
     assert sum(m["attempted"] for m in messages) > 0  # type: ignore[index]
     assert sum(m["delivered"] for m in messages) == 0  # type: ignore[index]
+    told = _cli(
+        installed, tmp_path, "run", *common, "--condition", "binary", "--save-events",
+        "--feedback-mode", "summary", "--out", str(tmp_path / "summary"),
+    )  # fmt: skip
+    assert told.returncode == 0, told.stderr
+    events = "".join(p.read_text() for p in (tmp_path / "summary").rglob("*.jsonl"))
+    assert '"feedback":"SUMMARY ' in events and "Message send failed" not in events
     # a resume with another option is another run: refused, naming the option
     again = _cli(
         installed, tmp_path, "ablate", *common, "--no-oracle", "--no-report", "--resume",
