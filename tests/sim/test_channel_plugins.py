@@ -22,6 +22,7 @@ import cpartnr
 from cpartnr.errors import CpartnrError
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.plugins import CHANNELS, FEEDBACK, make_channel, make_feedback
+from tests.runner.helpers import invoke
 
 ROOT = Path(cpartnr.__file__).resolve().parents[1]
 
@@ -190,17 +191,17 @@ def test_the_plugin_plays_a_grid_beside_the_built_in_model(installed: Path, tmp_
 
 
 def test_bad_channel_flags_are_one_sentence_and_exit_2(tmp_path: Path) -> None:
-    site = tmp_path / "empty"
-    site.mkdir()
     for args, words in (
         (["--channel", "nope"], "unknown channel model 'nope'"),
         (["--channel", "walls", "--channel-option", "walls=3"], "has no option 'walls'"),
         (["--channel", "walls", "--channel-option", "max_walls=-1"], "max_walls must be"),
+        (["--channel-option", "nokey"], "is not key=value"),
         (["--feedback-mode", "loud"], "unknown feedback mode 'loud'"),
     ):
-        done = _cli(site, tmp_path, "run", "--limit", "1", "--out", str(tmp_path / "r"), *args)
-        assert done.returncode == 2, done.stderr
-        assert words in done.stderr and done.stderr.count("\n") == 1, done.stderr
+        code, text = invoke("run", "--limit", "1", "--out", str(tmp_path / "r"), *args)
+        assert code == 2, text
+        assert words in text and text.count("\n") <= 1, text
+    assert not (tmp_path / "r").exists()  # refused before anything ran
 
 
 def test_the_registries_list_the_built_ins_and_refuse_what_is_not_a_model() -> None:
