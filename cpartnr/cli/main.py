@@ -70,6 +70,7 @@ COMMAND_MODULES = (
     "cpartnr.cli.schema",
     "cpartnr.cli.bench",
     "cpartnr.cli.prompts",
+    "cpartnr.cli.test_channel",
 )
 
 for _name in COMMAND_MODULES:

@@ -89,6 +89,8 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
             if names:
                 help_text += f" Choices: all, {', '.join(names)}."
             annotation = str
+        elif typing.get_origin(annotation) is tuple:  # a repeatable option (channel_option)
+            annotation = list[typing.get_args(annotation)[0]]  # type: ignore[misc]
         option = typer.Option(
             None,
             section.flag(name),

@@ -72,6 +72,8 @@ def format_value(value: Any) -> str:
         return text[:-2] if text.endswith(".0") else text
     if value is None:
         return "none"
+    if isinstance(value, list | tuple):  # channel_option: its key=value items
+        return "+".join(map(str, value))
     return str(value)
 
 
@@ -110,7 +112,10 @@ def _validated(name: str, raw: Any) -> Any:
         from cpartnr.llm.options import LLMOptions
 
         return getattr(LLMOptions(**{name: raw}), name)
-    return getattr(SimConfig(**{name: raw}), name)
+    # Alone, an axis value is checked for itself (a channel's options, by their syntax: the
+    # channel is the cell's); every cell is checked whole before it runs.
+    checked = SimConfig.model_validate({name: raw}, context={"axis": True})
+    return getattr(checked, name)
 
 
 def expand(axes: Sequence[Axis]) -> list[Cell]:
@@ -132,7 +137,8 @@ def cell_request(base: SweepRequest, cell: Cell) -> SweepRequest:
     """The base sweep with the cell's values (validated as a new SimConfig).
 
     Raises:
-        CpartnrError: an LLM axis in a grid without LLM agents.
+        CpartnrError: an LLM axis in a grid without LLM agents, or a cell whose values do
+            not go together (a channel option its channel does not take).
     """
     own = cell.as_dict()
     llm = {k: own.pop(k) for k in LLM_AXES if k in own}
@@ -140,7 +146,11 @@ def cell_request(base: SweepRequest, cell: Cell) -> SweepRequest:
         raise CpartnrError(f"--{next(iter(llm))}: an LLM option; the grid needs --agents llm")
     values = {**base.sim.model_dump(), **own}
     updated = base.llm if not llm else base.llm.model_copy(update=llm)
-    return replace(base, sim=SimConfig(**values), llm=updated)
+    try:
+        return replace(base, sim=SimConfig(**values), llm=updated)
+    except ValidationError as exc:
+        reason = str(exc.errors(include_url=False)[0]["msg"]).removeprefix("Value error, ")
+        raise CpartnrError(f"grid cell {cell.name}: {reason}") from None
 
 
 @dataclass(frozen=True)
@@ -246,6 +256,8 @@ def run_grid(
         RunLockedError: another process is running this grid.
     """
     cells = expand(axes)
+    for cell in cells:
+        cell_request(base, cell)  # an impossible combination is refused before any runs
     top = Path(root)
     outcome = GridOutcome(top)
     with RunLock(top):

@@ -3,9 +3,35 @@
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Protocol
 
 from cpartnr.runner.episode import Finished
+
+
+class Progress(Protocol):
+    """What a sweep reports while it runs (the CLI shows a rich bar)."""
+
+    def begin(self, total: int, done: int) -> None:
+        """The sweep has ``total`` tasks, ``done`` of them finished before (resume)."""
+
+    def advance(self, finished: Finished) -> None:
+        """One more task finished."""
+
+    def end(self) -> None:
+        """The sweep is over."""
+
+
+class NullProgress:
+    """Reports nothing."""
+
+    def begin(self, total: int, done: int) -> None:
+        """Nothing."""
+
+    def advance(self, finished: Finished) -> None:
+        """Nothing."""
+
+    def end(self) -> None:
+        """Nothing."""
 
 
 def progress_for(description: str, every: float = 30.0) -> RichProgress | LineProgress:

@@ -55,6 +55,25 @@ SELECTION: tuple[str, ...] = ("selection", "conditions", "samples")
 """Dotted paths of what a run covers (which episodes, conditions and samples)."""
 
 
+ADDED: tuple[tuple[str, Any], ...] = (
+    ("sim.channel", "partnr"),
+    ("sim.channel_option", []),
+    ("sim.feedback_mode", None),
+)
+"""Options added after run directories were first written, with the value they had before.
+
+A run.json written before an option existed lacks it; its key gets the option's value of
+that time, so such a run still resumes and merges with a run of today's defaults.
+"""
+
+
+def _fill(tree: dict[str, Any], path: str, value: Any) -> None:
+    head, _, rest = path.partition(".")
+    child = tree.get(head)
+    if isinstance(child, dict) and rest not in child:
+        child[rest] = copy.deepcopy(value)
+
+
 def _drop(tree: dict[str, Any], path: str) -> None:
     head, _, rest = path.partition(".")
     if not rest:
@@ -77,6 +96,8 @@ def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
         _drop(key, path)
     if sampled:
         key["sampled"] = True  # lines with a sample index; a one-sample run's have none
+    for path, value in ADDED:
+        _fill(key, path, value)
     return key
 
 

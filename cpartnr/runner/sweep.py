@@ -15,7 +15,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import CpartnrError, UnknownNameError
 from cpartnr.runner.config import SweepConfig
@@ -23,7 +23,6 @@ from cpartnr.runner.episode import (
     AgentResources,
     AgentSpec,
     EpisodeRunner,
-    Finished,
     Task,
     agents_label,
     registry_factory,
@@ -38,6 +37,8 @@ from cpartnr.runner.executor import (
 from cpartnr.runner.heap import frozen_heap
 from cpartnr.runner.interrupts import Interrupts, SweepInterrupted, no_half_run
 from cpartnr.runner.lock import RunLock
+from cpartnr.runner.progress import NullProgress as NullProgress
+from cpartnr.runner.progress import Progress as Progress
 from cpartnr.runner.rundir import RunDir, jsonable, save_dataset
 from cpartnr.runner.shard import ShardSpec, parse_shard, select_shard
 from cpartnr.sim.config import Condition, SimConfig
@@ -49,32 +50,6 @@ if TYPE_CHECKING:
 
 ERRORS_LOG = "errors.log"
 """The run directory's log of episodes that raised: one traceback per failed task."""
-
-
-class Progress(Protocol):
-    """What a sweep reports while it runs (the CLI shows a rich bar)."""
-
-    def begin(self, total: int, done: int) -> None:
-        """The sweep has ``total`` tasks, ``done`` of them finished before (resume)."""
-
-    def advance(self, finished: Finished) -> None:
-        """One more task finished."""
-
-    def end(self) -> None:
-        """The sweep is over."""
-
-
-class NullProgress:
-    """Reports nothing."""
-
-    def begin(self, total: int, done: int) -> None:
-        """Nothing."""
-
-    def advance(self, finished: Finished) -> None:
-        """Nothing."""
-
-    def end(self) -> None:
-        """Nothing."""
 
 
 @dataclass(frozen=True)
