@@ -3,13 +3,16 @@
 Both agents of a replay are given the same immutable
 :class:`~cpartnr.planning.schedule.Schedule` and the true world graph
 (``SimConfig(full_observability=True)``; :mod:`cpartnr.runner.oracle` runs the replay).
-Each issues its own actions in order, in the simulator's syntax. An action that must wait
-for the other agent's actions starts once they have ended; until then the agent issues
-``Wait[]``, which takes 600 steps, so a replay's ``sim_steps`` can exceed the schedule's
-makespan: the makespan is the bound, the replay is the check that the plan works.
+Each issues its own calls in order, in the simulator's syntax: before an action, the
+filler calls the schedule gives it (``ScheduledAction.waits``: a Navigate to the furniture
+it stands at, 10 steps each, or ``Wait[]`` before its first walk), so that the action
+starts at the step the schedule says, after the other agent's actions it must follow.
+The replay's ``sim_steps`` is then the schedule's makespan: the schedule is the plan the
+simulator plays (:data:`~cpartnr.planning.schedule.REPLAY_CONSTANT` steps apart, 0).
 
 A failed action means the simulator, the evaluator or the compiler disagrees with the
-plan: the agent records it in :attr:`OracleAgent.failures` and stops (``Done[]``).
+plan: the agent records it in :attr:`OracleAgent.failures` and stops (``Done[]``); so
+does a decision at another step than the schedule foresees.
 """
 
 from __future__ import annotations
@@ -42,9 +45,11 @@ class _Call:
 
 
 def _queue(schedule: Schedule, agent_id: str) -> tuple[_Call, ...]:
-    """One agent's calls, in order."""
+    """One agent's calls, in order: each action's waits, then its own calls."""
     out: list[_Call] = []
     for action in schedule.of(agent_id):
+        for text, steps in action.waits:
+            out.append(_Call(text, steps, action.index, False, False))
         n = len(action.calls)
         for k, (text, steps) in enumerate(action.calls):
             out.append(_Call(text, steps, action.index, k == 0, k == n - 1))
@@ -120,7 +125,9 @@ class OracleAgent:
     when each agent decides. It then waits on the partner's end steps from that timeline
     and checks each of its own decisions against it; a decision at another step than
     foreseen (the simulator's durations departing from the schedule's) is recorded as a
-    failure and the agent stops, as on a failed action. An agent whose partner stopped
+    failure and the agent stops, as on a failed action. The schedule's own waits make
+    every dependency hold when its action comes; a ``Wait[]`` of the agent's own is only a
+    safety net the replay then reports (its ``sim_steps`` would differ from the makespan). An agent whose partner stopped
     on a failure goes on as foreseen; the replay has failed either way.
 
     Args:

@@ -1,7 +1,8 @@
 """The oracle's result cache: one JSON file per key in a folder (never pickle).
 
 The key hashes only what changes the answer: the scene, the episode, the domain file,
-the planner settings, and the source of the planning code itself (so a change to the
+the planner settings, the oracle's version tag (:data:`ORACLE_VERSION`), and the source
+of the planning code itself (so a change to the
 compiler cannot serve stale plans). Writes go through a temporary file and a rename, so
 two worker processes never leave a half-written entry. The folder is the user's cache
 folder, beside the LLM cache (:func:`default_cache_dir`), not the working directory.
@@ -33,6 +34,11 @@ _CODE_FILES = (
 )
 
 
+ORACLE_VERSION = "2"
+"""The oracle's result format and semantics; part of every key, so results of an older
+oracle (other fields, other schedules, no bound) are never served."""
+
+
 def default_cache_dir() -> Path:
     """``oracle/`` in :func:`cpartnr.paths.cache_home`, beside the LLM cache."""
     return cache_home() / "oracle"
@@ -60,6 +66,7 @@ def result_key(
         "domain": hashlib.sha256(domain_text.encode()).hexdigest(),
         "settings": settings,
         "code": code_checksum(),
+        "oracle": ORACLE_VERSION,
     }
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()

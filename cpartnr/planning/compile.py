@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from cpartnr.planning.domain import DomainModel
@@ -59,12 +59,35 @@ class NavTable:
 
     cost: dict[tuple[str, str], int]
     hops: dict[tuple[str, str], tuple[tuple[str, int], ...]]
+    points: dict[str, tuple[Point, str]] = field(default_factory=dict)
+    geo: Geometry | None = None
 
     def legs(self, a: str, b: str) -> tuple[tuple[str, int], ...]:
         """The (target, steps) of each Navigate of the walk from ``a`` to ``b``."""
         if a == b:
             return ((b, walk_steps(0.0)),)
         return self.hops[(a, b)]
+
+    def room_of(self, place: str) -> str | None:
+        """The room of a location (None: not known to the table)."""
+        known = self.points.get(place)
+        return known[1] if known else None
+
+    def entries(self, a: str, b: str) -> tuple[tuple[int, str], ...]:
+        """The rooms one Navigate from ``a`` to ``b`` enters, and when.
+
+        Each as (steps from the walk's start, room), reported at each door point as the
+        simulator's walk does.
+        """
+        if a == b or self.geo is None:
+            return ()
+        (pa, ra), (pb, rb) = self.points[a], self.points[b]
+        path = self.geo.path(pa, pb, ra, rb)
+        return tuple(
+            (walk_steps(path.cumulative[i]), path.rooms[i])
+            for i in range(1, len(path.points) - 1)
+            if path.rooms[i] != path.rooms[i - 1]
+        )
 
 
 @dataclass(frozen=True)
@@ -218,7 +241,7 @@ def _nav_table(
             chain = ((b, direct),) if direct <= NAVIGATE_LIMIT else _split_walk(a, b, steps, scene)
             hops[(a, b)] = chain
             cost[(a, b)] = sum(s for _, s in chain)
-    return NavTable(cost, hops)
+    return NavTable(cost, hops, points, geo)
 
 
 def _split_walk(

@@ -9,9 +9,11 @@ folder, :func:`cpartnr.planning.cache.default_cache_dir`), scheduled for the two
 processes, or Ray actors); rows come back in the given order. With a run directory, the oracle's
 lines follow a sweep's resume rules (:mod:`cpartnr.runner.oracle_rundir`).
 
-``makespan_steps`` is the schedule's length, the oracle's bound on ``sim_steps``; the
-replay's ``sim_steps`` can be longer, because an agent that waits for the other issues
-``Wait[]``, which lasts 600 steps (results.jsonl's ``sim_steps`` is the replay's).
+``makespan_steps`` is the schedule's length, its waits included (an agent that waits
+turns on the spot, 10 steps a time): the replay's ``sim_steps`` equals it by construction
+(:data:`~cpartnr.planning.schedule.REPLAY_CONSTANT`, 0). A schedule whose replay the
+simulator scores or times otherwise is replaced by the sequential one (``schedule``:
+``parallel`` or ``sequential``), which is played as planned too.
 """
 
 from __future__ import annotations
@@ -130,6 +132,7 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         "plan": [],
         "plan_length": result.plan_length,
         "cost_steps": result.cost_steps,
+        "schedule": None,
         "makespan_steps": None,
         "robot_share": None,
         "solve_s": round(result.solve_s, 4),
@@ -142,11 +145,13 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         task = compile_task(scene, episode)
         schedule = build_schedule(task, result.plan)
         replayed = await _replay(scene, episode, schedule) if opts.replay else None
-        if replayed is not None and not replayed["sim_success"] and schedule.parallel:
-            # The two agents' overlap changed what the simulator scores: replay in order.
+        if replayed is not None and not _as_planned(replayed, schedule) and schedule.parallel:
+            # The simulator scores or times the two agents' overlap otherwise than the
+            # schedule's own evaluation: replay one action after the other.
             schedule = sequential_schedule(task, result.plan)
             replayed = await _replay(scene, episode, schedule)
         row["plan"] = [_scheduled(a) for a in schedule.actions]
+        row["schedule"] = "parallel" if schedule.parallel else "sequential"
         row["makespan_steps"] = schedule.makespan
         row["robot_share"] = schedule.robot_share
         if replayed is not None:
@@ -155,10 +160,19 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
     return row
 
 
+def _as_planned(replayed: Row, schedule: Schedule) -> bool:
+    """Whether a replay succeeded and ended at the schedule's makespan (+ the constant)."""
+    from cpartnr.planning.schedule import REPLAY_CONSTANT
+
+    steps = replayed["sim_steps"]
+    return bool(replayed["sim_success"]) and steps == schedule.makespan + REPLAY_CONSTANT
+
+
 def _scheduled(action: Any) -> Row:
     return {
         "agent": action.agent,
         "action": str(action.step),
+        "waits": len(action.waits),
         "calls": [text for text, _ in action.calls],
         "start": action.start,
         "end": action.end,

@@ -31,7 +31,11 @@ def _check_invariants(schedule: Schedule, cost: int) -> None:
         assert all(action.start >= ends[j] for j in action.after)
         assert all(schedule.actions[j].agent != action.agent for j in action.after)
     assert schedule.makespan == max((a.end for a in schedule.actions), default=0)
-    assert schedule.makespan <= cost
+    # A wait is rounded up to whole fillers of 10 steps (or a Wait[] before any walk).
+    slack = sum(s for a in schedule.actions for _, s in a.waits)
+    assert schedule.makespan <= cost + slack
+    for action in schedule.actions:
+        assert all(s in (10, 602) for _, s in action.waits)
 
 
 def test_schedules_keep_each_agents_order_and_wait_for_dependencies(
@@ -86,14 +90,16 @@ def test_independent_work_runs_in_parallel_and_a_handover_waits(tiny_scene: Scen
     walk_to_table = schedule.actions[4]
     assert walk_to_table.start == 0  # the human walks while the robot fetches the cup
     pick = schedule.actions[5]
-    assert 3 in pick.after and pick.start == schedule.actions[3].end
+    place_end = schedule.actions[3].end
+    assert 3 in pick.after and place_end <= pick.start < place_end + 10
     total = sum(a.end - a.start for a in schedule.actions)
     assert schedule.makespan < total
     outcome, failures = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
     assert failures == [] and outcome.metrics.success
-    waits = [a for a in outcome.actions if a.agent == "agent_1" and a.action == "Wait[]"]
-    assert waits, "the human must wait for the robot's Place before its Pick"
-    assert outcome.metrics.sim_steps >= schedule.makespan
+    assert pick.waits, "the human must wait for the robot's Place before its Pick"
+    played = [a.action for a in outcome.actions if a.agent == "agent_1"]
+    assert played.count("Navigate[table_5]") == 1 + len(pick.waits)  # turning on the spot
+    assert outcome.metrics.sim_steps == schedule.makespan
     # The robot's Place first satisfies is_on_top, the human's Clean is_clean.
     assert outcome.metrics.robot_share == 0.5 == schedule.robot_share
 
@@ -163,12 +169,10 @@ def test_each_agent_foresees_the_replay_it_then_plays(tiny_scene: Scene) -> None
     episode = Episode.model_validate(HANDOVER_EPISODE)
     schedule = build_schedule(compile_task(tiny_scene, episode), [_step(t) for t in HANDOVER])
     timeline = replay_timeline(schedule)
-    # Without waits an action ends where the schedule says; the human's Pick waits for
-    # the robot's Place in whole Waits of 600 steps, so it ends later than scheduled.
-    for action in schedule.actions[:5]:
+    # The waits are in the schedule: every action ends in the replay where it says.
+    for action in schedule.actions:
         assert timeline.ends[action.index] == action.end
-    place, pick = schedule.actions[3], schedule.actions[5]
-    assert timeline.ends[5] > pick.end and timeline.ends[5] - pick.end < 600
+    place = schedule.actions[3]
     outcome, failures = asyncio.run(replay_schedule(tiny_scene, episode, schedule))
     assert failures == []
     for agent in ("agent_0", "agent_1"):
@@ -178,6 +182,7 @@ def test_each_agent_foresees_the_replay_it_then_plays(tiny_scene: Scene) -> None
         a.start_step for a in outcome.actions if a.action == "Pick[cup_0]" and a.agent == "agent_1"
     )
     assert started_pick >= timeline.ends[place.index]
+    assert started_pick == schedule.actions[5].start
     assert OracleAgent("agent_0", schedule).timeline == OracleAgent("agent_1", schedule).timeline
 
 

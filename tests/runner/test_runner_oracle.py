@@ -107,20 +107,33 @@ def test_the_cache_lives_in_the_user_cache_folder(
     assert default_cache_dir() == tmp_path / "own" / "oracle"
 
 
-def test_a_schedule_whose_overlap_the_simulator_scores_otherwise_is_replayed_in_order() -> None:
+def test_a_carried_walk_is_scheduled_as_the_simulator_scores_it() -> None:
     """val_0070: carrying the vase through the dining room satisfies ``is_in_room`` early.
 
-    The two-agent schedule overlaps the vase's walk with the wallets of the proposition
-    that must come first; the schedule's own evaluation (effects at action starts) does not
-    see the walk, the simulator does (0.75). The runner then replays the plan in order.
+    The schedule knows it (a carried walk writes the object, and its own evaluation reports
+    each room the walk enters, as the simulator does), so the vase's walk waits for the
+    wallets of the proposition that must come first, and the parallel schedule is played
+    as planned: the replay succeeds and ends at the makespan.
     """
     import asyncio
 
+    from cpartnr.planning import build_schedule, compile_task
+    from cpartnr.planning.schedule import carried
     from cpartnr.runner.oracle import oracle_row
 
     (pair,), _ = load_pairs("val", None, None, ["val_0070"])
     row = asyncio.run(oracle_row(*pair, OracleOptions(cache=None)))
     assert row["status"] == "solved" and row["sim_success"] is True
-    starts = [a["start"] for a in row["plan"]]
-    ends = [a["end"] for a in row["plan"]]
-    assert all(s >= e for s, e in zip(starts[1:], ends, strict=False))  # one after another
+    assert row["schedule"] == "parallel" and row["sim_steps"] == row["makespan_steps"]
+    agents = {a["agent"] for a in row["plan"]}
+    assert agents == {"agent_0", "agent_1"}
+    from cpartnr.planning import solve_episode
+
+    result = solve_episode(*pair)
+    schedule = build_schedule(compile_task(*pair), result.plan)
+    walks = [
+        a
+        for a, held in zip(schedule.actions, carried(result.plan), strict=True)
+        if held is not None and held.startswith("vase") and a.step.name == "navigate"
+    ]
+    assert walks and any(w.after for w in walks)
