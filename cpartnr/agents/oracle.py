@@ -125,10 +125,11 @@ class OracleAgent:
     when each agent decides. It then waits on the partner's end steps from that timeline
     and checks each of its own decisions against it; a decision at another step than
     foreseen (the simulator's durations departing from the schedule's) is recorded as a
-    failure and the agent stops, as on a failed action. The schedule's own waits make
-    every dependency hold when its action comes; a ``Wait[]`` of the agent's own is only a
-    safety net the replay then reports (its ``sim_steps`` would differ from the makespan). An agent whose partner stopped
-    on a failure goes on as foreseen; the replay has failed either way.
+    failure and the agent stops, as on a failed action. An agent whose partner stopped
+    on a failure goes on as foreseen; the replay has failed either way. The schedule's own
+    waits make every dependency hold when its action comes; a ``Wait[]`` of the agent's
+    own is only a safety net the replay then reports (its ``sim_steps`` would differ from
+    the makespan).
 
     Args:
         agent_id: ``agent_0`` or ``agent_1``.

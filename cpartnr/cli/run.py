@@ -84,9 +84,16 @@ def _execute(
         console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))
     records = _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
+    bounds = _check_bounds(records, request.split, outcome.episodes) if oracle else None
+    if bounds is not None:
+        console.print(bounds.summary())
     if report:
         console.print(_build_report(outcome.path))
     _check_errors(records, cfg.run.max_error_rate)
+    if bounds is not None and bounds.below:
+        for line in bounds.below:
+            print(f"error: {line.sentence()}", file=sys.stderr)
+        raise typer.Exit(1)
 
 
 def _llm_line(request: Any, stats: Any) -> str:
@@ -142,6 +149,17 @@ def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int) -> st
     if failed:
         return f"oracle: {len(failed)} episodes not solved or not replayed, e.g. {failed[0]}"
     return f"oracle: {len(rows)} rows added"
+
+
+def _check_bounds(records: list[Any], split: str, episodes: list[Any]) -> Any:
+    """Every successful line against its episode's lower bound (None: no oracle here)."""
+    try:
+        oracle = importlib.import_module("cpartnr.runner.oracle")
+        check = importlib.import_module("cpartnr.runner.oracle_bound")
+    except ImportError:
+        return None
+    pairs, _ = oracle.load_pairs(split, None, None, [e.episode_id for e in episodes])
+    return check.check_bounds(records, pairs)
 
 
 def _build_report(path: Path) -> str:

@@ -111,9 +111,11 @@ async def replay_schedule(
 async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row:
     """Solve, schedule and replay one episode; the JSON object ``--json`` prints."""
     from cpartnr.planning import PlanStatus, build_schedule, compile_task, solve_episode
+    from cpartnr.planning.bound import lower_bound
     from cpartnr.planning.schedule import sequential_schedule
 
     wall = time.perf_counter()
+    bound = lower_bound(scene, episode)
     result = solve_episode(
         scene,
         episode,
@@ -128,6 +130,8 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         "categories": list(episode.categories),
         "status": result.status.value,
         "optimal": result.optimal,
+        "plan_status": plan_status(result.status.value, result.optimal),
+        "objective": objective(opts.planner, opts.search),
         "reason": result.reason,
         "plan": [],
         "plan_length": result.plan_length,
@@ -139,6 +143,9 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         "cached": result.cached,
         "sim_success": None,
         "sim_steps": None,
+        "best_plan_steps": None,
+        "lower_bound_steps": bound.steps,
+        "lower_bound": bound.to_json(),
         "sim": None,
     }
     if result.status == PlanStatus.SOLVED:
@@ -156,8 +163,28 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         row["robot_share"] = schedule.robot_share
         if replayed is not None:
             row.update(replayed)
+            if _as_planned(replayed, schedule):
+                row["best_plan_steps"] = schedule.makespan
     row["wall_s"] = round(time.perf_counter() - wall, 4)
     return row
+
+
+def plan_status(status: str, optimal: bool) -> str | None:
+    """``optimal`` (proven: every stage by an admissible search), ``best found``, or None."""
+    if status != "solved":
+        return None
+    return "optimal" if optimal else "best found"
+
+
+def objective(planner: str, search: str) -> str:
+    """What the search minimised: ``total_cost`` (both agents' steps summed) or ``none``.
+
+    ``lama-first`` ignores costs; ``wastar`` and ``lmcut`` search on the summed steps of
+    both agents' actions (``lmcut`` optimally, per stage); pyperplan counts actions.
+    """
+    if planner == "pyperplan":
+        return "actions"
+    return "none" if search == "lama-first" else "total_cost"
 
 
 def _as_planned(replayed: Row, schedule: Schedule) -> bool:
@@ -197,8 +224,10 @@ async def _replay(scene: Scene, episode: Episode, schedule: Schedule) -> Row:
 
 
 def row_ok(row: Row) -> bool:
-    """Whether an episode was solved and (if replayed) its replay succeeded."""
-    return bool(row["status"] == "solved" and row["sim_success"] is not False)
+    """Whether an episode was solved and (if replayed) its replay succeeded as planned."""
+    if row["status"] != "solved" or row["sim_success"] is False:
+        return False
+    return row["sim_success"] is None or row["best_plan_steps"] is not None
 
 
 class OracleRunner:

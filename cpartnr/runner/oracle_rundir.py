@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from cpartnr.errors import ConfigMismatchError
-from cpartnr.runner.records import PlanningCycles, ResultRecord
+from cpartnr.runner.records import OracleFigures, PlanningCycles, ResultRecord
 from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results
 
 ORACLE = "oracle"
@@ -110,4 +110,12 @@ def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
         makespan_steps=row["makespan_steps"],
         plan_length=row["plan_length"] if solved else None,
         solve_s=row["solve_s"],
+        oracle=OracleFigures(
+            best_plan_steps=row["best_plan_steps"],
+            lower_bound_steps=row["lower_bound_steps"],
+            lower_bound=row["lower_bound"],
+            plan_status=row["plan_status"],
+            objective=row["objective"],
+            schedule=row["schedule"],
+        ),
     )

@@ -78,12 +78,31 @@ class LLMCounts(_Strict):
         return cls(**{name: sum(getattr(u, name) for u in usage) for name in cls.model_fields})
 
 
+class OracleFigures(_Strict):
+    """The oracle's own figures on its lines (docs/semantics.md, "The oracle").
+
+    ``best_plan_steps``: the best plan's makespan, which its replay's ``sim_steps``
+    equals (None: not replayed as planned); ``lower_bound_steps``: steps no pair of
+    agents can beat, ``lower_bound`` its parts and proof; ``plan_status``: ``optimal``
+    (proven) or ``best found``; ``objective``: what the search minimised; ``schedule``:
+    ``parallel`` or ``sequential``.
+    """
+
+    best_plan_steps: int | None = None
+    lower_bound_steps: int
+    lower_bound: dict[str, Any]
+    plan_status: str | None = None
+    objective: str
+    schedule: str | None = None
+
+
 class ResultRecord(_Strict):
     """The outcome of one episode under one condition with one pair of agents.
 
     ``status`` is ``ok`` or ``error``; an error is an infrastructure failure (``error``
     says which), never a task failure, and reports exclude it from rates.
-    Oracle lines (``agents == "oracle"``) also carry ``makespan_steps`` and ``plan_length``.
+    Oracle lines (``agents == "oracle"``) also carry ``makespan_steps``, ``plan_length``
+    and ``oracle`` (:class:`OracleFigures`); other lines have no ``oracle`` field.
     ``sample`` is the sample index of a sweep with ``--samples`` above 1; a sweep of one
     sample writes no ``sample`` field (its lines and keys are as before).
     """
@@ -111,6 +130,7 @@ class ResultRecord(_Strict):
     makespan_steps: int | None = None
     plan_length: int | None = None
     solve_s: float | None = None
+    oracle: OracleFigures | None = None
 
     @classmethod
     def of_episode(
@@ -146,4 +166,6 @@ class ResultRecord(_Strict):
         data: dict[str, Any] = handler(self)
         if data.get("sample", 0) is None:
             del data["sample"]
+        if data.get("oracle", 0) is None:  # an agent's line: the same bytes as before
+            del data["oracle"]
         return data
