@@ -109,7 +109,15 @@ class PlannerSettings:
         return self.planner == "fast-downward" and self.search in OPTIMAL_SEARCHES
 
     def key(self) -> dict[str, object]:
-        """What of the settings changes a result (part of the cache key)."""
+        """What of the settings changes a result (part of the cache key).
+
+        Only final results are cached; an optimal search's final result is the same
+        whatever time it was given (a proven plan, or a proof that there is none), so its
+        key has no time limit: ``oracle --search lmcut`` with any limit fills the cache
+        that every later oracle run reads (:func:`cpartnr.planning.solve.cached_result`).
+        """
+        if self.optimal:
+            return {"planner": self.planner, "search": self.search}
         return {"planner": self.planner, "search": self.search, "time_limit": self.time_limit}
 
 
@@ -129,6 +137,31 @@ class PlannerRun:
     def __post_init__(self) -> None:
         if self.status != PlanStatus.SOLVED and (self.steps or self.optimal):
             raise ValueError(f"a {self.status.value} planner run carries no plan")
+
+
+def plan_status(status: str, optimal: bool, stages: int = 1) -> str | None:
+    """How good the plan is proven to be, or None (not solved).
+
+    ``optimal``: its total cost is proven optimal in the PDDL model (an admissible search,
+    one stage); ``optimal per stage``: each stage's is (a staged plan is not a global
+    optimum); ``best found``: no proof (a satisficing search).
+    """
+    if status != "solved":
+        return None
+    if not optimal:
+        return "best found"
+    return "optimal" if stages <= 1 else "optimal per stage"
+
+
+def objective(planner: str, search: str) -> str:
+    """What the search minimised: ``total_cost`` (both agents' steps summed) or ``none``.
+
+    ``lama-first`` ignores costs; ``wastar`` and ``lmcut`` search on the summed steps of
+    both agents' actions (``lmcut`` optimally, per stage); pyperplan counts actions.
+    """
+    if planner == "pyperplan":
+        return "actions"
+    return "none" if search == "lama-first" else "total_cost"
 
 
 def run_planner(problem: Any, settings: PlannerSettings, timeout: float) -> PlannerRun:

@@ -160,6 +160,26 @@ def solve_episode(
     return result
 
 
+def cached_result(
+    scene: Scene,
+    episode: Episode,
+    cache_dir: Path | str,
+    *,
+    planner: str = "fast-downward",
+    search: str = "lmcut",
+    domain: DomainModel | None = None,
+) -> OracleResult | None:
+    """A final result of an optimal search from the cache, or None (nothing is solved).
+
+    What ``cpartnr oracle --search lmcut`` stored, whatever its time limit: the oracle's
+    other runs (``ablate``'s) take it as a candidate best plan without searching again.
+    """
+    settings = PlannerSettings(planner, search)  # type: ignore[arg-type]
+    model = domain or load_domain()
+    found = ResultCache(Path(cache_dir)).get(result_key(scene, episode, model.text, settings.key()))
+    return None if found is None else OracleResult.from_json(found, cached=True)
+
+
 def _solve(
     scene: Scene,
     episode: Episode,

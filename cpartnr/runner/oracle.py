@@ -109,10 +109,15 @@ async def replay_schedule(
 
 
 async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row:
-    """Solve, schedule and replay one episode; the JSON object ``--json`` prints."""
-    from cpartnr.planning import PlanStatus, build_schedule, compile_task, solve_episode
+    """Solve, schedule and replay one episode; the JSON object ``--json`` prints.
+
+    The best plan is the solved candidate whose schedule is shortest: the search's own,
+    and an optimal search's result from the cache when there is one (``cpartnr oracle
+    --search lmcut`` stores them; none is searched for here).
+    """
+    from cpartnr.planning import PlanStatus, compile_task, solve_episode
     from cpartnr.planning.bound import lower_bound
-    from cpartnr.planning.schedule import sequential_schedule
+    from cpartnr.planning.planners import objective, plan_status
 
     wall = time.perf_counter()
     bound = lower_bound(scene, episode)
@@ -124,18 +129,23 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         time_limit=opts.time_limit,
         cache_dir=opts.cache,
     )
+    task = compile_task(scene, episode) if result.status == PlanStatus.SOLVED else None
+    chosen, schedule, proven = _best_plan(scene, episode, result, task, opts)
+    search = chosen.planner.partition("/")[2] or opts.search
     row: Row = {
         "episode_id": episode.episode_id,
         "scene_id": scene.scene_id,
         "categories": list(episode.categories),
-        "status": result.status.value,
-        "optimal": result.optimal,
-        "plan_status": plan_status(result.status.value, result.optimal),
-        "objective": objective(opts.planner, opts.search),
-        "reason": result.reason,
+        "status": chosen.status.value,
+        "optimal": chosen.optimal,
+        "plan_status": plan_status(chosen.status.value, chosen.optimal, chosen.stages),
+        "objective": objective(opts.planner, search),
+        "planner": chosen.planner,
+        "reason": chosen.reason,
         "plan": [],
-        "plan_length": result.plan_length,
-        "cost_steps": result.cost_steps,
+        "plan_length": chosen.plan_length,
+        "cost_steps": chosen.cost_steps,
+        "optimal_cost_steps": proven,
         "schedule": None,
         "makespan_steps": None,
         "robot_share": None,
@@ -148,43 +158,58 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         "lower_bound": bound.to_json(),
         "sim": None,
     }
-    if result.status == PlanStatus.SOLVED:
-        task = compile_task(scene, episode)
-        schedule = build_schedule(task, result.plan)
-        replayed = await _replay(scene, episode, schedule) if opts.replay else None
-        if replayed is not None and not _as_planned(replayed, schedule) and schedule.parallel:
-            # The simulator scores or times the two agents' overlap otherwise than the
-            # schedule's own evaluation: replay one action after the other.
-            schedule = sequential_schedule(task, result.plan)
-            replayed = await _replay(scene, episode, schedule)
-        row["plan"] = [_scheduled(a) for a in schedule.actions]
-        row["schedule"] = "parallel" if schedule.parallel else "sequential"
-        row["makespan_steps"] = schedule.makespan
-        row["robot_share"] = schedule.robot_share
-        if replayed is not None:
-            row.update(replayed)
-            if _as_planned(replayed, schedule):
-                row["best_plan_steps"] = schedule.makespan
+    if schedule is not None and task is not None:
+        await _play_best(scene, episode, task, chosen, schedule, row, opts.replay)
     row["wall_s"] = round(time.perf_counter() - wall, 4)
     return row
 
 
-def plan_status(status: str, optimal: bool) -> str | None:
-    """``optimal`` (proven: every stage by an admissible search), ``best found``, or None."""
-    if status != "solved":
-        return None
-    return "optimal" if optimal else "best found"
+def _best_plan(
+    scene: Scene, episode: Episode, result: Any, task: Any, opts: OracleOptions
+) -> tuple[Any, Schedule | None, int | None]:
+    """(the chosen result, its schedule, the proven optimal total cost or None)."""
+    from cpartnr.planning import PlanStatus, build_schedule
+    from cpartnr.planning.solve import cached_result
+
+    candidates = [result] if result.status == PlanStatus.SOLVED else []
+    proven = None
+    if opts.cache is not None and opts.planner == "fast-downward" and opts.search != "lmcut":
+        optimal = cached_result(scene, episode, opts.cache)
+        if optimal is not None and optimal.status == PlanStatus.SOLVED:
+            candidates.append(optimal)
+    if result.status == PlanStatus.SOLVED and result.optimal:
+        proven = result.cost_steps
+    for c in candidates:
+        if c.optimal and c.stages <= 1:
+            proven = c.cost_steps
+    if not candidates or task is None:
+        return result, None, proven
+    schedules = [(build_schedule(task, c.plan), c) for c in candidates]
+    schedule, chosen = min(schedules, key=lambda sc: (sc[0].makespan, not sc[1].optimal))
+    return chosen, schedule, proven
 
 
-def objective(planner: str, search: str) -> str:
-    """What the search minimised: ``total_cost`` (both agents' steps summed) or ``none``.
+async def _play_best(
+    scene: Scene, episode: Episode, task: Any, chosen: Any, schedule: Schedule, row: Row,
+    replay: bool,
+) -> None:  # fmt: skip
+    """Replay the best plan's schedule (in order if the simulator plays it otherwise)."""
+    from cpartnr.planning.schedule import sequential_schedule
 
-    ``lama-first`` ignores costs; ``wastar`` and ``lmcut`` search on the summed steps of
-    both agents' actions (``lmcut`` optimally, per stage); pyperplan counts actions.
-    """
-    if planner == "pyperplan":
-        return "actions"
-    return "none" if search == "lama-first" else "total_cost"
+    replayed = await _replay(scene, episode, schedule) if replay else None
+    if replayed is not None and not _as_planned(replayed, schedule) and schedule.parallel:
+        # The simulator scores or times the two agents' overlap otherwise than the
+        # schedule's own evaluation: replay one action after the other.
+        schedule = sequential_schedule(task, chosen.plan)
+        replayed = await _replay(scene, episode, schedule)
+    row["plan"] = [_scheduled(a) for a in schedule.actions]
+    row["schedule"] = "parallel" if schedule.parallel else "sequential"
+    row["makespan_steps"] = schedule.makespan
+    row["robot_share"] = schedule.robot_share
+    if replayed is not None:
+        row.update(replayed)
+        if _as_planned(replayed, schedule):
+            row["best_plan_steps"] = schedule.makespan
 
 
 def _as_planned(replayed: Row, schedule: Schedule) -> bool:
