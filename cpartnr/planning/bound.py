@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cpartnr.protocol.agent import HUMAN
-from cpartnr.rules import REACH, SKILLS, STATE_REACH
+from cpartnr.rules import FAUCET_TYPES, REACH, SKILLS, STATE_REACH
 from cpartnr.rules.common import STEPS_PER_METRE, TURN_STEPS
 from cpartnr.scene.geometry import Point, distance
 from cpartnr.scene.models import Scene
@@ -167,17 +167,70 @@ def lower_bound(scene: Scene, episode: Episode, carries: Carries | None = None) 
     ctx = _Context(scene, episode, table)
     finishes: list[float] = []
     works: list[tuple[float, frozenset[str]]] = []
+    actions: list[tuple[float, frozenset[str]]] = []
     for prop in episode.evaluation.propositions:
-        finish, work = _proposition(ctx, prop)
+        finish, work, acts = _proposition(ctx, prop)
         finishes.append(finish)
         if work is not None:
             works.append((work, _handles(prop)))
+            actions.append((acts, _handles(prop)))
     chain = max(finishes, default=0.0)
     busy, objects = _disjoint_sum(works)
     starts = [ctx.first_pick(agent, objects) for agent in sorted(ctx.starts)]
+    tour = _tour_walk(ctx, _forced_sites(ctx)) + _disjoint_sum(actions)[0]
     chain_steps = _steps(chain)
-    work_steps = _steps(_share(busy, starts))
+    work_steps = _steps(max(_share(busy, starts), tour / 2))
     return LowerBound(max(chain_steps, work_steps), chain_steps, work_steps)
+
+
+def _forced_sites(ctx: _Context) -> set[str]:
+    """Furniture some agent must stand within ``REACH`` of, whatever the plan.
+
+    The first Pick of an object every satisfying set needs (a proposition that needs all
+    its objects, some of which do not satisfy it at the start) is at its furniture; the
+    last Place of such an object for a placement on a single receptacle is at it.
+    """
+    sites: set[str] = set()
+    for prop in ctx.episode.evaluation.propositions:
+        if isinstance(prop, StateProp | NextTo):
+            continue
+        handles = list(dict.fromkeys(prop.args.object_handles))
+        if prop.args.number < len(handles):
+            continue  # a choice of objects: none is forced
+        moved = [h for h in handles if not ctx.satisfied(prop, h, "object_handles")]
+        for obj in moved:
+            source = ctx.furniture.get(obj)
+            if source is not None:
+                sites.add(source)
+        targets = prop.args.receptacle_handles if isinstance(prop, OnTop | Inside) else []
+        if moved and len(set(targets)) == 1 and targets[0] in ctx.carries.points:
+            sites.add(targets[0])
+    return sites
+
+
+def _tour_walk(ctx: _Context, sites: set[str]) -> float:
+    """The least walking of both agents that visits every site (a spanning-tree bound).
+
+    Each agent's visits in order form a path from its start; their union spans the sites
+    and the starts, and a walk between standing within ``REACH`` of ``u`` and of ``v``
+    takes at least ``move(|uv| - 2 REACH)`` steps (one from a start: ``move(d - REACH)``).
+    So the walking is at least a minimum spanning tree over the sites and one root (the
+    two starts), built here with Prim's algorithm.
+    """
+    points = [ctx.carries.points[s] for s in sorted(sites)]
+    if not points:
+        return 0.0
+    starts = list(ctx.starts.values())
+    best = [min(move_steps(distance(s, p) - REACH) for s in starts) for p in points]
+    left = set(range(len(points)))
+    total = 0.0
+    while left:
+        i = min(left, key=lambda k: best[k])
+        left.remove(i)
+        total += best[i]
+        for k in left:
+            best[k] = min(best[k], move_steps(distance(points[i], points[k]) - 2 * REACH))
+    return total
 
 
 def _share(busy: float, starts: Sequence[float]) -> float:
@@ -244,14 +297,38 @@ class _Context:
         gap = distance(human, point) - MEET
         return 0.0 if gap <= 0 else TURN_STEPS + STEPS_PER_METRE * gap / 2
 
+    def at_faucet(self) -> float:
+        """The earliest step the human can stand within ``REACH`` of a faucet."""
+        human = self.starts.get(HUMAN)
+        faucets = [(f.x, f.y) for f in self.scene.all_furniture if f.has_faucet]
+        if human is None or not faucets:
+            return math.inf
+        return min(move_steps(distance(human, p) - REACH) for p in faucets)
+
+    def needs_faucet(self, prop: StateProp, obj: str) -> bool:
+        """Whether every way to make the state true has the human at a faucet.
+
+        Fill needs one; Pour needs a filled held object, filled at one before unless some
+        object is filled at the start; Clean of a vessel needs one. Other states (and
+        emptying, powering) need none.
+        """
+        if prop.function == "is_filled":
+            return not any(o.states.get("is_filled") for o in self.episode.objects)
+        kind = next((o.type for o in self.episode.objects if o.id == obj), None)
+        return prop.function == "is_clean" and kind in FAUCET_TYPES
+
     def satisfied(self, prop: AnyProposition, handle: str, field: str) -> bool:
         """Whether the proposition with only ``handle`` (number 1) holds at the start."""
         args = prop.args.model_copy(update={field: [handle], "number": 1})
         return holds(prop.model_copy(update={"args": args}), self.world)
 
 
-def _proposition(ctx: _Context, prop: AnyProposition) -> tuple[float, float | None]:
-    """(earliest finish, least busy time or None when not counted in the work)."""
+def _proposition(ctx: _Context, prop: AnyProposition) -> tuple[float, float | None, float]:
+    """(earliest finish, least busy time, least steps of its in-place actions).
+
+    The busy time is None when it is not counted in the work; the in-place actions are
+    its Picks and Places, no walking.
+    """
     number = prop.args.number
     if isinstance(prop, NextTo):
         handles, field = prop.args.entity_handles_a, "entity_handles_a"
@@ -264,11 +341,13 @@ def _proposition(ctx: _Context, prop: AnyProposition) -> tuple[float, float | No
         else:
             per.append(_object(ctx, prop, handle))
     if len(per) < number:
-        return 0.0, None  # cannot hold at all: the planner says so, the bound does not try
+        return 0.0, None, 0.0  # cannot hold at all: the planner says so, not the bound
     finish = sorted(f for f, _ in per)[number - 1]
     if isinstance(prop, StateProp):
-        return finish, None  # one Pour may serve two state propositions
-    return finish, sum(sorted(w for _, w in per)[:number])
+        return finish, None, 0.0  # one Pour may serve two state propositions
+    moved = max(0, number - sum(1 for f, _ in per if f == 0.0))
+    per_object = PICK_STEPS if isinstance(prop, InRoom) else PICK_STEPS + PLACE_STEPS
+    return finish, sum(sorted(w for _, w in per)[:number]), moved * per_object
 
 
 def _object(ctx: _Context, prop: AnyProposition, obj: str) -> tuple[float, float]:
@@ -290,7 +369,11 @@ def _object(ctx: _Context, prop: AnyProposition, obj: str) -> tuple[float, float
         partners = [obj, *prop.args.entity_handles_b]
         first = min(ctx.reach(o) for o in partners)
         return first + PICK_STEPS + PLACE_STEPS, PICK_STEPS + PLACE_STEPS
-    return ctx.meet(obj) + STATE_STEPS, STATE_STEPS
+    assert isinstance(prop, StateProp)
+    meet = ctx.meet(obj)
+    if ctx.needs_faucet(prop, obj):
+        meet = max(meet, ctx.at_faucet())
+    return meet + STATE_STEPS, STATE_STEPS
 
 
 def _handles(prop: AnyProposition) -> frozenset[str]:

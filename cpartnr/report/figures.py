@@ -130,7 +130,7 @@ def _plain_log_axis(ax: Any) -> None:
 
 
 def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
-    """Box plots of sim steps over the oracle's makespan, per condition.
+    """Box plots of sim steps over the oracle's best plan (its makespan), per condition.
 
     The axis is logarithmic unless an episode took no step (a ratio of 0), which a log
     axis would drop without a word.
@@ -155,7 +155,7 @@ def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
                 if all((v > 0).all() for v in values):
                     _plain_log_axis(ax)
             ax.axhline(1.0, color="black", linewidth=0.8, linestyle="--")
-            ax.set_ylabel("sim steps / oracle makespan")
+            ax.set_ylabel("sim steps / oracle best plan")
             ax.set_title(f"{_short(agents)}: oracle gap per episode (1 = as fast as the oracle)")
     return fig
 

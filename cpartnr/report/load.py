@@ -57,6 +57,9 @@ COLUMNS: tuple[str, ...] = (
     "makespan_steps",
     "plan_length",
     "solve_s",
+    "best_plan_steps",
+    "lower_bound_steps",
+    "plan_status",
 )
 """The columns of :func:`load_results`, in order."""
 
@@ -96,6 +99,9 @@ def _flatten(rec: ResultRecord) -> dict[str, Any]:
         "makespan_steps": rec.makespan_steps,
         "plan_length": rec.plan_length,
         "solve_s": rec.solve_s,
+        "best_plan_steps": rec.oracle.best_plan_steps if rec.oracle else None,
+        "lower_bound_steps": rec.oracle.lower_bound_steps if rec.oracle else None,
+        "plan_status": rec.oracle.plan_status if rec.oracle else None,
     }
     return row
 
@@ -110,7 +116,8 @@ def records_frame(records: Iterable[ResultRecord]) -> pd.DataFrame:
 
     rows = {(r.episode_id, r.condition, r.agents): _flatten(r) for r in records}
     frame = pd.DataFrame(list(rows.values()), columns=list(COLUMNS))
-    for col in ("robot_share", "makespan_steps", "plan_length", "solve_s"):
+    numeric = ("robot_share", "makespan_steps", "plan_length", "solve_s")
+    for col in (*numeric, "best_plan_steps", "lower_bound_steps"):
         frame[col] = pd.to_numeric(frame[col], errors="coerce").astype("float64")
     for col in ("success", "truncated", "communicated", *(f"cat_{c}" for c in CATEGORIES)):
         frame[col] = frame[col].astype(bool)
@@ -136,7 +143,9 @@ def load_results(run_dir: Path | str) -> pd.DataFrame:
     Columns are :data:`COLUMNS`: nested fields are flattened (``planning_cycles_robot``,
     ``messages_failed_by_reason`` ...), ``cat_<category>`` flags membership of each task
     category, and ``communicated`` is true when an agent called SendMessageTool.
-    Oracle lines have ``agents == condition == "oracle"``.
+    Oracle lines have ``agents == condition == "oracle"``; their ``best_plan_steps``
+    (the best plan's makespan, equal to its replay), ``lower_bound_steps`` and
+    ``plan_status`` come from the line's ``oracle`` figures (NaN / None elsewhere).
 
     Args:
         run_dir: the run directory (``runs/<run_id>``).

@@ -217,7 +217,7 @@ def _analysis_sections(
         fig3_fig = figures.save(figures.figure3_chart(fig3), "figure3", caption, out)
     gap_fig: Figure | None = None
     if gap_eps["ratio"].notna().any():
-        caption = "Sim steps over the oracle's makespan per episode (log scale; 1 = oracle)."
+        caption = "Sim steps over the oracle's best plan per episode (log scale; 1 = oracle)."
         gap_fig = figures.save(figures.oracle_gap_chart(gap_eps), "oracle_gap", caption, out)
     dist_fig: Figure | None = None
     if not dist.empty and dist["condition"].isin(tables.FEEDBACK_MODES).any():

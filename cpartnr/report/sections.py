@@ -22,7 +22,7 @@ from cpartnr.report.doc import (
 )
 from cpartnr.report.load import CATEGORIES, ORACLE
 from cpartnr.report.stats import Interval
-from cpartnr.report.tables import BASELINE
+from cpartnr.report.tables import BASELINE, BEST_PLAN, LOWER_BOUND
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -103,12 +103,13 @@ TABLE1_HEADERS = [
 
 
 def table1_rows(t1: pd.DataFrame) -> list[list[str]]:
-    """Table 1 as text cells (the oracle row shows its makespan as sim steps)."""
+    """Table 1 as text cells (the oracle's rows: its best plan and the lower bound)."""
     rows = []
     for _, r in t1.iterrows():
         if r["agents"] == ORACLE:
-            success = ci(_iv(r, "success_rate"))
-            rows.append([ORACLE, DASH, str(r["n"]), num(r["sim_steps"]), DASH, success, *BLANK6])
+            success = ci(_iv(r, "success_rate")) if r["condition"] == BEST_PLAN else DASH
+            steps = num(r["sim_steps"])
+            rows.append([ORACLE, str(r["condition"]), str(r["n"]), steps, DASH, success, *BLANK6])
             continue
         rows.append(
             [
@@ -130,18 +131,23 @@ def table1_rows(t1: pd.DataFrame) -> list[list[str]]:
 
 
 def _oracle_note(t1: pd.DataFrame) -> list[Block]:
-    row = t1[t1["agents"] == ORACLE]
+    row = t1[(t1["agents"] == ORACLE) & (t1["condition"] == BEST_PLAN)]
     if row.empty:
         return []
     r = row.iloc[0]
-    return [
-        Para(
-            "Oracle row: the PDDL oracle's success (a plan found and replayed successfully) "
-            f"and, as sim steps, the mean makespan of its plans over the {int(r['n_solved'])} "
-            f"episodes it solved; replayed in the simulator they took {num(r['replay_sim_steps'])} "
-            "sim steps on average."
+    text = (
+        f"Oracle rows. {BEST_PLAN}: the PDDL oracle's success (a plan found and replayed "
+        "as planned) and, as sim steps, the mean makespan of its best plans over the "
+        f"{int(r['n_solved'])} episodes it solved ({int(r['n_optimal'])} proven optimal in "
+        "total cost, the rest best found), which their replays in the simulator equal "
+        f"({num(r['replay_sim_steps'])}): an upper bound on the best any pair can do."
+    )
+    if (t1["condition"] == LOWER_BOUND).any():
+        text += (
+            f" {LOWER_BOUND}: the mean of each episode's lower bound on sim steps, proven "
+            "from the simulator's rules; no pair of agents can take fewer steps."
         )
-    ]
+    return [Para(text)]
 
 
 def table1_section(
@@ -223,6 +229,7 @@ def oracle_gap_section(gap: pd.DataFrame, figure: Figure | None) -> Section:
             num(r["ratio_median"]),
             ci(_iv(r, "ratio_mean"), 2),
             num(r["ratio_median_successes"]),
+            num(r["bound_ratio_median"]),
         ]
         for _, r in gap.iterrows()
     ]
@@ -233,13 +240,14 @@ def oracle_gap_section(gap: pd.DataFrame, figure: Figure | None) -> Section:
         "Success",
         "Oracle success",
         "both / oracle only / agents only / neither",
-        "Steps ÷ makespan (median)",
-        "Steps ÷ makespan (mean [95% CI])",
+        f"Steps ÷ {BEST_PLAN} (median)",
+        f"Steps ÷ {BEST_PLAN} (mean [95% CI])",
         "… median where agents succeeded",
+        f"Steps ÷ {LOWER_BOUND} (median where agents succeeded)",
     ]
     caption = (
-        "Per episode: the agents' sim steps over the oracle's makespan (episodes the oracle "
-        "solved), and who succeeded."
+        f"Per episode: the agents' sim steps over the oracle's {BEST_PLAN} (its makespan, "
+        f"episodes the oracle solved) and over the episode's {LOWER_BOUND}, and who succeeded."
     )
     blocks: list[Block] = [Table(headers, rows, caption, "tables/oracle_gap.csv")]
     if figure:

@@ -120,22 +120,39 @@ def _agent_row(
     }
 
 
-def _oracle_row(df: pd.DataFrame, seed: int) -> dict[str, Any] | None:
+BEST_PLAN = "best plan"
+LOWER_BOUND = "lower bound"
+"""The oracle's two rows of Table 1 (their ``condition``), named alike everywhere."""
+
+
+def _oracle_rows(df: pd.DataFrame, seed: int) -> list[dict[str, Any]]:
+    """The best plan (its makespan, equal to its replay) and the lower bound."""
     orc = df[df["agents"] == ORACLE]
     if orc.empty:
-        return None
+        return []
     ok = ok_rows(orc)
     solved = ok[ok["success"] & ok["makespan_steps"].notna()]
-    return {
+    steps = solved["best_plan_steps"].fillna(solved["makespan_steps"])
+    bounds = ok["lower_bound_steps"].dropna()
+    best = {
         "agents": ORACLE,
-        "condition": ORACLE,
+        "condition": BEST_PLAN,
         "n": len(ok),
         "n_error": int((orc["status"] == "error").sum()),
-        "sim_steps": float(solved["makespan_steps"].mean()) if len(solved) else math.nan,
+        "sim_steps": float(steps.mean()) if len(solved) else math.nan,
         **_interval_cols("success_rate", _rate(ok["success"], seed, ORACLE, "success")),
         "n_solved": len(solved),
-        "replay_sim_steps": float(ok["sim_steps"].mean()) if len(ok) else math.nan,
+        "n_optimal": int((ok["plan_status"] == "optimal").sum()),
+        "replay_sim_steps": float(solved["sim_steps"].mean()) if len(solved) else math.nan,
     }
+    bound = {
+        "agents": ORACLE,
+        "condition": LOWER_BOUND,
+        "n": len(bounds),
+        "n_error": 0,
+        "sim_steps": float(bounds.mean()) if len(bounds) else math.nan,
+    }
+    return [best, bound] if len(bounds) else [best]
 
 
 def error_counts(df: pd.DataFrame) -> dict[tuple[str, str], int]:
@@ -150,10 +167,11 @@ def table1(df: pd.DataFrame, *, seed: int = 0) -> pd.DataFrame:
 
     Columns: ``agents, condition, n, n_error, sim_steps, success_rate(_low/_high),
     completion_rate(_low/_high), planning_cycles_robot/_human, comm_rate(_low/_high),
-    dialogue_length_mean/_sd, n_pairs, success_p, completion_p, sim_steps_p``. The oracle
-    row has ``sim_steps`` = its mean makespan over the ``n_solved`` episodes it solved, its
-    success rate, and ``replay_sim_steps``: the mean sim steps of its plans replayed in the
-    simulator.
+    dialogue_length_mean/_sd, n_pairs, success_p, completion_p, sim_steps_p``. Then the
+    oracle's rows (``agents`` oracle): ``best plan``, with ``sim_steps`` = the mean makespan
+    of its best plans over the ``n_solved`` episodes it solved (``n_optimal`` of them proven
+    optimal), which their replays equal (``replay_sim_steps``), and its success rate; and
+    ``lower bound``, the mean lower bound on sim steps over the episodes.
     """
     import pandas as pd
 
@@ -164,9 +182,7 @@ def table1(df: pd.DataFrame, *, seed: int = 0) -> pd.DataFrame:
         for a in agent_kinds(df)
         for c in conditions(df[df["agents"] == a])
     ]
-    oracle = _oracle_row(df, seed)
-    if oracle is not None:
-        rows.append(oracle)
+    rows += _oracle_rows(df, seed)
     return pd.DataFrame(rows)
 
 
@@ -210,10 +226,11 @@ def figure3_data(df: pd.DataFrame, *, seed: int = 0) -> pd.DataFrame:
 
 
 def oracle_gap_episodes(df: pd.DataFrame) -> pd.DataFrame:
-    """Per episode and condition: the agents' sim steps over the oracle's makespan.
+    """Per episode and condition: the agents' sim steps over the best plan and the bound.
 
     Joined on episode id with the oracle's ``status: ok`` lines. ``ratio`` is defined when
-    the oracle solved the episode with a positive makespan; ``ratio`` is NaN otherwise.
+    the oracle solved the episode with a positive makespan (NaN otherwise); ``ratio_bound``
+    (over the lower bound) when the agents succeeded.
     """
     import pandas as pd
 
@@ -222,15 +239,20 @@ def oracle_gap_episodes(df: pd.DataFrame) -> pd.DataFrame:
     agents = ok[ok["agents"] != ORACLE]
     if orc.empty or agents.empty:
         return pd.DataFrame(
-            columns=["agents", "condition", "episode_id", "success", "oracle_success", "ratio"]
+            columns=[
+                *("agents", "condition", "episode_id", "success", "oracle_success"),
+                *("ratio", "ratio_bound"),
+            ]
         )
-    right = orc[["success", "makespan_steps"]].rename(
+    right = orc[["success", "makespan_steps", "lower_bound_steps"]].rename(
         columns={"success": "oracle_success", "makespan_steps": "oracle_makespan"}
     )
     cols = ["agents", "condition", "episode_id", "success", "sim_steps"]
     out = agents[cols].join(right, on="episode_id", how="inner")
     valid = out["oracle_success"] & (out["oracle_makespan"] > 0)
     out["ratio"] = np.where(valid, out["sim_steps"] / out["oracle_makespan"], np.nan)
+    bounded = out["success"].astype(bool) & (out["lower_bound_steps"] > 0)
+    out["ratio_bound"] = np.where(bounded, out["sim_steps"] / out["lower_bound_steps"], np.nan)
     return out.reset_index(drop=True)
 
 
@@ -238,6 +260,7 @@ def _gap_row(sub: pd.DataFrame, seed: int, key: tuple[str, str]) -> dict[str, An
     a, o = sub["success"].astype(bool), sub["oracle_success"].astype(bool)
     ratio = sub["ratio"].dropna()
     won = sub.loc[sub["success"].astype(bool), "ratio"].dropna()
+    bound = sub["ratio_bound"].dropna()
     return {
         "n": len(sub),
         "success_rate": float(a.mean()),
@@ -249,15 +272,17 @@ def _gap_row(sub: pd.DataFrame, seed: int, key: tuple[str, str]) -> dict[str, An
         "ratio_median": float(ratio.median()) if len(ratio) else math.nan,
         **_interval_cols("ratio_mean", _rate(ratio, seed, *key, "ratio")),
         "ratio_median_successes": float(won.median()) if len(won) else math.nan,
+        "bound_ratio_median": float(bound.median()) if len(bound) else math.nan,
     }
 
 
 def oracle_gap(episodes: pd.DataFrame, *, seed: int = 0) -> pd.DataFrame:
     """The oracle gap by agent kind and condition (from :func:`oracle_gap_episodes`).
 
-    ``ratio_*`` summarise sim steps over makespan (all episodes the oracle solved, and
-    those the agents also solved); ``both`` / ``oracle_only`` / ``agents_only`` /
-    ``neither`` count episodes by who succeeded.
+    ``ratio_*`` summarise sim steps over the best plan's makespan (all episodes the
+    oracle solved, and those the agents also solved); ``bound_ratio_median`` is the median
+    of sim steps over the lower bound (episodes the agents solved); ``both`` /
+    ``oracle_only`` / ``agents_only`` / ``neither`` count episodes by who succeeded.
     """
     import pandas as pd
 

@@ -21,9 +21,11 @@ from cpartnr.runner.records import ResultRecord
 from cpartnr.sim.config import CONDITIONS
 from cpartnr.tasks.models import CATEGORIES
 
-ORDER = (*CONDITIONS, "oracle")
-"""Row order: the paper's, then the oracle's bound."""
+BEST_PLAN, LOWER_BOUND = "best plan", "lower bound"
+ORDER = (*CONDITIONS, BEST_PLAN, LOWER_BOUND)
+"""Row order: the paper's, then the oracle's best plan and the lower bound."""
 BASELINE = "no_message"
+NONE3 = (None, None, None)
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,18 @@ def summarize(records: Iterable[ResultRecord]) -> list[Row]:
     for record in records:
         groups.setdefault((record.agents, record.condition), []).append(record)
     rows = [_row(agents, cond, group) for (agents, cond), group in groups.items()]
+    rows += _bound_rows(groups.get(("oracle", "oracle"), []))
     rank = {c: i for i, c in enumerate(ORDER)}
     return sorted(rows, key=lambda r: (r.agents == "oracle", r.agents, rank.get(r.condition, 99)))
+
+
+def _bound_rows(group: list[ResultRecord]) -> list[Row]:
+    """The oracle's ``lower bound`` row: the mean of its episodes' lower bounds."""
+    bounds = [float(r.oracle.lower_bound_steps) for r in group if r.oracle is not None]
+    if not bounds:
+        return []
+    nan = float("nan")
+    return [Row("oracle", LOWER_BOUND, len(bounds), 0, _mean(bounds), nan, nan, nan, nan, *NONE3)]
 
 
 def _row(agents: str, condition: str, group: list[ResultRecord]) -> Row:
@@ -64,7 +76,8 @@ def _row(agents: str, condition: str, group: list[ResultRecord]) -> Row:
     has_channel = condition not in (BASELINE, "oracle")
     return Row(
         agents=agents,
-        condition=condition,
+        # The oracle's sim steps are its best plans' replays, which equal their makespans.
+        condition=BEST_PLAN if condition == "oracle" else condition,
         episodes=len(ok),
         errors=len(group) - len(ok),
         sim_steps=_mean([float(r.sim_steps) for r in ok]),

@@ -14,7 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from cpartnr.report.load import ORACLE
-from cpartnr.runner.records import LLMCounts, MessageCounts, PlanningCycles, ResultRecord
+from cpartnr.runner.records import (
+    LLMCounts,
+    MessageCounts,
+    OracleFigures,
+    PlanningCycles,
+    ResultRecord,
+)
 from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE
 
 CONDITIONS: tuple[str, ...] = ("no_message", "opaque", "binary", "causal", "traceable")
@@ -77,7 +83,10 @@ def agent_record(
 
 
 def oracle_record(i: int, run_id: str = "synthetic") -> ResultRecord:
-    """The oracle's line of episode ``i``: solved unless ``i % 10 == 9``; makespan 600 + 20 i."""
+    """The oracle's line of episode ``i``: solved unless ``i % 10 == 9``; makespan 600 + 20 i.
+
+    Its best plan is its makespan; its lower bound is 100 + i; every third is optimal.
+    """
     solved = i % 10 != 9
     return ResultRecord(
         run_id=run_id,
@@ -92,6 +101,14 @@ def oracle_record(i: int, run_id: str = "synthetic") -> ResultRecord:
         makespan_steps=600 + 20 * i if solved else None,
         plan_length=8 + i % 4 if solved else None,
         solve_s=0.05,
+        oracle=OracleFigures(
+            best_plan_steps=600 + 20 * i if solved else None,
+            lower_bound_steps=100 + i,
+            lower_bound={"steps": 100 + i, "proof": "relaxation"},
+            plan_status=("optimal" if i % 3 == 0 else "best found") if solved else None,
+            objective="total_cost",
+            schedule="parallel" if solved else None,
+        ),
     )
 
 

@@ -51,7 +51,7 @@ def test_report_renders_and_runs_nothing(report: Path, tmp_path: Path) -> None:
             header = page.locator("#table1 > .table-wrap table thead th").all_inner_texts()
             assert header[:4] == ["Agents", "Condition", "n", "Sim steps↓"]
             body = page.locator("#table1 > .table-wrap table tbody tr").all_inner_texts()
-            assert len(body) == 2 * 5 + 1 and body[-1].startswith("oracle")
+            assert len(body) == 2 * 5 + 2 and body[-1].startswith("oracle")
 
             images = page.locator("img")
             assert images.count() == 4

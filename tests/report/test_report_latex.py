@@ -48,7 +48,7 @@ def test_the_report_writes_tex_beside_csv_and_pdf_beside_png(report: Path) -> No
     assert tex.isascii()
     assert tex.count(r"\toprule") == tex.count(r"\bottomrule") == 1
     body = tex.split(r"\midrule")[1].split(r"\bottomrule")[0].strip().splitlines()
-    assert len(body) == 6  # one agent kind x five conditions, the oracle
+    assert len(body) == 7  # one agent kind x five conditions, the best plan, the lower bound
     assert all(row.endswith(r"\\") and row.count(" & ") == 11 for row in body)
     assert "no\\_message" in body[0] and "_" not in re.sub(r"\\_", "", tex)
     for name in ("figure3", "configuration", "communication_by_condition"):

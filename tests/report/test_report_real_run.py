@@ -64,7 +64,7 @@ def test_report_of_a_real_run_has_every_section(ablation: tuple[Path, str]) -> N
     table = md.split("## Table 1", 1)[1]
     for cond in ("no_message", "opaque", "binary", "causal", "traceable"):
         assert f"| scripted | {cond} | 3 |" in table
-    assert "| oracle | – | 3 |" in table
+    assert "| oracle | best plan | 3 |" in table and "| oracle | lower bound | 3 |" in table
 
 
 def test_report_reads_only_the_run_directory(ablation: tuple[Path, str], tmp_path: Path) -> None:

@@ -87,7 +87,8 @@ def test_markdown_table1_has_the_oracle_row(report: Path) -> None:
     md = (report.parent / "report.md").read_text()
     table = md.split("## Table 1", 1)[1].split("\n\n")[2].splitlines()
     assert table[0].startswith("| Agents | Condition | n | Sim steps")
-    assert table[-1].startswith("| oracle | – |")
+    assert table[-2].startswith("| oracle | best plan |")
+    assert table[-1].startswith("| oracle | lower bound |")
     assert "&lt;script>alert(1)&lt;/script> \\| & done" in md
     assert "<script" not in md
 

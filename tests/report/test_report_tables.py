@@ -61,7 +61,7 @@ def test_table1_paired_tests_have_known_p_values(t1: pd.DataFrame) -> None:
 
 
 def test_table1_intervals_bracket_their_rates(t1: pd.DataFrame) -> None:
-    agents = t1.drop(index=("oracle", "oracle"))
+    agents = t1.drop(index=[("oracle", "best plan"), ("oracle", "lower bound")])
     for prefix in ("success_rate", "completion_rate"):
         lo, est, hi = agents[f"{prefix}_low"], agents[prefix], agents[f"{prefix}_high"]
         assert ((lo <= est) & (est <= hi)).all()
@@ -75,14 +75,17 @@ def test_table1_communication_columns(t1: pd.DataFrame) -> None:
     assert pd.isna(t1.loc[("scripted", "no_message"), "comm_rate"])
 
 
-def test_table1_oracle_row(t1: pd.DataFrame) -> None:
-    oracle = t1.loc[("oracle", "oracle")]
+def test_table1_oracle_rows(t1: pd.DataFrame) -> None:
+    oracle = t1.loc[("oracle", "best plan")]
     assert oracle["n"] == 40 and oracle["success_rate"] == 0.9
     solved = [i for i in range(N) if i % 10 != 9]
     assert oracle["sim_steps"] == pytest.approx(sum(600 + 20 * i for i in solved) / len(solved))
     assert oracle["n_solved"] == 36
-    # The replay's sim steps count every episode (an unsolved one replays nothing: 0 steps).
-    assert oracle["replay_sim_steps"] == pytest.approx(sum(600 + 20 * i for i in solved) / N)
+    assert oracle["n_optimal"] == sum(1 for i in solved if i % 3 == 0)
+    # The best plans' replays, over the episodes solved: equal to their makespans.
+    assert oracle["replay_sim_steps"] == oracle["sim_steps"]
+    bound = t1.loc[("oracle", "lower bound")]
+    assert bound["n"] == 40 and bound["sim_steps"] == pytest.approx(100 + (N - 1) / 2)
 
 
 def test_table1_is_deterministic(df: pd.DataFrame) -> None:
@@ -117,6 +120,7 @@ def test_oracle_gap_ratios(df: pd.DataFrame) -> None:
         0,
     )
     assert base["oracle_success_rate"] == 0.9
+    assert eps.loc[("binary", "syn_0002"), "ratio_bound"] == pytest.approx((1000 + 74 + 100) / 102)
 
 
 def test_communication_counts(df: pd.DataFrame) -> None:

@@ -69,7 +69,7 @@ def test_rows_have_the_known_means() -> None:
 
 def test_rows_follow_the_paper_order_with_the_oracle_last() -> None:
     order = [(r.agents, r.condition) for r in summarize(RECORDS)]
-    assert order == [("scripted", "no_message"), ("scripted", "opaque"), ("oracle", "oracle")]
+    assert order == [("scripted", "no_message"), ("scripted", "opaque"), ("oracle", "best plan")]
 
 
 def test_category_deltas_are_paired_against_no_message() -> None:
