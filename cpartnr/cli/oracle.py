@@ -132,7 +132,14 @@ def _summary(rows: list[dict[str, Any]], wall: float, workers: int) -> None:
     table.add_row("cached", str(sum(1 for r in rows if r["cached"])))
     table.add_row("median solve s", f"{statistics.median(solve):.3f}" if solve else "-")
     table.add_row("worst solve s", f"{max(solve):.3f}" if solve else "-")
+    best = [r["best_plan_steps"] for r in rows if r.get("best_plan_steps") is not None]
+    bounds = [r["lower_bound_steps"] for r in rows if r.get("lower_bound_steps")]
+    optimal = sum(1 for r in rows if r.get("plan_status") == "optimal")
+    table.add_row("proven optimal", str(optimal))
+    table.add_row("replayed as planned", str(len(best)))
     table.add_row("median makespan", f"{statistics.median(spans):.0f}" if spans else "-")
+    table.add_row("median best plan", f"{statistics.median(best):.0f}" if best else "-")
+    table.add_row("median lower bound", f"{statistics.median(bounds):.0f}" if bounds else "-")
     table.add_row(f"wall s ({workers} workers)", f"{wall:.1f}")
     console.print(table)
     for r in rows:
