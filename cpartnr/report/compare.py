@@ -116,7 +116,7 @@ def comparison_section(cmp: pd.DataFrame, name_a: str, name_b: str) -> Any:
     ]
     caption = (
         f"A = {name_a}, B = {name_b}; means over the episodes both runs finished; p: exact "
-        "McNemar (success), paired permutation (completion, sim steps; the oracle's makespan)."
+        "McNemar (success), paired permutation (completion, sim steps; the oracle's best plan)."
     )
     table = Table(headers, rows, caption, "tables/comparison.csv")
     return Section("comparison", f"Comparison: {name_a} vs {name_b}", [table])

@@ -25,8 +25,17 @@ ORACLE = "oracle"
 
 
 def oracle_config(planner: str, search: str, time_limit: float) -> dict[str, str]:
-    """The run.json configuration of the oracle's lines."""
-    return {"agents": ORACLE, "planner": planner, "search": search, "time_limit": str(time_limit)}
+    """The run.json configuration of the oracle's lines.
+
+    With the oracle's version tag: lines of an older oracle (other schedules, no bound)
+    are refused on resume, never mixed with new ones.
+    """
+    from cpartnr.planning.cache import ORACLE_VERSION
+
+    return {
+        "agents": ORACLE, "planner": planner, "search": search, "time_limit": str(time_limit),
+        "oracle_version": ORACLE_VERSION,
+    }  # fmt: skip
 
 
 def open_oracle_rundir(

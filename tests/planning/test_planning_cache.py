@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from cpartnr.planning import DomainModel, PlanStatus, solve_episode
 from cpartnr.planning.cache import ResultCache, result_key
 from cpartnr.scene.models import Scene
@@ -59,3 +61,37 @@ def test_unreadable_entries_are_misses_and_timeouts_are_not_stored(
     late = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path, time_limit=1e-9)
     assert late.status == PlanStatus.TIMEOUT and late.plan == ()
     assert [p.name for p in tmp_path.glob("*.json")] == ["broken.json"]
+
+
+def test_a_result_of_another_oracle_version_is_never_served(
+    tmp_path: Path,
+    tiny_scene: Scene,
+    catalogue: dict[str, Episode],
+    domain: DomainModel,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from cpartnr.planning import cache
+
+    episode = catalogue["cat_move"]
+    settings = {"planner": "fast-downward", "search": "lama-first", "time_limit": 60.0}
+    key = result_key(tiny_scene, episode, domain.text, settings)
+    assert solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path).cached is False
+    monkeypatch.setattr(cache, "ORACLE_VERSION", "older")
+    assert result_key(tiny_scene, episode, domain.text, settings) != key
+    again = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path)
+    assert not again.cached and len(list(tmp_path.glob("*.json"))) == 2
+
+
+def test_an_optimal_result_is_found_whatever_time_limit_stored_it(
+    tmp_path: Path, tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    from cpartnr.planning.solve import cached_result
+
+    episode = catalogue["cat_move"]
+    assert cached_result(tiny_scene, episode, tmp_path, domain=domain) is None
+    stored = solve_episode(
+        tiny_scene, episode, search="lmcut", time_limit=7.0, domain=domain, cache_dir=tmp_path
+    )
+    found = cached_result(tiny_scene, episode, tmp_path, domain=domain)
+    assert found is not None and found.cached and found.optimal
+    assert found.plan == stored.plan
