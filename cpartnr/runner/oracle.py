@@ -115,7 +115,7 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
     and an optimal search's result from the cache when there is one (``cpartnr oracle
     --search lmcut`` stores them; none is searched for here).
     """
-    from cpartnr.planning import PlanStatus, compile_task, solve_episode
+    from cpartnr.planning import solve_episode
     from cpartnr.planning.bound import lower_bound
     from cpartnr.planning.planners import objective, plan_status
 
@@ -129,8 +129,7 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         time_limit=opts.time_limit,
         cache_dir=opts.cache,
     )
-    task = compile_task(scene, episode) if result.status == PlanStatus.SOLVED else None
-    chosen, schedule, proven = _best_plan(scene, episode, result, task, opts)
+    chosen, schedule, proven, task = _best_plan(scene, episode, result, opts)
     search = chosen.planner.partition("/")[2] or opts.search
     row: Row = {
         "episode_id": episode.episode_id,
@@ -165,10 +164,13 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
 
 
 def _best_plan(
-    scene: Scene, episode: Episode, result: Any, task: Any, opts: OracleOptions
-) -> tuple[Any, Schedule | None, int | None]:
-    """(the chosen result, its schedule, the proven optimal total cost or None)."""
-    from cpartnr.planning import PlanStatus, build_schedule
+    scene: Scene, episode: Episode, result: Any, opts: OracleOptions
+) -> tuple[Any, Schedule | None, int | None, Any]:
+    """(the chosen result, its schedule, the proven optimal total cost, the compiled task).
+
+    Schedule and task are None when no candidate is solved.
+    """
+    from cpartnr.planning import PlanStatus, build_schedule, compile_task
     from cpartnr.planning.solve import cached_result
 
     candidates = [result] if result.status == PlanStatus.SOLVED else []
@@ -182,11 +184,12 @@ def _best_plan(
     for c in candidates:
         if c.optimal and c.stages <= 1:
             proven = c.cost_steps
-    if not candidates or task is None:
-        return result, None, proven
+    if not candidates:
+        return result, None, proven, None
+    task = compile_task(scene, episode)
     schedules = [(build_schedule(task, c.plan), c) for c in candidates]
     schedule, chosen = min(schedules, key=lambda sc: (sc[0].makespan, not sc[1].optimal))
-    return chosen, schedule, proven
+    return chosen, schedule, proven, task
 
 
 async def _play_best(

@@ -100,6 +100,11 @@ def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
     error = None if solved else f"oracle {row['status']}: {row['reason']}"
     if solved and sim.get("error"):
         error = f"replay: {sim['error']}"
+    elif solved and row["sim_success"] and row["best_plan_steps"] is None:
+        # The schedule is the plan the simulator must play: another length is an error.
+        error = (
+            f"replay: ended at step {row['sim_steps']}, not at the makespan {row['makespan_steps']}"
+        )
     return ResultRecord(
         run_id=run_id,
         episode_id=row["episode_id"],
