@@ -12,8 +12,9 @@ bound") uses only these rules of the simulator:
 2. An object moves only while held: Pick needs the agent within ``REACH`` (2 m) of the
    object's furniture, Place within ``REACH`` of the target furniture; an in-place skill's
    effect happens at its start, and the skill then lasts its record's steps.
-3. Object states change only by the human's state skills, within ``STATE_REACH``
-   (1.5 m) of the object, or by what the human holds.
+3. Object states change only by the human's state skills; Fill needs a faucet within
+   ``REACH``, and so do Pour's filled source (unless an object is filled at the start)
+   and Clean of a vessel.
 4. ``sim_steps`` is the step at which both agents are Done: no earlier than the end of
    every action; an agent holds one object at a time; one agent does one thing at a time.
 5. Success needs every proposition satisfied at some step.
@@ -47,7 +48,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cpartnr.protocol.agent import HUMAN
-from cpartnr.rules import FAUCET_TYPES, REACH, SKILLS, STATE_REACH
+from cpartnr.rules import FAUCET_TYPES, REACH, SKILLS
 from cpartnr.rules.common import STEPS_PER_METRE, TURN_STEPS
 from cpartnr.scene.geometry import Point, distance
 from cpartnr.scene.models import Scene
@@ -67,8 +68,6 @@ from cpartnr.tasks.state import WorldState
 PICK_STEPS = SKILLS["Pick"].steps
 PLACE_STEPS = SKILLS["Place"].steps
 STATE_STEPS = min(SKILLS[t].steps for t in ("Clean", "Fill", "Pour", "PowerOn", "PowerOff"))
-MEET = max(REACH, STATE_REACH)
-"""The human acts on an object within this distance (a state skill, or a Pick first)."""
 PROOF = "relaxation"
 """How the bound is proven: a relaxation of the simulator's rules (module docs)."""
 
@@ -285,18 +284,6 @@ class _Context:
         points = [p for p in (self.point(o) for o in objects) if p is not None]
         return min((move_steps(distance(start, p) - REACH) for p in points), default=math.inf)
 
-    def meet(self, obj: str) -> float:
-        """The earliest step the human can be within :data:`MEET` of the object.
-
-        Both the human and (carried by either agent) the object may move toward each
-        other, each at most ``(t - 10) / 12`` m by step ``t``.
-        """
-        point, human = self.point(obj), self.starts.get(HUMAN)
-        if point is None or human is None:
-            return math.inf
-        gap = distance(human, point) - MEET
-        return 0.0 if gap <= 0 else TURN_STEPS + STEPS_PER_METRE * gap / 2
-
     def at_faucet(self) -> float:
         """The earliest step the human can stand within ``REACH`` of a faucet."""
         human = self.starts.get(HUMAN)
@@ -369,11 +356,11 @@ def _object(ctx: _Context, prop: AnyProposition, obj: str) -> tuple[float, float
         partners = [obj, *prop.args.entity_handles_b]
         first = min(ctx.reach(o) for o in partners)
         return first + PICK_STEPS + PLACE_STEPS, PICK_STEPS + PLACE_STEPS
+    # A state: the human's skill. Where the human meets the object is not bounded here
+    # (a Pick moves an object up to 2 m at once, a Place as much), only a faucet's walk.
     assert isinstance(prop, StateProp)
-    meet = ctx.meet(obj)
-    if ctx.needs_faucet(prop, obj):
-        meet = max(meet, ctx.at_faucet())
-    return meet + STATE_STEPS, STATE_STEPS
+    start = ctx.at_faucet() if ctx.needs_faucet(prop, obj) else 0.0
+    return start + STATE_STEPS, STATE_STEPS
 
 
 def _handles(prop: AnyProposition) -> frozenset[str]:
