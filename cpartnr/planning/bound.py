@@ -175,7 +175,10 @@ def lower_bound(scene: Scene, episode: Episode, carries: Carries | None = None) 
             actions.append((acts, _handles(prop)))
     chain = max(finishes, default=0.0)
     busy, objects = _disjoint_sum(works)
-    starts = [ctx.first_pick(agent, objects) for agent in sorted(ctx.starts)]
+    # An agent may also first carry an object the other placed on its way: no earlier
+    # than that object's first Pick ended.
+    firsts = [ctx.first_pick(agent, objects) for agent in sorted(ctx.starts)]
+    starts = [min(r, min(firsts) + PICK_STEPS) for r in firsts]
     tour = _tour_walk(ctx, _forced_sites(ctx)) + _disjoint_sum(actions)[0]
     chain_steps = _steps(chain)
     work_steps = _steps(max(_share(busy, starts), tour / 2))
@@ -235,8 +238,9 @@ def _tour_walk(ctx: _Context, sites: set[str]) -> float:
 def _share(busy: float, starts: Sequence[float]) -> float:
     """The least ``t`` with ``sum(max(0, t - s) for s in starts) >= busy``.
 
-    Agent ``a`` carries nothing before ``starts[a]`` (its earliest Pick), so its busy time
-    is at most ``t - starts[a]``; both together must reach ``busy``.
+    Agent ``a`` carries nothing before ``starts[a]`` (its earliest Pick of an object where
+    it lies at the start, or the end of the other's first Pick, whichever comes first), so
+    its busy time is at most ``t - starts[a]``; both together must reach ``busy``.
     """
     if busy <= 0:
         return 0.0
