@@ -2,9 +2,11 @@
 
 ``solve_episode(scene, episode)`` gives an :class:`OracleResult` (``status`` is a
 :class:`PlanStatus`); :func:`build_schedule` turns its plan into a two-agent
-:class:`Schedule` whose makespan is the bound on ``sim_steps``; two OracleAgents
-(:mod:`cpartnr.agents.oracle`) play that schedule in the simulator
-(:mod:`cpartnr.runner.oracle`, the whole pipeline).
+:class:`Schedule` (waits included) whose makespan the simulator's replay equals: the
+*best plan*, an achievable ``sim_steps``; two OracleAgents (:mod:`cpartnr.agents.oracle`)
+play that schedule in the simulator (:mod:`cpartnr.runner.oracle`, the whole pipeline).
+:func:`cpartnr.planning.bound.lower_bound` is the other figure: ``sim_steps`` that no pair
+of agents can beat, proven from the simulator's rules without a planner.
 
 How the evaluation becomes PDDL (details in :mod:`cpartnr.planning.goals`):
 
@@ -20,10 +22,11 @@ How the evaluation becomes PDDL (details in :mod:`cpartnr.planning.goals`):
 - Every plan is checked by the real evaluator on the states it leads to before it is
   returned; the simulator replay then confirms it.
 
-The bound is that of these choices: ``lama-first`` (the default) ignores costs while it
-searches, and stage-by-stage plans, like the problem's small set of places (the goal's
-furniture, by each goal room's doors, floors of rooms the plan visits), are not a global
-optimum. ``search="lmcut"`` is optimal per stage, but slow on episodes with many objects.
+The best plan is only as good as these choices: ``lama-first`` (the default) ignores
+costs while it searches, and stage-by-stage plans, like the problem's small set of places
+(the goal's furniture, by each goal room's doors, floors of rooms the plan visits), are not
+a global optimum. ``search="lmcut"`` is optimal in total cost per stage, but slow on
+episodes with many objects; its results are cached for every later run to use.
 """
 
 from cpartnr.planning.compile import CompiledTask, compile_task

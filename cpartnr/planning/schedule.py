@@ -1,4 +1,4 @@
-"""The sequential plan as a schedule of the two agents; its makespan is the oracle's bound.
+"""The sequential plan as a schedule of the two agents; its makespan is the best plan's.
 
 Each agent keeps its own actions in plan order. An action also waits for the other
 agent's earlier actions it *conflicts* with: one changes a resource (an object's place,
@@ -101,7 +101,7 @@ class Schedule:
     Attributes:
         episode_id: the episode.
         actions: every plan step, in plan order.
-        makespan: the step at which the last action ends (the oracle's sim_steps bound).
+        makespan: the step at which the last action ends (the replay's ``sim_steps``).
         parallel: False when the fully sequential fallback was needed.
         robot_share: share of the counted units the robot satisfies in the schedule.
     """
