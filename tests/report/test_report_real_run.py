@@ -41,6 +41,8 @@ def ablation(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_ablate_ends_by_printing_where_the_report_is(ablation: tuple[Path, str]) -> None:
     run, stdout = ablation
     assert f"report: {run / 'report' / 'report.html'}" in stdout
+    # Every successful line, the oracle's too, checked against its episode's lower bound.
+    assert "successful episode lines checked, 0 below their episode's bound" in stdout
 
 
 def test_report_of_a_real_run_has_every_section(ablation: tuple[Path, str]) -> None:
