@@ -19,10 +19,11 @@ the walk passes), so such a walk *writes* the carried object, and the schedule's
 evaluation reports the rooms at the steps the simulator does (:meth:`NavTable.entries`).
 
 Waits are simulator calls too, and the schedule holds them: an agent that must wait
-before an action navigates to the furniture it stands at (a walk of length 0: 10 steps of
-turning, :data:`IDLE_STEPS`) as often as needed, or, before its first walk, issues
-``Wait[]`` (602 steps). So a wait is rounded up to whole fillers, every action's
-``start`` and ``end`` are the steps the replay plays it at, and the makespan is the
+before an action issues whole ``Wait[]`` (602 steps) while they fit, then navigates to the
+furniture it stands at (a walk of length 0: 10 steps of turning, :data:`IDLE_STEPS`) as
+often as needed; before its first walk it has only ``Wait[]``. So a wait is rounded up to
+whole fillers (less than 10 steps more once it has walked), every action's ``start`` and
+``end`` are the steps the replay plays it at, and the makespan is the
 replay's ``sim_steps`` exactly: the replay ends with both agents' ``Done[]``, which takes
 no step (:data:`REPLAY_CONSTANT` is 0).
 
@@ -332,7 +333,10 @@ def _fillers(place: str | None, gap: int) -> Calls:
         return ()
     if place is None:
         return (("Wait[]", WAIT_STEPS),) * math.ceil(gap / WAIT_STEPS)
-    return ((f"Navigate[{place}]", IDLE_STEPS),) * math.ceil(gap / IDLE_STEPS)
+    # Whole Waits first (fewer decisions to replay), the rest in turns on the spot.
+    waits = gap // WAIT_STEPS
+    turns = math.ceil((gap - waits * WAIT_STEPS) / IDLE_STEPS)
+    return (("Wait[]", WAIT_STEPS),) * waits + ((f"Navigate[{place}]", IDLE_STEPS),) * turns
 
 
 def _target(call: str) -> str:
