@@ -84,7 +84,7 @@ def _execute(
         console.print(_run_oracle(outcome.path, request.split, outcome.episodes, request.workers))
     records = _print_summary(outcome.path, console)
     console.print(f"results: {outcome.path / 'results.jsonl'}")
-    bounds = _check_bounds(records, request.split, outcome.episodes) if oracle else None
+    bounds = _check_bounds(records, request.split, outcome.episodes)
     if bounds is not None:
         console.print(bounds.summary())
     if report:
