@@ -9,9 +9,11 @@ folder, :func:`cpartnr.planning.cache.default_cache_dir`), scheduled for the two
 processes, or Ray actors); rows come back in the given order. With a run directory, the oracle's
 lines follow a sweep's resume rules (:mod:`cpartnr.runner.oracle_rundir`).
 
-``makespan_steps`` is the schedule's length, the oracle's bound on ``sim_steps``; the
-replay's ``sim_steps`` can be longer, because an agent that waits for the other issues
-``Wait[]``, which lasts 600 steps (results.jsonl's ``sim_steps`` is the replay's).
+``makespan_steps`` is the schedule's length, its waits included (an agent that waits
+turns on the spot, 10 steps a time): the replay's ``sim_steps`` equals it by construction
+(:data:`~cpartnr.planning.schedule.REPLAY_CONSTANT`, 0). A schedule whose replay the
+simulator scores or times otherwise is replaced by the sequential one (``schedule``:
+``parallel`` or ``sequential``), which is played as planned too.
 """
 
 from __future__ import annotations
@@ -107,11 +109,18 @@ async def replay_schedule(
 
 
 async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row:
-    """Solve, schedule and replay one episode; the JSON object ``--json`` prints."""
-    from cpartnr.planning import PlanStatus, build_schedule, compile_task, solve_episode
-    from cpartnr.planning.schedule import sequential_schedule
+    """Solve, schedule and replay one episode; the JSON object ``--json`` prints.
+
+    The best plan is the solved candidate whose schedule is shortest: the search's own,
+    and an optimal search's result from the cache when there is one (``cpartnr oracle
+    --search lmcut`` stores them; none is searched for here).
+    """
+    from cpartnr.planning import solve_episode
+    from cpartnr.planning.bound import lower_bound
+    from cpartnr.planning.planners import objective, plan_status
 
     wall = time.perf_counter()
+    bound = lower_bound(scene, episode)
     result = solve_episode(
         scene,
         episode,
@@ -120,45 +129,105 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
         time_limit=opts.time_limit,
         cache_dir=opts.cache,
     )
+    chosen, schedule, proven, task = _best_plan(scene, episode, result, opts)
+    search = chosen.planner.partition("/")[2] or opts.search
     row: Row = {
         "episode_id": episode.episode_id,
         "scene_id": scene.scene_id,
         "categories": list(episode.categories),
-        "status": result.status.value,
-        "optimal": result.optimal,
-        "reason": result.reason,
+        "status": chosen.status.value,
+        "optimal": chosen.optimal,
+        "plan_status": plan_status(chosen.status.value, chosen.optimal, chosen.stages),
+        "objective": objective(opts.planner, search),
+        "planner": chosen.planner,
+        "reason": chosen.reason,
         "plan": [],
-        "plan_length": result.plan_length,
-        "cost_steps": result.cost_steps,
+        "plan_length": chosen.plan_length,
+        "cost_steps": chosen.cost_steps,
+        "optimal_cost_steps": proven,
+        "schedule": None,
         "makespan_steps": None,
         "robot_share": None,
         "solve_s": round(result.solve_s, 4),
         "cached": result.cached,
         "sim_success": None,
         "sim_steps": None,
+        "best_plan_steps": None,
+        "lower_bound_steps": bound.steps,
+        "lower_bound": bound.to_json(),
         "sim": None,
     }
-    if result.status == PlanStatus.SOLVED:
-        task = compile_task(scene, episode)
-        schedule = build_schedule(task, result.plan)
-        replayed = await _replay(scene, episode, schedule) if opts.replay else None
-        if replayed is not None and not replayed["sim_success"] and schedule.parallel:
-            # The two agents' overlap changed what the simulator scores: replay in order.
-            schedule = sequential_schedule(task, result.plan)
-            replayed = await _replay(scene, episode, schedule)
-        row["plan"] = [_scheduled(a) for a in schedule.actions]
-        row["makespan_steps"] = schedule.makespan
-        row["robot_share"] = schedule.robot_share
-        if replayed is not None:
-            row.update(replayed)
+    if schedule is not None and task is not None:
+        await _play_best(scene, episode, task, chosen, schedule, row, opts.replay)
     row["wall_s"] = round(time.perf_counter() - wall, 4)
     return row
+
+
+def _best_plan(
+    scene: Scene, episode: Episode, result: Any, opts: OracleOptions
+) -> tuple[Any, Schedule | None, int | None, Any]:
+    """(the chosen result, its schedule, the proven optimal total cost, the compiled task).
+
+    Schedule and task are None when no candidate is solved.
+    """
+    from cpartnr.planning import PlanStatus, build_schedule, compile_task
+    from cpartnr.planning.solve import cached_result
+
+    candidates = [result] if result.status == PlanStatus.SOLVED else []
+    proven = None
+    if opts.cache is not None and opts.planner == "fast-downward" and opts.search != "lmcut":
+        optimal = cached_result(scene, episode, opts.cache)
+        if optimal is not None and optimal.status == PlanStatus.SOLVED:
+            candidates.append(optimal)
+    if result.status == PlanStatus.SOLVED and result.optimal:
+        proven = result.cost_steps
+    for c in candidates:
+        if c.optimal and c.stages <= 1:
+            proven = c.cost_steps
+    if not candidates:
+        return result, None, proven, None
+    task = compile_task(scene, episode)
+    schedules = [(build_schedule(task, c.plan), c) for c in candidates]
+    schedule, chosen = min(schedules, key=lambda sc: (sc[0].makespan, not sc[1].optimal))
+    return chosen, schedule, proven, task
+
+
+async def _play_best(
+    scene: Scene, episode: Episode, task: Any, chosen: Any, schedule: Schedule, row: Row,
+    replay: bool,
+) -> None:  # fmt: skip
+    """Replay the best plan's schedule (in order if the simulator plays it otherwise)."""
+    from cpartnr.planning.schedule import sequential_schedule
+
+    replayed = await _replay(scene, episode, schedule) if replay else None
+    if replayed is not None and not _as_planned(replayed, schedule) and schedule.parallel:
+        # The simulator scores or times the two agents' overlap otherwise than the
+        # schedule's own evaluation: replay one action after the other.
+        schedule = sequential_schedule(task, chosen.plan)
+        replayed = await _replay(scene, episode, schedule)
+    row["plan"] = [_scheduled(a) for a in schedule.actions]
+    row["schedule"] = "parallel" if schedule.parallel else "sequential"
+    row["makespan_steps"] = schedule.makespan
+    row["robot_share"] = schedule.robot_share
+    if replayed is not None:
+        row.update(replayed)
+        if _as_planned(replayed, schedule):
+            row["best_plan_steps"] = schedule.makespan
+
+
+def _as_planned(replayed: Row, schedule: Schedule) -> bool:
+    """Whether a replay succeeded and ended at the schedule's makespan (+ the constant)."""
+    from cpartnr.planning.schedule import REPLAY_CONSTANT
+
+    steps = replayed["sim_steps"]
+    return bool(replayed["sim_success"]) and steps == schedule.makespan + REPLAY_CONSTANT
 
 
 def _scheduled(action: Any) -> Row:
     return {
         "agent": action.agent,
         "action": str(action.step),
+        "waits": len(action.waits),
         "calls": [text for text, _ in action.calls],
         "start": action.start,
         "end": action.end,
@@ -183,8 +252,10 @@ async def _replay(scene: Scene, episode: Episode, schedule: Schedule) -> Row:
 
 
 def row_ok(row: Row) -> bool:
-    """Whether an episode was solved and (if replayed) its replay succeeded."""
-    return bool(row["status"] == "solved" and row["sim_success"] is not False)
+    """Whether an episode was solved and (if replayed) its replay succeeded as planned."""
+    if row["status"] != "solved" or row["sim_success"] is False:
+        return False
+    return row["sim_success"] is None or row["best_plan_steps"] is not None
 
 
 class OracleRunner:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from cpartnr.errors import ConfigMismatchError
-from cpartnr.runner.records import PlanningCycles, ResultRecord
+from cpartnr.runner.records import OracleFigures, PlanningCycles, ResultRecord
 from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results, write_atomic
 
 ORACLE: Final = "oracle"
@@ -24,8 +24,17 @@ ORACLE: Final = "oracle"
 
 
 def oracle_config(planner: str, search: str, time_limit: float) -> dict[str, str]:
-    """The run.json configuration of the oracle's lines."""
-    return {"agents": ORACLE, "planner": planner, "search": search, "time_limit": str(time_limit)}
+    """The run.json configuration of the oracle's lines.
+
+    With the oracle's version tag: lines of an older oracle (other schedules, no bound)
+    are refused on resume, never mixed with new ones.
+    """
+    from cpartnr.planning.cache import ORACLE_VERSION
+
+    return {
+        "agents": ORACLE, "planner": planner, "search": search, "time_limit": str(time_limit),
+        "oracle_version": ORACLE_VERSION,
+    }  # fmt: skip
 
 
 def open_oracle_rundir(
@@ -88,6 +97,11 @@ def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
     error = None if solved else f"oracle {row['status']}: {row['reason']}"
     if solved and sim.get("error"):
         error = f"replay: {sim['error']}"
+    elif solved and row["sim_success"] and row["best_plan_steps"] is None:
+        # The schedule is the plan the simulator must play: another length is an error.
+        error = (
+            f"replay: ended at step {row['sim_steps']}, not at the makespan {row['makespan_steps']}"
+        )
     return ResultRecord(
         run_id=run_id,
         episode_id=row["episode_id"],
@@ -107,4 +121,12 @@ def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
         makespan_steps=row["makespan_steps"],
         plan_length=row["plan_length"] if solved else None,
         solve_s=row["solve_s"],
+        oracle=OracleFigures(
+            best_plan_steps=row["best_plan_steps"],
+            lower_bound_steps=row["lower_bound_steps"],
+            lower_bound=row["lower_bound"],
+            plan_status=row["plan_status"],
+            objective=row["objective"],
+            schedule=row["schedule"],
+        ),
     )

@@ -41,6 +41,8 @@ def ablation(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_ablate_ends_by_printing_where_the_report_is(ablation: tuple[Path, str]) -> None:
     run, stdout = ablation
     assert f"report: {run / 'report' / 'report.html'}" in stdout
+    # Every successful line, the oracle's too, checked against its episode's lower bound.
+    assert "successful episode lines checked, 0 below their episode's bound" in stdout
 
 
 def test_report_of_a_real_run_has_every_section(ablation: tuple[Path, str]) -> None:
@@ -64,7 +66,7 @@ def test_report_of_a_real_run_has_every_section(ablation: tuple[Path, str]) -> N
     table = md.split("## Table 1", 1)[1]
     for cond in ("no_message", "opaque", "binary", "causal", "traceable"):
         assert f"| scripted | {cond} | 3 |" in table
-    assert "| oracle | – | 3 |" in table
+    assert "| oracle | best plan | 3 |" in table and "| oracle | lower bound | 3 |" in table
 
 
 def test_report_reads_only_the_run_directory(ablation: tuple[Path, str], tmp_path: Path) -> None:
