@@ -20,8 +20,10 @@ KEY = "sk-header-0123456789abcdefSECRET"
 EXTRA_KEY = "sk-extra-9876543210SECRET"
 
 
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENAI_API_KEY": KEY}
+def cli(
+    *args: str, cwd: Path, extra_env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENAI_API_KEY": KEY, **(extra_env or {})}
     env["CPARTNR_CACHE_DIR"] = str(cwd / "cache")
     return subprocess.run(
         [sys.executable, "-m", "cpartnr", *args],
@@ -72,3 +74,33 @@ def test_no_secret_in_any_file_of_a_run_its_report_its_view_or_its_output(
     assert "SECRET" not in report.stdout + report.stderr + view.stdout + view.stderr
     assert any(out.rglob("report.md")) and any(out.rglob("*.tex"))
     assert leaks(tmp_path) == []  # run dir, report, tables, view, cache: no secret anywhere
+
+
+def test_no_secret_in_the_logs_of_a_ray_sweep(tmp_path: Path, tiny_split: Path) -> None:
+    """The same sweep on a fresh local Ray: its session folder (every actor's and raylet's
+    log) holds neither secret. Ray keeps that folder under ``$RAY_TMPDIR``; a short path of
+    its own, because Ray's sockets live there and a socket path has a length limit."""
+    import shutil
+    import tempfile
+
+    ray_tmp = Path(tempfile.mkdtemp(prefix="rs", dir="/tmp"))
+    out = tmp_path / "run"
+    extra = json.dumps({"api_key": EXTRA_KEY})
+    try:
+        with HostileServer(["401"]) as server:
+            done = cli(
+                "run", "--agents", "llm", "--llm", server.url, "--model", "m",
+                "--split", str(tiny_split), "--out", str(out), "--limit", "1",
+                "--condition", "opaque", "--max-planning-cycles", "2", "--llm-retries", "0",
+                "--llm-extra", extra, "--save-events", "--executor", "ray", "--workers", "1",
+                cwd=tmp_path, extra_env={"RAY_TMPDIR": str(ray_tmp)},
+            )  # fmt: skip
+            assert server.seen_headers  # the actors reached the server, with the key
+        assert done.returncode != 0, done.stderr  # every episode failed
+        assert "SECRET" not in done.stdout + done.stderr, done.stderr
+        logs = [p for p in ray_tmp.rglob("*") if p.is_file() and "logs" in p.parts]
+        assert logs, f"Ray wrote no logs under {ray_tmp}"
+        assert leaks(ray_tmp) == []
+        assert leaks(tmp_path) == []
+    finally:
+        shutil.rmtree(ray_tmp, ignore_errors=True)
