@@ -24,10 +24,10 @@ from cpartnr.errors import FieldError, InputFileError, WriteError
 
 M = TypeVar("M", bound=BaseModel)
 
-SAFE_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._,=+@-]{0,199}")
+SAFE_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._,=+@:-]{0,199}")
 """What a scene, episode, condition or run id may be: a plain file name (letters, digits
-and ``. _ , = + @ -``; not starting with ``.``; at most 200 characters; a grid's cells are
-named ``range=3,loss_probability=0``)."""
+and ``. _ , = + @ : -``; not starting with ``.``; at most 200 characters; a grid's cells
+are named ``range=3,loss_probability=0``, or ``channel=mypkg:Walls`` for a plugin's)."""
 
 MAX_JSON_DEPTH = 200
 """Deeper nesting than this in an input file is refused (no scene or episode needs 10)."""
@@ -38,7 +38,7 @@ def id_problem(value: str) -> str | None:
     if SAFE_ID.fullmatch(value):
         return None
     return (
-        f"{value!r} is not a safe id (use letters, digits and . _ , = + @ -, "
+        f"{value!r} is not a safe id (use letters, digits and . _ , = + @ : -, "
         "not starting with '.', at most 200 characters)"
     )
 

@@ -89,10 +89,6 @@ def grid_command(
     parsed = [parse_axis(name, text) for name, text in axes.items() if text is not None]
     root = out or Path("runs") / f"grid-{time.strftime('%Y%m%d-%H%M%S')}"
 
-    def shown(item: Any) -> None:
-        what = "complete, skipped" if item.stats is None else f"{item.stats.ran} episodes run"
-        typer.echo(f"{item.cell.name}: {what}")
-
     from cpartnr.runner.interrupts import SweepInterrupted
 
     try:
@@ -102,7 +98,7 @@ def grid_command(
             root,
             command=sys.argv,
             progress=lambda cell: progress_for(cell.name),
-            on_cell=shown,
+            on_cell=_shown,
         )
     except SweepInterrupted as stop:
         print(_interrupted(stop, root), file=sys.stderr)
@@ -112,6 +108,12 @@ def grid_command(
         from cpartnr.report import build_report
 
         typer.echo(f"report: {build_report(root)}")
+
+
+def _shown(item: Any) -> None:
+    """The line of a finished cell."""
+    what = "complete, skipped" if item.stats is None else f"{item.stats.ran} episodes run"
+    typer.echo(f"{item.cell.name}: {what}")
 
 
 def _interrupted(stop: Any, root: Path) -> str:

@@ -18,6 +18,8 @@ from cpartnr.cli import output
 from cpartnr.cli.options import Given, add_lazy, with_sections
 
 if TYPE_CHECKING:
+    from cpartnr.scene.models import Scene
+    from cpartnr.sim.config import SimConfig
     from cpartnr.sim.outcome import EpisodeOutcome
     from cpartnr.tasks.models import Episode
 
@@ -120,19 +122,29 @@ def play(
     outcome = play_episode(
         the_scene, episode, agents, config, record_events=save_events is not None
     )
-    if save_events is not None and save_events.suffix != ".jsonl":
-        from cpartnr.view.playdir import write_play_dir
-
-        write_play_dir(save_events, the_scene, episode, config, outcome)
-    elif save_events is not None:
-        try:
-            outcome.events.write_jsonl(save_events)
-        except OSError as exc:
-            raise InputFileError(save_events, "", f"cannot be written ({exc.strerror})") from None
+    if save_events is not None:
+        _save_events(save_events, the_scene, episode, config, outcome)
     if as_json:
         typer.echo(json.dumps(outcome.to_dict(), indent=2, ensure_ascii=False))
     else:
         _print_tables(outcome)
+
+
+def _save_events(
+    path: Path, scene: Scene, episode: Episode, config: SimConfig, outcome: EpisodeOutcome
+) -> None:
+    """The event log as a .jsonl file, or as a run directory for ``cpartnr view``."""
+    from cpartnr.errors import InputFileError
+
+    if path.suffix != ".jsonl":
+        from cpartnr.view.playdir import write_play_dir
+
+        write_play_dir(path, scene, episode, config, outcome)
+        return
+    try:
+        outcome.events.write_jsonl(path)
+    except OSError as exc:
+        raise InputFileError(path, "", f"cannot be written ({exc.strerror})") from None
 
 
 BROWSER = "browser"

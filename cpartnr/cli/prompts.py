@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
+
+if TYPE_CHECKING:
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.sim.config import SimConfig
 
 
 def register(app: typer.Typer) -> None:
@@ -42,12 +46,8 @@ def show(
     """Print the exact text (or chat messages) an LLM agent reads at a decision."""
     import asyncio
 
-    from pydantic import ValidationError
-
     from cpartnr.agents.llm import show as rendering
     from cpartnr.errors import CpartnrError
-    from cpartnr.llm.options import LLMOptions
-    from cpartnr.sim.config import SimConfig
     from cpartnr.tasks.dataset import load_dataset
 
     if agent not in rendering.AGENT_IDS:
@@ -57,22 +57,9 @@ def show(
         raise CpartnrError("--cycle: a later decision needs --run RUN_DIR (its event log)")
     if other is not None and cycle != 1:
         raise CpartnrError("--diff: packs are compared at the first decision (--cycle 1)")
-    try:
-        config = SimConfig.model_validate({"condition": condition})
-        options: dict[str, object] = {
-            "endpoint": endpoint,
-            "action_mode": action_mode,
-            "prompt_hints": hints,
-        }
-        base = LLMOptions.model_validate({"prompts_dir": prompts_dir, **options})
-        other_options = (
-            LLMOptions.model_validate({"prompts_dir": other, **options}) if other else None
-        )
-    except ValidationError as exc:
-        err = exc.errors(include_url=False)[0]
-        name = str(err["loc"][0]).replace("_", "-") if err["loc"] else "option"
-        msg = str(err["msg"]).removeprefix("Value error, ")
-        raise CpartnrError(f"--{name}: {msg}") from None
+    config, base, other_options = _options(
+        condition, prompts_dir, other, endpoint, action_mode, hints
+    )
     dataset = load_dataset(split)
     item = dataset.episode(episode)
     scene = dataset.scene_of(item)
@@ -94,6 +81,38 @@ def show(
         typer.echo(text, nl=False)
         return
     typer.echo(rendering.as_json(prompt) if as_json else rendering.as_text(prompt), nl=False)
+
+
+def _options(
+    condition: str,
+    prompts_dir: Path | None,
+    other: Path | None,
+    endpoint: str,
+    action_mode: str,
+    hints: str | None,
+) -> tuple[SimConfig, LLMOptions, LLMOptions | None]:
+    """The condition and both packs' LLM options, validated through their models.
+
+    Raises:
+        CpartnrError: a bad value, naming its flag.
+    """
+    from pydantic import ValidationError
+
+    from cpartnr.errors import CpartnrError
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.sim.config import SimConfig
+
+    try:
+        config = SimConfig.model_validate({"condition": condition})
+        options = {"endpoint": endpoint, "action_mode": action_mode, "prompt_hints": hints}
+        base = LLMOptions.model_validate({"prompts_dir": prompts_dir, **options})
+        second = LLMOptions.model_validate({"prompts_dir": other, **options}) if other else None
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        name = str(err["loc"][0]).replace("_", "-") if err["loc"] else "option"
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        raise CpartnrError(f"--{name}: {msg}") from None
+    return config, base, second
 
 
 def import_partnr(

@@ -36,7 +36,7 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
     except tomllib.TOMLDecodeError as exc:
         raise CpartnrError(f"--config: {path} is not valid TOML ({exc})") from None
     except RecursionError:
-        raise CpartnrError(f"--config: {path} is nested too deeply") from None
+        raise CpartnrError(f"--config: {path} is nested too deeply to be read") from None
     out: dict[str, dict[str, Any]] = {}
     for key, table in data.items():
         if key not in KNOWN_SECTIONS or not isinstance(table, dict):

@@ -1,7 +1,9 @@
 """The (scene, episode) pairs an oracle command solves: a dataset, or a scene and its episodes.
 
-Both ways load what they read with the semantic checks of ``tasks verify`` (ids, scenes,
-furniture, bounded counts; docs/safety.md), so the oracle refuses what ``run`` refuses.
+A dataset is loaded with the semantic checks of ``tasks verify`` (docs/safety.md); a scene
+file with its episodes gets the strict models only (safe ids, finite numbers, bounded
+counts), since a planning catalogue holds episodes verify refuses on purpose (one whose
+goal already holds at the start).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def _file_pairs(scene_path: Path, episodes_path: Path) -> tuple[list[Pair], str]
 
     from cpartnr.errors import InputFileError
     from cpartnr.scene.models import load_scene
-    from cpartnr.tasks.dataset import check_episodes, load_episode_lines
+    from cpartnr.tasks.dataset import load_episode_lines
 
     scene = load_scene(scene_path)
     lines = load_episode_lines(episodes_path)
@@ -68,6 +70,4 @@ def _file_pairs(scene_path: Path, episodes_path: Path) -> tuple[list[Pair], str]
             reason = f"scene {e.scene_id!r} is not the given scene {scene.scene_id!r}"
             raise InputFileError(episodes_path, f"episode {line}", reason)
     digest = hashlib.sha256(scene_path.read_bytes() + episodes_path.read_bytes()).hexdigest()
-    # The semantic checks of ``tasks verify``, as run and play make them (docs/safety.md).
-    check_episodes({scene.scene_id: scene}, lines, episodes_path, key=digest)
     return [(scene, e) for _, e in lines], digest

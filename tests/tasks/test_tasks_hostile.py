@@ -179,25 +179,9 @@ def test_the_committed_split_loads_and_checks_once_per_content() -> None:
 
 def test_the_api_and_the_env_load_through_the_same_checks(tmp_path: Path) -> None:
     import cpartnr
-    from cpartnr.env.aec import load_split
+    from cpartnr.env.session import load_split
 
     split = split_with(tmp_path, _furniture)
     for load in (cpartnr.load_split, load_split):
         with pytest.raises(InputFileError, match="unknown furniture 'no_such_table'"):
             load(str(split))
-
-
-def test_the_oracle_refuses_what_verify_refuses_in_either_way_of_naming_its_episodes(
-    tmp_path: Path,
-) -> None:
-    split = split_with(tmp_path, _furniture)
-    scene, episodes = split / "scenes" / "tiny_house.json", split / "episodes.jsonl"
-    for args in (
-        ("oracle", str(split), "--out", str(tmp_path / "a")),
-        ("oracle", "--scene", str(scene), "--episodes", str(episodes), "--out", f"{tmp_path}/b"),
-    ):
-        done = cli(*args, cwd=tmp_path)
-        assert done.returncode == 2, done.stderr
-        assert "unknown furniture 'no_such_table'" in done.stderr
-        assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-        assert not (tmp_path / args[-1]).exists()

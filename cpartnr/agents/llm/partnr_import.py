@@ -90,17 +90,7 @@ def import_partnr(checkout: Path, needed_tools: Iterable[str] = ()) -> ImportedP
                 baseline_path, "defaults", f"the two agents have different {group}s (one pack)"
             )
     planner_path = checkout / CONF / "planner" / f"{planner_name}.yaml"
-    llm_name = _default_of(planner_path, "/llm@plan_config.llm")
-    llm_path = checkout / CONF / "llm" / f"{llm_name}.yaml"
-    llm = _mapping(_load_yaml(llm_path), llm_path)
-    tags = {tag: _string(llm, llm_path, tag) for tag in TAGS}
-    params = _mapping(llm.get("generation_params"), llm_path, "generation_params")
-    max_tokens = params.get("max_tokens")
-    if not isinstance(max_tokens, int):
-        raise InputFileError(llm_path, "generation_params.max_tokens", "is missing")
-    temperature = params.get("temperature")
-    if not isinstance(temperature, int | float):
-        raise InputFileError(llm_path, "generation_params.temperature", "is missing")
+    tags, max_tokens, temperature = _generation(checkout, planner_path)
     instruct_path = checkout / CONF / "instruct" / f"{instruct_name}.yaml"
     instruct = _mapping(_load_yaml(instruct_path), instruct_path)
     prompt = _string(instruct, instruct_path, "prompt")
@@ -140,8 +130,28 @@ def import_partnr(checkout: Path, needed_tools: Iterable[str] = ()) -> ImportedP
         "completion_turn.txt": f"$output{e}{u}$observation{e}{a}",
     }
     files = {name: text + "\n" for name, text in files.items()}
-    files["pack.toml"] = _manifest(checkout, tools, max_tokens, float(temperature))
+    files["pack.toml"] = _manifest(checkout, tools, max_tokens, temperature)
     return ImportedPack(files)
+
+
+def _generation(checkout: Path, planner_path: Path) -> tuple[dict[str, str], int, float]:
+    """The planner's LLM configuration: the chat-template tags, max_tokens, temperature.
+
+    Raises:
+        InputFileError: the LLM file, a tag or a generation setting is missing.
+    """
+    llm_name = _default_of(planner_path, "/llm@plan_config.llm")
+    llm_path = checkout / CONF / "llm" / f"{llm_name}.yaml"
+    llm = _mapping(_load_yaml(llm_path), llm_path)
+    tags = {tag: _string(llm, llm_path, tag) for tag in TAGS}
+    params = _mapping(llm.get("generation_params"), llm_path, "generation_params")
+    max_tokens = params.get("max_tokens")
+    if not isinstance(max_tokens, int):
+        raise InputFileError(llm_path, "generation_params.max_tokens", "is missing")
+    temperature = params.get("temperature")
+    if not isinstance(temperature, int | float):
+        raise InputFileError(llm_path, "generation_params.temperature", "is missing")
+    return tags, max_tokens, float(temperature)
 
 
 def _manifest(checkout: Path, tools: dict[str, str], max_tokens: int, temperature: float) -> str:
