@@ -42,6 +42,12 @@ class WalkPath:
         """Total length in metres."""
         return self.cumulative[-1]
 
+    @cached_property
+    def room_changes(self) -> tuple[int, ...]:
+        """The inner waypoints (door points) where the walker enters another room, in order."""
+        rooms = self.rooms
+        return tuple(i for i in range(1, len(self.points) - 1) if rooms[i] != rooms[i - 1])
+
     def _leg(self, walked: float) -> int:
         for i in range(len(self.points) - 1):
             if walked <= self.cumulative[i + 1]:

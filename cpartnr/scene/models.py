@@ -191,6 +191,18 @@ class Scene(_Strict):
         return {f.id: f for f in self.all_furniture}
 
     @cached_property
+    def places(self) -> dict[str, tuple[tuple[float, float], str]]:
+        """Point and room of every room (its centre) and furniture (floors included) by id.
+
+        A room's id wins over a furniture's of the same name, as in the agents' lookups.
+        """
+        out: dict[str, tuple[tuple[float, float], str]] = {
+            f.id: ((f.x, f.y), f.room) for f in self.all_furniture
+        }
+        out.update((r.id, (r.centre, r.id)) for r in self.rooms)
+        return out
+
+    @cached_property
     def furniture_of_room(self) -> dict[str, tuple[str, ...]]:
         """Furniture ids per room in file order, the room's floor last."""
         out: dict[str, list[str]] = {r.id: [] for r in self.rooms}

@@ -55,20 +55,20 @@ def _view(rt: Runtime, point: Point, room: str) -> frozenset[str]:
 def _visible(
     rt: Runtime, agent_id: str, point: Point, room: str, view: frozenset[str]
 ) -> dict[str, Sighting]:
-    now = rt.env.now
     st = rt.state
     is_open = st.is_open
+    relation_of = st.relation
     seen: dict[str, Sighting] = {}
     for obj, furniture in st.furniture.items():
         if furniture is None:
             holder = st.holder[obj]
             assert holder is not None
-            if holder == agent_id or _sees_agent(rt, holder, point, room, now):
+            if holder == agent_id or _sees_agent(rt, holder, point, room, rt.env.now):
                 seen[obj] = (None, None, holder)
             continue
         if furniture not in view:
             continue
-        relation = st.relation[obj]
+        relation = relation_of[obj]
         if relation == "within" and is_open.get(furniture) is False:
             continue
         seen[obj] = (furniture, relation, None)
@@ -82,8 +82,7 @@ def _sees_agent(rt: Runtime, other: str, point: Point, room: str, now: float) ->
     return distance(point, body.position_at(now)) <= rt.config.view_radius
 
 
-def _apply(rt: Runtime, graph: WorldGraph, seen: dict[str, Sighting]) -> None:
-    step = rt.now
+def _apply(rt: Runtime, graph: WorldGraph, seen: dict[str, Sighting], step: int) -> None:
     objects = graph.objects
     for obj, (furniture, relation, holder) in seen.items():
         belief = objects.get(obj)
@@ -103,20 +102,29 @@ def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | Non
 
     Never at step 0 unless ``look_at_start`` (see the module's docstring).
     """
-    if rt.env.now == 0 and not rt.config.look_at_start:
+    now = rt.env.now
+    config = rt.config
+    if now == 0 and not config.look_at_start:
         return
     if point is None or room is None:
-        point, room = rt.position(agent_id), rt.room(agent_id)
-    key = (rt.env.now, point, room, rt.version)
-    if rt.last_look.get(agent_id) == key:
+        body = rt.bodies[agent_id]
+        point, room = body.position_at(now), body.room_at(now)
+    key = (now, point, room, rt.version)
+    last_look = rt.last_look
+    if last_look.get(agent_id) == key:
         # Explore's last stop and the decision after it look from one place at one instant.
         return
-    rt.last_look[agent_id] = key
-    view = _view(rt, point, room)
-    seen = _visible(rt, agent_id, point, room, view)
-    for graph in _listeners(rt, agent_id):
-        _apply(rt, graph, seen)
-    rt.notify("look", agent_id)
+    last_look[agent_id] = key
+    seen = _visible(
+        rt, agent_id, point, room, rt.geo.furniture_in_view(point, room, config.view_radius)
+    )
+    step = int(now)
+    graphs = rt.graphs
+    _apply(rt, graphs[agent_id], seen, step)
+    if agent_id == HUMAN and config.robot_sees_human and ROBOT in graphs:
+        _apply(rt, graphs[ROBOT], seen, step)
+    if rt.probe is not None:
+        rt.probe("look", rt, agent_id)
 
 
 def record_state(rt: Runtime, agent_id: str, obj: str, state: str, value: bool) -> None:

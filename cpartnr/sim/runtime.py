@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import simpy
 
-from cpartnr.rules import STEPS_PER_METRE, TURN_STEPS
+from cpartnr.rules import STEPS_PER_METRE, TURN_STEPS, walk_steps
 from cpartnr.scene.geometry import Geometry, Point, WalkPath, distance
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
@@ -43,6 +43,7 @@ class SceneGeometry(Geometry):
         self.room_centre: dict[str, Point] = {r.id: r.centre for r in scene.rooms}
         self._paths: dict[tuple[Point, str, Point, str], WalkPath] = {}
         self._views: dict[tuple[Point, str, float], frozenset[str]] = {}
+        self._tours: dict[tuple[Point, str, tuple[str, ...]], int] = {}
 
     def path(
         self, a: Point, b: Point, a_room: str | None = None, b_room: str | None = None
@@ -58,6 +59,24 @@ class SceneGeometry(Geometry):
                 self._paths.clear()
             found = super().path(a, b, ra, rb)
             self._paths[key] = found
+        return found
+
+    def tour_steps(self, point: Point, room: str, furniture: tuple[str, ...]) -> int:
+        """Steps of the walks from ``point`` in ``room`` to each furniture in turn (Explore's plan).
+
+        Memoised: Explore starts from the same few points toward the same tours.
+        """
+        key = (point, room, furniture)
+        found = self._tours.get(key)
+        if found is None:
+            if len(self._tours) >= _PATH_CACHE_LIMIT:
+                self._tours.clear()
+            found = 0
+            for f in furniture:
+                to, to_room = self.furniture_point[f], self.furniture_room[f]
+                found += walk_steps(self.path(point, to, room, to_room).length)
+                point, room = to, to_room
+            self._tours[key] = found
         return found
 
     def furniture_in_view(self, point: Point, room: str, radius: float) -> frozenset[str]:

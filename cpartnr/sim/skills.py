@@ -108,11 +108,9 @@ def _plan_navigate(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
 def _plan_explore(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:
     if args[0] not in rt.geo.room_centre:
         return skill.steps
-    here, total = _here(rt, agent_id), 0
-    for furniture in rt.graphs[agent_id].furniture_of_room[args[0]]:
-        steps, here = _walk_from(rt, here, furniture)
-        total += steps
-    return _limited(total, skill)
+    body = rt.bodies[agent_id]
+    tour = rt.graphs[agent_id].furniture_of_room[args[0]]
+    return _limited(rt.geo.tour_steps(body.position, body.room, tour), skill)
 
 
 def _plan_rearrange(rt: Runtime, agent_id: str, args: Args, skill: Skill) -> int:

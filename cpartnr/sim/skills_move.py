@@ -52,9 +52,7 @@ def walk(
     total = walk_steps(path.length)
     cut = total if total <= limit else max(limit, 0) + 1
     body.start_walk(path, start)
-    for i in range(1, len(path.points) - 1):
-        if path.rooms[i] == path.rooms[i - 1]:
-            continue
+    for i in path.room_changes:
         at = walk_steps(path.cumulative[i])
         if at >= cut:
             break

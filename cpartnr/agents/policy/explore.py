@@ -29,12 +29,10 @@ class Explorer:
 
     def point_of(self, name: str, world: WorldGraph) -> tuple[Point, str] | None:
         """The point and room of a room, a furniture, or an object (its believed furniture)."""
-        scene = self.scene
-        if name in scene.room_by_id:
-            return scene.room_by_id[name].centre, name
-        if name in scene.furniture_by_id:
-            f = scene.furniture_by_id[name]
-            return (f.x, f.y), f.room
+        places = self.scene.places
+        found = places.get(name)
+        if found is not None:
+            return found
         belief = world.objects.get(name)
         if belief is not None and belief.furniture is not None:
             return self.point_of(belief.furniture, world)
