@@ -47,13 +47,12 @@ class WorldGraph:
     @classmethod
     def from_scene(cls, scene: Scene, owner: str) -> WorldGraph:
         """The graph at the start of an episode: the house, no objects."""
+        _, furniture_of_room, furniture_room, faucets = _house(scene)
         return cls(
             owner=owner,
-            furniture_of_room={
-                room: floor_first(furniture) for room, furniture in scene.furniture_of_room.items()
-            },
-            furniture_room={f.id: f.room for f in scene.all_furniture},
-            faucets=tuple(f.id for f in scene.all_furniture if f.has_faucet),
+            furniture_of_room=dict(furniture_of_room),
+            furniture_room=dict(furniture_room),
+            faucets=faucets,
         )
 
     def knows(self, name: str) -> bool:
@@ -96,6 +95,27 @@ class WorldGraph:
             # Heard of but never seen: the original's words for an object without a place.
             return "unknown in an unknown room"
         return f"{belief.furniture} in {self.furniture_room[belief.furniture]}"
+
+
+_House = tuple[Scene, dict[str, tuple[str, ...]], dict[str, str], tuple[str, ...]]
+_HOUSES: dict[int, _House] = {}
+"""The house part of a fresh graph per scene (by identity; the scene is kept alive)."""
+
+
+def _house(scene: Scene) -> _House:
+    """Furniture per room (floor first), room per furniture and faucets of ``scene``, once."""
+    found = _HOUSES.get(id(scene))
+    if found is None or found[0] is not scene:
+        if len(_HOUSES) >= 256:
+            _HOUSES.clear()
+        found = (
+            scene,
+            {room: floor_first(furniture) for room, furniture in scene.furniture_of_room.items()},
+            {f.id: f.room for f in scene.all_furniture},
+            tuple(f.id for f in scene.all_furniture if f.has_faucet),
+        )
+        _HOUSES[id(scene)] = found
+    return found
 
 
 def floor_first(furniture: tuple[str, ...]) -> tuple[str, ...]:

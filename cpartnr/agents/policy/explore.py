@@ -9,10 +9,16 @@ twice; when every room is explored, closed containers are opened, nearest first.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from weakref import WeakKeyDictionary
 
 from cpartnr.scene.geometry import Geometry, Point
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
+
+_ROOM_ORDERS: WeakKeyDictionary[Geometry, dict[tuple[Point, str], tuple[str, ...]]] = (
+    WeakKeyDictionary()
+)
+"""Per scene geometry: the rooms nearest first from a place (see :meth:`Explorer.next_room`)."""
 
 
 @dataclass
@@ -93,9 +99,31 @@ class Explorer:
         return None if best is None else best[2]
 
     def next_room(self, world: WorldGraph) -> str | None:
-        """The nearest room not yet explored (None when all are)."""
-        rooms = [r.id for r in self.scene.rooms if r.id not in self.explored]
-        return self.nearest(rooms, world)
+        """The nearest room not yet explored (None when all are).
+
+        The rooms nearest first (ties in scene order) from a place are memoised per scene
+        geometry: the first unexplored one of them is :meth:`nearest` of the unexplored.
+        """
+        geometry = self.geometry
+        if geometry.scene is not self.scene:
+            rooms = [r.id for r in self.scene.rooms if r.id not in self.explored]
+            return self.nearest(rooms, world)
+        orders = _ROOM_ORDERS.get(geometry)
+        if orders is None:
+            orders = _ROOM_ORDERS[geometry] = {}
+        key = (self.here, self.here_room)
+        order = orders.get(key)
+        if order is None:
+            if len(orders) >= 10_000:
+                orders.clear()
+            places = self.scene.places
+            ranked = sorted(
+                (self._length(self.here, self.here_room, *places[r.id]), k, r.id)
+                for k, r in enumerate(self.scene.rooms)
+            )
+            order = orders[key] = tuple(name for _, _, name in ranked)
+        explored = self.explored
+        return next((name for name in order if name not in explored), None)
 
     def next_container(self, world: WorldGraph) -> str | None:
         """The nearest closed-looking container (articulated, takes ``within``) not yet opened."""
