@@ -144,11 +144,27 @@ def make(name: str, agent_id: str, **options: Any) -> Agent:
 
 
 def takes_view(make_agent: Callable[..., Agent]) -> bool:
-    """Whether a factory wants the episode's view (a parameter named ``view``)."""
+    """Whether a factory wants the episode's view (a parameter named ``view``).
+
+    Answered once per factory: a sweep makes its agents anew for every episode.
+    """
+    try:
+        found = _TAKES_VIEW.get(make_agent)
+    except TypeError:  # an unhashable callable: asked every time
+        return _has_view(make_agent)
+    if found is None:
+        found = _TAKES_VIEW[make_agent] = _has_view(make_agent)
+    return found
+
+
+def _has_view(make_agent: Callable[..., Agent]) -> bool:
     try:
         return "view" in inspect.signature(make_agent).parameters
     except (TypeError, ValueError):
         return False
+
+
+_TAKES_VIEW: dict[Callable[..., Agent], bool] = {}
 
 
 class PerEpisode:
