@@ -14,6 +14,7 @@ BENCHMARKS: dict[str, str] = {
     "sweep": "cpartnr.bench.sweep",
     "decision": "cpartnr.bench.decision",
     "llm-pipeline": "cpartnr.bench.llm_pipeline",
+    "llm-history": "cpartnr.bench.llm_history",
     "embedded-llm": "cpartnr.bench.embedded",
     "oracle": "cpartnr.bench.oracle",
     "memory": "cpartnr.bench.memory",

@@ -30,6 +30,7 @@ import httpx
 
 from cpartnr.errors import LLMError
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
+from cpartnr.llm.encode import encode_body
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
@@ -297,7 +298,7 @@ class LLMClient:
     async def _send(self, url: str, body: dict[str, Any]) -> Answer:
         """POST the body as JSON: by the lean transport, else the least busy httpx pool."""
         if self._lean is not None:
-            data = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+            data = encode_body(body)  # json.dumps's text, the unchanged prefix not re-encoded
             return await self._lean.post(url, data.encode(), self._post_headers, self._timeouts)
         shard = min(range(len(self._pools)), key=self._busy.__getitem__)
         self._busy[shard] += 1

@@ -127,6 +127,10 @@ def objects_text(world_text: str) -> str:
     return objects if found else head
 
 
+_RENDERED_LIMIT = 20_000
+"""Rendered turns a prompt set keeps (an episode's few dozen, for many episodes at once)."""
+
+
 @dataclass(frozen=True)
 class PromptSet:
     """A loaded prompt pack (docs/llm.md, "Prompt packs").
@@ -150,6 +154,10 @@ class PromptSet:
     hints: dict[str, Hint] = field(default_factory=dict)
     active: tuple[str, ...] = ()
     generation: Generation = field(default_factory=Generation)
+    _rendered: dict[tuple[str, Turn, bool], str] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+    """Memo of the rendered text of each past turn: a prompt appends, it never re-renders."""
 
     @classmethod
     def load(cls, folder: Path | None = None, hints: Iterable[str] = ()) -> PromptSet:
@@ -318,14 +326,31 @@ class PromptSet:
             {"role": "system", "content": opening.system},
             {"role": "user", "content": self._first(opening, cut)},
         ]
+        kind = "react_user" if mode == "react" else "user"
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
-                text = self.observation(turn, index >= cut.bare)
                 messages.append({"role": "assistant", "content": turn.output})
                 messages.append(
-                    {"role": "user", "content": self._cued(text) if mode == "react" else text}
+                    {"role": "user", "content": self._turn(kind, turn, index >= cut.bare)}
                 )
         return messages
+
+    def _turn(self, kind: str, turn: Turn, with_objects: bool) -> str:
+        """One past turn as a prompt shows it, rendered once (``kind``: how it is shown)."""
+        key = (kind, turn, with_objects)
+        found = self._rendered.get(key)
+        if found is None:
+            if len(self._rendered) >= _RENDERED_LIMIT:
+                self._rendered.clear()
+            text = self.observation(turn, with_objects)
+            if kind == "react_user":
+                found = self._cued(text)
+            elif kind == "completion":
+                found = self.fill("completion_turn", output=turn.output, observation=text)
+            else:
+                found = text
+            self._rendered[key] = found
+        return found
 
     def completion(
         self, opening: Opening, turns: Sequence[Turn], cut: Cut = Cut(), mode: str = "react"
@@ -337,11 +362,7 @@ class PromptSet:
         prompt").
         """
         history = "".join(
-            self.fill(
-                "completion_turn",
-                output=turn.output,
-                observation=self.observation(turn, index >= cut.bare),
-            )
+            self._turn("completion", turn, index >= cut.bare)
             for index, turn in enumerate(turns)
             if index >= cut.dropped
         )
@@ -362,7 +383,7 @@ class PromptSet:
         texts = [opening.system, opening.task]
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
-                texts += [turn.output, self._cued(self.observation(turn, index >= cut.bare))]
+                texts += [turn.output, self._turn("react_user", turn, index >= cut.bare)]
         return texts
 
     def omitted_note(self, count: int) -> str:

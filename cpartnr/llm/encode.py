@@ -1,0 +1,67 @@
+"""A request body to the JSON text sent, without re-encoding what the last call sent.
+
+:func:`encode_body` gives exactly ``json.dumps(body, ensure_ascii=False, separators=(",",
+":"), allow_nan=False)``. An agent's prompt only grows between calls (the history is
+append-only, as the server's prefix cache assumes), so most of a call's text was in the
+previous one: chat message contents are encoded once each (a bounded memo by text), and
+a raw prompt that starts with the previous one is encoded from where that one ended (a
+JSON string's escapes are per character, so the prefix's encoding is the prefix of the
+whole's).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+_MEMO_LIMIT = 20_000
+_strings: dict[str, str] = {}
+_last: list[str] = ["", '""']
+"""The last raw prompt encoded and its JSON text (one agent after another: a heuristic)."""
+
+
+def _dumps(value: Any) -> str:
+    return json.dumps(value, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+
+
+def _string(text: str) -> str:
+    """A message content's JSON text, encoded once."""
+    found = _strings.get(text)
+    if found is None:
+        if len(_strings) >= _MEMO_LIMIT:
+            _strings.clear()
+        found = _strings[text] = _dumps(text)
+    return found
+
+
+def _prompt(text: str) -> str:
+    """A raw prompt's JSON text, only its new tail encoded when it extends the last one."""
+    previous, encoded = _last
+    if previous and text.startswith(previous):
+        out = encoded[:-1] + _dumps(text[len(previous) :])[1:]
+    else:
+        out = _dumps(text)
+    _last[0], _last[1] = text, out
+    return out
+
+
+def _message(message: Any) -> str:
+    if type(message) is dict and all(type(k) is str and type(v) is str for k, v in message.items()):
+        return "{" + ",".join(f"{_dumps(k)}:{_string(v)}" for k, v in message.items()) + "}"
+    return _dumps(message)
+
+
+def encode_body(body: dict[str, Any]) -> str:
+    """``body`` as the compact JSON text the client sends (see the module docstring)."""
+    parts = []
+    for key, value in body.items():
+        if type(key) is not str:
+            return _dumps(body)
+        if key == "messages" and type(value) is list:
+            text = "[" + ",".join(_message(m) for m in value) + "]"
+        elif key == "prompt" and type(value) is str:
+            text = _prompt(value)
+        else:
+            text = _dumps(value)
+        parts.append(f"{_dumps(key)}:{text}")
+    return "{" + ",".join(parts) + "}"
