@@ -20,8 +20,10 @@ _last: list[str] = ["", '""']
 """The last raw prompt encoded and its JSON text (one agent after another: a heuristic)."""
 
 
-def _dumps(value: Any) -> str:
-    return json.dumps(value, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+_ENCODER = json.JSONEncoder(ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+"""What ``json.dumps`` with those arguments builds on every call, built once."""
+_dumps = _ENCODER.encode
+_messages: dict[tuple[str, str], str] = {}
 
 
 def _string(text: str) -> str:
@@ -46,8 +48,18 @@ def _prompt(text: str) -> str:
 
 
 def _message(message: Any) -> str:
-    if type(message) is dict and all(type(k) is str and type(v) is str for k, v in message.items()):
-        return "{" + ",".join(f"{_dumps(k)}:{_string(v)}" for k, v in message.items()) + "}"
+    """A chat message's JSON text; a ``{"role": ..., "content": ...}`` of strings once."""
+    if type(message) is dict and len(message) == 2:
+        role, content = message.get("role"), message.get("content")
+        if type(role) is str and type(content) is str and next(iter(message)) == "role":
+            key = (role, content)
+            found = _messages.get(key)
+            if found is None:
+                if len(_messages) >= _MEMO_LIMIT:
+                    _messages.clear()
+                found = f'{{"role":{_dumps(role)},"content":{_string(content)}}}'
+                _messages[key] = found
+            return found
     return _dumps(message)
 
 
