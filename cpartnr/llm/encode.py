@@ -16,8 +16,8 @@ from typing import Any
 
 _MEMO_LIMIT = 20_000
 _strings: dict[str, str] = {}
-_last: list[str] = ["", '""']
-"""The last raw prompt encoded and its JSON text (one agent after another: a heuristic)."""
+_last: list[tuple[str, str]] = [("", '""')]
+"""The last raw prompt encoded and its JSON text, one pair swapped whole (thread-safe)."""
 
 
 _ENCODER = json.JSONEncoder(ensure_ascii=False, separators=(",", ":"), allow_nan=False)
@@ -38,12 +38,12 @@ def _string(text: str) -> str:
 
 def _prompt(text: str) -> str:
     """A raw prompt's JSON text, only its new tail encoded when it extends the last one."""
-    previous, encoded = _last
+    previous, encoded = _last[0]
     if previous and text.startswith(previous):
         out = encoded[:-1] + _dumps(text[len(previous) :])[1:]
     else:
         out = _dumps(text)
-    _last[0], _last[1] = text, out
+    _last[0] = (text, out)
     return out
 
 
