@@ -16,7 +16,6 @@ from __future__ import annotations
 import asyncio
 import copy
 import functools
-import json
 import os
 import ssl
 import time
@@ -31,6 +30,7 @@ import httpx
 from cpartnr.errors import LLMError, scrub
 from cpartnr.llm.answers import BadBody, answer_limit, complete_answer, parse_completion, snippet
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
+from cpartnr.llm.encode import encode_body
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, ServerWait, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
@@ -317,7 +317,7 @@ class LLMClient:
         """POST the body as JSON: by the lean transport, else the least busy httpx pool."""
         limit = answer_limit(self.options.max_tokens)
         if self._lean is not None:
-            data = json.dumps(body, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+            data = encode_body(body)  # json.dumps's text, the unchanged prefix not re-encoded
             return await self._lean.post(
                 url, data.encode(), self._post_headers, self._timeouts, limit
             )

@@ -9,10 +9,15 @@ checkout of the original.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import tomllib
+from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from cpartnr.errors import InputFileError
 
 SCHEMA_FILE = "pack.schema.json"
 REQUIRED_TEXTS = (
@@ -96,3 +101,36 @@ def manifest_schema() -> dict[str, Any]:
 def schema_text() -> str:
     """:func:`manifest_schema` as the text of ``prompts/pack.schema.json``."""
     return json.dumps(manifest_schema(), indent=2, sort_keys=True) + "\n"
+
+
+def read_text(path: Path) -> str:
+    """A template file's text, exactly, less the one newline that ends the file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(path, "", f"cannot read the prompt file: {exc}") from None
+    return text.removesuffix("\n")
+
+
+def read_manifest(path: Path) -> PackManifest:
+    """A pack's ``pack.toml``, validated, with every required text named."""
+    try:
+        data = tomllib.loads(read_text(path))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputFileError(path, "", f"not valid TOML: {exc}") from None
+    try:
+        manifest = PackManifest.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in err["loc"])
+        raise InputFileError(path, where, str(err["msg"])) from None
+    for name in REQUIRED_TEXTS:
+        if name not in manifest.texts:
+            raise InputFileError(path, f"texts.{name}", "is missing")
+    return manifest
+
+
+def pack_hash(content: dict[str, Any]) -> str:
+    """The SHA-256 of a pack's content as canonical JSON (the first 16 hex digits)."""
+    text = json.dumps(content, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]

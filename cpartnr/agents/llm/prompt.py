@@ -19,18 +19,19 @@ stays as it is until the prompt no longer fits (:func:`plan_cut`).
 
 from __future__ import annotations
 
-import hashlib
-import json
-import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from string import Template
 from typing import Any
 
-from pydantic import ValidationError
-
-from cpartnr.agents.llm.pack import REQUIRED_TEXTS, Generation, Hint, PackManifest
+from cpartnr.agents.llm.pack import (
+    Generation,
+    Hint,
+    pack_hash,
+    read_manifest,
+    read_text,
+)
 from cpartnr.errors import InputFileError
 from cpartnr.llm.options import LLMOptions
 from cpartnr.paths import prompts_dir
@@ -127,6 +128,10 @@ def objects_text(world_text: str) -> str:
     return objects if found else head
 
 
+_RENDERED_LIMIT = 20_000
+"""Rendered turns a prompt set keeps (an episode's few dozen, for many episodes at once)."""
+
+
 @dataclass(frozen=True)
 class PromptSet:
     """A loaded prompt pack (docs/llm.md, "Prompt packs").
@@ -150,6 +155,10 @@ class PromptSet:
     hints: dict[str, Hint] = field(default_factory=dict)
     active: tuple[str, ...] = ()
     generation: Generation = field(default_factory=Generation)
+    _rendered: dict[tuple[str, Turn, bool], str] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+    """Memo of the rendered text of each past turn: a prompt appends, it never re-renders."""
 
     @classmethod
     def load(cls, folder: Path | None = None, hints: Iterable[str] = ()) -> PromptSet:
@@ -165,9 +174,9 @@ class PromptSet:
         """
         if folder is not None and not folder.is_dir():
             raise InputFileError(folder, "", "the prompts folder does not exist")
-        texts = {name: _read(_pick(folder, f"{name}.txt")) for name in TEXT_FILES}
+        texts = {name: read_text(_pick(folder, f"{name}.txt")) for name in TEXT_FILES}
         table_path = _pick(folder, TABLE_FILE)
-        manifest = _manifest(table_path)
+        manifest = read_manifest(table_path)
         name = manifest.name
         if folder is not None and table_path.parent != folder:
             name = f"{name}~{folder.resolve().name}"
@@ -318,14 +327,31 @@ class PromptSet:
             {"role": "system", "content": opening.system},
             {"role": "user", "content": self._first(opening, cut)},
         ]
+        kind = "react_user" if mode == "react" else "user"
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
-                text = self.observation(turn, index >= cut.bare)
                 messages.append({"role": "assistant", "content": turn.output})
                 messages.append(
-                    {"role": "user", "content": self._cued(text) if mode == "react" else text}
+                    {"role": "user", "content": self._turn(kind, turn, index >= cut.bare)}
                 )
         return messages
+
+    def _turn(self, kind: str, turn: Turn, with_objects: bool) -> str:
+        """One past turn as a prompt shows it, rendered once (``kind``: how it is shown)."""
+        key = (kind, turn, with_objects)
+        found = self._rendered.get(key)
+        if found is None:
+            if len(self._rendered) >= _RENDERED_LIMIT:
+                self._rendered.clear()
+            text = self.observation(turn, with_objects)
+            if kind == "react_user":
+                found = self._cued(text)
+            elif kind == "completion":
+                found = self.fill("completion_turn", output=turn.output, observation=text)
+            else:
+                found = text
+            self._rendered[key] = found
+        return found
 
     def completion(
         self, opening: Opening, turns: Sequence[Turn], cut: Cut = Cut(), mode: str = "react"
@@ -337,11 +363,7 @@ class PromptSet:
         prompt").
         """
         history = "".join(
-            self.fill(
-                "completion_turn",
-                output=turn.output,
-                observation=self.observation(turn, index >= cut.bare),
-            )
+            self._turn("completion", turn, index >= cut.bare)
             for index, turn in enumerate(turns)
             if index >= cut.dropped
         )
@@ -362,7 +384,7 @@ class PromptSet:
         texts = [opening.system, opening.task]
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
-                texts += [turn.output, self._cued(self.observation(turn, index >= cut.bare))]
+                texts += [turn.output, self._turn("react_user", turn, index >= cut.bare)]
         return texts
 
     def omitted_note(self, count: int) -> str:
@@ -429,38 +451,6 @@ def _pick(folder: Path | None, name: str) -> Path:
     if folder is not None and (folder / name).is_file():
         return folder / name
     return prompts_dir() / name
-
-
-def _read(path: Path) -> str:
-    """A template file's text, exactly, less the one newline that ends the file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(path, "", f"cannot read the prompt file: {exc}") from None
-    return text.removesuffix("\n")
-
-
-def _manifest(path: Path) -> PackManifest:
-    try:
-        data = tomllib.loads(_read(path))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(path, "", f"not valid TOML: {exc}") from None
-    try:
-        manifest = PackManifest.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors(include_url=False)[0]
-        where = ".".join(str(p) for p in err["loc"])
-        raise InputFileError(path, where, str(err["msg"])) from None
-    for name in REQUIRED_TEXTS:
-        if name not in manifest.texts:
-            raise InputFileError(path, f"texts.{name}", "is missing")
-    return manifest
-
-
-def pack_hash(content: dict[str, Any]) -> str:
-    """The SHA-256 of a pack's content as canonical JSON (the first 16 hex digits)."""
-    text = json.dumps(content, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def with_pack(options: LLMOptions) -> LLMOptions:
