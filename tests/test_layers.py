@@ -19,7 +19,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cpartnr"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
-    ("paths", "io"),
+    ("paths", "io", "plugins"),
     ("scene",),
     ("tasks",),
     ("protocol",),

@@ -16,13 +16,13 @@ once, when a kind is first looked up or listed. Where a kind is expected, a
 
 from __future__ import annotations
 
-import importlib
 import inspect
-import json
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
 from cpartnr.errors import CpartnrError, UnknownNameError
+from cpartnr.plugins import load_factory
+from cpartnr.plugins import parse_options as parse_options
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import (
     Agent,
@@ -101,19 +101,7 @@ def is_entry_point(text: str) -> bool:
 
 
 def _load(entry: str, what: str) -> Callable[..., Agent]:
-    module, _, attr = entry.partition(":")
-    try:
-        obj: Any = importlib.import_module(module)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except ImportError as exc:
-        raise CpartnrError(f"agent {what}: module {module!r} cannot be imported ({exc})") from None
-    except AttributeError:
-        raise CpartnrError(f"agent {what}: module {module!r} has no {attr!r}") from None
-    if not callable(obj):
-        raise CpartnrError(f"agent {what}: {entry} is not a factory or an Agent class")
-    factory: Callable[..., Agent] = obj
-    return factory
+    return load_factory(entry, f"agent {what}", "a factory or an Agent class")
 
 
 def factory(name: str) -> Callable[..., Agent]:
@@ -289,23 +277,6 @@ def check_types(
         ) from None
     except Exception:  # an annotation pydantic cannot check: the factory will speak
         return
-
-
-def parse_options(items: list[str]) -> dict[str, Any]:
-    """``key=value`` items as a dict; a later key wins.
-
-    A value is JSON if it parses (``3``, ``true``, ``[1, 2]``, ``"x"``), else the string
-    as given.
-    """
-    out: dict[str, Any] = {}
-    for item in items:
-        key, _, raw = item.partition("=")
-        try:
-            value: Any = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        out[key.strip()] = value
-    return out
 
 
 # The built-in kinds. Their modules are imported only when used.

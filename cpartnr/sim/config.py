@@ -5,8 +5,6 @@ The original's behaviour is the default; every option beyond it is off by defaul
 
 from __future__ import annotations
 
-import json
-from collections.abc import Iterable
 from typing import Any, Literal, get_args
 
 from pydantic import (
@@ -18,6 +16,7 @@ from pydantic import (
     field_validator,
 )
 
+from cpartnr.plugins import parse_options as parse_options  # re-exported
 from cpartnr.protocol.conditions import CONDITIONS as CONDITIONS  # re-exported
 from cpartnr.protocol.conditions import FEEDBACK_MODES as FEEDBACK_MODES
 from cpartnr.protocol.conditions import NO_MESSAGE as NO_MESSAGE
@@ -68,19 +67,6 @@ def parse_quirks(value: Any) -> frozenset[str]:
     if "all" in names:
         return frozenset(QUIRKS) | (names - {"all"})
     return names
-
-
-def parse_options(items: Iterable[str]) -> dict[str, Any]:
-    """``key=value`` items as a dict, a later key winning; a value is JSON if it parses."""
-    out: dict[str, Any] = {}
-    for item in items:
-        key, _, raw = item.partition("=")
-        try:
-            value: Any = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        out[key.strip()] = value
-    return out
 
 
 class SimConfig(BaseModel):

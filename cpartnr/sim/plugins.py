@@ -14,13 +14,13 @@ Installed packages add names through the entry-point groups ``cpartnr.channels``
 
 from __future__ import annotations
 
-import importlib
 import inspect
 from collections.abc import Callable, Mapping
 from functools import lru_cache
 from typing import Any
 
 from cpartnr.errors import CpartnrError, UnknownNameError
+from cpartnr.plugins import load_factory
 from cpartnr.protocol.channel import (
     CHANNEL_LAWS,
     FEEDBACK_LAWS,
@@ -133,19 +133,7 @@ class Registry:
 
 
 def _load(entry: str, what: str) -> Callable[..., Any]:
-    module, _, attr = entry.partition(":")
-    try:
-        obj: Any = importlib.import_module(module)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except ImportError as exc:
-        raise CpartnrError(f"{what}: module {module!r} cannot be imported ({exc})") from None
-    except AttributeError:
-        raise CpartnrError(f"{what}: module {module!r} has no {attr!r}") from None
-    if not callable(obj):
-        raise CpartnrError(f"{what}: {entry} is not a factory or a class")
-    factory: Callable[..., Any] = obj
-    return factory
+    return load_factory(entry, what, "a factory or a class")
 
 
 CHANNELS = Registry("channel model", "cpartnr.channels")
