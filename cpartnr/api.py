@@ -25,9 +25,8 @@ import concurrent.futures
 import contextlib
 import dataclasses
 import re
-import shutil
 import time
-from collections.abc import Awaitable, Callable, Iterable, Iterator, Mapping
+from collections.abc import Awaitable, Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -162,7 +161,7 @@ async def _open_llm(
     run = validated(RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
     llm = llm_options(run, values)
     client = await stack.enter_async_context(open_llm(llm))
-    return AgentResources(client, llm, config.list_states)
+    return AgentResources(client, llm)
 
 
 def _mapping(options: Mapping[str, object], key: str) -> Mapping[str, object]:
@@ -240,10 +239,8 @@ def _sweep(options: Mapping[str, object]) -> SweepOutcome:
         from cpartnr.runner.progress import RichProgress
 
         progress = RichProgress("sweep")
-    with no_half_run(out):
-        return run(
-            request, out, resume=cfg.run.resume, command=command, progress=progress, options=cfg
-        )
+    # A start that fails leaves no run directory: the sweep's no_half_run removes it.
+    return run(request, out, resume=cfg.run.resume, command=command, progress=progress, options=cfg)
 
 
 def _sweep_config(
@@ -303,36 +300,6 @@ def _flag_names(section: Section, values: Mapping[str, object]) -> dict[str, obj
     """Keywords named like flags turned into the section's field names."""
     names = _names({section.key: section})
     return {names[k][1] if k in names else k: v for k, v in values.items()}
-
-
-@contextlib.contextmanager
-def no_half_run(out: Path) -> Iterator[None]:
-    """Remove ``out`` if the block fails having made it without writing a result line.
-
-    A directory that existed before is never touched; parent folders made for it go too
-    if they are left empty.
-    """
-    made = _missing(out)
-    try:
-        yield
-    except BaseException:
-        results = out / "results.jsonl"
-        if made and out.is_dir() and (not results.exists() or results.stat().st_size == 0):
-            shutil.rmtree(out, ignore_errors=True)
-            for folder in made[1:]:
-                with contextlib.suppress(OSError):
-                    folder.rmdir()
-        raise
-
-
-def _missing(path: Path) -> list[Path]:
-    """``path`` and each parent that does not exist yet, deepest first."""
-    out: list[Path] = []
-    current = path.absolute()
-    while not current.exists() and current != current.parent:
-        out.append(current)
-        current = current.parent
-    return out
 
 
 # --- run directories ----------------------------------------------------------------

@@ -82,6 +82,20 @@ def test_a_failure_after_the_directory_was_made_leaves_none(tmp_path: Path) -> N
     assert len(_lines(retry.path)) == 1
 
 
+def test_a_start_that_fails_inside_the_made_directory_leaves_none(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken(*args: object, **kwargs: object) -> object:
+        assert (out / "run.json").exists()  # the directory was made and written
+        raise RuntimeError("planning broke")
+
+    monkeypatch.setattr("cpartnr.runner.sweep.plan_tasks", broken)
+    out = tmp_path / "deeper" / "f"
+    with pytest.raises(RuntimeError, match="planning broke"):
+        cpartnr.sweep(limit=1, out=out, workers=1)
+    assert not out.exists() and not out.parent.exists()
+
+
 class _Raises:
     kind = "raises"
 

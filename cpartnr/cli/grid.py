@@ -17,30 +17,29 @@ from typing import Any
 import typer
 
 GRID_AXES: tuple[str, ...] = (
+    "seed",
     "range",
     "range_metric",
     "wake_up",
-    "view_radius",
-    "seed",
-    "robot_sees_human",
-    "place_checks_open",
-    "look_at_start",
-    "interrupt_on_message",
     "loss_probability",
     "latency",
     "max_chars",
     "feedback_preset",
-    "step_limit",
-    "max_planning_cycles",
-    "list_states",
     "channel_true_rooms",
     "same_room_only",
     "channel",
     "channel_option",
     "feedback_mode",
+    "view_radius",
+    "robot_sees_human",
+    "look_at_start",
+    "step_limit",
+    "max_planning_cycles",
+    "place_checks_open",
+    "interrupt_on_message",
 )
 """The SimConfig fields a grid sweeps (a test keeps this list equal to the model's)."""
-LLM_GRID_AXES: tuple[str, ...] = ("context",)
+LLM_GRID_AXES: tuple[str, ...] = ("context", "list_states")
 """The LLM options a grid of LLM agents sweeps (``--context full,window:4,digest``)."""
 _PANEL = "Grid axes (comma-separated values)"
 

@@ -78,9 +78,10 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
     from cpartnr.runner.help_text import description
 
     model = section.model
+    infos = section.field_infos()
     params = []
     for name in section.fields():
-        info = model.model_fields[name]
+        info = infos[name]
         annotation: Any = info.annotation
         help_text = description(model, name)
         if typing.get_origin(annotation) is frozenset:

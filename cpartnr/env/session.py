@@ -80,7 +80,7 @@ class Session:
         episode_id: the episode (None: drawn by the caller at each start).
         controlled: the agent ids the caller answers.
         others: agents answered here, by id (an id in neither is idle: Done from the start).
-        options: :class:`~cpartnr.sim.config.SimConfig` fields.
+        options: :class:`~cpartnr.sim.config.SimConfig` fields, and ``list_states``.
     """
 
     def __init__(
@@ -91,7 +91,13 @@ class Session:
         others: Mapping[str, Agent],
         options: Mapping[str, object],
     ) -> None:
-        self.config = sim_config(options)
+        given = dict(options)
+        listed = given.pop("list_states", False)
+        if not isinstance(listed, bool):
+            raise CpartnrError(f"list_states: give true or false, not {listed!r}")
+        self.list_states = listed
+        """List object states in the observation texts (as an LLM agent's option does)."""
+        self.config = sim_config(given)
         self.dataset = load_split(split)
         if episode_id is not None:
             self.dataset.episode(episode_id)
@@ -194,7 +200,7 @@ class Session:
             self.view(decision.agent_id),
             decision.observation,
             first,
-            self.config.list_states,
+            self.list_states,
         )
 
     def info(self, decision: Decision) -> dict[str, Any]:

@@ -103,6 +103,8 @@ class LLMOptions(BaseModel):
             (and so into the cache key); kept as canonical JSON text.
         robot_urls, robot_model, robot_temperature: the robot's own servers, model and
             temperature (None or empty: the shared ones); likewise ``human_*``.
+        list_states: list object states (is_clean, is_filled, ...) in the LLM agents'
+            world texts (a ``[sim]`` key before: a file that puts it there still loads).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -178,6 +180,10 @@ class LLMOptions(BaseModel):
         default=False,
         description="also cache answers cut by max_tokens (finish_reason length), under "
         "cache keys of their own; by default only complete answers are cached",
+    )
+    list_states: bool = Field(
+        default=False,
+        description="list object states (is_clean, is_filled, ...) in the LLM agents' world texts",
     )
 
     @model_validator(mode="before")

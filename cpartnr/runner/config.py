@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic.fields import FieldInfo
 
 from cpartnr.errors import CpartnrError
 from cpartnr.runner.config_file import KNOWN_SECTIONS as KNOWN_SECTIONS
@@ -265,16 +266,28 @@ class Section:
         model: type[BaseModel] = getattr(importlib.import_module(module), name)
         return model
 
+    def field_infos(self) -> Mapping[str, FieldInfo]:
+        """The model's options by name (SimConfig's by their flat names)."""
+        from cpartnr.runner.help_text import fields_of
+
+        return fields_of(self.model)
+
+    def groups(self) -> Mapping[str, Mapping[str, str]]:
+        """The model's groups of options (SimConfig's ``channel``...): field -> flat name."""
+        from cpartnr.runner.help_text import groups_of
+
+        return groups_of(self.model)
+
     def fields(self) -> list[str]:
         """The model's fields this section exposes, in declaration order."""
-        return [name for name in self.model.model_fields if name not in self.exclude]
+        return [name for name in self.field_infos() if name not in self.exclude]
 
     def flag(self, name: str) -> str:
         """The flag declaration of a field (``--view-radius``, ``--wake-up/--no-wake-up``)."""
         if name in self.flags:
             return self.flags[name]
         flag = "--" + name.replace("_", "-")
-        annotation = self.model.model_fields[name].annotation
+        annotation = self.field_infos()[name].annotation
         if annotation in (bool, bool | None):
             return f"{flag}/--no-{flag[2:]}"
         return flag
@@ -373,12 +386,14 @@ def validated(
         return (build or section.model)(**values)
     except ValidationError as exc:
         err = exc.errors(include_url=False)[0]
-        name = str(err["loc"][0]) if err["loc"] else ""
+        from cpartnr.runner.help_text import error_name
+
+        name = error_name(section.model, err["loc"])
         msg = str(err["msg"]).removeprefix("Value error, ")
         if file is not None and cli is not None and name in values and name not in cli:
             where = file_key_line(file, section.key, name, section)
             raise CpartnrError(f"{where}: {section.key}.{name}: {msg}") from None
-        where = section.flag_name(name) if name in section.model.model_fields else name
+        where = section.flag_name(name) if name in section.field_infos() else name
         raise CpartnrError(f"{where}: {msg}") from None
 
 
@@ -425,10 +440,6 @@ def sweep_config(
     return SweepConfig(run, sim, llm)
 
 
-RUNNER_SUPPLIED = {"llm": ("client", "options", "list_states"), "scripted": ("goal_cache",)}
-"""Options the runner passes to a kind's factory itself (users cannot set them)."""
-
-
 def check_agents(run: RunConfig) -> None:
     """Check that both agents' factories exist and take their options, before a sweep.
 
@@ -437,13 +448,14 @@ def check_agents(run: RunConfig) -> None:
     """
     from cpartnr.agents import registry
     from cpartnr.protocol.agent import HUMAN, ROBOT
+    from cpartnr.runner.episode import supplied_options
 
     for agent_id, kind, options, flag in (
         (ROBOT, run.robot_kind, run.robot_options, "--robot-option"),
         (HUMAN, run.human_kind, run.human_options, "--human-option"),
     ):
         try:
-            registry.check_options(kind, options, RUNNER_SUPPLIED.get(kind, ()), agent_id)
+            registry.check_options(kind, options, supplied_options(kind), agent_id)
         except CpartnrError as exc:
             raise CpartnrError(f"{flag}: {exc}" if options else str(exc)) from None
 

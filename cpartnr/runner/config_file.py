@@ -38,6 +38,7 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
     except RecursionError:
         raise CpartnrError(f"--config: {path} is nested too deeply to be read") from None
     out: dict[str, dict[str, Any]] = {}
+    moved: list[tuple[str, str, str, object]] = []
     for key, table in data.items():
         if key not in KNOWN_SECTIONS or not isinstance(table, dict):
             where = _where(path, text, None, key)
@@ -48,10 +49,17 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
         if section is None:
             continue
         names = section.fields()
+        groups = section.groups()
         values: dict[str, Any] = {}
         for raw, value in table.items():
             name = raw.replace("-", "_")
             if name in section.others:
+                continue
+            if name in groups and isinstance(value, dict):
+                _read_group(path, text, key, raw, value, groups[name], names, values)
+                continue
+            if (key, name) in MOVED:
+                moved.append((key, raw, MOVED[key, name], value))
                 continue
             name = next((n for n in names if section.flag_name(n) == "--" + raw), name)
             negated = name.removeprefix("no_")
@@ -63,9 +71,49 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
             if name not in names:
                 where = _where(path, text, key, raw)
                 raise CpartnrError(f"{where}: unknown key {key}.{raw} (not an option here)")
+            if name in values:
+                where = _where(path, text, key, raw)
+                raise CpartnrError(f"{where}: {key}.{raw} is given twice")
             values[name] = value
         out[key] = values
+    for key, raw, target, value in moved:
+        if target in sections:  # a command without that table does not use the option
+            table_values = out.setdefault(target, {})
+            if raw.replace("-", "_") in table_values:
+                where = _where(path, text, key, raw)
+                raise CpartnrError(f"{where}: {key}.{raw} is also set in [{target}]")
+            table_values[raw.replace("-", "_")] = value
     return out
+
+
+MOVED: dict[tuple[str, str], str] = {("sim", "list_states"): "llm"}
+"""Keys that moved to another table, by (old table, key): the new table.
+
+A file written for the old table still loads: the key is read as the new table's.
+"""
+
+
+def _read_group(
+    path: Path,
+    text: str,
+    key: str,
+    raw: str,
+    table: Mapping[str, object],
+    group: Mapping[str, str],
+    names: list[str],
+    values: dict[str, Any],
+) -> None:
+    """The options of a group's table (``[sim.channel]``) into ``values``, by flat name."""
+    for sub_raw, value in table.items():
+        sub = sub_raw.replace("-", "_")
+        flat = group.get(sub, sub if sub in group.values() else None)
+        if flat is None or flat not in names:
+            where = _where(path, text, f"{key}.{raw}", sub_raw)
+            raise CpartnrError(f"{where}: unknown key {key}.{raw}.{sub_raw} (not an option here)")
+        if flat in values:
+            where = _where(path, text, f"{key}.{raw}", sub_raw)
+            raise CpartnrError(f"{where}: {key}.{raw}.{sub_raw} is given twice")
+        values[flat] = value
 
 
 def _where(path: Path, text: str, table: str | None, key: str) -> str:
@@ -104,7 +152,7 @@ def file_key_line(file: Path, table: str, name: str, section: Section) -> str:
         text = file.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
         return str(file)
-    flag = section.flag_name(name)[2:] if name in section.model.model_fields else name
+    flag = section.flag_name(name)[2:] if name in section.field_infos() else name
     aliases = (name.replace("_", "-"), flag, "no_" + name, "no-" + name.replace("_", "-"))
     line = key_line(text, table, name, aliases)
     return f"{file}, line {line}" if line is not None else str(file)

@@ -52,8 +52,7 @@ class AgentResources:
 
     Attributes:
         client: the run's LLM client (None without LLM agents).
-        llm: its options.
-        list_states: whether LLM agents list object states in their world texts.
+        llm: its options (``list_states`` among them).
         per_agent: by agent id, options that replace the shared ones for that agent
             (its own view of the client with its own model and sampling).
         goal_cache: the scripted agents' cache of compiled subgoals (one per process).
@@ -61,18 +60,32 @@ class AgentResources:
 
     client: LLMClient | None = None
     llm: LLMOptions | None = None
-    list_states: bool = False
     per_agent: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     goal_cache: GoalCache | None = None
 
+    def supplied(self, kind: str) -> dict[str, object]:
+        """The options these resources give a factory of ``kind``, by parameter name.
+
+        The one place that says what the runner supplies: :func:`supplied_options` (the
+        names users cannot set) is read from it.
+        """
+        if kind == "llm":
+            listed = self.llm is not None and self.llm.list_states
+            return {"client": self.client, "options": self.llm, "list_states": listed}
+        if kind == "scripted":
+            return {"goal_cache": self.goal_cache}
+        return {}
+
     def options_for(self, kind: str, agent_id: str) -> dict[str, object]:
-        """The options the runner supplies to one agent's factory (``RUNNER_SUPPLIED``)."""
-        shared: dict[str, object] = {}
-        if kind == "llm" and self.client is not None:
-            shared = {"client": self.client, "options": self.llm, "list_states": self.list_states}
-        elif kind == "scripted" and self.goal_cache is not None:
-            shared = {"goal_cache": self.goal_cache}
+        """The options the runner supplies to one agent's factory, then the agent's own."""
+        held = self.client if kind == "llm" else self.goal_cache if kind == "scripted" else None
+        shared = self.supplied(kind) if held is not None else {}
         return {**shared, **self.per_agent.get(agent_id, {})}
+
+
+def supplied_options(kind: str) -> tuple[str, ...]:
+    """The parameters of a ``kind`` factory that the runner supplies (users cannot set them)."""
+    return tuple(AgentResources().supplied(kind))
 
 
 def build_agents(

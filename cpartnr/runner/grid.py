@@ -31,7 +31,7 @@ from cpartnr.sim.config import SimConfig
 
 GRID_FILE = "grid.json"
 NOT_AXES = ("condition", "full_observability", "quirks")
-LLM_AXES = ("context",)
+LLM_AXES = ("context", "list_states")
 """LLMOptions fields a grid sweeps when its agents are LLM agents (docs/llm.md)."""
 """SimConfig fields a grid cannot sweep: conditions run inside every cell; full
 observability is not a run option; a quirk set is itself a comma-separated list."""
@@ -79,7 +79,7 @@ def format_value(value: Any) -> str:
 
 def axis_fields() -> list[str]:
     """The options a grid can sweep: every SimConfig field but :data:`NOT_AXES`."""
-    return [f for f in SimConfig.model_fields if f not in NOT_AXES]
+    return [f for f in SimConfig.flat_fields() if f not in NOT_AXES]
 
 
 def parse_axis(name: str, text: str) -> Axis:
@@ -115,7 +115,7 @@ def _validated(name: str, raw: Any) -> Any:
     # Alone, an axis value is checked for itself (a channel's options, by their syntax: the
     # channel is the cell's); every cell is checked whole before it runs.
     checked = SimConfig.model_validate({name: raw}, context={"axis": True})
-    return getattr(checked, name)
+    return checked.value(name)
 
 
 def expand(axes: Sequence[Axis]) -> list[Cell]:

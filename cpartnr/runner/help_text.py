@@ -7,13 +7,42 @@ this is where their help comes from, so a field documented once documents its fl
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 
 from pydantic import BaseModel
+from pydantic.fields import FieldInfo
+
+
+def fields_of(model: type[BaseModel]) -> Mapping[str, FieldInfo]:
+    """A config model's options by name: its fields, or SimConfig's by their flat names."""
+    from cpartnr.sim.config import SimConfig
+
+    if issubclass(model, SimConfig):
+        return {name: flat.info for name, flat in SimConfig.flat_fields().items()}
+    return model.model_fields
+
+
+def groups_of(model: type[BaseModel]) -> Mapping[str, Mapping[str, str]]:
+    """A config model's groups of options (``[sim.channel]``): field -> flat name, by group."""
+    from cpartnr.sim.config import PARTS, SimConfig
+
+    if not issubclass(model, SimConfig):
+        return {}
+    return {name: {f: p.FLAT.get(f, f) for f in p.model_fields} for name, p in PARTS.items()}
+
+
+def error_name(model: type[BaseModel], loc: tuple[int | str, ...]) -> str:
+    """The option a validation error is about (SimConfig's by its flat name)."""
+    from cpartnr.sim.config import SimConfig
+
+    if issubclass(model, SimConfig):
+        return SimConfig.flat_name(loc)
+    return str(loc[0]) if loc else ""
 
 
 def description(model: type[BaseModel], name: str) -> str:
     """A field's description: its own, else its entry in the class's ``Attributes:``."""
-    text = model.model_fields[name].description
+    text = fields_of(model)[name].description
     if not text:
         text = _attributes(model.__doc__ or "").get(name, "")
     extra = getattr(model, "field_help", None)

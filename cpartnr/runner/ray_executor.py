@@ -93,7 +93,7 @@ class RunnerSpec:
         dataset = load_dataset(self.split)
         wanted = set(self.episode_ids)
         by_id = {e.episode_id: e for e in dataset.episodes if e.episode_id in wanted}
-        shared = AgentResources(client, self.llm, self.sim.list_states, goal_cache=GoalCache())
+        shared = AgentResources(client, self.llm, goal_cache=GoalCache())
         make = registry_factory(self.robot, self.human, shared)
         return GuardedRunner(
             EpisodeRunner(

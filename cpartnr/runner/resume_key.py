@@ -59,12 +59,30 @@ ADDED: tuple[tuple[str, Any], ...] = (
     ("sim.channel", "partnr"),
     ("sim.channel_option", []),
     ("sim.feedback_mode", None),
+    ("llm.list_states", False),
 )
 """Options added after run directories were first written, with the value they had before.
 
 A run.json written before an option existed lacks it; its key gets the option's value of
 that time, so such a run still resumes and merges with a run of today's defaults.
 """
+
+
+MOVED: tuple[tuple[str, str], ...] = (("sim.list_states", "llm.list_states"),)
+"""Options that moved, old path -> new path: an old run.json's value is read at the new
+place (and dropped where no such table is: a run without LLM agents never read it)."""
+
+
+def _move(tree: dict[str, Any], old: str, new: str) -> None:
+    head, _, rest = old.partition(".")
+    child = tree.get(head)
+    if not isinstance(child, dict) or rest not in child:
+        return
+    value = child.pop(rest)
+    head, _, rest = new.partition(".")
+    target = tree.get(head)
+    if isinstance(target, dict):
+        target.setdefault(rest, value)
 
 
 def _fill(tree: dict[str, Any], path: str, value: Any) -> None:
@@ -96,6 +114,8 @@ def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
         _drop(key, path)
     if sampled:
         key["sampled"] = True  # lines with a sample index; a one-sample run's have none
+    for old, new in MOVED:
+        _move(key, old, new)
     for path, value in ADDED:
         _fill(key, path, value)
     return key

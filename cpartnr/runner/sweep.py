@@ -205,10 +205,10 @@ def check_specs(request: SweepRequest) -> None:
     """
     from cpartnr.agents import registry
     from cpartnr.protocol.agent import HUMAN, ROBOT
-    from cpartnr.runner.config import RUNNER_SUPPLIED
+    from cpartnr.runner.episode import supplied_options
 
     for agent_id, spec in ((ROBOT, request.robot), (HUMAN, request.human)):
-        supplied = RUNNER_SUPPLIED.get(spec.kind, ())
+        supplied = supplied_options(spec.kind)
         registry.check_options(spec.kind, spec.options, supplied, agent_id)
 
 
@@ -313,7 +313,7 @@ def make_executor(
             }
             if clients is not None:
                 clients.extend(entry["client"] for entry in own.values())
-            return runner(AgentResources(client, llm, request.sim.list_states, per_agent=own))
+            return runner(AgentResources(client, llm, per_agent=own))
 
         in_flight = 1 if person else llm.max_in_flight
         return AsyncExecutor(llm_runner, in_flight, context=lambda: open_llm(llm))

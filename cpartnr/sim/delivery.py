@@ -92,13 +92,10 @@ class Courier:
         self.metrics = metrics
         self.messages: list[MessageRecord] = []
         self.rng = random.Random(f"{self.config.seed}:{rt.episode.episode_id}")
-        cfg = self.config
-        self.model = plugins.make_channel(cfg.channel, cfg.channel_options)
-        self.settings = plugins.channel_settings(
-            cfg.range, cfg.range_metric, cfg.wake_up, cfg.loss_probability, cfg.latency,
-            cfg.max_chars, cfg.same_room_only,
-        )  # fmt: skip
-        mode = feedback_mode(cfg.condition)
+        cfg = self.options = self.config.channel
+        self.model = plugins.make_channel(cfg.model, cfg.model_options)
+        self.settings = cfg.settings
+        mode = feedback_mode(self.config.condition)
         self.feedback: FeedbackModel | None = None
         if mode is not None:
             self.feedback = plugins.make_feedback(cfg.feedback_mode or mode, cfg.feedback_preset)
@@ -111,13 +108,12 @@ class Courier:
         the preset's text (the original's has no ``Unexpected failure!`` prefix:
         send_message_tool.py:175-181).
         """
-        cfg, sender_id = self.config, sender.agent_id
+        sender_id = sender.agent_id
         delivered_to: list[str] = []
         others = [p for p in self.parties.values() if p is not sender]
-        if cfg.quirk("first_message_drop") and sender.actions_started == 1:
-            fates = [
-                channel.dropped(text, recipient=p.agent_id, max_chars=cfg.max_chars) for p in others
-            ]
+        if self.config.quirk("first_message_drop") and sender.actions_started == 1:
+            limit = self.options.max_chars
+            fates = [channel.dropped(text, recipient=p.agent_id, max_chars=limit) for p in others]
         else:
             fates = [self._decide(sender, other, text) for other in others]
         feedback, told = "", None
@@ -142,7 +138,7 @@ class Courier:
 
     def _range(self) -> float:
         """The range the rule applies (0 is any distance; ``same_room_only`` makes it 0)."""
-        return channel.effective_range(self.config.range, self.config.same_room_only)
+        return channel.effective_range(self.options.range, self.options.same_room_only)
 
     def _decide(self, sender: Party, other: Party, text: str) -> channel.Delivery:
         """The channel model's verdict for one recipient, measured now."""
@@ -160,14 +156,14 @@ class Courier:
 
         ``point`` is the agent's position now, where the caller has it already.
         """
-        if self.config.channel_true_rooms:
+        if self.options.channel_true_rooms:
             return self.rt.room(agent_id)
         return robot_estimated_room(self.rt, agent_id, point)
 
     def _distance(self, a: str, b: str, pa: Point, pb: Point) -> float:
         """The distance of agents ``a`` at ``pa`` and ``b`` at ``pb`` by the range metric."""
         rt = self.rt
-        if self.config.range_metric == "geodesic":
+        if self.options.range_metric == "geodesic":
             return rt.geo.path_length(pa, pb, rt.room(a), rt.room(b))
         return channel.rounded_distance(pa, pb)
 
@@ -211,11 +207,11 @@ class Courier:
         """Put the message in the inbox, wake a Done recipient, cut an interruptible action."""
         if all(p.done for p in self.parties.values()):
             return  # the episode is over: the message is lost
-        party.inbox.append(channel.message_line(sender, text, self.config.feedback_preset))
+        party.inbox.append(channel.message_line(sender, text, self.options.feedback_preset))
         self.log.message_delivered(
             step=self.rt.now, recipient=party.agent_id, sender=sender, text=text
         )
-        if party.wake is not None and not party.wake.triggered and self.config.wake_up:
+        if party.wake is not None and not party.wake.triggered and self.options.wake_up:
             # Awake from this instant: a partner going Done now must not end the episode.
             party.done = False
             party.wake.succeed()

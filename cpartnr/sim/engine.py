@@ -129,7 +129,7 @@ class Simulation(Lives):
         geo = scene_geometry(scene, geometry)
         self.rt = Runtime.create(self.env, scene, geo, episode, config)
         self.rt.probe = probe
-        if config.full_observability:
+        if config.perception.full_observability:
             reveal_all(self.rt)
         self.log: EventLog = EventLog() if record_events else NullEventLog()
         self.evaluator = Evaluator(episode, self.rt.state, rules=config.evaluation_rules)
@@ -275,7 +275,7 @@ class Simulation(Lives):
         """
         if self._over or self._batch:
             return
-        env, limit = self.env, self.config.step_limit
+        env, limit = self.env, self.config.limits.step_limit
         while not self.finished:
             self.rounds += 1
             if self.rounds > limit:
@@ -335,8 +335,8 @@ class Simulation(Lives):
         """Close the episode and gather its metrics."""
         m = self.metrics
         ended = self.finished or self.error is not None
-        by_clock = not ended and self.rounds <= self.config.step_limit
-        m.sim_steps = self.config.step_limit if by_clock else self.rt.now
+        by_clock = not ended and self.rounds <= self.config.limits.step_limit
+        m.sim_steps = self.config.limits.step_limit if by_clock else self.rt.now
         m.truncated = not ended
         m.planning_cycles = {a: s.cycles for a, s in self.slots.items()}
         result = self.evaluator.result()

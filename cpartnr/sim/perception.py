@@ -38,7 +38,7 @@ Sighting = tuple[str | None, str | None, str | None]
 def _listeners(rt: Runtime, agent_id: str) -> tuple[WorldGraph, ...]:
     """The graphs an agent's perception and action results reach."""
     own = rt.graphs[agent_id]
-    if agent_id == HUMAN and rt.config.robot_sees_human and ROBOT in rt.graphs:
+    if agent_id == HUMAN and rt.config.perception.robot_sees_human and ROBOT in rt.graphs:
         return (own, rt.graphs[ROBOT])
     return (own,)
 
@@ -49,7 +49,7 @@ def visible_objects(rt: Runtime, agent_id: str, point: Point, room: str) -> dict
 
 
 def _view(rt: Runtime, point: Point, room: str) -> frozenset[str]:
-    return rt.geo.furniture_in_view(point, room, rt.config.view_radius)
+    return rt.geo.furniture_in_view(point, room, rt.config.perception.view_radius)
 
 
 def _visible(
@@ -79,7 +79,7 @@ def _sees_agent(rt: Runtime, other: str, point: Point, room: str, now: float) ->
     body = rt.bodies[other]
     if body.room_at(now) != room:
         return False
-    return distance(point, body.position_at(now)) <= rt.config.view_radius
+    return distance(point, body.position_at(now)) <= rt.config.perception.view_radius
 
 
 def _apply(rt: Runtime, graph: WorldGraph, seen: dict[str, Sighting], step: int) -> None:
@@ -103,7 +103,7 @@ def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | Non
     Never at step 0 unless ``look_at_start`` (see the module's docstring).
     """
     now = rt.env.now
-    config = rt.config
+    config = rt.config.perception
     if now == 0 and not config.look_at_start:
         return
     if point is None or room is None:

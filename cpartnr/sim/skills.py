@@ -77,7 +77,7 @@ def as_called(config: SimConfig, action: Action) -> Action:
 
 def wait(rt: Runtime, agent_id: str) -> T.SkillGen:
     """Do nothing for 602 steps (a message ends it early with ``interrupt_on_message``)."""
-    yield from T.hold(rt, agent_id, WAIT.steps, rt.config.interrupt_on_message)
+    yield from T.hold(rt, agent_id, WAIT.steps, rt.config.options.interrupt_on_message)
     return T.OK
 
 

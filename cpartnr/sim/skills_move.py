@@ -110,7 +110,7 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
         yield rt.env.timeout(EXPLORE.steps)
         return T.OK
     env = rt.env
-    interruptible = rt.config.interrupt_on_message
+    interruptible = rt.config.options.interrupt_on_message
     start = env.now
     body = rt.bodies[agent_id]
     for furniture in rt.graphs[agent_id].furniture_of_room[room]:

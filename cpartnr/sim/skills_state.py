@@ -119,7 +119,7 @@ def check_place(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> Reason | N
         return PLACE.reason("no_placement", furniture=furniture)
     if (
         relation == "within"
-        and rt.config.place_checks_open
+        and rt.config.options.place_checks_open
         and rt.state.is_open.get(furniture) is False
     ):
         return PLACE.reason("closed_furniture")

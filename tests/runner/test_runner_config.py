@@ -110,8 +110,8 @@ def test_list_states_reaches_the_llm_agents_world_text(
     sections = {"run": RUN, "sim": SIM, "llm": LLM}
     values = {
         "run": {"agents": "llm", "split": str(tiny_split), "episodes": "tiny_move"},
-        "sim": {"list_states": list_states, "full_observability": True},
-        "llm": {"model": "m"},
+        "sim": {"full_observability": True},
+        "llm": {"model": "m", "list_states": list_states},
     }
     request = SweepRequest.of(sweep_config(values, sections), ("opaque",))
     sweep(request, tmp_path / "r")

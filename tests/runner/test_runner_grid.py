@@ -49,7 +49,7 @@ def test_expansion_is_the_cartesian_product_in_the_given_order() -> None:
         "val", CONDITIONS, AgentSpec("scripted"), AgentSpec("scripted"), sim=SimConfig(latency=2)
     )
     sim = cell_request(base, cells[1]).sim
-    assert (sim.range, sim.loss_probability, sim.latency) == (3.0, 0.3, 2)
+    assert (sim.channel.range, sim.channel.loss_probability, sim.channel.latency) == (3.0, 0.3, 2)
     three = expand([*axes, parse_axis("seed", "0,1,2")])
     assert len(three) == 12 and three[0].name == "range=3,loss_probability=0,seed=0"
 

@@ -72,9 +72,9 @@ def test_a_grid_sweeps_the_channel_its_options_and_the_feedback_mode() -> None:
     with pytest.raises(CpartnrError, match="grid cell channel=fading,channel_option=max_walls=0"):
         cell_request(base, expand([channel, options])[0])
     walls = cell_request(base, expand([channel, options])[2])
-    assert walls.sim.channel_options == {"max_walls": 0}
+    assert walls.sim.channel.model_options == {"max_walls": 0}
     config = SimConfig(channel="walls", channel_option=["max_walls=2"])
-    assert config.channel_options == {"max_walls": 2}
+    assert config.channel.model_options == {"max_walls": 2}
     assert hash(config) != hash(SimConfig())  # a frozen config stays hashable
     assert config.model_dump()["channel_option"] == ["max_walls=2"]
 

@@ -213,6 +213,6 @@ def test_the_registries_list_the_built_ins_and_refuse_what_is_not_a_model() -> N
     with pytest.raises(CpartnrError, match="cannot be imported"):
         make_channel("no_such_module_here:X")
     assert make_feedback("causal", "paper").refines == "binary"
-    assert SimConfig(channel="fading", channel_option="half_distance=2").channel_options == {
+    assert SimConfig(channel="fading", channel_option="half_distance=2").channel.model_options == {
         "half_distance": 2
     }

@@ -114,9 +114,9 @@ def test_open_and_close_name_a_target_that_is_not_furniture(play, results_of):
 
 
 def test_quirks_are_off_by_default_and_all_turns_every_one_on():
-    assert SimConfig().quirks == frozenset()
-    assert SimConfig(quirks="all").quirks == frozenset(QUIRKS)
-    assert SimConfig(quirks="wait_substring, place_any_held").quirks == {
+    assert SimConfig().quirks.names == frozenset()
+    assert SimConfig(quirks="all").quirks.names == frozenset(QUIRKS)
+    assert SimConfig(quirks="wait_substring, place_any_held").quirks.names == {
         "wait_substring",
         "place_any_held",
     }

@@ -136,7 +136,7 @@ class Laws:
             )
             if (
                 room in rooms
-                and math.dist(point, where) <= self.config.view_radius + 1e-9
+                and math.dist(point, where) <= self.config.perception.view_radius + 1e-9
                 and not hidden
             ):
                 out.add(obj)
@@ -159,7 +159,7 @@ class Laws:
 
     def _check_graphs(self, rt: Runtime) -> None:
         robot_may = set(self.seen["agent_0"])
-        if self.config.robot_sees_human:
+        if self.config.perception.robot_sees_human:
             robot_may |= self.seen["agent_1"]
         assert set(rt.graphs["agent_0"].objects) <= robot_may
         assert set(rt.graphs["agent_1"].objects) <= self.seen["agent_1"]
@@ -202,5 +202,5 @@ def test_random_episodes_obey_the_laws(
     assert out.metrics.robot_share == scratch.robot_share
     firsts = {(e.index, e.step) for e in out.events if e.kind == "proposition_satisfied"}
     assert firsts == {(i, s) for i, s in enumerate(scratch.first_satisfied) if s is not None}
-    assert out.metrics.sim_steps <= config.step_limit
+    assert out.metrics.sim_steps <= config.limits.step_limit
     assert out.metrics.planning_cycles["agent_0"] <= len(robot) + 1 + out.metrics.wake_ups

@@ -65,7 +65,7 @@ async def first_prompt(
 ) -> Prompt:
     """The prompt of ``agent_id``'s first decision in the episode (chat messages or text)."""
     client: Any = _CaptureClient(options)
-    agent = LLMAgent(agent_id, client=client, options=options, list_states=config.list_states)
+    agent = LLMAgent(agent_id, client=client, options=options, list_states=options.list_states)
     other = HUMAN if agent_id == ROBOT else ROBOT
     try:
         await run_episode(scene, episode, {agent_id: agent, other: _Waiter()}, config)
