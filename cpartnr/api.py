@@ -115,7 +115,7 @@ async def run_episode(
     """
     from cpartnr.protocol.agent import HUMAN, ROBOT
     from cpartnr.runner.config import LLM, PLAY_SIM, validated
-    from cpartnr.runner.episode import AgentResources
+    from cpartnr.runner.episode import AgentResources, AgentSpec, EpisodeSpec, play_spec
     from cpartnr.sim.engine import run_episode as engine_run
 
     llm_names = _names({"llm": LLM})
@@ -130,6 +130,15 @@ async def run_episode(
         resources = AgentResources()
         if any(spec == "llm" for spec, _ in specs.values()):
             resources = await _open_llm(stack, targets, llm_values, config)
+        if isinstance(robot, str) and isinstance(human, str):  # two kinds: one spec
+            spec = EpisodeSpec(
+                episode_id=episode_id,
+                sim=config,
+                robot=AgentSpec(robot, dict(robot_options or {})),
+                human=AgentSpec(human, dict(human_options or {})),
+            )
+            scene = dataset.scene_of(episode)
+            return await play_spec(spec, scene, episode, resources, record_events=record_events)
         agents = {
             aid: _agent(spec, aid, {**resources.options_for(spec, aid), **(opts or {})})
             if isinstance(spec, str)

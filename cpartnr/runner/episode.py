@@ -115,15 +115,36 @@ def agents_label(robot: str, human: str) -> str:
     return robot if robot == human else f"{robot}+{human}"
 
 
+class RegistryAgents:
+    """An :data:`AgentFactory` of registry kinds: two specs and the resources they share.
+
+    :class:`EpisodeRunner` plays its episodes as specs (:class:`EpisodeSpec`, :func:`run_spec`);
+    called, it makes a pair with :func:`build_agents` (its ``sample`` passed on).
+    """
+
+    def __init__(
+        self, robot: AgentSpec, human: AgentSpec, resources: AgentResources | None = None
+    ) -> None:
+        self.robot = robot
+        self.human = human
+        self.resources = resources
+
+    def __call__(self, sample: int | None = None) -> dict[str, Agent]:
+        """A fresh pair (``sample``: the LLM agents' sampling seed)."""
+        return build_agents(self.robot, self.human, self.resources, sample)
+
+    def spec(self, episode_id: str, sim: SimConfig, sample: int | None = None) -> EpisodeSpec:
+        """The spec of one episode played by these agents under these options."""
+        return EpisodeSpec(
+            episode_id=episode_id, sim=sim, robot=self.robot, human=self.human, sample=sample
+        )
+
+
 def registry_factory(
     robot: AgentSpec, human: AgentSpec, resources: AgentResources | None = None
-) -> AgentFactory:
+) -> RegistryAgents:
     """A factory that makes both agents with :func:`build_agents` (its ``sample`` passed on)."""
-
-    def make(sample: int | None = None) -> dict[str, Agent]:
-        return build_agents(robot, human, resources, sample)
-
-    return make
+    return RegistryAgents(robot, human, resources)
 
 
 class EpisodeSpec(BaseModel):
@@ -169,6 +190,34 @@ async def play_spec(
     agents = build_agents(spec.robot, spec.human, resources, spec.sample)
     return await run_episode(
         scene, episode, agents, spec.sim, geometry=geometry, record_events=record_events
+    )
+
+
+async def run_spec(
+    spec: EpisodeSpec,
+    scene: Scene,
+    episode: Episode,
+    resources: AgentResources | None = None,
+    *,
+    run_id: str,
+    label: str | None = None,
+    geometry: Geometry | None = None,
+    record_events: bool = False,
+) -> tuple[ResultRecord, EventLog | None]:
+    """:func:`run_one` of the episode a spec names, with agents built for it."""
+    if episode.episode_id != spec.episode_id:
+        raise ValueError(f"the spec plays {spec.episode_id}, not {episode.episode_id}")
+    agents = build_agents(spec.robot, spec.human, resources, spec.sample)
+    return await run_one(
+        scene,
+        episode,
+        agents,
+        spec.sim,
+        run_id=run_id,
+        label=label,
+        geometry=geometry,
+        record_events=record_events,
+        sample=spec.sample,
     )
 
 
@@ -318,17 +367,20 @@ class EpisodeRunner:
             raise ValueError(f"an episode runner plays conditions, not {task.condition!r}")
         episode = self.episodes[task.episode_id]
         scene = self.scenes[episode.scene_id]
-        record, events = await run_one(
-            scene,
-            episode,
-            self.make_agents() if task.sample is None else self.make_agents(task.sample),
-            self.config(task.condition),
-            run_id=self.run_id,
-            label=self.label,
-            geometry=self.geometry(scene),
-            record_events=self.events_dir is not None,
-            sample=task.sample,
-        )
+        make, sim, geometry = self.make_agents, self.config(task.condition), self.geometry(scene)
+        recording = self.events_dir is not None
+        if isinstance(make, RegistryAgents):  # the executors' agents: played as a spec
+            spec = make.spec(task.episode_id, sim, task.sample)
+            record, events = await run_spec(
+                spec, scene, episode, make.resources, run_id=self.run_id, label=self.label,
+                geometry=geometry, record_events=recording,
+            )  # fmt: skip
+        else:
+            record, events = await run_one(
+                scene, episode, make() if task.sample is None else make(task.sample), sim,
+                run_id=self.run_id, label=self.label, geometry=geometry,
+                record_events=recording, sample=task.sample,
+            )  # fmt: skip
         if events is not None and self.events_dir is not None:
             write_events(self.events_dir, task, events)
         return Finished(record.key, record.model_dump_json(), record.success, record.status == "ok")
