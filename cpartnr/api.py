@@ -114,15 +114,16 @@ async def run_episode(
         CpartnrError: a bad option or name, in one sentence.
     """
     from cpartnr.protocol.agent import HUMAN, ROBOT
-    from cpartnr.runner.config import LLM, PLAY_SIM, validated
+    from cpartnr.runner.config import LLM, PLAY_SIM, validated_as
     from cpartnr.runner.episode import AgentResources, AgentSpec, EpisodeSpec, play_spec
+    from cpartnr.sim.config import SimConfig
     from cpartnr.sim.engine import run_episode as engine_run
 
     llm_names = _names({"llm": LLM})
     llm_values = {llm_names[k][1]: v for k, v in options.items() if k in llm_names}
     targets = options.pop("llm", None)
     sim_values = {k: v for k, v in options.items() if k not in llm_names}
-    config: SimConfig = validated(PLAY_SIM, _flag_names(PLAY_SIM, sim_values))
+    config = validated_as(SimConfig, PLAY_SIM, _flag_names(PLAY_SIM, sim_values))
     dataset = load_split(split)
     episode = dataset.episode(episode_id)
     specs = {ROBOT: (robot, robot_options), HUMAN: (human, human_options)}
@@ -163,11 +164,11 @@ async def _open_llm(
     config: SimConfig,
 ) -> AgentResources:
     from cpartnr.llm.client import open_llm
-    from cpartnr.runner.config import RUN, llm_options, validated
+    from cpartnr.runner.config import RUN, RunConfig, llm_options, validated_as
     from cpartnr.runner.episode import AgentResources
 
     listed = [targets] if isinstance(targets, str) else list(_iterable(targets))
-    run = validated(RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
+    run = validated_as(RunConfig, RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
     llm = llm_options(run, values)
     client = await stack.enter_async_context(open_llm(llm))
     return AgentResources(client, llm)

@@ -17,13 +17,17 @@ import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import typer
 from typer.core import TyperCommand
 
 if TYPE_CHECKING:
-    from cpartnr.runner.config import Section
+    from pydantic import BaseModel
+
+    from cpartnr.runner.config import Section, SweepConfig
+
+    M = TypeVar("M", bound=BaseModel)
 
 CONFIG_HELP = (
     "A TOML file of these options: tables \\[run], \\[sim], \\[llm], \\[oracle] keyed by the "
@@ -35,28 +39,28 @@ CONFIG_HELP = (
 class Given:
     """What the user gave: per section, field -> value (None: not given), and ``--config``."""
 
-    values: Mapping[str, Mapping[str, Any]]
+    values: Mapping[str, Mapping[str, object]]
     file: Path | None
     sections: Mapping[str, Section]
 
-    def merged(self) -> dict[str, dict[str, Any]]:
+    def merged(self) -> dict[str, dict[str, object]]:
         """Per section, the file's values overridden by the command line's."""
         from cpartnr.runner.config import merged
 
         return merged(self.sections, self.values, self.file)
 
-    def model(self, key: str, **extra: Any) -> Any:
-        """The validated model of one section (``extra`` fields added)."""
-        from cpartnr.runner.config import validated
+    def model(self, key: str, kind: type[M], **extra: object) -> M:
+        """The validated model of one section, a ``kind`` (``extra`` fields added)."""
+        from cpartnr.runner.config import validated_as
 
         values = {**self.merged()[key], **extra}
-        return validated(self.sections[key], values, self.file, self.cli(key))
+        return validated_as(kind, self.sections[key], values, self.file, self.cli(key))
 
-    def cli(self, key: str) -> dict[str, Any]:
+    def cli(self, key: str) -> dict[str, object]:
         """The values of one section given on the command line."""
         return {k: v for k, v in self.values.get(key, {}).items() if v is not None}
 
-    def sweep(self) -> Any:
+    def sweep(self) -> SweepConfig:
         """The validated :class:`~cpartnr.runner.config.SweepConfig`."""
         from cpartnr.runner.config import sweep_config
 
@@ -64,7 +68,7 @@ class Given:
         return sweep_config(self.merged(), self.sections, self.file, cli)
 
 
-def _shown(value: Any) -> str | bool:
+def _shown(value: object) -> str | bool:
     if value is None or value == [] or value == frozenset():
         return False
     if isinstance(value, bool):
@@ -82,7 +86,7 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
     params = []
     for name in section.fields():
         info = infos[name]
-        annotation: Any = info.annotation
+        annotation: object = info.annotation
         help_text = description(model, name)
         if typing.get_origin(annotation) is frozenset:
             # A set of names is given as one comma-separated word; the model parses it.
@@ -104,7 +108,7 @@ def _parameters(section: Section) -> list[inspect.Parameter]:
                 f"{section.key}__{name}",
                 inspect.Parameter.KEYWORD_ONLY,
                 default=option,
-                annotation=annotation | None,
+                annotation=typing.Optional[annotation],  # noqa: UP045 (a runtime value)
             )
         )
     return params
@@ -128,14 +132,15 @@ def with_sections(func: Callable[..., None], sections: Sequence[Section]) -> Cal
     by_key = {section.key: section for section in sections}
 
     @functools.wraps(func)
-    def wrapper(**kwargs: Any) -> None:
-        values: dict[str, dict[str, Any]] = {key: {} for key in by_key}
+    def wrapper(**kwargs: object) -> None:
+        values: dict[str, dict[str, object]] = {key: {} for key in by_key}
         for name in list(kwargs):
             key, sep, field = name.partition("__")
             if sep and key in by_key:
                 value = kwargs.pop(name)
                 values[key][field] = list(value) if isinstance(value, tuple) else value
         file = kwargs.pop("config_file")
+        assert file is None or isinstance(file, Path)
         func(given=Given(values, file, by_key), **kwargs)
 
     params = own + extra

@@ -47,7 +47,9 @@ def oracle_command(
 ) -> None:
     """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
     assert given is not None
-    cfg = given.model("oracle")
+    from cpartnr.runner.config import OracleConfig
+
+    cfg = given.model("oracle", OracleConfig)
     oracle(
         dataset, scene, episodes, episode_id, cfg.planner, cfg.search, cfg.time_limit,
         cfg.workers, cfg.out, cfg.cache, cfg.no_cache, cfg.replay, as_json,

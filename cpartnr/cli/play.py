@@ -102,7 +102,9 @@ def play(
     from cpartnr.tasks.dataset import check_episode, load_episode_lines
 
     assert given is not None
-    config = given.model("sim")
+    from cpartnr.sim.config import SimConfig
+
+    config = given.model("sim", SimConfig)
     the_scene = load_scene(scene)
     lines = load_episode_lines(episodes)
     episode = _pick_episode([e for _, e in lines], episode_id, episodes)

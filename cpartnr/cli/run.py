@@ -35,15 +35,18 @@ def run_command(given: Given) -> None:
 
 def ablate_command(given: Given | None = None) -> None:
     """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
+    from cpartnr.runner.config import AblateConfig, OracleConfig
     from cpartnr.sim.config import CONDITIONS
 
     assert given is not None
     cfg = given.sweep()
-    oracle = given.model("oracle") if cfg.run.oracle else None  # [oracle] checked first
+    run = cfg.run
+    assert isinstance(run, AblateConfig)
+    # [oracle] checked first
+    oracle = given.model("oracle", OracleConfig) if run.oracle else None
     workers = given.merged()["oracle"].get("workers")
-    _execute(
-        "ablate", CONDITIONS, cfg, oracle=oracle, report=cfg.run.report, oracle_workers=workers
-    )
+    assert workers is None or isinstance(workers, int)
+    _execute("ablate", CONDITIONS, cfg, oracle=oracle, report=run.report, oracle_workers=workers)
 
 
 def _run() -> Any:

@@ -49,10 +49,9 @@ def sim_config(options: Mapping[str, object]) -> SimConfig:
     Raises:
         CpartnrError: a bad value or an unknown option, in one sentence.
     """
-    from cpartnr.runner.config import PLAY_SIM, validated
+    from cpartnr.runner.config import PLAY_SIM, validated_as
 
-    config: SimConfig = validated(PLAY_SIM, dict(options))
-    return config
+    return validated_as(SimConfig, PLAY_SIM, dict(options))
 
 
 def load_split(split: str) -> Dataset:

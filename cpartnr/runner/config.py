@@ -28,18 +28,25 @@ take are ignored, so one file can serve every command. The options' meaning is i
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
-from pydantic.fields import FieldInfo
 
 from cpartnr.errors import CpartnrError
 from cpartnr.runner.config_file import KNOWN_SECTIONS as KNOWN_SECTIONS
 from cpartnr.runner.config_file import file_key_line, read_file
+from cpartnr.runner.sections import Section as Section  # re-exported
+
+if TYPE_CHECKING:
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.sim.config import SimConfig
+
+M = TypeVar("M", bound=BaseModel)
+Values = Mapping[str, object]
+"""One section's options as given: field -> value."""
 
 SWEEP_KINDS = ("scripted", "llm")
 """The built-in agent kinds that can play a sweep (the others need per-episode inputs)."""
@@ -134,14 +141,14 @@ class RunConfig(BaseModel):
         return f"Installed kinds: {', '.join(sweep_kinds(with_source=True))}."
 
     @property
-    def robot_options(self) -> dict[str, Any]:
+    def robot_options(self) -> dict[str, object]:
         """``--robot-option`` as a dict (values parsed as JSON where they parse)."""
         from cpartnr.agents.registry import parse_options
 
         return parse_options(self.robot_option)
 
     @property
-    def human_options(self) -> dict[str, Any]:
+    def human_options(self) -> dict[str, object]:
         """``--human-option`` as a dict (values parsed as JSON where they parse)."""
         from cpartnr.agents.registry import parse_options
 
@@ -233,74 +240,6 @@ def split_list(text: str | None) -> tuple[str, ...]:
     return tuple(p.strip() for p in (text or "").split(",") if p.strip())
 
 
-@dataclass(frozen=True)
-class Section:
-    """The fields of one model a command exposes as options.
-
-    Attributes:
-        key: the section's name: the TOML table and the prefix of the parameters.
-        model_path: ``module:Class`` of the model (imported when a command is built).
-        panel: the help panel of its flags (None: the command's own panel).
-        exclude: fields that are not options of this command.
-        flags: field -> flag declaration, where it is not ``--field-name`` (a bool
-            field gets ``--x/--no-x``; a declaration without ``/`` is a plain flag).
-        panels: field -> help panel, where it is not ``panel``.
-        file_only: a table of the ``--config`` file only (no flags): ``ablate`` reads
-            ``[oracle]`` for its oracle row, whose flags are ``oracle``'s.
-    """
-
-    key: str
-    model_path: str
-    panel: str | None = None
-    exclude: frozenset[str] = frozenset()
-    flags: Mapping[str, str] = field(default_factory=dict)
-    panels: Mapping[str, str] = field(default_factory=dict)
-    file_only: bool = False
-    others: frozenset[str] = frozenset()
-    """Keys of this table that another command reads (skipped here: one file serves all)."""
-
-    @property
-    def model(self) -> type[BaseModel]:
-        """The model class."""
-        module, name = self.model_path.split(":")
-        model: type[BaseModel] = getattr(importlib.import_module(module), name)
-        return model
-
-    def field_infos(self) -> Mapping[str, FieldInfo]:
-        """The model's options by name (SimConfig's by their flat names)."""
-        from cpartnr.runner.help_text import fields_of
-
-        return fields_of(self.model)
-
-    def groups(self) -> Mapping[str, Mapping[str, str]]:
-        """The model's groups of options (SimConfig's ``channel``...): field -> flat name."""
-        from cpartnr.runner.help_text import groups_of
-
-        return groups_of(self.model)
-
-    def fields(self) -> list[str]:
-        """The model's fields this section exposes, in declaration order."""
-        return [name for name in self.field_infos() if name not in self.exclude]
-
-    def flag(self, name: str) -> str:
-        """The flag declaration of a field (``--view-radius``, ``--wake-up/--no-wake-up``)."""
-        if name in self.flags:
-            return self.flags[name]
-        flag = "--" + name.replace("_", "-")
-        annotation = self.field_infos()[name].annotation
-        if annotation in (bool, bool | None):
-            return f"{flag}/--no-{flag[2:]}"
-        return flag
-
-    def flag_name(self, name: str) -> str:
-        """The flag that sets a field (``--wake-up``)."""
-        return self.flag(name).split("/")[0]
-
-    def with_(self, **changes: Any) -> Section:
-        """This section with other attributes (e.g. more excluded fields)."""
-        return Section(**{**self.__dict__, **changes})
-
-
 SIM = Section(
     "sim",
     "cpartnr.sim.config:SimConfig",
@@ -354,12 +293,12 @@ ABLATE_ORACLE = ORACLE.with_(file_only=True)
 
 def merged(
     sections: Mapping[str, Section],
-    given: Mapping[str, Mapping[str, Any]],
+    given: Mapping[str, Values],
     file: Path | None,
-) -> dict[str, dict[str, Any]]:
+) -> dict[str, dict[str, object]]:
     """Per section, the file's values overridden by those given on the command line."""
     from_file = read_file(file, sections) if file is not None else {}
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, dict[str, object]] = {}
     for key in sections:
         cli = {k: v for k, v in given.get(key, {}).items() if v is not None}
         out[key] = {**from_file.get(key, {}), **cli}
@@ -368,11 +307,11 @@ def merged(
 
 def validated(
     section: Section,
-    values: Mapping[str, Any],
+    values: Values,
     file: Path | None = None,
-    cli: Mapping[str, Any] | None = None,
+    cli: Values | None = None,
     build: Callable[..., BaseModel] | None = None,
-) -> Any:
+) -> BaseModel:
     """``section.model(**values)``; a failure is one sentence naming the flag (or file key).
 
     Args:
@@ -397,6 +336,20 @@ def validated(
         raise CpartnrError(f"{where}: {msg}") from None
 
 
+def validated_as(
+    kind: type[M],
+    section: Section,
+    values: Values,
+    file: Path | None = None,
+    cli: Values | None = None,
+) -> M:
+    """:func:`validated`, known to be a ``kind`` (the section's model)."""
+    model = validated(section, values, file, cli)
+    if not isinstance(model, kind):
+        raise TypeError(f"section {section.key} is a {type(model).__name__}, not {kind.__name__}")
+    return model
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """Every option of a sweep, validated: the run's, the simulator's, the LLM's.
@@ -410,26 +363,28 @@ class SweepConfig:
     """
 
     run: RunConfig
-    sim: Any
-    llm: Any = None
+    sim: SimConfig
+    llm: LLMOptions | None = None
 
 
 def sweep_config(
-    values: Mapping[str, Mapping[str, Any]],
+    values: Mapping[str, Values],
     sections: Mapping[str, Section],
     file: Path | None = None,
-    cli: Mapping[str, Mapping[str, Any]] | None = None,
+    cli: Mapping[str, Values] | None = None,
 ) -> SweepConfig:
     """The validated sweep options from per-section values (see :func:`merged`).
 
     Raises:
         CpartnrError: a value is invalid (naming its flag), or the LLM side is missing.
     """
+    from cpartnr.sim.config import SimConfig
+
     cli = cli or {}
-    run: RunConfig = validated(sections["run"], values.get("run", {}), file, cli.get("run"))
+    run = validated_as(RunConfig, sections["run"], values.get("run", {}), file, cli.get("run"))
     check_agents(run)
     sim_values = {**values.get("sim", {}), "seed": run.seed}
-    sim = validated(sections["sim"], sim_values, file, cli.get("sim"))
+    sim = validated_as(SimConfig, sections["sim"], sim_values, file, cli.get("sim"))
     llm = None
     if run.uses_llm:
         llm = llm_options(run, values.get("llm", {}), sections["llm"], file, cli.get("llm"))
@@ -462,11 +417,11 @@ def check_agents(run: RunConfig) -> None:
 
 def llm_options(
     run: RunConfig,
-    values: Mapping[str, Any],
+    values: Values,
     section: Section = LLM,
     file: Path | None = None,
-    cli: Mapping[str, Any] | None = None,
-) -> Any:
+    cli: Values | None = None,
+) -> LLMOptions:
     """The LLM options: ``run.llm`` are the servers (``local`` or URLs), ``run.seed`` the seed.
 
     A sweep keeps its answers in the response cache (:func:`cpartnr.llm.cache.
@@ -477,16 +432,16 @@ def llm_options(
         CpartnrError: the LLM side is not installed, or a value is invalid.
     """
     try:
-        importlib.import_module("cpartnr.llm.options")
+        from cpartnr.llm.options import LLMOptions
     except ImportError as exc:
         raise CpartnrError(f"LLM agents are not available in this installation ({exc})") from None
-    given: dict[str, Any] = {**values, "seed": run.seed}
+    given: dict[str, object] = {**values, "seed": run.seed}
     if "local" in run.llm:
         given["local"] = True
     urls = [t for t in run.llm if t != "local"]
     if urls:
         given["urls"] = urls
-    options = validated(section, given, file, cli)
+    options = validated_as(LLMOptions, section, given, file, cli)
     if options.cache_path is None and not options.no_cache:
         from cpartnr.llm.cache import default_cache_path
 

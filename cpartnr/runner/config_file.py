@@ -11,15 +11,18 @@ from __future__ import annotations
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import CpartnrError
 
-Section = Any
-"""A :class:`cpartnr.runner.config.Section` (not imported: that module imports this one)."""
+if TYPE_CHECKING:
+    from cpartnr.runner.sections import Section
+
+Tables = dict[str, dict[str, object]]
+"""Per section (``run``, ``sim``...), field -> value."""
 
 
-def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str, Any]]:
+def read_file(path: Path, sections: Mapping[str, Section]) -> Tables:
     """A ``--config`` file's options per section (keys normalised to field names).
 
     A boolean option with a ``--x/--no-x`` flag may also be written ``no_x = true``.
@@ -37,7 +40,7 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
         raise CpartnrError(f"--config: {path} is not valid TOML ({exc})") from None
     except RecursionError:
         raise CpartnrError(f"--config: {path} is nested too deeply to be read") from None
-    out: dict[str, dict[str, Any]] = {}
+    out: Tables = {}
     moved: list[tuple[str, str, str, object]] = []
     for key, table in data.items():
         if key not in KNOWN_SECTIONS or not isinstance(table, dict):
@@ -50,7 +53,7 @@ def read_file(path: Path, sections: Mapping[str, Section]) -> dict[str, dict[str
             continue
         names = section.fields()
         groups = section.groups()
-        values: dict[str, Any] = {}
+        values: dict[str, object] = {}
         for raw, value in table.items():
             name = raw.replace("-", "_")
             if name in section.others:
@@ -101,7 +104,7 @@ def _read_group(
     table: Mapping[str, object],
     group: Mapping[str, str],
     names: list[str],
-    values: dict[str, Any],
+    values: dict[str, object],
 ) -> None:
     """The options of a group's table (``[sim.channel]``) into ``values``, by flat name."""
     for sub_raw, value in table.items():

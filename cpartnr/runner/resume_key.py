@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from typing import Any
 
 VOLATILE: tuple[str, ...] = (
     "workers",
@@ -55,7 +54,10 @@ SELECTION: tuple[str, ...] = ("selection", "conditions", "samples")
 """Dotted paths of what a run covers (which episodes, conditions and samples)."""
 
 
-ADDED: tuple[tuple[str, Any], ...] = (
+Tree = dict[str, object]
+"""A configuration as run.json holds it: JSON objects as dicts, read by dotted paths."""
+
+ADDED: tuple[tuple[str, object], ...] = (
     ("sim.channel", "partnr"),
     ("sim.channel_option", []),
     ("sim.feedback_mode", None),
@@ -73,7 +75,7 @@ MOVED: tuple[tuple[str, str], ...] = (("sim.list_states", "llm.list_states"),)
 place (and dropped where no such table is: a run without LLM agents never read it)."""
 
 
-def _move(tree: dict[str, Any], old: str, new: str) -> None:
+def _move(tree: Tree, old: str, new: str) -> None:
     head, _, rest = old.partition(".")
     child = tree.get(head)
     if not isinstance(child, dict) or rest not in child:
@@ -85,14 +87,14 @@ def _move(tree: dict[str, Any], old: str, new: str) -> None:
         target.setdefault(rest, value)
 
 
-def _fill(tree: dict[str, Any], path: str, value: Any) -> None:
+def _fill(tree: Tree, path: str, value: object) -> None:
     head, _, rest = path.partition(".")
     child = tree.get(head)
     if isinstance(child, dict) and rest not in child:
         child[rest] = copy.deepcopy(value)
 
 
-def _drop(tree: dict[str, Any], path: str) -> None:
+def _drop(tree: Tree, path: str) -> None:
     head, _, rest = path.partition(".")
     if not rest:
         tree.pop(head, None)
@@ -102,14 +104,15 @@ def _drop(tree: dict[str, Any], path: str) -> None:
         _drop(child, rest)
 
 
-def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
+def resume_key(config: Mapping[str, object]) -> Tree:
     """The configuration without the options of :data:`VOLATILE` and :data:`SELECTION`.
 
     Two runs whose keys are equal give the same result lines (wall times aside), so one
     may resume or be merged with the other.
     """
-    key: dict[str, Any] = copy.deepcopy(dict(config))
-    sampled = int(key.get("samples") or 1) > 1
+    key: Tree = copy.deepcopy(dict(config))
+    samples = key.get("samples")
+    sampled = isinstance(samples, int) and samples > 1
     for path in (*VOLATILE, *SELECTION):
         _drop(key, path)
     if sampled:
@@ -121,18 +124,18 @@ def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
     return key
 
 
-def without_shard(config: Mapping[str, Any]) -> dict[str, Any]:
+def without_shard(config: Mapping[str, object]) -> Tree:
     """The configuration of a whole run from one of its shards' (the shard removed)."""
-    out: dict[str, Any] = copy.deepcopy(dict(config))
+    out: Tree = copy.deepcopy(dict(config))
     for path in ("shard", "selection.shard"):
         _drop(out, path)
     return out
 
 
-def differences(old: Any, new: Any, where: str = "") -> dict[str, Any]:
+def differences(old: object, new: object, where: str = "") -> Tree:
     """Every value of ``new`` that differs from ``old``: dotted path -> new value."""
     if isinstance(old, dict) and isinstance(new, dict):
-        out: dict[str, Any] = {}
+        out: Tree = {}
         for name in sorted(set(old) | set(new)):
             path = f"{where}.{name}" if where else name
             out.update(differences(old.get(name), new.get(name), path))
@@ -140,7 +143,7 @@ def differences(old: Any, new: Any, where: str = "") -> dict[str, Any]:
     return {} if old == new else {where or "config": new}
 
 
-def first_difference(old: Any, new: Any, where: str = "") -> str | None:
+def first_difference(old: object, new: object, where: str = "") -> str | None:
     """The dotted path of the first value that differs, with both values; None if equal."""
     if isinstance(old, dict) and isinstance(new, dict):
         for name in sorted(set(old) | set(new)):
