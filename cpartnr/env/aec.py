@@ -27,15 +27,22 @@ message wakes it or the episode ends.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import gymnasium
-from gymnasium.utils import seeding
 from pettingzoo import AECEnv
 
+from cpartnr.env.common import (
+    EpisodeStarter,
+    Info,
+    check_render_mode,
+    end_info,
+    percent_complete,
+    render,
+)
+from cpartnr.env.common import episode_names as episode_names  # re-exported
 from cpartnr.env.session import RENDER_FPS, RENDER_MODES, Session
 from cpartnr.env.spaces import OBSERVATION_MAX_CHARS, TextObservation, ToolCalls, UnicodeText
-from cpartnr.errors import CpartnrError
 from cpartnr.protocol.actions import parse_call
 from cpartnr.protocol.agent import AGENT_IDS, Agent, EpisodeView
 from cpartnr.sim.tools import tool_specs
@@ -44,27 +51,6 @@ if TYPE_CHECKING:
     from cpartnr.sim.engine import Decision
     from cpartnr.sim.outcome import EpisodeOutcome
     from cpartnr.tasks.models import Episode
-
-
-def episode_names(session: Session, episode: Episode) -> list[str]:
-    """What a call's arguments may name in this episode: rooms, furniture, objects."""
-    scene = session.dataset.scene_of(episode)
-    rooms = [r.id for r in scene.rooms]
-    return [*rooms, *(f.id for f in scene.all_furniture), *(o.id for o in episode.objects)]
-
-
-def end_info(outcome: EpisodeOutcome) -> dict[str, Any]:
-    """The ``info`` of an agent once the episode is over."""
-    m = outcome.metrics
-    return {
-        "success": m.success,
-        "percent_complete": m.percent_complete,
-        "sim_steps": m.sim_steps,
-        "planning_cycles": dict(m.planning_cycles),
-        "error": outcome.error,
-        "valid_actions": [],
-        "action_mask": (),
-    }
 
 
 class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
@@ -80,7 +66,7 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         **options: :class:`~cpartnr.sim.config.SimConfig` fields.
     """
 
-    metadata: dict[str, Any] = {  # noqa: RUF012 (PettingZoo's attribute)
+    metadata: dict[str, object] = {  # noqa: RUF012 (PettingZoo's attribute)
         "name": "cpartnr_v0",
         "render_modes": list(RENDER_MODES),
         "render_fps": RENDER_FPS,
@@ -98,9 +84,7 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         **options: object,
     ) -> None:
         super().__init__()
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise CpartnrError(f"render_mode {render_mode!r}: use one of {', '.join(RENDER_MODES)}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         others = dict(others or {})
         ids = controlled if controlled is not None else AGENT_IDS
         self.possible_agents = [a for a in AGENT_IDS if a in ids and a not in others]
@@ -111,8 +95,7 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
             a: UnicodeText(OBSERVATION_MAX_CHARS) for a in self.possible_agents
         }
         self._action_spaces = {a: ToolCalls(tool_specs(a, condition)) for a in self.possible_agents}
-        self._np_random, _ = seeding.np_random(None)
-        self._seed = self.config.seed
+        self._starter = EpisodeStarter(self.session)
         self.outcome: EpisodeOutcome | None = None
         self.episode: Episode | None = None
         self._clear()
@@ -123,7 +106,7 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         self._cumulative_rewards: dict[str, float] = {}
         self.terminations: dict[str, bool] = {}
         self.truncations: dict[str, bool] = {}
-        self.infos: dict[str, dict[str, Any]] = {}
+        self.infos: dict[str, Info] = {}
         self._texts: dict[str, str] = {}
         self._queue: list[Decision] = []
         self._progress = 0.0
@@ -136,21 +119,14 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         """The agent's action space (the same object on every call)."""
         return self._action_spaces[agent]
 
-    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
+    def reset(self, seed: int | None = None, options: dict[str, object] | None = None) -> None:
         """Start the episode again; ``seed`` is the episode's seed (message-loss draws).
 
         A reset without a seed keeps the last one, so it replays the same episode.
         """
-        if seed is not None:
-            self._np_random, _ = seeding.np_random(seed)
-            self._seed = seed
         self._clear()
-        episode = self._pick_episode()
-        self.episode, self.outcome = episode, None
-        self.session.start(episode, self._seed)
-        names = episode_names(self.session, episode)
-        for space in self._action_spaces.values():
-            space.use_names(names)
+        self.episode = self._starter.start(seed, self._action_spaces.values())
+        self.outcome = None
         self.agents = list(self.possible_agents)
         self.rewards = {a: 0.0 for a in self.agents}
         self._cumulative_rewards = {a: 0.0 for a in self.agents}
@@ -159,13 +135,6 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         self.infos = {a: {} for a in self.agents}
         self._texts = {a: "" for a in self.agents}
         self._progress = self._next()
-
-    def _pick_episode(self) -> Episode:
-        session = self.session
-        if session.episode_id is not None:
-            return session.dataset.episode(session.episode_id)
-        episodes = session.dataset.episodes
-        return episodes[int(self._np_random.integers(len(episodes)))]
 
     def _next(self) -> float:
         """Select the next agent to decide; return the percent complete now."""
@@ -178,7 +147,7 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         self._texts[agent] = self.session.text(decision)
         self.infos[agent] = self.session.info(decision)
         self.agent_selection = agent
-        return float(self.infos[agent]["percent_complete"])
+        return percent_complete(self.infos[agent])
 
     def step(self, action: str | None) -> None:
         """Act for :attr:`agent_selection`; ``None`` only for an agent that is done."""
@@ -198,7 +167,7 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         self.rewards = {a: self._progress - before for a in self.agents}
         self._accumulate_rewards()
         if self.render_mode == "human":
-            print(self._render_text())
+            render(self.session, "human")
 
     def _end(self, outcome: EpisodeOutcome) -> float:
         self.outcome = outcome
@@ -219,19 +188,9 @@ class CpartnrEnv(AECEnv):  # type: ignore[misc]  # PettingZoo ships no types
         """The view of the episode the engine gave this agent (after :meth:`reset`)."""
         return self.session.view(agent)
 
-    def _render_text(self) -> str:
-        return "\n".join(self.session.events)
-
     def render(self) -> str | None:
         """The events of the last step (``ansi``), or print them (``human``)."""
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() without a render_mode: pass render_mode='ansi'")
-            return None
-        text = self._render_text()
-        if self.render_mode == "human":
-            print(text)
-            return None
-        return text
+        return render(self.session, self.render_mode)
 
     def close(self) -> None:
         """Drop the episode (safe to call twice)."""
@@ -243,7 +202,12 @@ def env(
     episode_id: str | None = None,
     *,
     render_mode: str | None = None,
-    **options: Any,
+    controlled: tuple[str, ...] | None = None,
+    others: Mapping[str, Agent] | None = None,
+    **options: object,
 ) -> CpartnrEnv:
     """The AEC environment over one episode of ``split``; options are SimConfig fields."""
-    return CpartnrEnv(split, episode_id, render_mode=render_mode, **options)
+    return CpartnrEnv(
+        split, episode_id, render_mode=render_mode, controlled=controlled, others=others,
+        **options,
+    )  # fmt: skip

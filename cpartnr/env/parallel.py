@@ -12,13 +12,19 @@ Both agents leave ``agents`` together, when the episode is over.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import gymnasium
-from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from cpartnr.env.aec import end_info, episode_names
+from cpartnr.env.common import (
+    EpisodeStarter,
+    Info,
+    check_render_mode,
+    end_info,
+    percent_complete,
+    render,
+)
 from cpartnr.env.session import RENDER_FPS, RENDER_MODES, Session
 from cpartnr.env.spaces import OBSERVATION_MAX_CHARS, TextObservation, ToolCalls, UnicodeText
 from cpartnr.errors import CpartnrError
@@ -36,7 +42,7 @@ Step = tuple[
     dict[str, float],
     dict[str, bool],
     dict[str, bool],
-    dict[str, dict[str, Any]],
+    dict[str, Info],
 ]
 
 
@@ -52,7 +58,7 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
         **options: :class:`~cpartnr.sim.config.SimConfig` fields.
     """
 
-    metadata: dict[str, Any] = {  # noqa: RUF012 (PettingZoo's attribute)
+    metadata: dict[str, object] = {  # noqa: RUF012 (PettingZoo's attribute)
         "name": "cpartnr_parallel_v0",
         "render_modes": list(RENDER_MODES),
         "render_fps": RENDER_FPS,
@@ -68,9 +74,7 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
         others: Mapping[str, Agent] | None = None,
         **options: object,
     ) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise CpartnrError(f"render_mode {render_mode!r}: use one of {', '.join(RENDER_MODES)}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         others = dict(others or {})
         ids = controlled if controlled is not None else AGENT_IDS
         self.possible_agents = [a for a in AGENT_IDS if a in ids and a not in others]
@@ -80,13 +84,12 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
             a: UnicodeText(OBSERVATION_MAX_CHARS) for a in self.possible_agents
         }
         self._action_spaces = {a: ToolCalls(tool_specs(a, condition)) for a in self.possible_agents}
-        self._np_random, _ = seeding.np_random(None)
-        self._seed = self.session.config.seed
+        self._starter = EpisodeStarter(self.session)
         self.agents: list[str] = []
         self.outcome: EpisodeOutcome | None = None
         self.episode: Episode | None = None
         self._texts: dict[str, str] = {}
-        self._infos: dict[str, dict[str, Any]] = {}
+        self._infos: dict[str, Info] = {}
         self._deciding: tuple[Decision, ...] = ()
         self._progress = 0.0
 
@@ -99,23 +102,11 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
         return self._action_spaces[agent]
 
     def reset(
-        self, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, str], dict[str, dict[str, Any]]]:
+        self, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[dict[str, str], dict[str, Info]]:
         """Start the episode again; ``seed`` is the episode's seed (a reset without one replays)."""
-        if seed is not None:
-            self._np_random, _ = seeding.np_random(seed)
-            self._seed = seed
-        session = self.session
-        if session.episode_id is not None:
-            episode = session.dataset.episode(session.episode_id)
-        else:
-            episodes = session.dataset.episodes
-            episode = episodes[int(self._np_random.integers(len(episodes)))]
-        self.episode, self.outcome = episode, None
-        session.start(episode, self._seed)
-        names = episode_names(session, episode)
-        for space in self._action_spaces.values():
-            space.use_names(names)
+        self.episode = self._starter.start(seed, self._action_spaces.values())
+        self.outcome = None
         self.agents = list(self.possible_agents)
         self._texts = dict.fromkeys(self.agents, "")
         self._infos = {a: {"deciding": False, "action_mask": ("Wait[]",)} for a in self.agents}
@@ -142,7 +133,7 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
             self.session.answer(decision.agent_id, parse_call(action))
         step = self._advance()
         if self.render_mode == "human":
-            print(self.render_text())
+            render(self.session, "human")
         return step
 
     def _advance(self) -> Step:
@@ -162,7 +153,7 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
             self._infos = {a: {**end_info(outcome), "deciding": False} for a in live}
             self.agents = []
         else:
-            self._progress = float(self._infos[self._deciding[0].agent_id]["percent_complete"])
+            self._progress = percent_complete(self._infos[self._deciding[0].agent_id])
         truncated = over and self.outcome is not None and self.outcome.metrics.truncated
         obs: dict[str, str] = {a: TextObservation(self._texts[a]) for a in live}
         rewards = dict.fromkeys(live, self._progress - before)
@@ -181,13 +172,7 @@ class CpartnrParallelEnv(ParallelEnv):  # type: ignore[misc]  # PettingZoo ships
 
     def render(self) -> str | None:
         """The events of the last step (``ansi``), or print them (``human``)."""
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() without a render_mode: pass render_mode='ansi'")
-            return None
-        if self.render_mode == "human":
-            print(self.render_text())
-            return None
-        return self.render_text()
+        return render(self.session, self.render_mode)
 
     def close(self) -> None:
         """Drop the episode (safe to call twice)."""
@@ -199,7 +184,12 @@ def parallel_env(
     episode_id: str | None = None,
     *,
     render_mode: str | None = None,
-    **options: Any,
+    controlled: tuple[str, ...] | None = None,
+    others: Mapping[str, Agent] | None = None,
+    **options: object,
 ) -> CpartnrParallelEnv:
     """The parallel environment over one episode of ``split``; options are SimConfig fields."""
-    return CpartnrParallelEnv(split, episode_id, render_mode=render_mode, **options)
+    return CpartnrParallelEnv(
+        split, episode_id, render_mode=render_mode, controlled=controlled, others=others,
+        **options,
+    )  # fmt: skip

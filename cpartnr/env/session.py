@@ -20,10 +20,10 @@ from __future__ import annotations
 import asyncio
 import weakref
 from collections.abc import Coroutine, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.agents.llm.prompt import PromptSet
-from cpartnr.env.views import observation_info, observation_text
+from cpartnr.env.views import Info, observation_info, observation_text
 from cpartnr.errors import CpartnrError, InfrastructureError
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import Agent, EpisodeView, LogsCalls
@@ -61,7 +61,7 @@ def load_split(split: str) -> Dataset:
     return load_dataset(split)
 
 
-def _finish(coro: Coroutine[Any, Any, Action]) -> Action | None:
+def _finish(coro: Coroutine[object, None, Action]) -> Action | None:
     """The coroutine's result if it ends without awaiting; None (and still open) if it awaits."""
     try:
         coro.send(None)
@@ -202,13 +202,10 @@ class Session:
             self.list_states,
         )
 
-    def info(self, decision: Decision) -> dict[str, Any]:
+    def info(self, decision: Decision) -> Info:
         """The structured view of this decision, with ``valid_actions`` and ``action_mask``."""
-        info = observation_info(
-            self.view(decision.agent_id), decision.observation, self.running.percent_complete()
-        )
-        info["action_mask"] = tuple(info["valid_actions"])
-        return info
+        view, observation = self.view(decision.agent_id), decision.observation
+        return observation_info(view, observation, self.running.percent_complete())
 
     def outcome(self) -> EpisodeOutcome:
         """The engine's outcome, once the episode is over."""
@@ -223,7 +220,7 @@ class Session:
 
     # --- coroutines from sync code ----------------------------------------------------
 
-    def run(self, coro: Coroutine[Any, Any, Action]) -> Action:
+    def run(self, coro: Coroutine[object, None, Action]) -> Action:
         """Run an agent's ``act`` to its end (see the module docstring)."""
         try:
             asyncio.get_running_loop()

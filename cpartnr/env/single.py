@@ -13,12 +13,18 @@ several episodes side by side (a Gymnasium ``SyncVectorEnv``).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any, SupportsFloat
+from typing import TYPE_CHECKING, SupportsFloat
 
 import gymnasium
-from gymnasium.utils import seeding
 
-from cpartnr.env.aec import end_info, episode_names
+from cpartnr.env.common import (
+    EpisodeStarter,
+    Info,
+    check_render_mode,
+    end_info,
+    percent_complete,
+    render,
+)
 from cpartnr.env.session import RENDER_FPS, RENDER_MODES, Session
 from cpartnr.env.spaces import OBSERVATION_MAX_CHARS, TextObservation, ToolCalls, UnicodeText
 from cpartnr.errors import CpartnrError
@@ -50,7 +56,7 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         **options: :class:`~cpartnr.sim.config.SimConfig` fields.
     """
 
-    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}  # noqa: RUF012
+    metadata: dict[str, object] = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}  # noqa: RUF012
 
     def __init__(
         self,
@@ -65,8 +71,7 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
     ) -> None:
         if role not in ROLES:
             raise CpartnrError(f"role {role!r}: use robot or human")
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise CpartnrError(f"render_mode {render_mode!r}: use one of {', '.join(RENDER_MODES)}")
+        check_render_mode(render_mode)
         self.agent_id = ROLES[role]
         partner_id = partner_of(self.agent_id)
         others: dict[str, Agent] = {}
@@ -83,38 +88,27 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         self.action_space: ToolCalls = ToolCalls(
             tool_specs(self.agent_id, self.session.config.condition)
         )
-        self._episodes, _ = seeding.np_random(None)
-        self._seed = self.session.config.seed
+        self._starter = EpisodeStarter(self.session)
         self._progress = 0.0
-        self._info: dict[str, Any] = {}
+        self._info: Info = {}
         self.outcome: EpisodeOutcome | None = None
         self.episode: Episode | None = None
 
     def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[str, dict[str, Any]]:
+        self, *, seed: int | None = None, options: dict[str, object] | None = None
+    ) -> tuple[str, Info]:
         """Start the episode; ``seed`` is the episode's seed (message-loss draws).
 
         A reset without a seed keeps the last one, so it replays the same episode.
         """
         super().reset(seed=seed)
-        if seed is not None:
-            self._episodes, _ = seeding.np_random(seed)
-            self._seed = seed
-        session = self.session
-        if session.episode_id is not None:
-            episode = session.dataset.episode(session.episode_id)
-        else:
-            episodes = session.dataset.episodes
-            episode = episodes[int(self._episodes.integers(len(episodes)))]
-        self.episode, self.outcome = episode, None
-        session.start(episode, self._seed)
-        self.action_space.use_names(episode_names(session, episode))
+        self.episode = self._starter.start(seed, (self.action_space,))
+        self.outcome = None
         self._progress = 0.0
         obs, _, _, _, info = self._advance()
         return obs, info
 
-    def step(self, action: str) -> tuple[str, SupportsFloat, bool, bool, dict[str, Any]]:
+    def step(self, action: str) -> tuple[str, SupportsFloat, bool, bool, Info]:
         """Act; the engine plays on (the partner included) until this agent's next decision."""
         if self.session.sim is None:
             raise RuntimeError("call reset() before step()")
@@ -126,10 +120,10 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         self.session.answer(self.agent_id, parse_call(action))
         step = self._advance()
         if self.render_mode == "human":
-            print("\n".join(self.session.events))
+            render(self.session, "human")
         return step
 
-    def _advance(self) -> tuple[str, float, bool, bool, dict[str, Any]]:
+    def _advance(self) -> tuple[str, float, bool, bool, Info]:
         before = self._progress
         decisions = self.session.decisions()
         if not decisions:
@@ -140,7 +134,7 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
         (decision,) = decisions
         text = self.session.text(decision)
         self._info = self.session.info(decision)
-        self._progress = float(self._info["percent_complete"])
+        self._progress = percent_complete(self._info)
         return TextObservation(text), self._progress - before, False, False, self._info
 
     def episode_view(self) -> EpisodeView:
@@ -149,14 +143,7 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
 
     def render(self) -> str | None:
         """The events of the last step (``ansi``), or print them (``human``)."""
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() without a render_mode: pass render_mode='ansi'")
-            return None
-        text = "\n".join(self.session.events)
-        if self.render_mode == "human":
-            print(text)
-            return None
-        return text
+        return render(self.session, self.render_mode)
 
     def close(self) -> None:
         """Drop the episode (safe to call twice)."""
@@ -166,17 +153,25 @@ class SingleAgentEnv(gymnasium.Env[str, str]):
 def single_agent_env(
     role: str = "robot",
     partner: str | Agent | None = "scripted",
-    **kwargs: Any,
+    *,
+    split: str = "val",
+    episode_id: str | None = None,
+    partner_options: Mapping[str, object] | None = None,
+    render_mode: str | None = None,
+    **options: object,
 ) -> SingleAgentEnv:
     """The Gymnasium environment of one agent; see :class:`SingleAgentEnv`."""
-    return SingleAgentEnv(role, partner, **kwargs)
+    return SingleAgentEnv(
+        role, partner, split=split, episode_id=episode_id, partner_options=partner_options,
+        render_mode=render_mode, **options,
+    )  # fmt: skip
 
 
 def vector_env(
     episode_ids: Sequence[str],
     role: str = "robot",
     partner: str | None = "scripted",
-    **kwargs: Any,
+    **kwargs: object,
 ) -> SyncVectorEnv:
     """Several episodes side by side, one :class:`SingleAgentEnv` each (a ``SyncVectorEnv``).
 
@@ -188,8 +183,10 @@ def vector_env(
     if not episode_ids:
         raise CpartnrError("vector_env: give at least one episode id")
 
+    make: Callable[..., gymnasium.Env[str, str]] = gymnasium.make  # options go to the env
+
     def maker(episode_id: str) -> Callable[[], gymnasium.Env[str, str]]:
-        return lambda: gymnasium.make(
+        return lambda: make(
             ENV_IDS["human" if ROLES.get(role) == HUMAN else "robot"],
             partner=partner, episode_id=episode_id, **kwargs,
         )  # fmt: skip

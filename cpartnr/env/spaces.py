@@ -20,7 +20,6 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from functools import cache
-from typing import Any
 
 import numpy as np
 from gymnasium.spaces import Space, Text
@@ -81,9 +80,10 @@ class UnicodeText(Text):
         self._char_set, self._char_list, self._char_index, self._char_str = _tables()
         Space.__init__(self, dtype=str, seed=seed)
 
-    def sample(self, mask: Any = None, probability: Any = None) -> str:
+    def sample(self, mask: object = None, probability: object = None) -> str:
         """A random text; uniform draws by index, masked or weighted ones as gymnasium's."""
         if mask is not None or probability is not None:
+            assert isinstance(mask, tuple | None) and isinstance(probability, tuple | None)
             return str(super().sample(mask=mask, probability=probability))
         length = int(self.np_random.integers(self.min_length, self.max_length + 1))
         picks = self.np_random.integers(0, len(self._char_list), size=length)
@@ -143,7 +143,7 @@ class ToolCalls(Space[str]):
         """Text is not flattenable."""
         return False
 
-    def sample(self, mask: Sequence[str] | None = None, probability: Any = None) -> str:
+    def sample(self, mask: Sequence[str] | None = None, probability: object = None) -> str:
         """A well-formed call: one of ``mask`` (the valid calls now) if given, else any tool.
 
         ``<message>`` in a masked call becomes a few words; without a mask the tool is
@@ -168,7 +168,7 @@ class ToolCalls(Space[str]):
         args = [self.names[int(i)] for i in rng.integers(0, len(self.names), size=count)]
         return f"{tool.name}[{', '.join(args)}]"
 
-    def contains(self, x: Any) -> bool:
+    def contains(self, x: object) -> bool:
         """Any text up to ``max_length`` characters is an action (it may not parse)."""
         return isinstance(x, str) and len(x) <= self.max_length
 

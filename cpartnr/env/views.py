@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from typing import Any
 
 from cpartnr.agents.llm.constrained import action_choices
 from cpartnr.agents.llm.prompt import PromptSet
@@ -40,9 +39,11 @@ def observation_text(
     return prompts.observation(prompts.turn("", observation, list_states))
 
 
-def observation_info(
-    view: EpisodeView, observation: Observation, percent_complete: float
-) -> dict[str, Any]:
+Info = dict[str, object]
+"""An agent's ``info``: the structured view, ``valid_actions``, ``action_mask`` (docs/env.md)."""
+
+
+def observation_info(view: EpisodeView, observation: Observation, percent_complete: float) -> Info:
     """The structured view of one decision (a new dict, sharing nothing with earlier ones).
 
     Keys: ``observation`` (the :class:`~cpartnr.protocol.agent.Observation`, with its own
@@ -54,6 +55,13 @@ def observation_info(
     """
     obs = snapshot(observation)
     last = obs.last_action
+    valid = action_choices(
+        view,
+        obs.world,
+        room=obs.position_room,
+        message_choice=MESSAGE_CHOICE,
+        limit=VALID_ACTIONS_LIMIT,
+    )
     return {
         "observation": obs,
         "world": obs.world,
@@ -66,12 +74,7 @@ def observation_info(
         "woken": obs.woken,
         "failure": obs.last_failure,
         "feedback": obs.feedback,
-        "valid_actions": action_choices(
-            view,
-            obs.world,
-            room=obs.position_room,
-            message_choice=MESSAGE_CHOICE,
-            limit=VALID_ACTIONS_LIMIT,
-        ),
+        "valid_actions": valid,
+        "action_mask": tuple(valid),
         "percent_complete": percent_complete,
     }
