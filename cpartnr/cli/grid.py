@@ -11,10 +11,16 @@ from __future__ import annotations
 import inspect
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import typer
+
+if TYPE_CHECKING:
+    from cpartnr.runner.grid import CellOutcome
+    from cpartnr.runner.interrupts import SweepInterrupted
+    from cpartnr.runner.sweep import SweepRequest
 
 GRID_AXES: tuple[str, ...] = (
     "seed",
@@ -109,13 +115,13 @@ def grid_command(
         typer.echo(f"report: {build_report(root)}")
 
 
-def _shown(item: Any) -> None:
+def _shown(item: CellOutcome) -> None:
     """The line of a finished cell."""
     what = "complete, skipped" if item.stats is None else f"{item.stats.ran} episodes run"
     typer.echo(f"{item.cell.name}: {what}")
 
 
-def _interrupted(stop: Any, root: Path) -> str:
+def _interrupted(stop: SweepInterrupted, root: Path) -> str:
     """The one line after Ctrl-C: which cell stopped, and the command that finishes the grid."""
     import shlex
 
@@ -136,7 +142,7 @@ def _base_request(
     categories: str | None,
     conditions: str,
     workers: int | None,
-) -> Any:
+) -> SweepRequest:
     """The sweep every cell runs (scripted agents), from the plain options."""
     from cpartnr.protocol.conditions import CONDITIONS, is_condition
     from cpartnr.runner.episode import AgentSpec
@@ -160,8 +166,8 @@ def _base_request(
 
 
 def _with_llm(
-    base: Any, llm: str | None, model: str | None, prompts: Path | None, endpoint: str
-) -> Any:
+    base: SweepRequest, llm: str | None, model: str | None, prompts: Path | None, endpoint: str
+) -> SweepRequest:
     """The base sweep played by two LLM agents (the pack checked, answers cached)."""
     import dataclasses
 
@@ -172,7 +178,7 @@ def _with_llm(
     from cpartnr.llm.options import LLMOptions
     from cpartnr.runner.episode import AgentSpec
 
-    given: dict[str, Any] = {"prompts_dir": prompts, "endpoint": endpoint}
+    given: dict[str, object] = {"prompts_dir": prompts, "endpoint": endpoint}
     if llm == "local":
         given["local"] = True
     elif llm:
@@ -180,7 +186,7 @@ def _with_llm(
     if model:
         given["model"] = model
     try:
-        options = LLMOptions(**given, cache_path=default_cache_path())
+        options = LLMOptions.model_validate({**given, "cache_path": default_cache_path()})
     except ValidationError as exc:
         raise _error(f"--llm: {exc.errors(include_url=False)[0]['msg']}") from None
     spec = AgentSpec("llm")
@@ -197,7 +203,7 @@ def _error(message: str) -> Exception:
     return CpartnrError(message)
 
 
-def _with_axes() -> Any:
+def _with_axes() -> Callable[..., None]:
     """``grid_command`` with one ``--<axis>`` option per field of :data:`GRID_AXES`."""
     sig = inspect.signature(grid_command)
     own = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
@@ -213,8 +219,8 @@ def _with_axes() -> Any:
         for name in (*GRID_AXES, *LLM_GRID_AXES)
     ]
 
-    def command(**kwargs: Any) -> None:
-        grid_command(**kwargs)
+    def command(**kwargs: object) -> None:
+        grid_command(**kwargs)  # type: ignore[arg-type]  # typer gives each its own type
 
     command.__doc__ = grid_command.__doc__
     command.__signature__ = sig.replace(parameters=own + extra)  # type: ignore[attr-defined]

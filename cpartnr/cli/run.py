@@ -9,8 +9,9 @@ Only typer is imported here; everything else is imported when a command runs.
 
 import importlib
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import typer
 
@@ -18,7 +19,15 @@ from cpartnr.cli import output
 from cpartnr.cli.options import Given, add_lazy, with_sections
 
 if TYPE_CHECKING:
+    from rich.console import Console
+
     from cpartnr.protocol.conditions import Condition
+    from cpartnr.runner.config import OracleConfig, SweepConfig
+    from cpartnr.runner.interrupts import SweepInterrupted
+    from cpartnr.runner.oracle_bound import BoundCheck
+    from cpartnr.runner.records import ResultRecord
+    from cpartnr.runner.sweep import SweepRequest, SweepStats
+    from cpartnr.tasks.models import Episode
 
 
 def run_command(given: Given) -> None:
@@ -49,14 +58,14 @@ def ablate_command(given: Given | None = None) -> None:
     _execute("ablate", CONDITIONS, cfg, oracle=oracle, report=run.report, oracle_workers=workers)
 
 
-def _run() -> Any:
+def _run() -> Callable[..., None]:
     """Play episodes under one condition into a run directory."""
     from cpartnr.runner.config import LLM, RUN, SIM
 
     return with_sections(run_command, [RUN, SIM, LLM])
 
 
-def _ablate() -> Any:
+def _ablate() -> Callable[..., None]:
     """Play all five conditions on the same episodes, then print the Table-1-shaped summary."""
     from cpartnr.runner.config import ABLATE_ORACLE, ABLATE_RUN, LLM, SIM
 
@@ -73,9 +82,9 @@ def register(app: typer.Typer) -> None:
 def _execute(
     command: str,
     conditions: "tuple[Condition, ...]",
-    cfg: Any,
+    cfg: "SweepConfig",
     *,
-    oracle: Any,
+    oracle: "OracleConfig | None",
     report: bool,
     oracle_workers: int | None = None,
 ) -> None:
@@ -94,11 +103,9 @@ def _execute(
         raise typer.Exit(130) from None
     stats, request = outcome.stats, outcome.request
     assert request is not None
-    how = (
-        f"up to {request.llm.max_in_flight} in flight"
-        if request.uses_llm
-        else f"{request.workers} workers"
-    )
+    llm = request.llm
+    flying = llm.max_in_flight if request.uses_llm and llm is not None else None
+    how = f"up to {flying} in flight" if flying is not None else f"{request.workers} workers"
     console.print(
         f"{stats.ran} episodes run ({stats.skipped} already done) in {stats.wall_s:.2f} s "
         f"({stats.rate:,.1f} episodes/s, {how}); {stats.errors} errors"
@@ -128,7 +135,7 @@ def _execute(
         raise typer.Exit(1)
 
 
-def _interrupted_line(command: str, stop: Any, when: str = "") -> str:
+def _interrupted_line(command: str, stop: "SweepInterrupted", when: str = "") -> str:
     """One line after Ctrl-C: what finished, where, and the command that finishes the run."""
     import shlex
 
@@ -145,7 +152,7 @@ def _interrupted_line(command: str, stop: Any, when: str = "") -> str:
     )
 
 
-def _llm_line(request: Any, stats: Any) -> str:
+def _llm_line(request: "SweepRequest", stats: "SweepStats") -> str:
     """The LLM side of the summary: models, schema dialect, how tokens were counted."""
     agents = request.agent_llm()
     models = ", ".join(f"{a} {o.model}" for a, o in agents.items())
@@ -155,7 +162,7 @@ def _llm_line(request: Any, stats: Any) -> str:
     return f"llm: {models}; {mode} answers, schema dialect {schema}; prompt tokens: {counted}"
 
 
-def _check_errors(records: list[Any], limit: float) -> None:
+def _check_errors(records: "list[ResultRecord]", limit: float) -> None:
     """Exit 1 with one sentence when the share of ``error`` lines is above ``limit``."""
     errors = [r for r in records if r.status == "error"]
     share = len(errors) / len(records) if records else 0.0
@@ -169,7 +176,7 @@ def _check_errors(records: list[Any], limit: float) -> None:
         raise typer.Exit(1)
 
 
-def _print_summary(path: Path, console: Any) -> list[Any]:
+def _print_summary(path: Path, console: "Console") -> "list[ResultRecord]":
     from cpartnr.runner.rundir import RESULTS_FILE, read_results
     from cpartnr.runner.summary import render
 
@@ -178,7 +185,9 @@ def _print_summary(path: Path, console: Any) -> list[Any]:
     return records
 
 
-def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int, cfg: Any) -> str:
+def _run_oracle(
+    path: Path, split: str, episodes: "list[Episode]", workers: int, cfg: "OracleConfig"
+) -> str:
     """Add the oracle's lines for these episodes to the run directory, if the oracle exists.
 
     ``cfg`` is the :class:`~cpartnr.runner.config.OracleConfig` of the ``[oracle]`` table
@@ -203,7 +212,9 @@ def _run_oracle(path: Path, split: str, episodes: list[Any], workers: int, cfg: 
     return f"oracle: {len(rows)} rows added"
 
 
-def _check_bounds(records: list[Any], split: str, episodes: list[Any]) -> Any:
+def _check_bounds(
+    records: "list[ResultRecord]", split: str, episodes: "list[Episode]"
+) -> "BoundCheck | None":
     """Every successful line against its episode's lower bound (None: no oracle here)."""
     try:
         oracle = importlib.import_module("cpartnr.runner.oracle")
@@ -211,7 +222,8 @@ def _check_bounds(records: list[Any], split: str, episodes: list[Any]) -> Any:
     except ImportError:
         return None
     pairs, _ = oracle.load_pairs(split, None, None, [e.episode_id for e in episodes])
-    return check.check_bounds(records, pairs)
+    found: BoundCheck = check.check_bounds(records, pairs)
+    return found
 
 
 def _build_report(path: Path) -> str:

@@ -198,7 +198,7 @@ def grid_report_sections(
     from cpartnr.runner.grid import read_grid
 
     top = Path(root)
-    document = read_grid(top)
+    document: dict[str, Any] = read_grid(top)  # grid.json, read as JSON
     frame = grid_frame(top, document, seed=seed)
     (out / "tables").mkdir(parents=True, exist_ok=True)
     from cpartnr.io import write_atomic

@@ -15,10 +15,10 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 from pydantic import ValidationError
 
@@ -37,31 +37,53 @@ LLM_AXES = ("context", "list_states")
 observability is not a run option; a quirk set is itself a comma-separated list."""
 
 
+class AxisDocument(TypedDict):
+    """An axis as ``grid.json`` holds it."""
+
+    field: str
+    values: list[object]
+
+
+class CellDocument(TypedDict):
+    """A cell as ``grid.json`` holds it."""
+
+    name: str
+    values: dict[str, object]
+
+
+class GridDocument(TypedDict):
+    """``grid.json``: the axes, the cells, and the base sweep's configuration."""
+
+    axes: list[AxisDocument]
+    cells: list[CellDocument]
+    base: dict[str, object]
+
+
 @dataclass(frozen=True)
 class Axis:
     """One swept option and its values (validated, in the given order)."""
 
     field: str
-    values: tuple[Any, ...]
+    values: tuple[object, ...]
 
 
 @dataclass(frozen=True)
 class Cell:
     """One combination of axis values."""
 
-    values: tuple[tuple[str, Any], ...]
+    values: tuple[tuple[str, object], ...]
 
     @property
     def name(self) -> str:
         """The cell's directory name: ``range=3,loss_probability=0.3``."""
         return ",".join(f"{k}={format_value(v)}" for k, v in self.values)
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, object]:
         """The values by field."""
         return dict(self.values)
 
 
-def format_value(value: Any) -> str:
+def format_value(value: object) -> str:
     """A value as a cell name shows it (``3.0`` -> ``3``, ``True`` -> ``true``)."""
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -94,9 +116,9 @@ def parse_axis(name: str, text: str) -> Axis:
     tokens = [t.strip() for t in text.split(",")]
     if not tokens or any(not t for t in tokens):
         raise CpartnrError(f"{flag}: {text!r} is not a comma-separated list of values")
-    values: list[Any] = []
+    values: list[object] = []
     for token in tokens:
-        raw: Any = None if token.lower() == "none" else token
+        raw: object = None if token.lower() == "none" else token
         try:
             values.append(_validated(name, raw))
         except ValidationError as exc:
@@ -107,11 +129,12 @@ def parse_axis(name: str, text: str) -> Axis:
     return Axis(name, tuple(values))
 
 
-def _validated(name: str, raw: Any) -> Any:
+def _validated(name: str, raw: object) -> object:
     if name in LLM_AXES:
         from cpartnr.llm.options import LLMOptions
 
-        return getattr(LLMOptions(**{name: raw}), name)
+        value: object = getattr(LLMOptions.model_validate({name: raw}), name)
+        return value
     # Alone, an axis value is checked for itself (a channel's options, by their syntax: the
     # channel is the cell's); every cell is checked whole before it runs.
     checked = SimConfig.model_validate({name: raw}, context={"axis": True})
@@ -142,10 +165,12 @@ def cell_request(base: SweepRequest, cell: Cell) -> SweepRequest:
     """
     own = cell.as_dict()
     llm = {k: own.pop(k) for k in LLM_AXES if k in own}
-    if llm and base.llm is None:
-        raise CpartnrError(f"--{next(iter(llm))}: an LLM option; the grid needs --agents llm")
+    updated = base.llm
+    if llm:
+        if updated is None:
+            raise CpartnrError(f"--{next(iter(llm))}: an LLM option; the grid needs --agents llm")
+        updated = updated.model_copy(update=llm)
     values = {**base.sim.model_dump(), **own}
-    updated = base.llm if not llm else base.llm.model_copy(update=llm)
     try:
         return replace(base, sim=SimConfig(**values), llm=updated)
     except ValidationError as exc:
@@ -175,9 +200,7 @@ class GridOutcome:
         return sum(c.stats is None for c in self.cells)
 
 
-def grid_document(
-    axes: Sequence[Axis], cells: Sequence[Cell], base: SweepRequest
-) -> dict[str, Any]:
+def grid_document(axes: Sequence[Axis], cells: Sequence[Cell], base: SweepRequest) -> GridDocument:
     """The content of ``grid.json``."""
     return {
         "axes": [{"field": a.field, "values": [json_value(v) for v in a.values]} for a in axes],
@@ -188,14 +211,14 @@ def grid_document(
     }
 
 
-def json_value(value: Any) -> Any:
+def json_value(value: object) -> object:
     """A value as JSON holds it (infinite floats as ``"inf"``)."""
     if isinstance(value, float) and math.isinf(value):
         return format_value(value)
     return value
 
 
-def read_grid(root: Path | str) -> dict[str, Any]:
+def read_grid(root: Path | str) -> dict[str, object]:
     """A grid root's ``grid.json``.
 
     Raises:
@@ -208,7 +231,8 @@ def read_grid(root: Path | str) -> dict[str, Any]:
         raise CpartnrError(f"{path} cannot be read as a grid (run cpartnr grid first)") from None
     if not isinstance(data, dict) or not isinstance(data.get("cells"), list):
         raise CpartnrError(f"{path} is not a grid document")
-    return data
+    document: dict[str, object] = data
+    return document
 
 
 def cell_complete(path: Path, keys: Sequence[tuple[str, str, str]]) -> bool:
@@ -277,8 +301,3 @@ def run_grid(
             if on_cell is not None:
                 on_cell(item)
     return outcome
-
-
-def cell_values(document: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]]:
-    """The (name, values) of every cell of a grid document, in order."""
-    return [(str(c["name"]), dict(c["values"])) for c in document["cells"]]

@@ -15,7 +15,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from cpartnr.errors import CpartnrError, UnknownNameError
 from cpartnr.runner.config import SweepConfig
@@ -45,6 +45,8 @@ from cpartnr.sim.config import Condition, SimConfig
 from cpartnr.tasks.models import CATEGORIES, Episode
 
 if TYPE_CHECKING:
+    from cpartnr.llm.client import LLMClient
+    from cpartnr.llm.options import LLMOptions
     from cpartnr.tasks.dataset import Dataset
 
 
@@ -72,7 +74,7 @@ class SweepRequest:
     categories: tuple[str, ...] = ()
     save_events: bool = False
     workers: int = 1
-    llm: Any = None
+    llm: LLMOptions | None = None
     """The run's LLMOptions when an agent is an LLM agent."""
     executor: str = "auto"
     """``auto`` (processes, or one async process for LLM agents) or ``ray``."""
@@ -127,12 +129,18 @@ class SweepRequest:
             self.kind_label(self.robot, "robot"), self.kind_label(self.human, "human")
         )
 
-    def agent_llm(self) -> dict[str, Any]:
+    def agent_llm(self) -> dict[str, LLMOptions]:
         """Agent id -> that LLM agent's own options (only the agents that are LLM agents)."""
         from cpartnr.protocol.agent import HUMAN, ROBOT
 
-        roles = ((ROBOT, self.robot, "robot"), (HUMAN, self.human, "human"))
-        return {a: self.llm.for_role(role) for a, spec, role in roles if spec.kind == "llm"}
+        llm = self.llm
+        if llm is None:
+            return {}
+        roles: tuple[tuple[str, AgentSpec, Literal["robot", "human"]], ...] = (
+            (ROBOT, self.robot, "robot"),
+            (HUMAN, self.human, "human"),
+        )
+        return {a: llm.for_role(role) for a, spec, role in roles if spec.kind == "llm"}
 
     def config(self) -> dict[str, Any]:
         """The configuration that run.json records and a resume must repeat."""
@@ -186,14 +194,14 @@ class SweepStats:
         return self.ran / self.wall_s if self.wall_s > 0 else 0.0
 
 
-def options_record(request: SweepRequest, options: SweepConfig | None) -> dict[str, Any]:
+def options_record(request: SweepRequest, options: SweepConfig | None) -> dict[str, object]:
     """Every option in force, for run.json's ``options`` (also those a resume may change)."""
     run = options.run.model_dump() if options is not None else {}
     run.update(workers=request.workers, save_events=request.save_events)
     shard = None if request.shard is None else str(request.shard)
     run.update(executor=request.executor, ray_address=request.ray_address, shard=shard)
     llm = None if request.llm is None else request.llm.model_dump(mode="json")
-    record: dict[str, Any] = jsonable({"run": run, "sim": request.sim.model_dump(), "llm": llm})
+    record: dict[str, object] = jsonable({"run": run, "sim": request.sim.model_dump(), "llm": llm})
     return record
 
 
@@ -269,7 +277,7 @@ def make_executor(
     run_id: str,
     events_dir: Path | None,
     tasks: int,
-    clients: list[Any] | None = None,
+    clients: list[LLMClient] | None = None,
 ) -> Executor:
     """The executor for this sweep: async for LLM agents, processes for scripted ones.
 
@@ -301,18 +309,17 @@ def make_executor(
             EpisodeRunner(scenes, by_id, request.sim, make, run_id, label, events_dir)
         )
 
-    if request.uses_llm:
-        llm = request.llm
+    llm = request.llm
+    if request.uses_llm and llm is not None:
         from cpartnr.llm.client import open_llm
 
-        def llm_runner(client: Any) -> GuardedRunner:
+        def llm_runner(client: LLMClient) -> GuardedRunner:
             # Each LLM agent sees the shared client through its own model and sampling.
-            own = {
-                agent: {"client": client.view(**llm.role_overrides(role)), "options": opts}
-                for agent, opts, role in _with_roles(request.agent_llm())
-            }
+            roles = _with_roles(request.agent_llm())
+            views = {agent: client.view(**llm.role_overrides(role)) for agent, _, role in roles}
+            own = {agent: {"client": views[agent], "options": opts} for agent, opts, _ in roles}
             if clients is not None:
-                clients.extend(entry["client"] for entry in own.values())
+                clients.extend(views.values())
             return runner(AgentResources(client, llm, per_agent=own))
 
         in_flight = 1 if person else llm.max_in_flight
@@ -324,7 +331,9 @@ def make_executor(
     return ProcessExecutor(runner, request.workers)
 
 
-def _with_roles(agents: dict[str, Any]) -> list[tuple[str, Any, Any]]:
+def _with_roles(
+    agents: dict[str, LLMOptions],
+) -> list[tuple[str, LLMOptions, Literal["robot", "human"]]]:
     """(agent id, options, role) of the LLM agents."""
     from cpartnr.protocol.agent import ROBOT
 
@@ -419,7 +428,7 @@ def sweep(
                 inside(rundir.path, events.name, condition)
             scenes = {e.scene_id: dataset.scene_of(e) for e in episodes}
             save_dataset(rundir.path, scenes.values(), episodes)
-        clients: list[Any] = []
+        clients: list[LLMClient] = []
         executor = make_executor(
             request, episodes, dataset, rundir.run_id, events, len(todo), clients
         )
@@ -433,7 +442,7 @@ def play(
     rundir: RunDir,
     progress: Progress,
     stats: SweepStats,
-    clients: Sequence[Any] = (),
+    clients: Sequence[LLMClient] = (),
 ) -> None:
     """Start the executor, drive it to the end (or to Ctrl-C), and close it.
 
