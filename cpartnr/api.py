@@ -28,7 +28,7 @@ import re
 import time
 from collections.abc import Awaitable, Callable, Iterable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from cpartnr.errors import CpartnrError, InputFileError
 
@@ -152,9 +152,26 @@ async def run_episode(
         )
 
 
-def play_episode(episode_id: str, **kwargs: Any) -> EpisodeOutcome:
+def play_episode(
+    episode_id: str,
+    *,
+    split: str | Path = "val",
+    robot: str | Agent | None = "scripted",
+    human: str | Agent | None = "scripted",
+    robot_options: Mapping[str, object] | None = None,
+    human_options: Mapping[str, object] | None = None,
+    record_events: bool = True,
+    **options: object,
+) -> EpisodeOutcome:
     """:func:`run_episode` from sync code (also inside a running loop, e.g. Jupyter)."""
-    return run_sync(lambda: run_episode(episode_id, **kwargs))
+
+    def start() -> Awaitable[EpisodeOutcome]:
+        return run_episode(
+            episode_id, robot=robot, human=human, record_events=record_events,
+            split=split, robot_options=robot_options, human_options=human_options, **options,
+        )  # fmt: skip
+
+    return run_sync(start)
 
 
 async def _open_llm(
@@ -347,7 +364,7 @@ def load_events(
     paths = sorted(folder.glob("*/*.jsonl")) if folder.is_dir() else []
     if not paths:
         raise InputFileError(root, "", "holds no event logs; run with save_events=True")
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, object]] = []
     for path in paths:
         cond, episode = path.parent.name, path.stem
         if (condition is not None and cond != condition) or (

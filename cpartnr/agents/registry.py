@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Collection, Mapping, Sequence
-from typing import Any
+from types import EllipsisType
 
 from cpartnr.errors import CpartnrError, UnknownNameError
 from cpartnr.plugins import load_factory
@@ -123,7 +123,7 @@ def factory(name: str) -> Callable[..., Agent]:
     return _load(entry, f"kind {name!r}")
 
 
-def make(name: str, agent_id: str, **options: Any) -> Agent:
+def make(name: str, agent_id: str, **options: object) -> Agent:
     """Make an agent of a registered kind (or of a ``module:attr`` factory)."""
     make_agent = factory(name)
     if takes_view(make_agent):
@@ -159,7 +159,11 @@ class PerEpisode:
     """An agent whose factory needs the episode: made anew at each ``reset(view)``."""
 
     def __init__(
-        self, kind: str, make_agent: Callable[..., Agent], agent_id: str, options: Mapping[str, Any]
+        self,
+        kind: str,
+        make_agent: Callable[..., Agent],
+        agent_id: str,
+        options: Mapping[str, object],
     ) -> None:
         self.kind = kind
         self.agent_id = agent_id
@@ -191,7 +195,7 @@ class PerEpisode:
 
 
 def check_options(
-    name: str, options: Mapping[str, Any], supplied: Collection[str] = (), agent_id: str = ""
+    name: str, options: Mapping[str, object], supplied: Collection[str] = (), agent_id: str = ""
 ) -> None:
     """Check that a kind's factory takes these options, before anything runs.
 
@@ -233,9 +237,9 @@ def check_options(
 
 def check_types(
     name: str,
-    make_agent: Callable[..., Any],
+    make_agent: Callable[..., object],
     params: Mapping[str, inspect.Parameter],
-    options: Mapping[str, Any],
+    options: Mapping[str, object],
 ) -> None:
     """Check each option's value against its parameter's annotation (pydantic, lax mode).
 
@@ -251,7 +255,7 @@ def check_types(
         hints = typing.get_type_hints(target)
     except Exception:  # an annotation that does not resolve: check what does
         hints = {}
-    fields: dict[str, Any] = {}
+    fields: dict[str, tuple[object, EllipsisType]] = {}
     for option in options:
         param = params.get(option)
         if param is None:
@@ -264,7 +268,9 @@ def check_types(
         return
     try:
         model = create_model(
-            "AgentOptions", __config__=ConfigDict(arbitrary_types_allowed=True), **fields
+            "AgentOptions",
+            __config__=ConfigDict(arbitrary_types_allowed=True),
+            **fields,  # type: ignore[call-overload]  # annotations read at run time
         )
         model.model_validate({k: options[k] for k in fields})
     except ValidationError as exc:

@@ -24,13 +24,19 @@ import signal
 import sys
 import threading
 import traceback
-from collections.abc import AsyncIterator, Callable, Sequence
+from collections.abc import AsyncIterator, Callable, Mapping, Sequence
 from contextlib import AbstractAsyncContextManager
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import Finished, Task
+
+if TYPE_CHECKING:
+    from multiprocessing.context import ForkContext, ForkProcess
+    from multiprocessing.queues import Queue
+
+    from cpartnr.tasks.models import Episode
 
 
 class TaskRunner(Protocol):
@@ -39,6 +45,14 @@ class TaskRunner(Protocol):
     async def run(self, task: Task) -> Finished:
         """Play one task and return its line."""
         ...
+
+
+class EpisodesRunner(TaskRunner, Protocol):
+    """A runner whose tasks are episodes of a run (what an error line needs to name)."""
+
+    episodes: Mapping[str, Episode]
+    run_id: str
+    label: str | None
 
 
 class GuardedRunner:
@@ -50,7 +64,7 @@ class GuardedRunner:
     run's ``errors.log``). The sweep goes on; ``--max-error-rate`` decides the exit code.
     """
 
-    def __init__(self, inner: Any) -> None:
+    def __init__(self, inner: EpisodesRunner) -> None:
         self.inner = inner
 
     async def run(self, task: Task) -> Finished:
@@ -135,9 +149,9 @@ class AsyncExecutor:
 
     def __init__(
         self,
-        make_runner: Callable[[Any], TaskRunner],
+        make_runner: Callable[[object], TaskRunner],
         max_in_flight: int,
-        context: Callable[[], AbstractAsyncContextManager[Any]] | None = None,
+        context: Callable[[], AbstractAsyncContextManager[object]] | None = None,
     ) -> None:
         self._make_runner = make_runner
         self._max = max(1, max_in_flight)
@@ -217,7 +231,12 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
-def _worker(make_runner: RunnerFactory, inbox: Any, outbox: Any, parent: int) -> None:
+def _worker(
+    make_runner: RunnerFactory,
+    inbox: Queue[list[Task] | None],
+    outbox: Queue[list[Finished] | _Failure],
+    parent: int,
+) -> None:
     """A worker process: play chunks of tasks until the ``None`` sentinel."""
     die_with_parent(parent)
     try:
@@ -248,10 +267,10 @@ class ProcessExecutor:
         self._make_runner = make_runner
         self.workers = max(1, workers)
         self._chunk = chunk
-        self._ctx: Any = mp.get_context("fork")
-        self._inbox: Any = None
-        self._outbox: Any = None
-        self._procs: list[Any] = []
+        self._ctx: ForkContext = mp.get_context("fork")
+        self._inbox: Queue[list[Task] | None] | None = None
+        self._outbox: Queue[list[Finished] | _Failure] | None = None
+        self._procs: list[ForkProcess] = []
         self._stopping = threading.Event()
 
     @staticmethod
@@ -280,10 +299,12 @@ class ProcessExecutor:
         """Yield results chunk by chunk as the workers finish them."""
         self.start()
         chunks = self._chunks(tasks)
+        inbox = self._inbox
+        assert inbox is not None
         for chunk in chunks:
-            self._inbox.put(chunk)
+            inbox.put(chunk)
         for _ in self._procs:
-            self._inbox.put(None)
+            inbox.put(None)
         remaining = len(chunks)
         self._stopping.clear()
         try:
@@ -300,10 +321,12 @@ class ProcessExecutor:
             # Cancelled (Ctrl-C) or done: the waiting thread stops within half a second.
             self._stopping.set()
 
-    def _get(self) -> Any:
+    def _get(self) -> list[Finished] | _Failure | None:
+        outbox = self._outbox
+        assert outbox is not None, "start() first"
         while not self._stopping.is_set():
             try:
-                return self._outbox.get(timeout=0.5)
+                return outbox.get(timeout=0.5)
             except queue.Empty:
                 if not any(p.is_alive() for p in self._procs):
                     raise InfrastructureError(

@@ -313,7 +313,11 @@ def make_executor(
     if request.uses_llm and llm is not None:
         from cpartnr.llm.client import open_llm
 
-        def llm_runner(client: LLMClient) -> GuardedRunner:
+        def llm_runner(shared: object) -> GuardedRunner:
+            from cpartnr.llm.client import LLMClient
+
+            assert isinstance(shared, LLMClient), "the sweep's context yields its client"
+            client = shared
             # Each LLM agent sees the shared client through its own model and sampling.
             roles = _with_roles(request.agent_llm())
             views = {agent: client.view(**llm.role_overrides(role)) for agent, _, role in roles}
