@@ -69,7 +69,7 @@ class Given:
 
 
 def _shown(value: object) -> str | bool:
-    if value is None or value == [] or value == frozenset():
+    if value is None or value in ([], (), frozenset()):
         return False
     if isinstance(value, bool):
         return "on" if value else "off"
