@@ -26,9 +26,11 @@ _CODE_FILES = (
     "cache.py",
     "compile.py",
     "domain.py",
+    "engine.py",
     "formula.py",
     "goals.py",
     "planners.py",
+    "searches.py",
     "solve.py",
     "steps.py",
 )

@@ -1,7 +1,8 @@
 """The planners behind the oracle, through unified-planning, quiet and time-limited.
 
 - ``fast-downward`` (default): Fast Downward's ``lama-first`` (satisficing), ``wastar``
-  (weighted A* on the real costs), or ``lmcut`` (optimal A* with the LM-cut heuristic).
+  (weighted A* on the real costs), or ``lmcut`` (optimal A* with the LM-cut heuristic),
+  run by cpartnr's engine in unified-planning's factory (:mod:`cpartnr.planning.engine`).
 - ``pyperplan``: the pure-Python fallback. It knows neither action costs, negative or
   disjunctive conditions nor quantified effects, so the problem is first compiled with
   unified-planning's removers and its plans are shortest in actions, not in steps.
@@ -12,56 +13,34 @@ unified-planning's ``PlanGenerationResultStatus`` does: a plan is *optimal* only
 search that guarantees it (``lmcut``: A* with an admissible heuristic), a search that
 ends without a plan has *proved* there is none only if it is complete (Fast Downward's
 exit codes 10 and 11, or a complete search that ends without a plan), and an incomplete
-search that gives up leaves the task *unsolved*. Fast Downward's exit codes are mapped as
-``up_fast_downward`` maps them (fast-downward.org/ExitCodes).
+search that gives up leaves the task *unsolved*. The engine maps Fast Downward's exit codes
+as ``up_fast_downward`` does (:func:`cpartnr.planning.engine.exit_status`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import importlib.resources
-import io
-import subprocess
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass
 from enum import StrEnum
-from pathlib import Path
-from typing import Any, Literal
+from functools import cache
+from typing import TYPE_CHECKING, Literal
 
 from cpartnr.errors import UnknownNameError
 from cpartnr.planning.compile import GOAL_ACTION_PREFIX
+from cpartnr.planning.searches import CHAINS, OPTIMAL_SEARCHES, SEARCHES
 from cpartnr.planning.steps import PlanStep
 
+if TYPE_CHECKING:
+    from unified_planning.engines import (
+        Engine,
+        LogMessage,
+        PlanGenerationResultStatus,
+    )
+    from unified_planning.model import Problem
+    from unified_planning.plans import SequentialPlan
+
 PLANNERS = ("fast-downward", "pyperplan")
-SEARCHES = {
-    "lama-first": (
-        "let(hlm,eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),"
-        "pref=false),cost_type=one),let(hff,eval_modify_costs(ff(),cost_type=one),"
-        "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"
-    ),
-    "wastar": (
-        "let(hff,eval_modify_costs(ff(),cost_type=plusone),eager_wastar([hff],preferred=[hff],w=2))"
-    ),
-    "lmcut": "astar(lmcut())",
-}
-WASTAR_CAP = 10.0
-CHAINS: dict[str, tuple[tuple[str, float | None], ...]] = {
-    "wastar": (("wastar", WASTAR_CAP), ("lama-first", None)),
-}
-"""Searches that hand over to another when they give up: (search, seconds cap or None)."""
-"""Search name -> Fast Downward search configuration.
-
-``lama-first`` is the driver's alias of that name: greedy, and blind to action costs.
-``wastar`` is weighted A* (w = 2) on the FF heuristic with the real costs: its plans are
-much cheaper, but on a few episodes it wanders, so after 10 s it hands over to
-``lama-first``. ``lmcut`` is A* with LM-cut: optimal, but slow on episodes with many
-objects."""
-
-
-OPTIMAL_SEARCHES = frozenset({"lmcut"})
-"""Fast Downward searches whose plans are cost-optimal and whose failures are proofs."""
 
 
 class PlanStatus(StrEnum):
@@ -164,12 +143,15 @@ def objective(planner: str, search: str) -> str:
     return "none" if search == "lama-first" else "total_cost"
 
 
-def run_planner(problem: Any, settings: PlannerSettings, timeout: float) -> PlannerRun:
-    """Solve one problem within ``timeout`` seconds."""
-    import unified_planning.shortcuts as up
+def run_planner(problem: Problem, settings: PlannerSettings, timeout: float) -> PlannerRun:
+    """Solve one problem within ``timeout`` seconds, with an engine of unified-planning's factory.
+
+    Fast Downward is cpartnr's registered engine (:mod:`cpartnr.planning.engine`), one per
+    process and search, asked for by name; pyperplan is unified-planning's ``pyperplan``.
+    """
+    from unified_planning.engines import LogLevel
     from unified_planning.engines import PlanGenerationResultStatus as S
 
-    up.get_environment().credits_stream = None
     start = time.perf_counter()
     if timeout <= 0:
         return PlannerRun(PlanStatus.TIMEOUT, (), 0.0, "no time left")
@@ -177,9 +159,12 @@ def run_planner(problem: Any, settings: PlannerSettings, timeout: float) -> Plan
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if settings.planner == "pyperplan":
-                status, plan = _pyperplan(problem, timeout)
+                status, plan, logs = _pyperplan(problem, timeout)
             else:
-                status, plan = _fast_downward(problem, settings, timeout)
+                result = _fast_downward(_chain(settings.search), settings.optimal).solve(
+                    problem, timeout=timeout
+                )
+                status, plan, logs = result.status, result.plan, result.log_messages
     except Exception as exc:  # the planner crashed or rejected the problem
         return PlannerRun(PlanStatus.ERROR, (), time.perf_counter() - start, _reason(exc))
     seconds = time.perf_counter() - start
@@ -193,7 +178,10 @@ def run_planner(problem: Any, settings: PlannerSettings, timeout: float) -> Plan
         return PlannerRun(PlanStatus.UNSOLVED, (), seconds, reason)
     if status == S.TIMEOUT:
         return PlannerRun(PlanStatus.TIMEOUT, (), seconds, f"no plan within {timeout:.1f} s")
-    return PlannerRun(PlanStatus.ERROR, (), seconds, f"planner status {status.name}")
+    errors = [m.message for m in logs or () if m.level == LogLevel.ERROR]
+    return PlannerRun(
+        PlanStatus.ERROR, (), seconds, "; ".join([f"planner status {status.name}", *errors])
+    )
 
 
 def _reason(exc: Exception) -> str:
@@ -201,122 +189,34 @@ def _reason(exc: Exception) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"[:300]
 
 
-def _fast_downward(problem: Any, settings: PlannerSettings, timeout: float) -> tuple[Any, Any]:
-    """Translate in this process, then run Fast Downward's search binary in a private folder.
+def _chain(search: str) -> tuple[tuple[str, float | None], ...]:
+    """A search's configurations in the order they are tried, with their caps."""
+    return tuple((SEARCHES[s], cap) for s, cap in CHAINS.get(search, ((search, None),)))
 
-    The translator is Fast Downward's own Python package, called in-process: it saves two
-    interpreter start-ups per solve (the driver's and the translator's), most of a small
-    task's solve time. The search runs in a temporary folder, so two solves at once never
-    share a file. A search that gives up (time cap, error) hands over to the next one of
-    its chain (:data:`CHAINS`); one that ended its search without a plan (proven or
-    not) does not.
+
+@cache
+def _fast_downward(searches: tuple[tuple[str, float | None], ...], optimal: bool) -> Engine:
+    """The Fast Downward engine for these searches, from unified-planning's factory.
+
+    One per process and chain: an engine holds no state between solves. Its problem-kind
+    check is skipped: :func:`cpartnr.planning.compile.build_problem` makes problems of its
+    supported kind only (a test checks), and the check walks the whole problem per stage.
     """
-    from unified_planning.engines import PlanGenerationResultStatus as S
-    from unified_planning.io import PDDLWriter
+    import unified_planning.shortcuts as up
 
-    writer = PDDLWriter(problem)
-    deadline = time.perf_counter() + timeout
-    status: Any = S.INTERNAL_ERROR
-    with tempfile.TemporaryDirectory(prefix="cpartnr-fd-") as tmp:
-        folder = Path(tmp)
-        (folder / "domain.pddl").write_text(writer.get_domain(), encoding="utf-8")
-        (folder / "problem.pddl").write_text(writer.get_problem(), encoding="utf-8")
-        _translate(folder)
-        for search, cap in CHAINS.get(settings.search, ((settings.search, None),)):
-            left = deadline - time.perf_counter()
-            optimal = search in OPTIMAL_SEARCHES
-            status, plan_text = _search(folder, SEARCHES[search], min(left, cap or left), optimal)
-            if plan_text is not None:
-                return status, _read_plan(plan_text, writer)
-            if status in (S.UNSOLVABLE_PROVEN, S.UNSOLVABLE_INCOMPLETELY):
-                break
-    return status, None
+    from cpartnr.planning.engine import ENGINE, OPTIMAL_ENGINE, register
+
+    up.get_environment().credits_stream = None
+    register()
+    name = OPTIMAL_ENGINE if optimal else ENGINE
+    planner: Engine = up.OneshotPlanner(name=name, params={"searches": searches})
+    planner.skip_checks = True
+    return planner
 
 
-def _search(folder: Path, config: str, timeout: float, optimal: bool) -> tuple[Any, str | None]:
-    """One run of the search binary on ``folder/output.sas``: (status, plan text or None).
-
-    ``optimal``: the configuration is an optimal (and complete) search.
-    """
-    from unified_planning.engines import PlanGenerationResultStatus as S
-
-    if timeout <= 0:
-        return S.TIMEOUT, None
-    plan_file = folder / "plan"
-    plan_file.unlink(missing_ok=True)
-    cmd = [str(_search_binary()), "--search", config, "--internal-plan-file", "plan"]
-    try:
-        with (folder / "output.sas").open(encoding="utf-8") as sas:
-            proc = subprocess.run(
-                cmd, cwd=folder, stdin=sas, capture_output=True, text=True, timeout=timeout
-            )
-    except subprocess.TimeoutExpired:
-        return S.TIMEOUT, None
-    solved = proc.returncode in (0, 1, 2, 3) and plan_file.exists()
-    if solved:
-        return (S.SOLVED_OPTIMALLY if optimal else S.SOLVED_SATISFICING), plan_file.read_text()
-    return exit_status(proc.returncode, optimal), None
-
-
-def _translate(folder: Path) -> None:
-    """Fast Downward's translator on ``folder``'s PDDL files, writing ``output.sas`` there."""
-    from fast_downward.translate import main, options  # type: ignore[import-untyped]
-
-    args = [str(folder / "domain.pddl"), str(folder / "problem.pddl")]
-    options.set_options([*args, "--sas-file", str(folder / "output.sas")])
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            main.main()
-    except SystemExit as exc:  # the translator gives up by exiting; that is not ours to do
-        raise RuntimeError(f"the translator exited with code {exc.code}") from None
-
-
-def _search_binary() -> Path:
-    root = Path(str(importlib.resources.files("up_fast_downward")))
-    return root / "downward" / "builds" / "release" / "bin" / "downward"
-
-
-def exit_status(code: int, optimal: bool) -> Any:
-    """Fast Downward's exit code of a run that left no plan, as a planner status.
-
-    As ``up_fast_downward``'s ``_result_status``: 10 (translator) and 11 (search) prove
-    the task unsolvable; 12 and 13 end an incomplete search; a run that "succeeds" without
-    a plan proves nothing unless the search is complete (``optimal``); 21 and 23 are out
-    of time, 20, 22, 24 out of memory, 34 an unsupported problem, anything else an error.
-    """
-    from unified_planning.engines import PlanGenerationResultStatus as S
-
-    if code in (0, 1, 2, 3):
-        return S.UNSOLVABLE_PROVEN if optimal else S.UNSOLVABLE_INCOMPLETELY
-    if code in (10, 11):
-        return S.UNSOLVABLE_PROVEN
-    if code in (12, 13):
-        return S.UNSOLVABLE_INCOMPLETELY
-    if code == 34:
-        return S.UNSUPPORTED_PROBLEM
-    if code in (21, 23):
-        return S.TIMEOUT
-    if code in (20, 22, 24):
-        return S.MEMOUT
-    return S.INTERNAL_ERROR
-
-
-def _read_plan(text: str, writer: Any) -> Any:
-    """The plan file's ``(action arg ...)`` lines as a unified-planning plan."""
-    from unified_planning.plans import ActionInstance, SequentialPlan
-
-    actions = []
-    for line in text.splitlines():
-        line = line.strip()
-        if not line.startswith("("):
-            continue
-        name, *args = line.strip("()").split()
-        action = writer.get_item_named(name)
-        actions.append(ActionInstance(action, tuple(writer.get_item_named(a) for a in args)))
-    return SequentialPlan(actions)
-
-
-def _pyperplan(problem: Any, timeout: float) -> tuple[Any, Any]:
+def _pyperplan(
+    problem: Problem, timeout: float
+) -> tuple[PlanGenerationResultStatus, SequentialPlan | None, list[LogMessage] | None]:
     import unified_planning.shortcuts as up
     from unified_planning.engines import CompilationKind
 
@@ -338,10 +238,10 @@ def _pyperplan(problem: Any, timeout: float) -> tuple[Any, Any]:
     if plan is not None:
         for res in reversed(results):
             plan = plan.replace_action_instances(res.map_back_action_instance)
-    return result.status, plan
+    return result.status, plan, result.log_messages
 
 
-def _steps(plan: Any) -> tuple[PlanStep, ...]:
+def _steps(plan: SequentialPlan) -> tuple[PlanStep, ...]:
     out: list[PlanStep] = []
     for ai in plan.actions:
         name = ai.action.name

@@ -17,7 +17,8 @@ from unified_planning.shortcuts import (
 )
 
 from cpartnr.planning import DomainModel, PlanStatus, planners, solve_episode
-from cpartnr.planning.planners import PlannerRun, PlannerSettings, exit_status, run_planner
+from cpartnr.planning.engine import exit_status
+from cpartnr.planning.planners import PlannerRun, PlannerSettings, run_planner
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
 
