@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.protocol.actions import Action, parse_call
 from cpartnr.protocol.agent import AGENT_IDS, AgentUsage, EpisodeView, Observation
@@ -138,7 +138,7 @@ class OracleAgent:
 
     kind = "oracle"
 
-    def __init__(self, agent_id: str, schedule: Schedule, **_options: Any) -> None:
+    def __init__(self, agent_id: str, schedule: Schedule, **_options: object) -> None:
         self.agent_id = agent_id
         self.schedule = schedule
         self.timeline = replay_timeline(schedule)

@@ -16,13 +16,17 @@ import json
 import statistics
 import sys
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import typer
 
 from cpartnr.cli import output
 from cpartnr.cli.options import Given, add_lazy, with_sections
+
+if TYPE_CHECKING:
+    from cpartnr.runner.oracle import Row
 
 
 def register(app: typer.Typer) -> None:
@@ -30,7 +34,7 @@ def register(app: typer.Typer) -> None:
     add_lazy(app, "oracle", _command)
 
 
-def _command() -> Any:
+def _command() -> Callable[..., None]:
     """Solve episodes with the PDDL oracle; replay every plan in the simulator."""
     from cpartnr.runner.config import ORACLE
 
@@ -89,7 +93,7 @@ def oracle(
             typer.echo(f"{n} episodes already have oracle results in {out}", err=True)
             bar.advance(job, n)
 
-        def shown(row: dict[str, Any]) -> None:
+        def shown(row: Row) -> None:
             bar.advance(job)
             if as_json:
                 typer.echo(json.dumps(row))
@@ -101,13 +105,13 @@ def oracle(
         raise typer.Exit(1)
 
 
-def _ok(row: dict[str, Any]) -> bool:
+def _ok(row: Row) -> bool:
     from cpartnr.runner.oracle import row_ok
 
     return row_ok(row)
 
 
-def _summary(rows: list[dict[str, Any]], wall: float, workers: int) -> None:
+def _summary(rows: list[Row], wall: float, workers: int) -> None:
     from collections import Counter
 
     from rich.markup import escape
@@ -115,8 +119,8 @@ def _summary(rows: list[dict[str, Any]], wall: float, workers: int) -> None:
 
     console = output.console()
     statuses = Counter(r["status"] for r in rows)
-    solve = [r["solve_s"] for r in rows if not r["cached"]]
-    spans = [r["makespan_steps"] for r in rows if r["makespan_steps"] is not None]
+    solve = _numbers(r["solve_s"] for r in rows if not r["cached"])
+    spans = _numbers(r["makespan_steps"] for r in rows)
     table = Table(title=f"oracle: {len(rows)} episodes")
     table.add_column("figure")
     table.add_column("value", justify="right")
@@ -126,8 +130,8 @@ def _summary(rows: list[dict[str, Any]], wall: float, workers: int) -> None:
     table.add_row("cached", str(sum(1 for r in rows if r["cached"])))
     table.add_row("median solve s", f"{statistics.median(solve):.3f}" if solve else "-")
     table.add_row("worst solve s", f"{max(solve):.3f}" if solve else "-")
-    best = [r["best_plan_steps"] for r in rows if r.get("best_plan_steps") is not None]
-    bounds = [r["lower_bound_steps"] for r in rows if r.get("lower_bound_steps")]
+    best = _numbers(r.get("best_plan_steps") for r in rows)
+    bounds = [b for b in _numbers(r.get("lower_bound_steps") for r in rows) if b]
     optimal = sum(1 for r in rows if r.get("plan_status") == "optimal")
     table.add_row("proven optimal", str(optimal))
     table.add_row("replayed as planned", str(len(best)))
@@ -138,7 +142,14 @@ def _summary(rows: list[dict[str, Any]], wall: float, workers: int) -> None:
     console.print(table)
     for r in rows:
         if not _ok(r):
-            detail = r["reason"] or json.dumps((r["sim"] or {}).get("failures"))
+            sim = r["sim"]
+            failures = sim.get("failures") if isinstance(sim, dict) else None
+            detail = str(r["reason"] or json.dumps(failures))
             console.print(
                 f"{r['episode_id']}: {r['status']}, replay {r['sim_success']}: {escape(detail)}"
             )
+
+
+def _numbers(values: Iterable[object]) -> list[float]:
+    """The numbers among some row values (None and the rest left out)."""
+    return [float(v) for v in values if isinstance(v, int | float) and not isinstance(v, bool)]

@@ -45,7 +45,6 @@ import heapq
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from cpartnr.protocol.agent import HUMAN
 from cpartnr.rules import FAUCET_TYPES, REACH, SKILLS
@@ -98,7 +97,7 @@ class LowerBound:
         """Which part gives the bound (``chain`` on a tie)."""
         return "chain" if self.chain >= self.work else "work"
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         """The result lines' ``lower_bound`` object."""
         return {
             "steps": self.steps,

@@ -14,9 +14,9 @@ import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from functools import cache
 from pathlib import Path
-from typing import Any
 
 from cpartnr.paths import cache_home
 from cpartnr.scene.models import Scene
@@ -84,7 +84,7 @@ class ResultCache:
         """The file of a key."""
         return self.folder / f"{key}.json"
 
-    def get(self, key: str) -> dict[str, Any] | None:
+    def get(self, key: str) -> dict[str, object] | None:
         """The stored result, or None (a missing or unreadable entry is a miss)."""
         try:
             data = json.loads(self.path(key).read_text(encoding="utf-8"))
@@ -92,7 +92,7 @@ class ResultCache:
             return None
         return data if isinstance(data, dict) else None
 
-    def put(self, key: str, data: dict[str, Any]) -> None:
+    def put(self, key: str, data: Mapping[str, object]) -> None:
         """Store a result atomically."""
         self.folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".json")

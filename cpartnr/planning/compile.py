@@ -17,7 +17,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.planning.domain import DomainModel
 from cpartnr.planning.formula import And as FAnd
@@ -30,6 +30,9 @@ from cpartnr.scene.models import Scene, floor_id
 from cpartnr.tasks.models import Episode, NextTo, StateProp
 from cpartnr.tasks.propositions import compile_proposition
 from cpartnr.tasks.state import WorldState
+
+if TYPE_CHECKING:
+    from unified_planning.model import Fluent, FNode, Object, Problem, Type
 
 HUMAN = "agent_1"
 AGENTS = ("agent_0", "agent_1")
@@ -349,7 +352,7 @@ def build_problem(
     name: str = "stage",
     goal_actions: bool = False,
     with_costs: bool = True,
-) -> Any:
+) -> Problem:
     """The unified-planning problem of one stage: objects, initial state, goals, walks.
 
     With ``goal_actions``, each goal conjunct that is not a plain conjunction of literals
@@ -393,7 +396,9 @@ def build_problem(
     return problem
 
 
-def _set_walks(problem: Any, task: CompiledTask, nav_cost: Any, objects: dict[str, Any]) -> None:
+def _set_walks(
+    problem: Problem, task: CompiledTask, nav_cost: Fluent, objects: dict[str, Object]
+) -> None:
     from unified_planning.shortcuts import Int
 
     for (a, b), steps in task.nav.cost.items():
@@ -403,10 +408,10 @@ def _set_walks(problem: Any, task: CompiledTask, nav_cost: Any, objects: dict[st
         problem.set_initial_value(nav_cost(objects[b], objects[b]), Int(walk_steps(0.0)))
 
 
-def _objects(task: CompiledTask, types: dict[str, Any]) -> dict[str, Any]:
+def _objects(task: CompiledTask, types: dict[str, Type]) -> dict[str, Object]:
     from unified_planning.model import Object
 
-    out: dict[str, Any] = {}
+    out: dict[str, Object] = {}
     for agent_id in AGENTS:
         out[agent_id] = Object(agent_id, types["agent"])
         out[start_name(agent_id)] = Object(start_name(agent_id), types["start"])
@@ -417,7 +422,7 @@ def _objects(task: CompiledTask, types: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def to_fnode(f: Formula, fluents: dict[str, Any], objects: dict[str, Any]) -> Any:
+def to_fnode(f: Formula, fluents: dict[str, Fluent], objects: dict[str, Object]) -> FNode:
     """A formula as a unified-planning boolean expression."""
     import unified_planning.shortcuts as up
 

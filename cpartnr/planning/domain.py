@@ -14,9 +14,12 @@ import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.paths import domains_dir
+
+if TYPE_CHECKING:
+    from unified_planning.model import Fluent, InstantaneousAction, Problem, Type
 
 DOMAIN_FILE = "cpartnr.pddl"
 _METRIC_PROBLEM = """(define (problem metric-only) (:domain cpartnr)
@@ -61,9 +64,9 @@ class DomainModel:
             # The reader uses pyparsing names that newer pyparsing calls deprecated.
             warnings.simplefilter("ignore", DeprecationWarning)
             base = PDDLReader().parse_problem_string(self.text, _METRIC_PROBLEM)
-        self.types: dict[str, Any] = {t.name: t for t in base.user_types}
-        self.actions: tuple[Any, ...] = tuple(base.actions)
-        self.fluents: dict[str, Any] = {}
+        self.types: dict[str, Type] = {t.name: t for t in base.user_types}
+        self.actions: tuple[InstantaneousAction, ...] = tuple(base.actions)
+        self.fluents: dict[str, Fluent] = {}
         for fluent in base.fluents:
             if fluent.name == "total-cost":
                 continue
@@ -87,8 +90,8 @@ class DomainModel:
         }
 
     def new_problem(
-        self, name: str, goal_fluents: tuple[Any, ...] = (), with_costs: bool = True
-    ) -> Any:
+        self, name: str, goal_fluents: tuple[Fluent, ...] = (), with_costs: bool = True
+    ) -> Problem:
         """An empty problem with the domain's fluents, actions and cost metric.
 
         Args:
@@ -103,7 +106,7 @@ class DomainModel:
         from unified_planning.model.metrics import MinimizeActionCosts
         from unified_planning.shortcuts import Int
 
-        problem = Problem(name)
+        problem: Problem = Problem(name)
         for fluent in self.fluents.values():
             if fluent.type.is_bool_type():
                 problem.add_fluent(fluent, default_initial_value=False)
@@ -131,10 +134,11 @@ class DomainModel:
         return problem
 
 
-def _retyped(fluent: Any, value_type: Any) -> Any:
+def _retyped(fluent: Fluent, value_type: Type) -> Fluent:
     from unified_planning.model import Fluent
 
-    return Fluent(fluent.name, value_type, fluent.signature)
+    retyped: Fluent = Fluent(fluent.name, value_type, fluent.signature)
+    return retyped
 
 
 @lru_cache(maxsize=4)

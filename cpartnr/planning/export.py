@@ -10,23 +10,29 @@ object type and predicate against the domain file.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.planning.compile import AGENTS, CompiledTask, start_name
 from cpartnr.planning.formula import And, Atom, Formula, Not
 from cpartnr.planning.steps import walk_steps
 
+if TYPE_CHECKING:
+    from pddl.core import Domain, Problem
+    from pddl.logic import Constant
+    from pddl.logic.base import Formula as PDDLFormula
 
-def read_domain(path: Path) -> Any:
+
+def read_domain(path: Path) -> Domain:
     """The domain file parsed by the ``pddl`` package."""
     import pddl
 
-    return pddl.parse_domain(path)
+    domain: Domain = pddl.parse_domain(path)
+    return domain
 
 
 def pddl_problem(
-    domain: Any, task: CompiledTask, facts: list[Atom], goals: list[Formula], name: str
-) -> Any:
+    domain: Domain, task: CompiledTask, facts: list[Atom], goals: list[Formula], name: str
+) -> Problem:
     """The ``pddl.core.Problem`` of one stage."""
     from pddl.core import Problem
     from pddl.logic import Constant
@@ -36,14 +42,14 @@ def pddl_problem(
     objects.update({start_name(a): Constant(start_name(a), "start") for a in AGENTS})
     objects.update({f: Constant(f, "furniture") for f in task.furniture})
     objects.update({o: Constant(o, "item") for o in task.items})
-    init: list[Any] = [_formula(f, objects) for f in facts]
+    init: list[PDDLFormula] = [_formula(f, objects) for f in facts]
     walks = dict(task.nav.cost)
     walks.update({(f, f): walk_steps(0.0) for f in task.furniture})
     for (a, b), steps in sorted(walks.items()):
         cost = NumericFunction("nav-cost", objects[a], objects[b])
         init.append(EqualTo(cost, NumericValue(steps)))
     init.append(EqualTo(NumericFunction("total-cost"), NumericValue(0)))
-    return Problem(
+    problem: Problem = Problem(
         name,
         domain=domain,
         # Written out, so that the problem file parses on its own too.
@@ -53,9 +59,10 @@ def pddl_problem(
         goal=_formula(And(tuple(goals)), objects),
         metric=Metric(NumericFunction("total-cost"), Metric.MINIMIZE),
     )
+    return problem
 
 
-def problem_text(problem: Any) -> str:
+def problem_text(problem: Problem) -> str:
     """The PDDL text of a problem."""
     from pddl.formatter import problem_to_string
 
@@ -63,7 +70,7 @@ def problem_text(problem: Any) -> str:
     return text
 
 
-def _formula(f: Formula, objects: dict[str, Any]) -> Any:
+def _formula(f: Formula, objects: dict[str, Constant]) -> PDDLFormula:
     from pddl.logic import Predicate
     from pddl.logic import base as logic
 

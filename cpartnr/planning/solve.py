@@ -13,10 +13,13 @@ checksum of scene, episode, domain, planner settings and the planning code; an u
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, NotRequired
+
+from typing_extensions import TypedDict
 
 from cpartnr.planning.cache import ResultCache, result_key
 from cpartnr.planning.compile import (
@@ -40,7 +43,25 @@ from cpartnr.tasks.models import Episode, TemporalConstraint
 from cpartnr.tasks.propositions import holds, satisfying_values
 from cpartnr.tasks.state import WorldState
 
+if TYPE_CHECKING:
+    from pydantic import TypeAdapter
+
 Snapshot = tuple[int, WorldState, str | None]
+
+
+class OracleResultJSON(TypedDict):
+    """:class:`OracleResult` as JSON (the cache's format)."""
+
+    episode_id: str
+    status: str
+    plan: list[list[str]]
+    cost_steps: int | None
+    solve_s: float
+    stages: int
+    stage_sizes: list[int]
+    planner: str
+    reason: str
+    optimal: NotRequired[bool]
 
 
 @dataclass(frozen=True)
@@ -86,7 +107,7 @@ class OracleResult:
         """The number of steps of the plan."""
         return len(self.plan)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> OracleResultJSON:
         """A JSON-ready dict (the cache's format)."""
         return {
             "episode_id": self.episode_id,
@@ -102,21 +123,29 @@ class OracleResult:
         }
 
     @classmethod
-    def from_json(cls, data: dict[str, Any], cached: bool = False) -> OracleResult:
-        """The inverse of :meth:`to_json`."""
+    def from_json(cls, data: Mapping[str, object], cached: bool = False) -> OracleResult:
+        """The inverse of :meth:`to_json` (validated: a malformed entry raises ``ValueError``)."""
+        d = _json_adapter().validate_python(data)
         return cls(
-            episode_id=str(data["episode_id"]),
-            status=PlanStatus(data["status"]),
-            plan=tuple(PlanStep.from_json(s) for s in data["plan"]),
-            cost_steps=data["cost_steps"],
-            solve_s=float(data["solve_s"]),
-            stages=int(data["stages"]),
-            stage_sizes=tuple(int(n) for n in data["stage_sizes"]),
-            planner=str(data["planner"]),
-            reason=str(data["reason"]),
+            episode_id=d["episode_id"],
+            status=PlanStatus(d["status"]),
+            plan=tuple(PlanStep.from_json(s) for s in d["plan"]),
+            cost_steps=d["cost_steps"],
+            solve_s=d["solve_s"],
+            stages=d["stages"],
+            stage_sizes=tuple(d["stage_sizes"]),
+            planner=d["planner"],
+            reason=d["reason"],
             cached=cached,
-            optimal=bool(data.get("optimal", False)),
+            optimal=d.get("optimal", False),
         )
+
+
+@cache
+def _json_adapter() -> TypeAdapter[OracleResultJSON]:
+    from pydantic import TypeAdapter
+
+    return TypeAdapter(OracleResultJSON)
 
 
 def solve_episode(
@@ -151,9 +180,9 @@ def solve_episode(
     cache = ResultCache(Path(cache_dir)) if cache_dir is not None else None
     key = result_key(scene, episode, model.text, settings.key()) if cache else ""
     if cache is not None:
-        found = cache.get(key)
+        found = _from_cache(cache.get(key))
         if found is not None:
-            return OracleResult.from_json(found, cached=True)
+            return found
     result = _solve(scene, episode, settings, model, geometry)
     if cache is not None and result.status.proven:
         cache.put(key, result.to_json())
@@ -176,8 +205,18 @@ def cached_result(
     """
     settings = PlannerSettings(planner, search)  # type: ignore[arg-type]
     model = domain or load_domain()
-    found = ResultCache(Path(cache_dir)).get(result_key(scene, episode, model.text, settings.key()))
-    return None if found is None else OracleResult.from_json(found, cached=True)
+    key = result_key(scene, episode, model.text, settings.key())
+    return _from_cache(ResultCache(Path(cache_dir)).get(key))
+
+
+def _from_cache(found: Mapping[str, object] | None) -> OracleResult | None:
+    """A cache entry as a result; an entry of another shape is a miss, as an unreadable one."""
+    if found is None:
+        return None
+    try:
+        return OracleResult.from_json(found, cached=True)
+    except ValueError:
+        return None
 
 
 def _solve(

@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.runner.episode import Finished, Task
 from cpartnr.runner.executor import Executor, InlineExecutor, ProcessExecutor
@@ -32,14 +32,17 @@ from cpartnr.runner.oracle_pairs import load_pairs as load_pairs
 from cpartnr.runner.oracle_rundir import ORACLE, open_oracle_rundir, oracle_config, record_of
 
 if TYPE_CHECKING:
-    from cpartnr.planning.schedule import Schedule
+    from cpartnr.planning.compile import CompiledTask
+    from cpartnr.planning.schedule import Schedule, ScheduledAction
+    from cpartnr.planning.solve import OracleResult
     from cpartnr.scene.geometry import Geometry
     from cpartnr.scene.models import Scene
     from cpartnr.sim.config import SimConfig
     from cpartnr.sim.outcome import EpisodeOutcome
     from cpartnr.tasks.models import Episode
 
-Row = dict[str, Any]
+Row = dict[str, object]
+"""One episode's JSON line (``--json``, ``results.jsonl``'s oracle fields)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,7 @@ class OracleOptions:
 # --- the replay -----------------------------------------------------------------------
 
 
-def replay_config(**overrides: Any) -> SimConfig:
+def replay_config(**overrides: object) -> SimConfig:
     """The simulator options of an oracle replay.
 
     Full observability; no message channel; the planning-cycle cap lifted to the step
@@ -72,13 +75,13 @@ def replay_config(**overrides: Any) -> SimConfig:
     """
     from cpartnr.sim.config import NO_MESSAGE, STEP_LIMIT, SimConfig
 
-    options: dict[str, Any] = {
+    options: dict[str, object] = {
         "condition": NO_MESSAGE,
         "full_observability": True,
         "max_planning_cycles": STEP_LIMIT,
     }
     options.update(overrides)
-    return SimConfig(**options)
+    return SimConfig.model_validate(options)
 
 
 async def replay_schedule(
@@ -165,8 +168,8 @@ async def oracle_row(scene: Scene, episode: Episode, opts: OracleOptions) -> Row
 
 
 def _best_plan(
-    scene: Scene, episode: Episode, result: Any, opts: OracleOptions
-) -> tuple[Any, Schedule | None, int | None, Any]:
+    scene: Scene, episode: Episode, result: OracleResult, opts: OracleOptions
+) -> tuple[OracleResult, Schedule | None, int | None, CompiledTask | None]:
     """(the chosen result, its schedule, the proven optimal total cost, the compiled task).
 
     Schedule and task are None when no candidate is solved.
@@ -194,7 +197,8 @@ def _best_plan(
 
 
 async def _play_best(
-    scene: Scene, episode: Episode, task: Any, chosen: Any, schedule: Schedule, row: Row,
+    scene: Scene, episode: Episode, task: CompiledTask, chosen: OracleResult,
+    schedule: Schedule, row: Row,
     replay: bool,
 ) -> None:  # fmt: skip
     """Replay the best plan's schedule (in order if the simulator plays it otherwise)."""
@@ -224,7 +228,7 @@ def _as_planned(replayed: Row, schedule: Schedule) -> bool:
     return bool(replayed["sim_success"]) and steps == schedule.makespan + REPLAY_CONSTANT
 
 
-def _scheduled(action: Any) -> Row:
+def _scheduled(action: ScheduledAction) -> Row:
     return {
         "agent": action.agent,
         "action": str(action.step),

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Final
+from typing import Final
 
 from cpartnr.errors import ConfigMismatchError
-from cpartnr.runner.records import OracleFigures, PlanningCycles, ResultRecord
+from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.rundir import RUN_FILE, RunDir, jsonable, load_results, write_atomic
 
 ORACLE: Final = "oracle"
@@ -66,18 +66,19 @@ def open_oracle_rundir(
     return rundir, done
 
 
-def _check_or_store(path: Path, meta: dict[str, Any], wanted: dict[str, str]) -> None:
+def _check_or_store(path: Path, meta: dict[str, object], wanted: dict[str, str]) -> None:
     """Refuse another oracle configuration than the run's; record it on its first use."""
     wanted = jsonable(wanted)
     before = meta.get("oracle")
     if before is None:
-        before = {"dataset_checksum": meta.get("dataset_checksum")}
-        for key, value in before.items():
-            if value is not None and value != wanted[key]:
-                _refuse(path, f"oracle.{key}", value, wanted[key])
+        checksum = meta.get("dataset_checksum")
+        if checksum is not None and checksum != wanted["dataset_checksum"]:
+            _refuse(path, "oracle.dataset_checksum", checksum, wanted["dataset_checksum"])
         meta["oracle"] = wanted
         write_atomic(path / RUN_FILE, json.dumps(meta, indent=2) + "\n")
         return
+    if not isinstance(before, dict):
+        before = {}
     for key in sorted(set(before) | set(wanted)):
         if before.get(key) != wanted.get(key):
             _refuse(path, f"oracle.{key}", before.get(key), wanted.get(key))
@@ -90,9 +91,9 @@ def _refuse(path: Path, field: str, then: object, now: object) -> None:
     )
 
 
-def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
+def record_of(row: dict[str, object], run_id: str) -> ResultRecord:
     """An oracle row as a ``results.jsonl`` line (condition and agents ``oracle``)."""
-    sim = row["sim"] or {}
+    sim = row["sim"] if isinstance(row["sim"], dict) else {}
     solved = row["status"] == "solved"
     error = None if solved else f"oracle {row['status']}: {row['reason']}"
     if solved and sim.get("error"):
@@ -102,31 +103,33 @@ def record_of(row: dict[str, Any], run_id: str) -> ResultRecord:
         error = (
             f"replay: ended at step {row['sim_steps']}, not at the makespan {row['makespan_steps']}"
         )
-    return ResultRecord(
-        run_id=run_id,
-        episode_id=row["episode_id"],
-        scene_id=row["scene_id"],
-        condition=ORACLE,
-        agents=ORACLE,
-        categories=row["categories"],
-        status="ok" if error is None else "error",
-        error=error,
-        success=bool(row["sim_success"]),
-        percent_complete=float(sim.get("percent_complete", 0.0)),
-        sim_steps=int(row["sim_steps"] or 0),
-        truncated=bool(sim.get("truncated", False)),
-        planning_cycles=PlanningCycles(**sim.get("planning_cycles", {})),
-        robot_share=row["robot_share"],
-        wall_s=float(row["wall_s"]),
-        makespan_steps=row["makespan_steps"],
-        plan_length=row["plan_length"] if solved else None,
-        solve_s=row["solve_s"],
-        oracle=OracleFigures(
-            best_plan_steps=row["best_plan_steps"],
-            lower_bound_steps=row["lower_bound_steps"],
-            lower_bound=row["lower_bound"],
-            plan_status=row["plan_status"],
-            objective=row["objective"],
-            schedule=row["schedule"],
-        ),
+    return ResultRecord.model_validate(
+        {
+            "run_id": run_id,
+            "episode_id": row["episode_id"],
+            "scene_id": row["scene_id"],
+            "condition": ORACLE,
+            "agents": ORACLE,
+            "categories": row["categories"],
+            "status": "ok" if error is None else "error",
+            "error": error,
+            "success": bool(row["sim_success"]),
+            "percent_complete": sim.get("percent_complete", 0.0),
+            "sim_steps": row["sim_steps"] or 0,
+            "truncated": bool(sim.get("truncated", False)),
+            "planning_cycles": sim.get("planning_cycles", {}),
+            "robot_share": row["robot_share"],
+            "wall_s": row["wall_s"],
+            "makespan_steps": row["makespan_steps"],
+            "plan_length": row["plan_length"] if solved else None,
+            "solve_s": row["solve_s"],
+            "oracle": {
+                "best_plan_steps": row["best_plan_steps"],
+                "lower_bound_steps": row["lower_bound_steps"],
+                "lower_bound": row["lower_bound"],
+                "plan_status": row["plan_status"],
+                "objective": row["objective"],
+                "schedule": row["schedule"],
+            },
+        }
     )

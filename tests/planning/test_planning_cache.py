@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cpartnr.planning import DomainModel, PlanStatus, solve_episode
+from cpartnr.planning import DomainModel, OracleResult, PlanStatus, solve_episode
 from cpartnr.planning.cache import ResultCache, result_key
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.models import Episode
@@ -61,6 +61,20 @@ def test_unreadable_entries_are_misses_and_timeouts_are_not_stored(
     late = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path, time_limit=1e-9)
     assert late.status == PlanStatus.TIMEOUT and late.plan == ()
     assert [p.name for p in tmp_path.glob("*.json")] == ["broken.json"]
+
+
+def test_an_entry_of_another_shape_is_a_miss_and_is_replaced(
+    tmp_path: Path, tiny_scene: Scene, catalogue: dict[str, Episode], domain: DomainModel
+) -> None:
+    episode = catalogue["cat_move"]
+    first = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path)
+    (entry,) = tmp_path.glob("*.json")
+    data = json.loads(entry.read_text(encoding="utf-8"))
+    assert OracleResult.from_json(data).plan == first.plan
+    entry.write_text(json.dumps({**data, "stages": "many"}), encoding="utf-8")
+    again = solve_episode(tiny_scene, episode, domain=domain, cache_dir=tmp_path)
+    assert not again.cached and again.plan == first.plan
+    assert json.loads(entry.read_text(encoding="utf-8"))["stages"] == first.stages
 
 
 def test_a_result_of_another_oracle_version_is_never_served(
