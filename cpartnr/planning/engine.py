@@ -192,7 +192,7 @@ class FastDownwardEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc]
             sas = translate(writer.get_domain(), writer.get_problem())
         except SystemExit as exc:  # the translator gives up by exiting; that is not ours to do
             return self._result(Status.INTERNAL_ERROR, None, f"the translator exited: {exc.code}")
-        status = Status.INTERNAL_ERROR
+        status, log = Status.INTERNAL_ERROR, ""
         with tempfile.TemporaryDirectory(prefix="cpartnr-fd-") as tmp:
             for config, cap in self.searches:
                 left = None if deadline is None else deadline - time.perf_counter()
@@ -204,7 +204,8 @@ class FastDownwardEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc]
                     return self._result(status, _read_plan(plan_text, writer))
                 if status in (Status.UNSOLVABLE_PROVEN, Status.UNSOLVABLE_INCOMPLETELY):
                     break
-        return self._result(status, None)
+        failed = status in (Status.INTERNAL_ERROR, Status.MEMOUT, Status.UNSUPPORTED_PROBLEM)
+        return self._result(status, None, _last_words(log) if failed else "")
 
     def _result(
         self, status: Status, plan: SequentialPlan | None, error: str = ""
@@ -294,6 +295,12 @@ def _search(
         solved = Status.SOLVED_OPTIMALLY if optimal else Status.SOLVED_SATISFICING
         return solved, plan_file.read_text(encoding="utf-8"), log
     return exit_status(proc.returncode, optimal), None, log
+
+
+def _last_words(log: str) -> str:
+    """What a failed search said last: its output's last three non-empty lines, joined."""
+    lines = [line.strip() for line in log.splitlines() if line.strip()]
+    return " / ".join(lines[-3:])[:300]
 
 
 def exit_status(code: int, optimal: bool) -> Status:

@@ -114,8 +114,8 @@ def test_a_search_fast_downward_rejects_is_an_error_not_a_verdict() -> None:
     bad = [("no_such_search()", None)]
     with up.OneshotPlanner(name=ENGINE, params={"searches": bad}) as planner:
         result = planner.solve(_corridor(goal_reachable=True), timeout=30.0)
-    assert result.status not in (S.SOLVED_SATISFICING, S.UNSOLVABLE_PROVEN)
-    assert result.plan is None
+    assert result.status == S.INTERNAL_ERROR and result.plan is None
+    assert "no_such_search" in result.log_messages[0].message
 
 
 def test_unknown_parameters_and_no_search_are_refused() -> None:
