@@ -1,5 +1,8 @@
 """The oracle: episodes compiled to PDDL, solved by Fast Downward, scheduled for two agents.
 
+Fast Downward is an engine of unified-planning's factory (:mod:`cpartnr.planning.engine`,
+asked for by name in :mod:`cpartnr.planning.planners`).
+
 ``solve_episode(scene, episode)`` gives an :class:`OracleResult` (``status`` is a
 :class:`PlanStatus`); :func:`build_schedule` turns its plan into a two-agent
 :class:`Schedule` (waits included) whose makespan the simulator's replay equals: the
