@@ -1,8 +1,8 @@
 """``cpartnr schema scene|episode|results|events|run``: the JSON Schema of a file format.
 
 Each schema is JSON Schema draft 2020-12 (pydantic's dialect), and says so in ``$schema``.
-``events`` is one line of an event log (any event; its ``kind`` says which), ``run`` is a
-run directory's ``run.json``.
+``events`` is one line of an event log (any event; its ``kind`` says which; the schema's
+``x-events-version`` is the log's format version), ``run`` is a run directory's ``run.json``.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ def json_schema(name: SchemaName) -> dict[str, Any]:
     from pydantic import TypeAdapter
 
     adapter: TypeAdapter[Any]
+    extra: dict[str, Any] = {}
     if name is SchemaName.scene:
         from cpartnr.scene.models import Scene
 
@@ -50,9 +51,10 @@ def json_schema(name: SchemaName) -> dict[str, Any]:
 
         adapter = TypeAdapter(ResultRecord)
     elif name is SchemaName.events:
-        from cpartnr.sim.events import event_adapter
+        from cpartnr.sim.events import event_adapter, events_schema_note
 
         adapter = event_adapter()
+        extra = events_schema_note()
     else:
         from cpartnr.runner.rundir import RunRecord
 
@@ -61,7 +63,7 @@ def json_schema(name: SchemaName) -> dict[str, Any]:
     title = TITLES.get(name)
     if title is not None and "title" not in schema:
         schema = {"title": title, **schema}
-    return {"$schema": DIALECT, **schema}
+    return {"$schema": DIALECT, **schema, **extra}
 
 
 def register(app: typer.Typer) -> None:

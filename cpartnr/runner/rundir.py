@@ -42,6 +42,7 @@ from cpartnr.io import write_atomic as _write_atomic
 from cpartnr.runner.lock import RunLock, held
 from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.resume_key import differences, resume_key
+from cpartnr.sim.events import EVENTS_VERSION
 
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
@@ -158,6 +159,8 @@ class RunRecord(BaseModel):
     """The command line, secrets redacted."""
     resumed: list[Resumed] = Field(default_factory=list)
     """Each resume: when, and its command line."""
+    events_version: int | None = None
+    """The event log version its episodes' logs were written in (None: before version 2)."""
 
     def write(self, path: Path) -> None:
         """Write atomically as indented JSON."""
@@ -297,6 +300,7 @@ class RunDir:
             git_commit=git_commit(),
             started_at=_now(),
             command=redact_argv(command),
+            events_version=EVENTS_VERSION,
         ).write(run_file)
         return cls(root, run_id, [])
 

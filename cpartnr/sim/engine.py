@@ -132,6 +132,7 @@ class Simulation(Lives):
         if config.full_observability:
             reveal_all(self.rt)
         self.log: EventLog = EventLog() if record_events else NullEventLog()
+        self.rt.log = self.log
         self.evaluator = Evaluator(episode, self.rt.state, rules=config.evaluation_rules)
         self.rt.on_change = self._on_change
         self.actions: list[ActionRecord] = []

@@ -26,7 +26,28 @@ from cpartnr.errors import InputFileError
 from cpartnr.sim.channel import Reason
 
 DoneReason = Literal["done", "script_end", "max_cycles"]
+WalkEnd = Literal["arrived", "cut", "interrupted"]
 Prompt: TypeAlias = str | list[dict[str, Any]]
+
+EVENTS_VERSION = 2
+"""The event log's format version; each version only adds event kinds.
+
+1: the kinds up to commit 0ea69e5. 2: adds the motion events :class:`Walk` and
+:class:`SkillPhase` (what the viewer draws). A log of version 1 reads as before.
+"""
+ADDED_KINDS: dict[int, tuple[str, ...]] = {2: ("walk", "skill_phase")}
+"""Per version, the event kinds it adds (dropping them gives the previous version's bytes)."""
+
+
+def events_schema_note() -> dict[str, object]:
+    """What ``cpartnr schema events`` adds to the schema: the version and what it added."""
+    added = "; ".join(
+        f"version {v} adds {', '.join(kinds)}" for v, kinds in sorted(ADDED_KINDS.items())
+    )
+    return {
+        "description": f"One line of an event log, version {EVENTS_VERSION} ({added}).",
+        "x-events-version": EVENTS_VERSION,
+    }
 
 
 class _EventBase(BaseModel):
@@ -155,6 +176,45 @@ class Decision(_EventBase):
     think_s: float
 
 
+class Walk(_EventBase):
+    """An agent's walk, logged where it ends (event log version 2).
+
+    The agent is at ``points[i]`` (in room ``rooms[i]``) at step ``times[i]`` and moves
+    in a straight line at constant speed between two of them: the first two are where
+    it stood (at the walk's start ``times[0]``, then at the end of its turning), then
+    each corner of the path it reached, then the point where it stopped at ``step``.
+    ``end`` says how the walk ended: at its goal, cut by the skill's step limit, or
+    interrupted by a message.
+    """
+
+    kind: Literal["walk"] = "walk"
+    step: int
+    agent: str
+    times: list[float]
+    points: list[tuple[float, float]]
+    rooms: list[str]
+    end: WalkEnd
+
+
+class SkillPhase(_EventBase):
+    """An in-place skill (Pick, Place, Open, ...), alone or as a part of Rearrange (version 2).
+
+    Logged where it starts: ``success`` says whether its checks passed; if so its effect
+    took place at ``step`` (a Pick holds ``args[0]``, a Place puts it on ``args[2]``). It
+    ends at step ``end``. With the :class:`Walk` events between an action's start and end,
+    these are the timeline of a timed skill (Explore: its walks; Rearrange: walk, Pick,
+    walk, Place).
+    """
+
+    kind: Literal["skill_phase"] = "skill_phase"
+    step: int
+    agent: str
+    skill: str
+    args: list[str]
+    end: int
+    success: bool
+
+
 class EpisodeEnded(_EventBase):
     """The episode's end and its outcome."""
 
@@ -178,6 +238,8 @@ Event = Annotated[
     | PropositionSatisfied
     | LLMCall
     | Decision
+    | Walk
+    | SkillPhase
     | EpisodeEnded,
     Field(discriminator="kind"),
 ]
@@ -285,6 +347,8 @@ class EventLog:
     proposition_satisfied = _recorder("proposition_satisfied", PropositionSatisfied)
     llm_call = _recorder("llm_call", LLMCall)
     decision = _recorder("decision", Decision)
+    walk = _recorder("walk", Walk)
+    skill_phase = _recorder("skill_phase", SkillPhase)
     episode_ended = _recorder("episode_ended", EpisodeEnded)
 
     def __iter__(self) -> Iterator[Event]:

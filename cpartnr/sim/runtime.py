@@ -23,6 +23,7 @@ from cpartnr.scene.geometry import Geometry, Point, WalkPath, distance
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.sim.config import SimConfig
+from cpartnr.sim.events import EventLog, NullEventLog
 from cpartnr.tasks.models import Episode
 from cpartnr.tasks.state import WorldState
 
@@ -139,6 +140,32 @@ class Body:
             return self.room
         return self.walk.room_at(self.walked(now))
 
+    def track(self, now: float) -> tuple[list[float], list[Point], list[str]]:
+        """The current walk up to ``now``: the steps, points and rooms of its keyframes.
+
+        The start (standing), the end of turning, each corner reached before ``now``,
+        then the place at ``now``; the agent moves straight between two (the ``walk``
+        event). Empty when standing.
+        """
+        path = self.walk
+        if path is None:
+            return [], [], []
+        start, moved = self.move_start - TURN_STEPS, min(self.move_start, now)
+        cumulative = path.cumulative
+        times, points, rooms = [start, moved], [path.points[0]] * 2, [path.room_at(0.0)] * 2
+        for i in range(1, len(path.points)):
+            at = self.move_start + STEPS_PER_METRE * cumulative[i]
+            if at >= now:
+                break
+            times.append(at)
+            points.append(path.points[i])
+            rooms.append(path.room_at(cumulative[i]))
+        if times[-1] < now:
+            times.append(now)
+            points.append(self.position_at(now))
+            rooms.append(self.room_at(now))
+        return times, points, rooms
+
     def start_walk(self, path: WalkPath, now: float) -> None:
         """Begin a walk at ``now``: turning first, then moving."""
         self.walk = path
@@ -181,6 +208,7 @@ class Runtime:
         version: counts the changes of ``state`` (a look repeated at the same instant,
             place and version sees nothing new and is skipped).
         last_look: per agent, (instant, point, room, version) of its last look.
+        log: the episode's event log (the skills log their walks and phases in it).
     """
 
     env: simpy.Environment
@@ -197,6 +225,7 @@ class Runtime:
     probe: Callable[[str, Runtime, str], None] | None = None
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
+    log: EventLog = field(default_factory=NullEventLog)
 
     @classmethod
     def create(

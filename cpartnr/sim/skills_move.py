@@ -25,12 +25,15 @@ import simpy
 from cpartnr.rules import SKILLS, walk_steps
 from cpartnr.scene.geometry import Point, WalkPath
 from cpartnr.sim import skills_base as T
+from cpartnr.sim.events import WalkEnd
 from cpartnr.sim.perception import look
 from cpartnr.sim.runtime import Runtime
 from cpartnr.sim.skills_state import IN_PLACE, run_in_place
 
-WalkGen = Generator[simpy.Event, Any, str]
-ARRIVED, CUT, INTERRUPTED = "arrived", "cut", "interrupted"
+WalkGen = Generator[simpy.Event, Any, WalkEnd]
+ARRIVED: WalkEnd = "arrived"
+CUT: WalkEnd = "cut"
+INTERRUPTED: WalkEnd = "interrupted"
 NAVIGATE, EXPLORE, REARRANGE = SKILLS["Navigate"], SKILLS["Explore"], SKILLS["Rearrange"]
 NAVIGATE_LIMIT = NAVIGATE.limit or 0
 EXPLORE_LIMIT = EXPLORE.limit or 0
@@ -58,16 +61,23 @@ def walk(
             break
         done = yield from T.hold(rt, agent_id, int(start + at - env.now), interruptible)
         if not done.success:
-            body.stop_walk(env.now, arrived=False)
-            return INTERRUPTED
+            return _stop(rt, agent_id, INTERRUPTED)
         rt.entered(agent_id, path.rooms[i])
         look(rt, agent_id, path.points[i], path.rooms[i])
     done = yield from T.hold(rt, agent_id, int(start + cut - env.now), interruptible)
     if not done.success:
-        body.stop_walk(env.now, arrived=False)
-        return INTERRUPTED
-    body.stop_walk(env.now, arrived=cut == total)
-    return ARRIVED if cut == total else CUT
+        return _stop(rt, agent_id, INTERRUPTED)
+    return _stop(rt, agent_id, ARRIVED if cut == total else CUT)
+
+
+def _stop(rt: Runtime, agent_id: str, end: WalkEnd) -> WalkEnd:
+    """End the agent's walk now (logging it) and return how it ended."""
+    body, now = rt.bodies[agent_id], rt.env.now
+    if rt.log.recording:
+        times, points, rooms = body.track(now)
+        rt.log.walk(step=int(now), agent=agent_id, times=times, points=points, rooms=rooms, end=end)
+    body.stop_walk(now, arrived=end == ARRIVED)
+    return end
 
 
 def target_of(rt: Runtime, name: str) -> tuple[Point, str]:

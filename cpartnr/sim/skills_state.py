@@ -44,6 +44,12 @@ def run_in_place(
 ) -> T.SkillGen:
     """Check, then apply and hold for the duration (or fail in one step)."""
     reason = skill.check(rt, agent_id, args)
+    if rt.log.recording:
+        steps = skill.steps if reason is None else T.failed_steps(reason)
+        rt.log.skill_phase(
+            step=rt.now, agent=agent_id, skill=skill.skill.name, args=list(args),
+            end=rt.now + steps, success=reason is None,
+        )  # fmt: skip
     if reason is not None:
         return (yield from T.failed_check(rt, reason))
     skill.effect(rt, agent_id, args)

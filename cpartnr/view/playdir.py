@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import InputFileError
 from cpartnr.io import write_atomic
+from cpartnr.sim.events import EVENTS_VERSION
 
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
@@ -55,6 +56,7 @@ def write_play_dir(
             "sim": jsonable(config.model_dump(exclude={"condition"})),
         },
         "command": ["cpartnr", "play"],
+        "events_version": EVENTS_VERSION,
     }
     try:
         (root / "episodes" / config.condition).mkdir(parents=True, exist_ok=True)

@@ -339,6 +339,22 @@ SAMPLES: dict[str, dict[str, Any]] = {
         "latency_s": 0.5,
     },
     "decision": {"step": 11, "agent": "agent_1", "think_s": 2.5},
+    "walk": {
+        "step": 22,
+        "agent": "agent_0",
+        "times": [10.0, 20.0, 21.5, 22.0],
+        "points": [(1.0, 2.0), (1.0, 2.0), (1.0, 3.5), (1.5, 3.5)],
+        "rooms": ["kitchen_1", "kitchen_1", "hallway_1", "hallway_1"],
+        "end": "cut",
+    },
+    "skill_phase": {
+        "step": 12,
+        "agent": "agent_0",
+        "skill": "Place",
+        "args": ["cup_0", "on", "table_5", "None", "None"],
+        "end": 17,
+        "success": True,
+    },
     "episode_ended": {
         "step": 13,
         "success": True,
