@@ -210,7 +210,7 @@ class SkillPhase(_EventBase):
     step: int
     agent: str
     skill: str
-    args: list[str]
+    args: tuple[str, ...]
     end: int
     success: bool
 
@@ -246,6 +246,8 @@ Event = Annotated[
 """Any event; the ``kind`` field says which."""
 
 _Pending = tuple[type[_EventBase], tuple[Any, ...]]
+_Later = Callable[[], _EventBase]
+"""An event built when the log is read (:meth:`EventLog.later`)."""
 P = ParamSpec("P")
 
 
@@ -260,10 +262,12 @@ def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
     return tuple(name for name in cls.model_fields if name != "kind")
 
 
-def _build(item: _EventBase | _Pending) -> Event:
+def _build(item: _EventBase | _Pending | _Later) -> Event:
     if isinstance(item, tuple):
         cls, values = item
         item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
+    elif not isinstance(item, _EventBase):
+        item = item()
     return cast(Event, item)
 
 
@@ -330,11 +334,19 @@ class EventLog:
     """Whether recording keeps anything: callers skip work whose only use is the log."""
 
     def __init__(self, events: Sequence[Event] = ()) -> None:
-        self._items: list[_EventBase | _Pending] = list(events)
+        self._items: list[_EventBase | _Pending | _Later] = list(events)
 
     def append(self, event: Event) -> None:
         """Record a ready event model."""
         self._items.append(event)
+
+    def later(self, make: Callable[[], Event]) -> None:
+        """Record an event that ``make`` builds when the log is read, in this place.
+
+        For an event whose fields take work to compute (a walk's keyframes): ``make`` must
+        hold everything it needs, frozen now (a :func:`functools.partial` of immutable values).
+        """
+        self._items.append(make)
 
     action_started = _recorder("action_started", ActionStarted)
     action_ended = _recorder("action_ended", ActionEnded)
@@ -428,5 +440,6 @@ class NullEventLog(EventLog):
 
 
 NullEventLog.append = _keep_nothing  # type: ignore[method-assign]
+NullEventLog.later = _keep_nothing  # type: ignore[method-assign,assignment]
 for _name, _cls in RECORDERS.items():
     setattr(NullEventLog, _name, _function(_name, _cls, keep=False))

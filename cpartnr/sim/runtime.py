@@ -141,30 +141,10 @@ class Body:
         return self.walk.room_at(self.walked(now))
 
     def track(self, now: float) -> tuple[list[float], list[Point], list[str]]:
-        """The current walk up to ``now``: the steps, points and rooms of its keyframes.
-
-        The start (standing), the end of turning, each corner reached before ``now``,
-        then the place at ``now``; the agent moves straight between two (the ``walk``
-        event). Empty when standing.
-        """
-        path = self.walk
-        if path is None:
+        """The current walk up to ``now`` as keyframes (:func:`keyframes`); empty when standing."""
+        if self.walk is None:
             return [], [], []
-        start, moved = self.move_start - TURN_STEPS, min(self.move_start, now)
-        cumulative = path.cumulative
-        times, points, rooms = [start, moved], [path.points[0]] * 2, [path.room_at(0.0)] * 2
-        for i in range(1, len(path.points)):
-            at = self.move_start + STEPS_PER_METRE * cumulative[i]
-            if at >= now:
-                break
-            times.append(at)
-            points.append(path.points[i])
-            rooms.append(path.room_at(cumulative[i]))
-        if times[-1] < now:
-            times.append(now)
-            points.append(self.position_at(now))
-            rooms.append(self.room_at(now))
-        return times, points, rooms
+        return keyframes(self.walk, self.move_start, now)
 
     def start_walk(self, path: WalkPath, now: float) -> None:
         """Begin a walk at ``now``: turning first, then moving."""
@@ -182,6 +162,33 @@ class Body:
             walked = self.walked(now)
             self.position, self.room = path.point_at(walked), path.room_at(walked)
         self.walk = None
+
+
+def keyframes(
+    path: WalkPath, move_start: float, now: float
+) -> tuple[list[float], list[Point], list[str]]:
+    """A walk of ``path`` whose moving starts at ``move_start``, up to ``now``, as keyframes.
+
+    The steps, points and rooms of: the start (standing), the end of turning, each corner
+    reached before ``now``, then the place at ``now``; the body moves straight at its
+    speed between two (the ``walk`` event, :meth:`Body.position_at` at every instant).
+    """
+    start, moved = move_start - TURN_STEPS, min(move_start, now)
+    times, points, rooms = [start, moved], [path.points[0]] * 2, [path.rooms[0]] * 2
+    cumulative = path.cumulative
+    for i in range(1, len(path.points)):
+        at = move_start + STEPS_PER_METRE * cumulative[i]
+        if at >= now:
+            break
+        times.append(at)
+        points.append(path.points[i])
+        rooms.append(path.rooms[i - 1])  # a corner is reached at the end of its leg
+    if times[-1] < now:
+        walked = min(max((now - move_start) / STEPS_PER_METRE, 0.0), path.length)
+        times.append(now)
+        points.append(path.point_at(walked))
+        rooms.append(path.room_at(walked))
+    return times, points, rooms
 
 
 ChangeHook = Callable[[str, tuple[str, ...]], None]

@@ -18,6 +18,7 @@ where the object is when the walk starts and fails if the other agent holds it o
 from __future__ import annotations
 
 from collections.abc import Generator
+from functools import partial
 from typing import Any
 
 import simpy
@@ -25,9 +26,9 @@ import simpy
 from cpartnr.rules import SKILLS, walk_steps
 from cpartnr.scene.geometry import Point, WalkPath
 from cpartnr.sim import skills_base as T
-from cpartnr.sim.events import WalkEnd
+from cpartnr.sim.events import Walk, WalkEnd
 from cpartnr.sim.perception import look
-from cpartnr.sim.runtime import Runtime
+from cpartnr.sim.runtime import Runtime, keyframes
 from cpartnr.sim.skills_state import IN_PLACE, run_in_place
 
 WalkGen = Generator[simpy.Event, Any, WalkEnd]
@@ -73,11 +74,16 @@ def walk(
 def _stop(rt: Runtime, agent_id: str, end: WalkEnd) -> WalkEnd:
     """End the agent's walk now (logging it) and return how it ended."""
     body, now = rt.bodies[agent_id], rt.env.now
-    if rt.log.recording:
-        times, points, rooms = body.track(now)
-        rt.log.walk(step=int(now), agent=agent_id, times=times, points=points, rooms=rooms, end=end)
+    if rt.log.recording and body.walk is not None:
+        # The keyframes are worked out when the log is read: the path is immutable.
+        rt.log.later(partial(_walk_event, agent_id, body.walk, body.move_start, now, end))
     body.stop_walk(now, arrived=end == ARRIVED)
     return end
+
+
+def _walk_event(agent_id: str, path: WalkPath, move_start: float, now: float, end: WalkEnd) -> Walk:
+    times, points, rooms = keyframes(path, move_start, now)
+    return Walk(step=int(now), agent=agent_id, times=times, points=points, rooms=rooms, end=end)
 
 
 def target_of(rt: Runtime, name: str) -> tuple[Point, str]:

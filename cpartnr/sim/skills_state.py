@@ -47,7 +47,7 @@ def run_in_place(
     if rt.log.recording:
         steps = skill.steps if reason is None else T.failed_steps(reason)
         rt.log.skill_phase(
-            step=rt.now, agent=agent_id, skill=skill.skill.name, args=list(args),
+            step=rt.now, agent=agent_id, skill=skill.skill.name, args=args,
             end=rt.now + steps, success=reason is None,
         )  # fmt: skip
     if reason is not None:

@@ -14,7 +14,6 @@ from collections.abc import Sequence
 from typing import Any
 
 from cpartnr.protocol.actions import parse_react
-from cpartnr.scene.geometry import Geometry
 from cpartnr.scene.models import Scene
 from cpartnr.tasks.describe import describe_proposition
 from cpartnr.tasks.models import Episode
@@ -149,14 +148,12 @@ def propositions(events: Sequence[dict[str, Any]]) -> list[list[Any]]:
 
 
 def condition_data(
-    scene: Scene,
     episode: Episode,
     events: Sequence[dict[str, Any]],
     condition: str,
-    geometry: Geometry | None = None,
 ) -> dict[str, Any]:
-    """The view of one episode under one condition."""
-    moves = replay(scene, episode, events, geometry)
+    """The view of one episode under one condition (``motion`` 0: a log without motion events)."""
+    moves = replay(episode, events)
     ended = [ev for ev in events if ev["kind"] == "episode_ended"]
     outcome = ended[-1] if ended else {}
     end = max([int(ev["step"]) for ev in events] + [int(outcome.get("sim_steps", 0))] + [1])
@@ -171,6 +168,7 @@ def condition_data(
         },
         "objects": {o: [[_r(t), w] for t, w in ch] for o, ch in moves.objects.items()},
         "held": [[a, o, _r(t0), None if t1 is None else _r(t1)] for a, o, t0, t1 in moves.holding],
+        "motion": 1 if moves.logged else 0,
         "messages": messages(events),
         "props": propositions(events),
         "transcript": transcript(events),
@@ -191,14 +189,13 @@ def episode_data(source: RunSource, episode_id: str, conditions: Sequence[str]) 
     """Everything the page of one episode shows, for the given conditions (in that order)."""
     episode = source.episode(episode_id)
     scene = source.scene(episode.scene_id)
-    geometry = Geometry(scene)
     results = {r.condition: r for r in source.results if r.episode_id == episode_id}
     oracle = results.get("oracle")
     radius, metric = _range(source.config)
     per_condition = []
     for condition in conditions:
         events = source.events(condition, episode_id)
-        data = condition_data(scene, episode, events, condition, geometry)
+        data = condition_data(episode, events, condition)
         rec = results.get(condition)
         data["agents"] = rec.agents if rec is not None else ""
         per_condition.append(data)

@@ -351,7 +351,7 @@ SAMPLES: dict[str, dict[str, Any]] = {
         "step": 12,
         "agent": "agent_0",
         "skill": "Place",
-        "args": ["cup_0", "on", "table_5", "None", "None"],
+        "args": ("cup_0", "on", "table_5", "None", "None"),
         "end": 17,
         "success": True,
     },
@@ -379,4 +379,4 @@ def test_every_recorder_takes_its_model_fields_by_keyword(name: str) -> None:
 
 
 def test_every_recorder_has_a_sample() -> None:
-    assert set(RECORDERS) - {"append"} == set(SAMPLES)
+    assert set(RECORDERS) - {"append", "later"} == set(SAMPLES)

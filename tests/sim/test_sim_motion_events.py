@@ -74,7 +74,7 @@ def test_walks_and_phases_are_the_engines_positions_and_holders(interrupt: bool)
         # Each object's holder is the last successful Pick or Place before the instant.
         for t, _, _, holders in samples:
             for obj, holder in holders.items():
-                done = [p for p in phases if p.success and p.args[:1] == [obj] and p.step <= t]
+                done = [p for p in phases if p.success and p.args[:1] == (obj,) and p.step <= t]
                 last = max(done, key=lambda p: p.step, default=None)
                 if last is None or last.step == t:
                     continue

@@ -36,8 +36,8 @@ def _events(played: Path, condition: str) -> list[dict[str, Any]]:
 
 
 def test_trajectory_at_known_steps_of_the_tiny_house(played: Path) -> None:
-    scene, episode = _tiny()
-    moves = replay(scene, episode, _events(played, "opaque"))
+    _scene, episode = _tiny()
+    moves = replay(episode, _events(played, "opaque"))
     # The robot walks 1.80 m from (2, 2.5) to counter_0 at (1, 1): 10 steps of turning,
     # then 1/12 m per step; at step 16 it has walked 0.5 m.
     assert moves.position_at("agent_0", 5) == pytest.approx((2.0, 2.5))
@@ -72,7 +72,7 @@ def test_replayed_positions_and_holders_are_the_engines_at_every_instant(interru
         agents = {a: registry.make("scripted", a) for a in ("agent_0", "agent_1")}
         config = SimConfig(condition="traceable", interrupt_on_message=interrupt)
         outcome = play_episode(scene, episode, agents, config, probe=probe)
-        moves = replay(scene, episode, [e.model_dump(mode="json") for e in outcome.events])
+        moves = replay(episode, [e.model_dump(mode="json") for e in outcome.events])
         for t, agent, point, holders in samples:
             assert moves.position_at(agent, t) == pytest.approx(point, abs=1e-6), (episode, t)
             for obj, holder in holders.items():
@@ -111,6 +111,7 @@ def test_propositions_and_the_transcript_in_step_order(played: Path) -> None:
     steps = [e["s"] for e in cond["transcript"]["agent_0"]]
     assert steps == sorted(steps)
     assert cond["outcome"]["success"] is True
+    assert cond["motion"] == 1 and len(cond["traj"]["agent_0"]) > 2
 
 
 def test_prompts_are_stored_as_differences_that_rebuild_exactly() -> None:

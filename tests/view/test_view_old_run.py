@@ -10,6 +10,8 @@ import pytest
 
 from cpartnr.report import build_report
 from cpartnr.view import write_index
+from cpartnr.view.episode import episode_data
+from cpartnr.view.source import RunSource
 
 OLD_RUN = Path(__file__).resolve().parents[1] / "fixtures" / "run_0ea69e5"
 
@@ -33,3 +35,18 @@ def test_an_old_run_views_and_reports(old_run: Path) -> None:
     assert "Rearrange[" in page
     report = build_report(old_run, episode="val_0000")
     assert report.exists() and "val_0000" in report.read_text(encoding="utf-8")
+
+
+def test_an_old_log_shows_its_agents_at_their_starts_and_says_so() -> None:
+    source = RunSource.open(OLD_RUN)
+    data = episode_data(source, "val_0000", ["traceable"])
+    cond = data["conditions"][0]
+    episode = source.episode("val_0000")
+    assert cond["motion"] == 0
+    for agent, start in episode.agents.items():
+        assert [frame[1:] for frame in cond["traj"][agent]] == [
+            [round(start.x, 2), round(start.y, 2)]
+        ]
+    assert all(len(changes) == 1 for changes in cond["objects"].values())
+    assert cond["held"] == [] and len(cond["messages"]) >= 1
+    assert {e["k"] for e in cond["transcript"]["agent_0"]} >= {"obs", "act", "end"}
