@@ -23,6 +23,15 @@ def _asset(name: str) -> str:
     return (ASSETS / name).read_text(encoding="utf-8")
 
 
+PLAN_ASSET = "plan.js"
+"""The script every page with a floor plan starts with (the viewer's and the web agent's)."""
+
+
+def with_plan(code: str) -> str:
+    """A page's own script with :data:`PLAN_ASSET` in front: one script, so one CSP hash."""
+    return _asset(PLAN_ASSET) + code
+
+
 def embed_json(data: Any) -> str:
     """JSON that is safe inside a script element (no ``</script>``, no ``<!--``)."""
     text = json.dumps(data, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
@@ -41,7 +50,7 @@ def _escape_text(text: str) -> str:
 
 def page(title: str, script: str, data: Any) -> str:
     """The whole page: ``script`` is an asset name (``episode.js`` or ``index.js``)."""
-    code = _asset(script)
+    code = with_plan(_asset(script))
     digest = base64.b64encode(hashlib.sha256(code.encode("utf-8")).digest()).decode("ascii")
     policy = (
         "default-src 'none'; style-src 'unsafe-inline'; img-src data:; "

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from cpartnr.errors import CpartnrError
-from cpartnr.view.html import embed_json
+from cpartnr.view.html import embed_json, with_plan
 from cpartnr.web.session import Session
 
 ASSETS = Path(__file__).resolve().parent / "assets"
@@ -51,7 +51,7 @@ def _escape(text: str) -> str:
 
 def page_html(session: Session, host_header: str) -> str:
     """The participant's page for one session (no data of the episode: that comes by socket)."""
-    code = _asset("play.js")
+    code = with_plan(_asset("play.js"))
     digest = base64.b64encode(hashlib.sha256(code.encode("utf-8")).digest()).decode("ascii")
     # Only the page's own socket: the server's address as the browser named it.
     where = "".join(ch for ch in host_header if ch.isalnum() or ch in ".:-[]") or "127.0.0.1"

@@ -2,7 +2,7 @@
 // The episode view: every text goes into the page as textContent, never as markup.
 (function () {
   const D = JSON.parse(document.getElementById("data").textContent);
-  const SVGNS = "http://www.w3.org/2000/svg";
+  const { el, sv } = cpartnrPlan;
   const COLORS = { agent_0: "var(--robot)", agent_1: "var(--human)" };
   const SHORT = { agent_0: "R", agent_1: "H" };
   const MSG_SHOWN = 120; // steps a message stays drawn after its send instant
@@ -10,18 +10,6 @@
   const REASONS = { delivered: "delivered", out_of_range: "out of range",
     partner_done: "partner done", lost: "lost", empty: "empty message" };
 
-  function el(tag, attrs, text) {
-    const e = document.createElement(tag);
-    for (const k in attrs || {}) e.setAttribute(k, attrs[k]);
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
-  function sv(tag, attrs, text) {
-    const e = document.createElementNS(SVGNS, tag);
-    for (const k in attrs || {}) e.setAttribute(k, attrs[k]);
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
   function name(agent) { return (D.names[agent] || agent) + " (" + agent + ")"; }
 
   // --- geometry over time ------------------------------------------------------------
@@ -46,31 +34,15 @@
   const furniture = {};
   for (const f of D.scene.furniture) furniture[f[0]] = f;
   const rooms = D.scene.rooms;
-  let minX = Infinity, minY = Infinity, maxX = -Infinity, maxY = -Infinity;
-  for (const r of rooms) {
-    minX = Math.min(minX, r[2]); minY = Math.min(minY, r[3]);
-    maxX = Math.max(maxX, r[2] + r[4]); maxY = Math.max(maxY, r[3] + r[5]);
-  }
-  const M = 0.6;
-  const viewBox = [minX - M, minY - M, maxX - minX + 2 * M, maxY - minY + 2 * M].join(" ");
+  const viewBox = cpartnrPlan.viewBox(rooms);
   const maxEnd = Math.max(1, ...D.conditions.map(c => c.end));
 
   // --- the static house ----------------------------------------------------------------
   function drawHouse(svg) {
-    const palette = ["#eef4ff", "#fff4e8", "#eefaf1", "#fbeefb", "#f3f0ff", "#ecfeff", "#fefce8"];
-    const types = [];
-    for (const r of rooms) if (!types.includes(r[1])) types.push(r[1]);
     const g = sv("g");
-    for (const r of rooms) {
-      g.appendChild(sv("rect", { x: r[2], y: r[3], width: r[4], height: r[5], class: "room",
-        fill: palette[types.indexOf(r[1]) % palette.length] }));
-    }
+    for (const rect of cpartnrPlan.roomRects(rooms)) g.appendChild(rect);
     for (const d of D.scene.doors) {
-      const horizontal = rooms.some(r => Math.abs(r[3] - d[1]) < 1e-6 || Math.abs(r[3] + r[5] - d[1]) < 1e-6);
-      const h = 0.45;
-      g.appendChild(sv("line", horizontal
-        ? { x1: d[0] - h, y1: d[1], x2: d[0] + h, y2: d[1], class: "door" }
-        : { x1: d[0], y1: d[1] - h, x2: d[0], y2: d[1] + h, class: "door" }));
+      g.appendChild(cpartnrPlan.doorLine(d, rooms));
       g.appendChild(sv("circle", { cx: d[0], cy: d[1], r: 0.07, class: "doordot" }));
     }
     // Labels never overlap: each takes the first free spot of a few around its anchor
@@ -80,10 +52,7 @@
     const free = b => !taken.some(t => b[0] < t[2] && t[0] < b[2] && b[1] < t[3] && t[1] < b[3]);
     const textBox = (x, base, text, size, em = LABEL_EM) => [x, base - 1.0 * size, x + em * size * text.length, base + 0.3 * size];
     for (const r of rooms) {
-      // Small rooms get a smaller label, so that names stay inside their walls.
-      const size = Math.min(0.42, 1.5 * (r[4] - 0.3) / Math.max(1, r[0].length));
-      const label = sv("text", { x: r[2] + 0.15, y: r[3] + 0.15 + size, class: "roomname" }, r[0]);
-      label.style.fontSize = size.toFixed(3) + "px";
+      const { label, size } = cpartnrPlan.roomLabel(r);
       g.appendChild(label);
       taken.push(textBox(r[2] + 0.15, r[3] + 0.15 + size, r[0], size, ROOM_EM));
     }
@@ -135,6 +104,12 @@
     const sent = c.messages.length, failed = c.messages.filter(m => !m.ok).length;
     h.appendChild(el("span", { class: "chip" }, sent + " messages, " + failed + " failed"));
     if (c.agents) h.appendChild(el("span", { class: "chip" }, "agents: " + c.agents));
+    if (c.motion === 0) {
+      // A log written before event log version 2 has no walks: nothing to draw them from.
+      h.appendChild(el("span", { class: "chip fail", "data-no-motion": "1",
+        title: "This log has no motion events (event log version 1): the agents are drawn at their start points and the objects where they started." },
+        "no motion events: agents at their starts"));
+    }
     return h;
   }
 

@@ -4,24 +4,12 @@
 // shows the screen the server pushes and sends back what the person chose.
 (function () {
   const BOOT = JSON.parse(document.getElementById("boot").textContent);
-  const SVGNS = "http://www.w3.org/2000/svg";
+  const { el, sv } = cpartnrPlan;
   const app = document.getElementById("app");
   const status = document.getElementById("status");
   let ws = null, screen = null, clickedAt = null, retry = 250, showLLM = false;
   window.cpartnrRoundTrips = [];
 
-  function el(tag, attrs, text) {
-    const e = document.createElement(tag);
-    for (const k in attrs || {}) e.setAttribute(k, attrs[k]);
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
-  function sv(tag, attrs, text) {
-    const e = document.createElementNS(SVGNS, tag);
-    for (const k in attrs || {}) e.setAttribute(k, attrs[k]);
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
   function section(title, cls) {
     const s = el("section", { class: cls || "" });
     s.appendChild(el("h2", {}, title));
@@ -41,35 +29,13 @@
     const svg = sv("svg", { class: "plan", id: "plan", role: "img" });
     const rooms = plan.rooms;
     if (!rooms.length) return svg;
-    let minX = Infinity, minY = Infinity, maxX = -Infinity, maxY = -Infinity;
-    for (const r of rooms) {
-      minX = Math.min(minX, r[2]); minY = Math.min(minY, r[3]);
-      maxX = Math.max(maxX, r[2] + r[4]); maxY = Math.max(maxY, r[3] + r[5]);
-    }
-    const M = 0.6;
-    svg.setAttribute("viewBox", [minX - M, minY - M, maxX - minX + 2 * M, maxY - minY + 2 * M].join(" "));
-    const palette = ["#eef4ff", "#fff4e8", "#eefaf1", "#fbeefb", "#f3f0ff", "#ecfeff", "#fefce8"];
-    const types = [];
-    for (const r of rooms) if (!types.includes(r[1])) types.push(r[1]);
-    for (const r of rooms) {
-      const rect = sv("rect", { x: r[2], y: r[3], width: r[4], height: r[5], class: "room",
-        fill: palette[types.indexOf(r[1]) % palette.length] });
-      if (r[0] === screen.room) rect.setAttribute("class", "room here");
+    svg.setAttribute("viewBox", cpartnrPlan.viewBox(rooms));
+    cpartnrPlan.roomRects(rooms).forEach((rect, i) => {
+      if (rooms[i][0] === screen.room) rect.setAttribute("class", "room here");
       svg.appendChild(rect);
-    }
-    for (const d of plan.doors) {
-      const horizontal = rooms.some(r => Math.abs(r[3] - d[1]) < 1e-6 || Math.abs(r[3] + r[5] - d[1]) < 1e-6);
-      const h = 0.45;
-      svg.appendChild(sv("line", horizontal
-        ? { x1: d[0] - h, y1: d[1], x2: d[0] + h, y2: d[1], class: "door" }
-        : { x1: d[0], y1: d[1] - h, x2: d[0], y2: d[1] + h, class: "door" }));
-    }
-    for (const r of rooms) {
-      const size = Math.min(0.42, 1.5 * (r[4] - 0.3) / Math.max(1, r[0].length));
-      const label = sv("text", { x: r[2] + 0.15, y: r[3] + 0.15 + size, class: "roomname" }, r[0]);
-      label.style.fontSize = size.toFixed(3) + "px";
-      svg.appendChild(label);
-    }
+    });
+    for (const d of plan.doors) svg.appendChild(cpartnrPlan.doorLine(d, rooms));
+    for (const r of rooms) svg.appendChild(cpartnrPlan.roomLabel(r).label);
     const at = {};
     for (const f of plan.furniture) {
       at[f[0]] = f;
