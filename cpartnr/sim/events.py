@@ -15,19 +15,20 @@ episode that logs nothing gets one, chosen once.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import cache
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Concatenate, Literal, ParamSpec, TypeAlias, cast
+from typing import Annotated, ClassVar, Concatenate, Literal, ParamSpec, TypeAlias, cast
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, TypeAdapter, ValidationError
 
 from cpartnr.errors import InputFileError
 from cpartnr.sim.channel import Reason
 
 DoneReason = Literal["done", "script_end", "max_cycles"]
 WalkEnd = Literal["arrived", "cut", "interrupted"]
-Prompt: TypeAlias = str | list[dict[str, Any]]
+Prompt: TypeAlias = str | Sequence[Mapping[str, JsonValue]]
+"""A prompt: one text, or chat messages (JSON objects: role, content, ...)."""
 
 EVENTS_VERSION = 2
 """The event log's format version; each version only adds event kinds.
@@ -245,7 +246,7 @@ Event = Annotated[
 ]
 """Any event; the ``kind`` field says which."""
 
-_Pending = tuple[type[_EventBase], tuple[Any, ...]]
+_Pending = tuple[type[_EventBase], tuple[object, ...]]
 _Later = Callable[[], _EventBase]
 """An event built when the log is read (:meth:`EventLog.later`)."""
 P = ParamSpec("P")
@@ -294,12 +295,12 @@ def _function(name: str, cls: type[_EventBase], keep: bool) -> Callable[..., Non
     values = "".join(f"{f}, " for f, _ in fields)
     body = f"self._items.append((_cls, ({values})))" if keep else "pass"
     source = f"def {name}(self, /, *, {params}):\n    {body}\n"
-    namespace: dict[str, Any] = {"_cls": cls}
+    namespace: dict[str, object] = {"_cls": cls}
     namespace.update(
         {f"_default_{f}": info.default for f, info in fields if not info.is_required()}
     )
     exec(source, namespace)  # our own field names, as dataclasses does
-    function: Callable[..., None] = namespace[name]
+    function = cast("Callable[..., None]", namespace[name])
     function.__qualname__ = f"{'EventLog' if keep else 'NullEventLog'}.{name}"
     function.__doc__ = f"Record :class:`{cls.__name__}`." if keep else "Keep nothing."
     function.__annotations__ = {f: info.annotation for f, info in fields} | {"return": None}

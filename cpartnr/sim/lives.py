@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import cast
 
 import simpy
 
@@ -30,7 +30,8 @@ from cpartnr.sim.skills import as_called, check_call, planned_steps, run_action
 from cpartnr.sim.skills_base import SkillResult
 from cpartnr.sim.tools import DONE_TOOL, MESSAGE_TOOL
 
-ProcGen = Generator[simpy.Event, Any, None]
+ProcGen = Generator[simpy.Event, object, None]
+"""An agent's process: it yields SimPy events and is sent their values."""
 
 
 @dataclass(kw_only=True, eq=False)
@@ -94,7 +95,7 @@ class Lives:
             obs = self._observe(slot, after)
             request = self.env.event()
             self.requests.append((slot, obs, request))
-            action: Action = yield request
+            action = cast(Action, (yield request))  # the answer event's value
             if self.config.capped(slot.cycles):
                 yield from self._done(slot, "max_cycles")
                 after = After(WAKE_UP_TEXT, last=after.last, success=True, woken=True)
@@ -164,7 +165,7 @@ class Lives:
         yield from self._done(slot, "script_end" if action.raw == "" else "done")
         record.end_step = self.rt.now
 
-    def _act(self, slot: Slot, action: Action) -> Generator[simpy.Event, Any, SkillResult]:
+    def _act(self, slot: Slot, action: Action) -> Generator[simpy.Event, object, SkillResult]:
         """Run the action for its duration in the agent's process; its outcome."""
         action = as_called(self.config, action)
         if action.error is not None:

@@ -10,16 +10,35 @@ the page rebuilds each one when it is opened.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, TypeAlias
 
 from cpartnr.protocol.actions import parse_react
 from cpartnr.scene.models import Scene
+from cpartnr.sim.events import (
+    ActionEnded,
+    ActionStarted,
+    AgentDone,
+    AgentWoken,
+    EpisodeEnded,
+    Event,
+    LLMCall,
+    MessageDelivered,
+    MessageLost,
+    MessageSent,
+    ObservationEvent,
+    Prompt,
+    PropositionSatisfied,
+)
 from cpartnr.tasks.describe import describe_proposition
 from cpartnr.tasks.models import Episode
 from cpartnr.view.replay import replay
 from cpartnr.view.source import RunSource
 
+Entry: TypeAlias = dict[str, object]
+"""One JSON object of the page's data (the page's own short keys)."""
+Fate: TypeAlias = list[int | str]
+"""A message's fate for one recipient: ``[delivered, step, reason]``."""
 AGENTS = ("agent_0", "agent_1")
 AGENT_NAMES = {"agent_0": "robot", "agent_1": "human"}
 
@@ -40,13 +59,10 @@ def scene_data(scene: Scene) -> dict[str, Any]:
     }
 
 
-def _prompt_text(prompt: Any) -> str:
+def _prompt_text(prompt: Prompt) -> str:
     if isinstance(prompt, str):
         return prompt
-    parts = []
-    for message in prompt or ():
-        if isinstance(message, dict):
-            parts.append(f"[{message.get('role', '')}]\n{message.get('content', '')}")
+    parts = [f"[{m.get('role', '')}]\n{m.get('content', '')}" for m in prompt]
     return "\n\n".join(parts)
 
 
@@ -58,111 +74,105 @@ def _common_prefix(a: str, b: str) -> int:
     return i
 
 
-def transcript(events: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+def _entry(ev: Event) -> tuple[str, Entry] | None:
+    """The agent and transcript entry of one event (LLM calls aside), or None."""
+    s = ev.step
+    if isinstance(ev, ObservationEvent):
+        return ev.agent, {"k": "obs", "s": s, "t": ev.text}
+    if isinstance(ev, ActionStarted):
+        return ev.agent, {"k": "act", "s": s, "a": ev.action, "d": ev.duration}
+    if isinstance(ev, ActionEnded):
+        return ev.agent, {"k": "end", "s": s, "a": ev.action, "r": ev.result, "ok": int(ev.success)}
+    if isinstance(ev, MessageSent):
+        return ev.sender, {"k": "msg", "s": s, "t": ev.text, "f": ev.feedback, "why": ev.reason}
+    if isinstance(ev, MessageDelivered):
+        return ev.recipient, {"k": "recv", "s": s, "from": ev.sender, "t": ev.text}
+    if isinstance(ev, AgentDone):
+        return ev.agent, {"k": "done", "s": s, "why": ev.reason}
+    if isinstance(ev, AgentWoken):
+        return ev.agent, {"k": "woken", "s": s}
+    return None
+
+
+def transcript(events: Iterable[Event]) -> dict[str, list[Entry]]:
     """Per agent, its entries in step order: observations, LLM calls, actions, results.
 
     Each entry is ``{"k": kind, "s": step, ...}`` with kind ``obs``, ``llm`` (``p`` the
     prompt difference, ``o`` output, ``th`` thought, ``pt``/``ct`` tokens, ``lat``
     seconds), ``act``, ``end``, ``msg``, ``recv``, ``done`` or ``woken``.
     """
-    out: dict[str, list[dict[str, Any]]] = {a: [] for a in AGENTS}
+    out: dict[str, list[Entry]] = {a: [] for a in AGENTS}
     last_prompt: dict[str, str] = {}
     for ev in events:
-        kind, step = ev["kind"], ev["step"]
-        who = ev["recipient"] if kind == "message_delivered" else ev.get("agent", ev.get("sender"))
-        agent = str(who)
-        entry: dict[str, Any] | None = None
-        if kind == "observation":
-            entry = {"k": "obs", "s": step, "t": ev["text"]}
-        elif kind == "llm_call":
-            text = _prompt_text(ev["prompt"])
-            keep = _common_prefix(last_prompt.get(agent, ""), text)
-            last_prompt[agent] = text
-            entry = {
-                "k": "llm", "s": step, "p": [keep, text[keep:]], "o": ev["output"],
-                "th": parse_react(ev["output"]).thought, "pt": ev["prompt_tokens"],
-                "ct": ev["completion_tokens"], "lat": round(ev["latency_s"], 3),
+        found: tuple[str, Entry] | None
+        if isinstance(ev, LLMCall):
+            text = _prompt_text(ev.prompt)
+            keep = _common_prefix(last_prompt.get(ev.agent, ""), text)
+            last_prompt[ev.agent] = text
+            found = ev.agent, {
+                "k": "llm", "s": ev.step, "p": [keep, text[keep:]], "o": ev.output,
+                "th": parse_react(ev.output).thought, "pt": ev.prompt_tokens,
+                "ct": ev.completion_tokens, "lat": round(ev.latency_s, 3),
             }  # fmt: skip
-        elif kind == "action_started":
-            entry = {"k": "act", "s": step, "a": ev["action"], "d": ev["duration"]}
-        elif kind == "action_ended":
-            entry = {"k": "end", "s": step, "a": ev["action"], "r": ev["result"]}
-            entry["ok"] = 1 if ev["success"] else 0
-        elif kind == "message_sent":
-            entry = {"k": "msg", "s": step, "t": ev["text"], "f": ev["feedback"]}
-            entry["why"] = ev["reason"]
-        elif kind == "message_delivered":
-            entry = {"k": "recv", "s": step, "from": ev["sender"], "t": ev["text"]}
-        elif kind == "agent_done":
-            entry = {"k": "done", "s": step, "why": ev["reason"]}
-        elif kind == "agent_woken":
-            entry = {"k": "woken", "s": step}
-        if entry is not None and agent in out:
-            out[agent].append(entry)
+        else:
+            found = _entry(ev)
+        if found is not None and found[0] in out:
+            out[found[0]].append(found[1])
     return out
 
 
-def messages(events: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+def messages(events: Sequence[Event]) -> list[Entry]:
     """Every SendMessageTool call: step, sender, text, feedback, reason, recipients' fates.
 
     ``to`` maps each recipient to ``[delivered, step, reason]``: the delivery step for a
     delivered message (later than the send with a latency), the send step for a lost one.
     """
-    out: list[dict[str, Any]] = []
+    out: list[Entry] = []
     lost: dict[tuple[int, str], dict[str, str]] = {}
     for ev in events:
-        if ev["kind"] == "message_lost":
-            lost.setdefault((ev["step"], ev["sender"]), {})[ev["recipient"]] = ev["reason"]
-    waiting: dict[tuple[str, str], list[list[Any]]] = {}
+        if isinstance(ev, MessageLost):
+            lost.setdefault((ev.step, ev.sender), {})[ev.recipient] = ev.reason
+    waiting: dict[tuple[str, str], list[Fate]] = {}
     for ev in events:
-        if ev["kind"] != "message_sent":
+        if not isinstance(ev, MessageSent):
             continue
-        to: dict[str, list[Any]] = {}
-        for recipient in ev["delivered_to"]:
-            to[recipient] = [1, ev["step"], "delivered"]
-            waiting.setdefault((ev["sender"], recipient), []).append(to[recipient])
-        for recipient, reason in lost.get((ev["step"], ev["sender"]), {}).items():
-            to[recipient] = [0, ev["step"], reason]
+        to: dict[str, Fate] = {}
+        for recipient in ev.delivered_to:
+            to[recipient] = [1, ev.step, "delivered"]
+            waiting.setdefault((ev.sender, recipient), []).append(to[recipient])
+        for recipient, reason in lost.get((ev.step, ev.sender), {}).items():
+            to[recipient] = [0, ev.step, reason]
         out.append(
             {
-                "s": ev["step"], "from": ev["sender"], "t": ev["text"], "f": ev["feedback"],
-                "why": ev["reason"], "ok": 1 if ev["delivered_to"] else 0, "to": to,
+                "s": ev.step, "from": ev.sender, "t": ev.text, "f": ev.feedback,
+                "why": ev.reason, "ok": 1 if ev.delivered_to else 0, "to": to,
             }
         )  # fmt: skip
     # The k-th delivery from a sender to a recipient is its k-th delivered message.
     for ev in events:
-        if ev["kind"] == "message_delivered":
-            queue = waiting.get((ev["sender"], ev["recipient"]))
+        if isinstance(ev, MessageDelivered):
+            queue = waiting.get((ev.sender, ev.recipient))
             if queue:
-                queue.pop(0)[1] = ev["step"]
+                queue.pop(0)[1] = ev.step
     return out
 
 
-def propositions(events: Sequence[dict[str, Any]]) -> list[list[Any]]:
+def propositions(events: Iterable[Event]) -> list[tuple[int, int, str | None]]:
     """``[step, index, actor]`` for each proposition the first time it held."""
-    return [
-        [ev["step"], ev["index"], ev["actor"]]
-        for ev in events
-        if ev["kind"] == "proposition_satisfied"
-    ]
+    return [(ev.step, ev.index, ev.actor) for ev in events if isinstance(ev, PropositionSatisfied)]
 
 
-def condition_data(
-    episode: Episode,
-    events: Sequence[dict[str, Any]],
-    condition: str,
-) -> dict[str, Any]:
+def condition_data(episode: Episode, events: Sequence[Event], condition: str) -> Entry:
     """The view of one episode under one condition (``motion`` 0: a log without motion events)."""
     moves = replay(episode, events)
-    ended = [ev for ev in events if ev["kind"] == "episode_ended"]
-    outcome = ended[-1] if ended else {}
-    end = max([int(ev["step"]) for ev in events] + [int(outcome.get("sim_steps", 0))] + [1])
+    ended = [ev for ev in events if isinstance(ev, EpisodeEnded)]
+    outcome = ended[-1] if ended else None
+    end = max([ev.step for ev in events] + [outcome.sim_steps if outcome else 0] + [1])
+    keys = ("success", "percent_complete", "sim_steps", "truncated")
     return {
         "condition": condition,
         "end": end,
-        "outcome": {
-            k: outcome.get(k) for k in ("success", "percent_complete", "sim_steps", "truncated")
-        },
+        "outcome": {k: getattr(outcome, k) if outcome else None for k in keys},
         "traj": {
             a: [[_r(t), _r(x), _r(y)] for t, x, y in moves.trajectory(a)] for a in moves.bodies
         },
@@ -175,9 +185,10 @@ def condition_data(
     }
 
 
-def _range(config: dict[str, Any]) -> tuple[float | None, str]:
-    sim = config.get("sim") if isinstance(config.get("sim"), dict) else {}
-    assert isinstance(sim, dict)
+def _range(config: Mapping[str, object]) -> tuple[float | None, str]:
+    sim = config.get("sim")
+    if not isinstance(sim, dict):
+        sim = {}
     value = sim.get("range", 7.0)
     metric = str(sim.get("range_metric", "euclidean"))
     if value in ("inf", None) or (isinstance(value, float) and math.isinf(value)):
@@ -185,7 +196,7 @@ def _range(config: dict[str, Any]) -> tuple[float | None, str]:
     return float(value), metric
 
 
-def episode_data(source: RunSource, episode_id: str, conditions: Sequence[str]) -> dict[str, Any]:
+def episode_data(source: RunSource, episode_id: str, conditions: Sequence[str]) -> Entry:
     """Everything the page of one episode shows, for the given conditions (in that order)."""
     episode = source.episode(episode_id)
     scene = source.scene(episode.scene_id)

@@ -13,7 +13,6 @@ import hashlib
 import json
 from functools import cache
 from pathlib import Path
-from typing import Any
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 
@@ -32,7 +31,7 @@ def with_plan(code: str) -> str:
     return _asset(PLAN_ASSET) + code
 
 
-def embed_json(data: Any) -> str:
+def embed_json(data: object) -> str:
     """JSON that is safe inside a script element (no ``</script>``, no ``<!--``)."""
     text = json.dumps(data, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
     return (
@@ -48,7 +47,7 @@ def _escape_text(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
-def page(title: str, script: str, data: Any) -> str:
+def page(title: str, script: str, data: object) -> str:
     """The whole page: ``script`` is an asset name (``episode.js`` or ``index.js``)."""
     code = with_plan(_asset(script))
     digest = base64.b64encode(hashlib.sha256(code.encode("utf-8")).digest()).decode("ascii")

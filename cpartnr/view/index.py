@@ -9,7 +9,6 @@ they give each episode its oracle makespan, and the gap is sim steps minus that.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 from cpartnr.tasks.models import CATEGORIES
 from cpartnr.view.source import ORACLE, RunSource
@@ -20,7 +19,7 @@ COLUMNS = (
 )  # fmt: skip
 
 
-def index_data(source: RunSource, pages: Mapping[str, str]) -> dict[str, Any]:
+def index_data(source: RunSource, pages: Mapping[str, str]) -> dict[str, object]:
     """The index page's data; ``pages`` maps an episode id to the file of its view."""
     records = [r for r in source.results if r.status == "ok"]
     oracle = {r.episode_id: r.sim_steps for r in records if r.agents == ORACLE}

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import InputFileError
 from cpartnr.io import write_atomic
@@ -47,7 +47,7 @@ def write_play_dir(
     """Write the run directory of one played episode (files already there are replaced)."""
     from cpartnr.runner.rundir import jsonable, save_dataset
 
-    meta: dict[str, Any] = {
+    meta: dict[str, object] = {
         "run_id": root.name,
         "config": {
             "split": "dataset",

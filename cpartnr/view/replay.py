@@ -15,32 +15,17 @@ points and its objects where they started (docs/view.md, "Logs without motion ev
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from cpartnr.scene.geometry import Point
+from cpartnr.sim.events import Event, SkillPhase, Walk
 from cpartnr.tasks.models import Episode
 
 Frame = tuple[float, float, float]
 Held = tuple[str, str, float, float | None]
 """``(agent, object, from step, to step or None)``: one time an object was held."""
-MOTION_KINDS = ("walk", "skill_phase")
-"""The event kinds the trajectories and object places are read from (version 2)."""
 PICK, PLACE = "Pick", "Place"
-
-
-def _floats(value: object) -> list[float]:
-    return [float(v) for v in value] if isinstance(value, Sequence) else []
-
-
-def _points(value: object) -> list[Point]:
-    if not isinstance(value, Sequence):
-        return []
-    return [(float(p[0]), float(p[1])) for p in value if isinstance(p, Sequence)]
-
-
-def _strings(value: object) -> list[str]:
-    return [str(v) for v in value] if isinstance(value, Sequence) else []
 
 
 @dataclass
@@ -87,29 +72,27 @@ class Motion:
 
     # --- reading the log ----------------------------------------------------------------
 
-    def feed(self, event: Mapping[str, object]) -> None:
-        """Take one event (a dict as in the JSONL log); kinds other than motion are ignored."""
-        kind = event.get("kind")
-        agent = str(event.get("agent", ""))
-        if kind not in MOTION_KINDS or agent not in self.frames:
-            return
-        self.logged = True
-        if kind == "walk":
-            times, points = _floats(event.get("times")), _points(event.get("points"))
-            self.frames[agent].extend((t, x, y) for t, (x, y) in zip(times, points, strict=False))
-        elif event.get("success") is True:
-            self._moved(agent, str(event.get("skill")), _strings(event.get("args")), event)
+    def feed(self, event: Event) -> None:
+        """Take one event of the log; kinds other than the motion events are ignored."""
+        if isinstance(event, Walk) and event.agent in self.frames:
+            self.logged = True
+            frames = zip(event.times, event.points, strict=True)
+            self.frames[event.agent].extend((t, x, y) for t, (x, y) in frames)
+        elif isinstance(event, SkillPhase) and event.agent in self.frames:
+            self.logged = True
+            if event.success:
+                self._moved(event)
 
-    def _moved(self, agent: str, skill: str, args: list[str], event: Mapping[str, object]) -> None:
-        step = event.get("step")
-        t = float(step) if isinstance(step, int | float) else 0.0
+    def _moved(self, phase: SkillPhase) -> None:
+        """A successful Pick puts the object in the agent's hand, a Place on the furniture."""
+        args, agent, t = phase.args, phase.agent, float(phase.step)
         if not args or args[0] not in self.objects:
             return
         obj = args[0]
-        if skill == PICK:
+        if phase.skill == PICK:
             self.objects[obj].append((t, agent))
             self.holding.append((agent, obj, t, None))
-        elif skill == PLACE and len(args) >= 3:
+        elif phase.skill == PLACE and len(args) >= 3:
             self.objects[obj].append((t, args[2]))
             self._release(agent, obj, t)
 
@@ -121,8 +104,8 @@ class Motion:
                 return
 
 
-def replay(episode: Episode, events: Iterable[Mapping[str, object]]) -> Motion:
-    """The motion of a whole log (events as dicts, in log order) from the episode's start."""
+def replay(episode: Episode, events: Iterable[Event]) -> Motion:
+    """The motion of a whole log (its events in log order) from the episode's start."""
     out = Motion(
         frames={a: [(0.0, s.x, s.y)] for a, s in sorted(episode.agents.items())},
         objects={o.id: [(0.0, o.furniture)] for o in episode.objects},

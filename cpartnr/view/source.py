@@ -15,12 +15,12 @@ import json
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
 
 from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
 from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.rundir import DATASET_DIR, EVENTS_DIR, RESULTS_FILE, RUN_FILE
 from cpartnr.scene.models import Scene
+from cpartnr.sim.events import Event
 from cpartnr.tasks.models import Episode
 
 ORACLE = "oracle"
@@ -48,7 +48,7 @@ class RunSource:
         return cls(path, None if dataset is None else Path(dataset))
 
     @cached_property
-    def meta(self) -> dict[str, Any]:
+    def meta(self) -> dict[str, object]:
         """``run.json`` (empty when there is none)."""
         path = self.root / RUN_FILE
         if not path.is_file():
@@ -60,7 +60,7 @@ class RunSource:
         return data if isinstance(data, dict) else {}
 
     @property
-    def config(self) -> dict[str, Any]:
+    def config(self) -> dict[str, object]:
         """The run's configuration (``run.json``'s ``config``)."""
         config = self.meta.get("config")
         return config if isinstance(config, dict) else {}
@@ -92,8 +92,8 @@ class RunSource:
                 out.setdefault(log.stem, []).append(cond.name)
         return out
 
-    def events(self, condition: str, episode_id: str) -> list[dict[str, Any]]:
-        """One event log as dicts, validated by the engine's event models."""
+    def events(self, condition: str, episode_id: str) -> list[Event]:
+        """One event log, read (and validated) by the engine's event models."""
         from cpartnr.sim.events import EventLog
 
         path = self.events_path(condition, episode_id)
@@ -103,7 +103,7 @@ class RunSource:
             raise UnknownNameError(
                 f"no event log of episode {episode_id!r} under {condition!r} in {self.root}{hint}"
             )
-        return [e.model_dump(mode="json") for e in EventLog.read_jsonl(path)]
+        return list(EventLog.read_jsonl(path))
 
     # --- the dataset ------------------------------------------------------------------------
 

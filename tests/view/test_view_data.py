@@ -15,6 +15,7 @@ from cpartnr.errors import CpartnrError
 from cpartnr.scene.models import load_scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode
+from cpartnr.sim.events import Event, LLMCall
 from cpartnr.tasks.dataset import load_dataset
 from cpartnr.tasks.models import load_episodes
 from cpartnr.view.episode import episode_data, transcript
@@ -31,7 +32,7 @@ def _tiny() -> tuple[Any, Any]:
     return scene, episode
 
 
-def _events(played: Path, condition: str) -> list[dict[str, Any]]:
+def _events(played: Path, condition: str) -> list[Event]:
     return RunSource.open(played / f"run_{condition}").events(condition, "tiny_move")
 
 
@@ -72,7 +73,7 @@ def test_replayed_positions_and_holders_are_the_engines_at_every_instant(interru
         agents = {a: registry.make("scripted", a) for a in ("agent_0", "agent_1")}
         config = SimConfig(condition="traceable", interrupt_on_message=interrupt)
         outcome = play_episode(scene, episode, agents, config, probe=probe)
-        moves = replay(episode, [e.model_dump(mode="json") for e in outcome.events])
+        moves = replay(episode, list(outcome.events))
         for t, agent, point, holders in samples:
             assert moves.position_at(agent, t) == pytest.approx(point, abs=1e-6), (episode, t)
             for obj, holder in holders.items():
@@ -118,10 +119,9 @@ def test_prompts_are_stored_as_differences_that_rebuild_exactly() -> None:
     prompts = [[{"role": "system", "content": "S"}, {"role": "user", "content": "u1"}]]
     prompts.append([*prompts[0], {"role": "assistant", "content": "a1"}])
     prompts.append([{"role": "system", "content": "other"}])
-    events = [
-        {"kind": "llm_call", "step": i, "agent": "agent_0", "prompt": p,
-         "output": "Thought: t\nWait[]", "prompt_tokens": 3, "completion_tokens": 2,
-         "latency_s": 0.25}
+    events: list[Event] = [
+        LLMCall(step=i, agent="agent_0", prompt=p, output="Thought: t\nWait[]",
+                prompt_tokens=3, completion_tokens=2, latency_s=0.25)
         for i, p in enumerate(prompts)
     ]  # fmt: skip
     entries = transcript(events)["agent_0"]
