@@ -8,10 +8,13 @@ can be inferred, so a log from a newer engine still gives a timeline.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TypeAlias
 
 ROBOT, HUMAN = "agent_0", "agent_1"
+Raw: TypeAlias = Mapping[str, object]
+"""One event as read from a log: a JSON object with a ``kind`` (any engine version)."""
 
 
 @dataclass
@@ -74,22 +77,30 @@ class Timeline:
     marks: list[Mark] = field(default_factory=list)
 
 
-def _int(value: Any, default: int = 0) -> int:
-    try:
+def _int(value: object, default: int = 0) -> int:
+    if isinstance(value, int):
         return int(value)
-    except (TypeError, ValueError):
-        return default
+    if isinstance(value, float | str):
+        try:
+            return int(value)
+        except (ValueError, OverflowError):
+            return default
+    return default
 
 
-def _agent(event: dict[str, Any]) -> str:
+def _strings(value: object) -> list[str]:
+    return [str(v) for v in value] if isinstance(value, list) else []
+
+
+def _agent(event: Raw) -> str:
     return str(event.get("agent") or event.get("agent_id") or event.get("sender") or "")
 
 
-def _step(event: dict[str, Any]) -> int:
+def _step(event: Raw) -> int:
     return _int(event.get("step", event.get("time", event.get("sim_steps", 0))))
 
 
-def _bars(events: list[dict[str, Any]]) -> list[ActionBar]:
+def _bars(events: Sequence[Raw]) -> list[ActionBar]:
     open_bars: dict[str, ActionBar] = {}
     bars: list[ActionBar] = []
     for ev in events:
@@ -109,21 +120,21 @@ def _bars(events: list[dict[str, Any]]) -> list[ActionBar]:
     return bars
 
 
-def _recipients(ev: dict[str, Any], agents: list[str]) -> list[str]:
-    listed = ev.get("recipients")
-    if isinstance(listed, list) and listed:
-        return [str(r) for r in listed]
+def _recipients(ev: Raw, agents: list[str]) -> list[str]:
+    listed = _strings(ev.get("recipients"))
+    if listed:
+        return listed
     sender = _agent(ev)
     return [a for a in agents if a != sender]
 
 
-def _messages(events: list[dict[str, Any]], agents: list[str]) -> list[MessageMark]:
+def _messages(events: Sequence[Raw], agents: list[str]) -> list[MessageMark]:
     marks: list[MessageMark] = []
     waiting: dict[tuple[str, str], list[Arrow]] = {}
     for ev in events:
         if ev.get("kind") != "message_sent":
             continue
-        delivered_to = {str(r) for r in ev.get("delivered_to") or []}
+        delivered_to = set(_strings(ev.get("delivered_to")))
         step, reason, sender = _step(ev), str(ev.get("reason") or ""), _agent(ev)
         arrows = [
             Arrow(r, r in delivered_to, step, "" if r in delivered_to else reason)
@@ -147,15 +158,15 @@ def _messages(events: list[dict[str, Any]], agents: list[str]) -> list[MessageMa
     return marks
 
 
-def _agents_of(events: list[dict[str, Any]]) -> list[str]:
+def _agents_of(events: Sequence[Raw]) -> list[str]:
     seen = {_agent(ev) for ev in events if _agent(ev)}
     for ev in events:
-        seen.update(str(r) for r in ev.get("delivered_to") or [])
+        seen.update(_strings(ev.get("delivered_to")))
     base = [ROBOT, HUMAN]
     return base + sorted(seen - set(base))
 
 
-def _marks(events: list[dict[str, Any]]) -> list[Mark]:
+def _marks(events: Sequence[Raw]) -> list[Mark]:
     kinds = {"agent_done": "done", "agent_woken": "woken"}
     return [
         Mark(_agent(ev), _step(ev), kinds[str(ev["kind"])])
@@ -164,7 +175,7 @@ def _marks(events: list[dict[str, Any]]) -> list[Mark]:
     ]
 
 
-def build_timeline(events: list[dict[str, Any]], episode_id: str, condition: str) -> Timeline:
+def build_timeline(events: Sequence[Raw], episode_id: str, condition: str) -> Timeline:
     """The timeline of one episode under one condition, from its events in log order."""
     agents = _agents_of(events)
     bars = _bars(events)
