@@ -50,3 +50,22 @@ def test_an_old_log_shows_its_agents_at_their_starts_and_says_so() -> None:
     assert all(len(changes) == 1 for changes in cond["objects"].values())
     assert cond["held"] == [] and len(cond["messages"]) >= 1
     assert {e["k"] for e in cond["transcript"]["agent_0"]} >= {"obs", "act", "end"}
+
+
+def test_an_old_run_resumes_and_its_mixed_logs_view(old_run: Path) -> None:
+    from .conftest import invoke
+
+    # Drop the second episode, then resume: its new log is version 2, the first stays 1.
+    (old_run / "episodes" / "traceable" / "val_0001.jsonl").unlink()
+    results = old_run / "results.jsonl"
+    results.write_text(results.read_text(encoding="utf-8").splitlines()[0] + "\n")
+    invoke(
+        "run", "--agents", "scripted", "--split", "val", "--limit", "2",
+        "--condition", "traceable", "--save-events", "--workers", "1",
+        "--out", str(old_run), "--resume",
+    )  # fmt: skip
+    source = RunSource.open(old_run)
+    assert len(source.results) == 2
+    data = episode_data(source, "val_0001", ["traceable"])
+    assert data["conditions"][0]["motion"] == 1
+    assert episode_data(source, "val_0000", ["traceable"])["conditions"][0]["motion"] == 0
