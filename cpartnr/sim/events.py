@@ -8,9 +8,11 @@ The engine records many events per episode and sweeps run thousands of episodes,
 :class:`EventLog` offers one recording method per kind (``log.action_started(step=...,
 agent=..., ...)``), made from the kind's model (declared once: the model), keyword-only
 and named after its fields, that keeps the values and builds (and validates) the model
-only when the log is read; :meth:`EventLog.append` takes a ready model. Both keep the
-order of recording. :class:`NullEventLog` keeps nothing (every recorder is one no-op): an
-episode that logs nothing gets one, chosen once.
+only when the log is read; :meth:`EventLog.append` takes a ready model and
+:meth:`EventLog.later` a function that builds one when the log is read (a walk's
+keyframes cost work only a kept log pays for). All keep the order of recording.
+:class:`NullEventLog` keeps nothing (every recorder is one no-op): an episode that logs
+nothing gets one, chosen once.
 """
 
 from __future__ import annotations

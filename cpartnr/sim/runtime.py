@@ -140,12 +140,6 @@ class Body:
             return self.room
         return self.walk.room_at(self.walked(now))
 
-    def track(self, now: float) -> tuple[list[float], list[Point], list[str]]:
-        """The current walk up to ``now`` as keyframes (:func:`keyframes`); empty when standing."""
-        if self.walk is None:
-            return [], [], []
-        return keyframes(self.walk, self.move_start, now)
-
     def start_walk(self, path: WalkPath, now: float) -> None:
         """Begin a walk at ``now``: turning first, then moving."""
         self.walk = path
