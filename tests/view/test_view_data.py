@@ -168,3 +168,21 @@ def test_a_copied_sweep_with_event_logs_is_viewed_without_its_split(tmp_path: Pa
     episode_id = json.loads((copied / "results.jsonl").read_text().splitlines()[0])["episode_id"]
     view = write_episode_view(copied, episode_id, ("causal",))
     assert episode_id in view.read_text(encoding="utf-8")
+
+
+def test_both_pages_inline_the_shared_plan_script_under_their_hash() -> None:
+    import base64
+    import hashlib
+    import re
+
+    from cpartnr.view.html import ASSETS
+    from cpartnr.web import server
+
+    shared = (ASSETS / "plan.js").read_text(encoding="utf-8")
+    for script in ("episode.js", "index.js"):
+        html = page("t", script, {})
+        (code,) = re.findall(r"<script>(.*?)</script>", html, re.S)
+        digest = base64.b64encode(hashlib.sha256(code.encode()).digest()).decode()
+        assert code.startswith(shared) and f"'sha256-{digest}'" in html
+    play = server.with_plan(server._asset("play.js"))
+    assert play.startswith(shared) and "function el(" not in play[len(shared) :]
