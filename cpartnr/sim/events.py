@@ -8,25 +8,49 @@ The engine records many events per episode and sweeps run thousands of episodes,
 :class:`EventLog` offers one recording method per kind (``log.action_started(step=...,
 agent=..., ...)``), made from the kind's model (declared once: the model), keyword-only
 and named after its fields, that keeps the values and builds (and validates) the model
-only when the log is read; :meth:`EventLog.append` takes a ready model. Both keep the
-order of recording. :class:`NullEventLog` keeps nothing (every recorder is one no-op): an
-episode that logs nothing gets one, chosen once.
+only when the log is read; :meth:`EventLog.append` takes a ready model and
+:meth:`EventLog.later` a function that builds one when the log is read (a walk's
+keyframes cost work only a kept log pays for). All keep the order of recording.
+:class:`NullEventLog` keeps nothing (every recorder is one no-op): an episode that logs
+nothing gets one, chosen once.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import cache
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Concatenate, Literal, ParamSpec, TypeAlias, cast
+from typing import Annotated, ClassVar, Concatenate, Literal, ParamSpec, TypeAlias, cast
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, TypeAdapter, ValidationError
 
 from cpartnr.errors import InputFileError
 from cpartnr.sim.channel import Reason
 
 DoneReason = Literal["done", "script_end", "max_cycles"]
-Prompt: TypeAlias = str | list[dict[str, Any]]
+WalkEnd = Literal["arrived", "cut", "interrupted"]
+Prompt: TypeAlias = str | Sequence[Mapping[str, JsonValue]]
+"""A prompt: one text, or chat messages (JSON objects: role, content, ...)."""
+
+EVENTS_VERSION = 2
+"""The event log's format version; each version only adds event kinds.
+
+1: the kinds up to commit 0ea69e5. 2: adds the motion events :class:`Walk` and
+:class:`SkillPhase` (what the viewer draws). A log of version 1 reads as before.
+"""
+ADDED_KINDS: dict[int, tuple[str, ...]] = {2: ("walk", "skill_phase")}
+"""Per version, the event kinds it adds (dropping them gives the previous version's bytes)."""
+
+
+def events_schema_note() -> dict[str, object]:
+    """What ``cpartnr schema events`` adds to the schema: the version and what it added."""
+    added = "; ".join(
+        f"version {v} adds {', '.join(kinds)}" for v, kinds in sorted(ADDED_KINDS.items())
+    )
+    return {
+        "description": f"One line of an event log, version {EVENTS_VERSION} ({added}).",
+        "x-events-version": EVENTS_VERSION,
+    }
 
 
 class _EventBase(BaseModel):
@@ -155,6 +179,45 @@ class Decision(_EventBase):
     think_s: float
 
 
+class Walk(_EventBase):
+    """An agent's walk, logged where it ends (event log version 2).
+
+    The agent is at ``points[i]`` (in room ``rooms[i]``) at step ``times[i]`` and moves
+    in a straight line at constant speed between two of them: the first two are where
+    it stood (at the walk's start ``times[0]``, then at the end of its turning), then
+    each corner of the path it reached, then the point where it stopped at ``step``.
+    ``end`` says how the walk ended: at its goal, cut by the skill's step limit, or
+    interrupted by a message.
+    """
+
+    kind: Literal["walk"] = "walk"
+    step: int
+    agent: str
+    times: list[float]
+    points: list[tuple[float, float]]
+    rooms: list[str]
+    end: WalkEnd
+
+
+class SkillPhase(_EventBase):
+    """An in-place skill (Pick, Place, Open, ...), alone or as a part of Rearrange (version 2).
+
+    Logged where it starts: ``success`` says whether its checks passed; if so its effect
+    took place at ``step`` (a Pick holds ``args[0]``, a Place puts it on ``args[2]``). It
+    ends at step ``end``. With the :class:`Walk` events between an action's start and end,
+    these are the timeline of a timed skill (Explore: its walks; Rearrange: walk, Pick,
+    walk, Place).
+    """
+
+    kind: Literal["skill_phase"] = "skill_phase"
+    step: int
+    agent: str
+    skill: str
+    args: tuple[str, ...]
+    end: int
+    success: bool
+
+
 class EpisodeEnded(_EventBase):
     """The episode's end and its outcome."""
 
@@ -178,12 +241,16 @@ Event = Annotated[
     | PropositionSatisfied
     | LLMCall
     | Decision
+    | Walk
+    | SkillPhase
     | EpisodeEnded,
     Field(discriminator="kind"),
 ]
 """Any event; the ``kind`` field says which."""
 
-_Pending = tuple[type[_EventBase], tuple[Any, ...]]
+_Pending = tuple[type[_EventBase], tuple[object, ...]]
+_Later = Callable[[], _EventBase]
+"""An event built when the log is read (:meth:`EventLog.later`)."""
 P = ParamSpec("P")
 
 
@@ -198,10 +265,12 @@ def _field_names(cls: type[_EventBase]) -> tuple[str, ...]:
     return tuple(name for name in cls.model_fields if name != "kind")
 
 
-def _build(item: _EventBase | _Pending) -> Event:
+def _build(item: _EventBase | _Pending | _Later) -> Event:
     if isinstance(item, tuple):
         cls, values = item
         item = cls.model_validate(dict(zip(_field_names(cls), values, strict=True)))
+    elif not isinstance(item, _EventBase):
+        item = item()
     return cast(Event, item)
 
 
@@ -228,12 +297,12 @@ def _function(name: str, cls: type[_EventBase], keep: bool) -> Callable[..., Non
     values = "".join(f"{f}, " for f, _ in fields)
     body = f"self._items.append((_cls, ({values})))" if keep else "pass"
     source = f"def {name}(self, /, *, {params}):\n    {body}\n"
-    namespace: dict[str, Any] = {"_cls": cls}
+    namespace: dict[str, object] = {"_cls": cls}
     namespace.update(
         {f"_default_{f}": info.default for f, info in fields if not info.is_required()}
     )
     exec(source, namespace)  # our own field names, as dataclasses does
-    function: Callable[..., None] = namespace[name]
+    function = cast("Callable[..., None]", namespace[name])
     function.__qualname__ = f"{'EventLog' if keep else 'NullEventLog'}.{name}"
     function.__doc__ = f"Record :class:`{cls.__name__}`." if keep else "Keep nothing."
     function.__annotations__ = {f: info.annotation for f, info in fields} | {"return": None}
@@ -268,11 +337,19 @@ class EventLog:
     """Whether recording keeps anything: callers skip work whose only use is the log."""
 
     def __init__(self, events: Sequence[Event] = ()) -> None:
-        self._items: list[_EventBase | _Pending] = list(events)
+        self._items: list[_EventBase | _Pending | _Later] = list(events)
 
     def append(self, event: Event) -> None:
         """Record a ready event model."""
         self._items.append(event)
+
+    def later(self, make: Callable[[], Event]) -> None:
+        """Record an event that ``make`` builds when the log is read, in this place.
+
+        For an event whose fields take work to compute (a walk's keyframes): ``make`` must
+        hold everything it needs, frozen now (a :func:`functools.partial` of immutable values).
+        """
+        self._items.append(make)
 
     action_started = _recorder("action_started", ActionStarted)
     action_ended = _recorder("action_ended", ActionEnded)
@@ -285,6 +362,8 @@ class EventLog:
     proposition_satisfied = _recorder("proposition_satisfied", PropositionSatisfied)
     llm_call = _recorder("llm_call", LLMCall)
     decision = _recorder("decision", Decision)
+    walk = _recorder("walk", Walk)
+    skill_phase = _recorder("skill_phase", SkillPhase)
     episode_ended = _recorder("episode_ended", EpisodeEnded)
 
     def __iter__(self) -> Iterator[Event]:
@@ -364,5 +443,6 @@ class NullEventLog(EventLog):
 
 
 NullEventLog.append = _keep_nothing  # type: ignore[method-assign]
+NullEventLog.later = _keep_nothing  # type: ignore[method-assign,assignment]
 for _name, _cls in RECORDERS.items():
     setattr(NullEventLog, _name, _function(_name, _cls, keep=False))
