@@ -23,6 +23,7 @@ from cpartnr.scene.geometry import Geometry, Point, WalkPath, distance
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.sim.config import SimConfig
+from cpartnr.sim.events import EventLog, NullEventLog
 from cpartnr.tasks.models import Episode
 from cpartnr.tasks.state import WorldState
 
@@ -157,6 +158,33 @@ class Body:
         self.walk = None
 
 
+def keyframes(
+    path: WalkPath, move_start: float, now: float
+) -> tuple[list[float], list[Point], list[str]]:
+    """A walk of ``path`` whose moving starts at ``move_start``, up to ``now``, as keyframes.
+
+    The steps, points and rooms of: the start (standing), the end of turning, each corner
+    reached before ``now``, then the place at ``now``; the body moves straight at its
+    speed between two (the ``walk`` event, :meth:`Body.position_at` at every instant).
+    """
+    start, moved = move_start - TURN_STEPS, min(move_start, now)
+    times, points, rooms = [start, moved], [path.points[0]] * 2, [path.rooms[0]] * 2
+    cumulative = path.cumulative
+    for i in range(1, len(path.points)):
+        at = move_start + STEPS_PER_METRE * cumulative[i]
+        if at >= now:
+            break
+        times.append(at)
+        points.append(path.points[i])
+        rooms.append(path.rooms[i - 1])  # a corner is reached at the end of its leg
+    if times[-1] < now:
+        walked = min(max((now - move_start) / STEPS_PER_METRE, 0.0), path.length)
+        times.append(now)
+        points.append(path.point_at(walked))
+        rooms.append(path.room_at(walked))
+    return times, points, rooms
+
+
 ChangeHook = Callable[[str, tuple[str, ...]], None]
 
 
@@ -181,6 +209,7 @@ class Runtime:
         version: counts the changes of ``state`` (a look repeated at the same instant,
             place and version sees nothing new and is skipped).
         last_look: per agent, (instant, point, room, version) of its last look.
+        log: the episode's event log (the skills log their walks and phases in it).
     """
 
     env: simpy.Environment
@@ -197,6 +226,7 @@ class Runtime:
     probe: Callable[[str, Runtime, str], None] | None = None
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
+    log: EventLog = field(default_factory=NullEventLog)
 
     @classmethod
     def create(

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import InputFileError
 from cpartnr.io import write_atomic
+from cpartnr.sim.events import EVENTS_VERSION
 
 if TYPE_CHECKING:
     from cpartnr.scene.models import Scene
@@ -46,7 +47,7 @@ def write_play_dir(
     """Write the run directory of one played episode (files already there are replaced)."""
     from cpartnr.runner.rundir import jsonable, save_dataset
 
-    meta: dict[str, Any] = {
+    meta: dict[str, object] = {
         "run_id": root.name,
         "config": {
             "split": "dataset",
@@ -55,6 +56,7 @@ def write_play_dir(
             "sim": jsonable(config.model_dump(exclude={"condition"})),
         },
         "command": ["cpartnr", "play"],
+        "events_version": EVENTS_VERSION,
     }
     try:
         (root / "episodes" / config.condition).mkdir(parents=True, exist_ok=True)

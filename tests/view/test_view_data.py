@@ -15,6 +15,7 @@ from cpartnr.errors import CpartnrError
 from cpartnr.scene.models import load_scene
 from cpartnr.sim.config import SimConfig
 from cpartnr.sim.engine import play_episode
+from cpartnr.sim.events import Event, LLMCall
 from cpartnr.tasks.dataset import load_dataset
 from cpartnr.tasks.models import load_episodes
 from cpartnr.view.episode import episode_data, transcript
@@ -31,13 +32,13 @@ def _tiny() -> tuple[Any, Any]:
     return scene, episode
 
 
-def _events(played: Path, condition: str) -> list[dict[str, Any]]:
+def _events(played: Path, condition: str) -> list[Event]:
     return RunSource.open(played / f"run_{condition}").events(condition, "tiny_move")
 
 
 def test_trajectory_at_known_steps_of_the_tiny_house(played: Path) -> None:
-    scene, episode = _tiny()
-    moves = replay(scene, episode, _events(played, "opaque"))
+    _scene, episode = _tiny()
+    moves = replay(episode, _events(played, "opaque"))
     # The robot walks 1.80 m from (2, 2.5) to counter_0 at (1, 1): 10 steps of turning,
     # then 1/12 m per step; at step 16 it has walked 0.5 m.
     assert moves.position_at("agent_0", 5) == pytest.approx((2.0, 2.5))
@@ -72,7 +73,7 @@ def test_replayed_positions_and_holders_are_the_engines_at_every_instant(interru
         agents = {a: registry.make("scripted", a) for a in ("agent_0", "agent_1")}
         config = SimConfig(condition="traceable", interrupt_on_message=interrupt)
         outcome = play_episode(scene, episode, agents, config, probe=probe)
-        moves = replay(scene, episode, [e.model_dump(mode="json") for e in outcome.events])
+        moves = replay(episode, list(outcome.events))
         for t, agent, point, holders in samples:
             assert moves.position_at(agent, t) == pytest.approx(point, abs=1e-6), (episode, t)
             for obj, holder in holders.items():
@@ -111,16 +112,16 @@ def test_propositions_and_the_transcript_in_step_order(played: Path) -> None:
     steps = [e["s"] for e in cond["transcript"]["agent_0"]]
     assert steps == sorted(steps)
     assert cond["outcome"]["success"] is True
+    assert cond["motion"] == 1 and len(cond["traj"]["agent_0"]) > 2
 
 
 def test_prompts_are_stored_as_differences_that_rebuild_exactly() -> None:
     prompts = [[{"role": "system", "content": "S"}, {"role": "user", "content": "u1"}]]
     prompts.append([*prompts[0], {"role": "assistant", "content": "a1"}])
     prompts.append([{"role": "system", "content": "other"}])
-    events = [
-        {"kind": "llm_call", "step": i, "agent": "agent_0", "prompt": p,
-         "output": "Thought: t\nWait[]", "prompt_tokens": 3, "completion_tokens": 2,
-         "latency_s": 0.25}
+    events: list[Event] = [
+        LLMCall(step=i, agent="agent_0", prompt=p, output="Thought: t\nWait[]",
+                prompt_tokens=3, completion_tokens=2, latency_s=0.25)
         for i, p in enumerate(prompts)
     ]  # fmt: skip
     entries = transcript(events)["agent_0"]
@@ -167,3 +168,21 @@ def test_a_copied_sweep_with_event_logs_is_viewed_without_its_split(tmp_path: Pa
     episode_id = json.loads((copied / "results.jsonl").read_text().splitlines()[0])["episode_id"]
     view = write_episode_view(copied, episode_id, ("causal",))
     assert episode_id in view.read_text(encoding="utf-8")
+
+
+def test_both_pages_inline_the_shared_plan_script_under_their_hash() -> None:
+    import base64
+    import hashlib
+    import re
+
+    from cpartnr.view.html import ASSETS
+    from cpartnr.web import server
+
+    shared = (ASSETS / "plan.js").read_text(encoding="utf-8")
+    for script in ("episode.js", "index.js"):
+        html = page("t", script, {})
+        (code,) = re.findall(r"<script>(.*?)</script>", html, re.S)
+        digest = base64.b64encode(hashlib.sha256(code.encode()).digest()).decode()
+        assert code.startswith(shared) and f"'sha256-{digest}'" in html
+    play = server.with_plan(server._asset("play.js"))
+    assert play.startswith(shared) and "function el(" not in play[len(shared) :]
