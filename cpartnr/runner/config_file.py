@@ -158,6 +158,10 @@ def file_key_line(file: Path, table: str, name: str, section: Section) -> str:
     flag = section.flag_name(name)[2:] if name in section.field_infos() else name
     aliases = (name.replace("_", "-"), flag, "no_" + name, "no-" + name.replace("_", "-"))
     line = key_line(text, table, name, aliases)
+    for part, fields in section.groups().items():  # or in a group's table ([sim.channel])
+        for field, flat in fields.items():
+            if line is None and flat == name:
+                line = key_line(text, f"{table}.{part}", field, (*aliases, name))
     return f"{file}, line {line}" if line is not None else str(file)
 
 

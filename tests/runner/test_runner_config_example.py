@@ -48,12 +48,13 @@ def test_the_example_config_serves_run_play_and_oracle(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("old", "new", "needle"),
     [
-        ('search = "lama-first"', 'search = "nonsense"', "line 41: oracle.search"),
-        ("replay = true", "replay = true\nbogus_key = 1", "line 44: unknown key oracle.bogus_key"),
+        ('search = "lama-first"', 'search = "nonsense"', "line 44: oracle.search"),
+        ("replay = true", "replay = true\nbogus_key = 1", "line 47: unknown key oracle.bogus_key"),
         ("no_oracle = false", "no_oracle = 3", "line 19: run.no_oracle: must be true or false"),
-        ("temperature = 0.0", "temperature = -2", "line 33: llm.temperature"),
+        ("temperature = 0.0", "temperature = -2", "line 36: llm.temperature"),
         ("latency = 0", "latency = -1", "line 26: sim.latency"),
-        ('executor = "auto"', 'executor = "slurm"', "line 44: oracle.executor"),
+        ("view_radius = 4.0", "view_radius = -1", "line 31: sim.view_radius"),
+        ('executor = "auto"', 'executor = "slurm"', "line 47: oracle.executor"),
     ],
 )
 def test_every_table_of_the_example_is_checked_by_ablate(
