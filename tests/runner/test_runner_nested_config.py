@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import shutil
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,7 @@ from cpartnr.runner.config_file import read_file
 from cpartnr.runner.resume_key import resume_key
 from cpartnr.runner.sweep import SweepRequest
 from cpartnr.sim.config import PARTS, ChannelOptions, SimConfig
+from tests.runner.helpers import invoke
 
 SECTIONS = {"run": RUN, "sim": SIM, "llm": LLM}
 
@@ -189,3 +191,18 @@ def test_a_run_json_written_before_the_nesting_keeps_its_resume_key() -> None:
     assert resume_key(old) == resume_key(new)
     new["llm"] = {"model": "m", "list_states": False}
     assert resume_key(old) != resume_key(new)
+
+
+def test_a_run_directory_made_at_0ea69e5_resumes_with_nothing_to_run(tmp_path: Path) -> None:
+    fixture = Path(__file__).resolve().parents[1] / "fixtures" / "run_0ea69e5"
+    run = tmp_path / "old"
+    shutil.copytree(fixture, run)
+    before = (run / "results.jsonl").read_bytes()
+    code, text = invoke(
+        "run", "--agents", "scripted", "--split", "val", "--limit", "2",
+        "--condition", "traceable", "--save-events", "--workers", "1",
+        "--out", str(run), "--resume",
+    )  # fmt: skip
+    assert code == 0, text
+    assert "0 episodes run (2 already done)" in text
+    assert (run / "results.jsonl").read_bytes() == before
