@@ -25,11 +25,10 @@ import concurrent.futures
 import contextlib
 import dataclasses
 import re
-import shutil
 import time
-from collections.abc import Awaitable, Callable, Iterable, Iterator, Mapping
+from collections.abc import Awaitable, Callable, Iterable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from cpartnr.errors import CpartnrError, InputFileError
 
@@ -115,15 +114,16 @@ async def run_episode(
         CpartnrError: a bad option or name, in one sentence.
     """
     from cpartnr.protocol.agent import HUMAN, ROBOT
-    from cpartnr.runner.config import LLM, PLAY_SIM, validated
-    from cpartnr.runner.episode import AgentResources
+    from cpartnr.runner.config import LLM, PLAY_SIM, validated_as
+    from cpartnr.runner.episode import AgentResources, AgentSpec, EpisodeSpec, play_spec
+    from cpartnr.sim.config import SimConfig
     from cpartnr.sim.engine import run_episode as engine_run
 
     llm_names = _names({"llm": LLM})
     llm_values = {llm_names[k][1]: v for k, v in options.items() if k in llm_names}
     targets = options.pop("llm", None)
     sim_values = {k: v for k, v in options.items() if k not in llm_names}
-    config: SimConfig = validated(PLAY_SIM, _flag_names(PLAY_SIM, sim_values))
+    config = validated_as(SimConfig, PLAY_SIM, _flag_names(PLAY_SIM, sim_values))
     dataset = load_split(split)
     episode = dataset.episode(episode_id)
     specs = {ROBOT: (robot, robot_options), HUMAN: (human, human_options)}
@@ -131,6 +131,15 @@ async def run_episode(
         resources = AgentResources()
         if any(spec == "llm" for spec, _ in specs.values()):
             resources = await _open_llm(stack, targets, llm_values, config)
+        if isinstance(robot, str) and isinstance(human, str):  # two kinds: one spec
+            spec = EpisodeSpec(
+                episode_id=episode_id,
+                sim=config,
+                robot=AgentSpec(robot, dict(robot_options or {})),
+                human=AgentSpec(human, dict(human_options or {})),
+            )
+            scene = dataset.scene_of(episode)
+            return await play_spec(spec, scene, episode, resources, record_events=record_events)
         agents = {
             aid: _agent(spec, aid, {**resources.options_for(spec, aid), **(opts or {})})
             if isinstance(spec, str)
@@ -143,9 +152,26 @@ async def run_episode(
         )
 
 
-def play_episode(episode_id: str, **kwargs: Any) -> EpisodeOutcome:
+def play_episode(
+    episode_id: str,
+    *,
+    split: str | Path = "val",
+    robot: str | Agent | None = "scripted",
+    human: str | Agent | None = "scripted",
+    robot_options: Mapping[str, object] | None = None,
+    human_options: Mapping[str, object] | None = None,
+    record_events: bool = True,
+    **options: object,
+) -> EpisodeOutcome:
     """:func:`run_episode` from sync code (also inside a running loop, e.g. Jupyter)."""
-    return run_sync(lambda: run_episode(episode_id, **kwargs))
+
+    def start() -> Awaitable[EpisodeOutcome]:
+        return run_episode(
+            episode_id, robot=robot, human=human, record_events=record_events,
+            split=split, robot_options=robot_options, human_options=human_options, **options,
+        )  # fmt: skip
+
+    return run_sync(start)
 
 
 async def _open_llm(
@@ -155,14 +181,14 @@ async def _open_llm(
     config: SimConfig,
 ) -> AgentResources:
     from cpartnr.llm.client import open_llm
-    from cpartnr.runner.config import RUN, llm_options, validated
+    from cpartnr.runner.config import RUN, RunConfig, llm_options, validated_as
     from cpartnr.runner.episode import AgentResources
 
     listed = [targets] if isinstance(targets, str) else list(_iterable(targets))
-    run = validated(RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
+    run = validated_as(RunConfig, RUN, {"agents": "llm", "llm": listed, "seed": config.seed})
     llm = llm_options(run, values)
     client = await stack.enter_async_context(open_llm(llm))
-    return AgentResources(client, llm, config.list_states)
+    return AgentResources(client, llm)
 
 
 def _mapping(options: Mapping[str, object], key: str) -> Mapping[str, object]:
@@ -240,10 +266,8 @@ def _sweep(options: Mapping[str, object]) -> SweepOutcome:
         from cpartnr.runner.progress import RichProgress
 
         progress = RichProgress("sweep")
-    with no_half_run(out):
-        return run(
-            request, out, resume=cfg.run.resume, command=command, progress=progress, options=cfg
-        )
+    # A start that fails leaves no run directory: the sweep's no_half_run removes it.
+    return run(request, out, resume=cfg.run.resume, command=command, progress=progress, options=cfg)
 
 
 def _sweep_config(
@@ -305,36 +329,6 @@ def _flag_names(section: Section, values: Mapping[str, object]) -> dict[str, obj
     return {names[k][1] if k in names else k: v for k, v in values.items()}
 
 
-@contextlib.contextmanager
-def no_half_run(out: Path) -> Iterator[None]:
-    """Remove ``out`` if the block fails having made it without writing a result line.
-
-    A directory that existed before is never touched; parent folders made for it go too
-    if they are left empty.
-    """
-    made = _missing(out)
-    try:
-        yield
-    except BaseException:
-        results = out / "results.jsonl"
-        if made and out.is_dir() and (not results.exists() or results.stat().st_size == 0):
-            shutil.rmtree(out, ignore_errors=True)
-            for folder in made[1:]:
-                with contextlib.suppress(OSError):
-                    folder.rmdir()
-        raise
-
-
-def _missing(path: Path) -> list[Path]:
-    """``path`` and each parent that does not exist yet, deepest first."""
-    out: list[Path] = []
-    current = path.absolute()
-    while not current.exists() and current != current.parent:
-        out.append(current)
-        current = current.parent
-    return out
-
-
 # --- run directories ----------------------------------------------------------------
 
 
@@ -370,7 +364,7 @@ def load_events(
     paths = sorted(folder.glob("*/*.jsonl")) if folder.is_dir() else []
     if not paths:
         raise InputFileError(root, "", "holds no event logs; run with save_events=True")
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, object]] = []
     for path in paths:
         cond, episode = path.parent.name, path.stem
         if (condition is not None and cond != condition) or (

@@ -20,10 +20,10 @@ from __future__ import annotations
 import asyncio
 import weakref
 from collections.abc import Coroutine, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.agents.llm.prompt import PromptSet
-from cpartnr.env.views import observation_info, observation_text
+from cpartnr.env.views import Info, observation_info, observation_text
 from cpartnr.errors import CpartnrError, InfrastructureError
 from cpartnr.protocol.actions import Action
 from cpartnr.protocol.agent import Agent, EpisodeView, LogsCalls
@@ -49,10 +49,9 @@ def sim_config(options: Mapping[str, object]) -> SimConfig:
     Raises:
         CpartnrError: a bad value or an unknown option, in one sentence.
     """
-    from cpartnr.runner.config import PLAY_SIM, validated
+    from cpartnr.runner.config import PLAY_SIM, validated_as
 
-    config: SimConfig = validated(PLAY_SIM, dict(options))
-    return config
+    return validated_as(SimConfig, PLAY_SIM, dict(options))
 
 
 def load_split(split: str) -> Dataset:
@@ -62,7 +61,7 @@ def load_split(split: str) -> Dataset:
     return load_dataset(split)
 
 
-def _finish(coro: Coroutine[Any, Any, Action]) -> Action | None:
+def _finish(coro: Coroutine[object, None, Action]) -> Action | None:
     """The coroutine's result if it ends without awaiting; None (and still open) if it awaits."""
     try:
         coro.send(None)
@@ -80,7 +79,7 @@ class Session:
         episode_id: the episode (None: drawn by the caller at each start).
         controlled: the agent ids the caller answers.
         others: agents answered here, by id (an id in neither is idle: Done from the start).
-        options: :class:`~cpartnr.sim.config.SimConfig` fields.
+        options: :class:`~cpartnr.sim.config.SimConfig` fields, and ``list_states``.
     """
 
     def __init__(
@@ -91,7 +90,13 @@ class Session:
         others: Mapping[str, Agent],
         options: Mapping[str, object],
     ) -> None:
-        self.config = sim_config(options)
+        given = dict(options)
+        listed = given.pop("list_states", False)
+        if not isinstance(listed, bool):
+            raise CpartnrError(f"list_states: give true or false, not {listed!r}")
+        self.list_states = listed
+        """List object states in the observation texts (as an LLM agent's option does)."""
+        self.config = sim_config(given)
         self.dataset = load_split(split)
         if episode_id is not None:
             self.dataset.episode(episode_id)
@@ -194,16 +199,13 @@ class Session:
             self.view(decision.agent_id),
             decision.observation,
             first,
-            self.config.list_states,
+            self.list_states,
         )
 
-    def info(self, decision: Decision) -> dict[str, Any]:
+    def info(self, decision: Decision) -> Info:
         """The structured view of this decision, with ``valid_actions`` and ``action_mask``."""
-        info = observation_info(
-            self.view(decision.agent_id), decision.observation, self.running.percent_complete()
-        )
-        info["action_mask"] = tuple(info["valid_actions"])
-        return info
+        view, observation = self.view(decision.agent_id), decision.observation
+        return observation_info(view, observation, self.running.percent_complete())
 
     def outcome(self) -> EpisodeOutcome:
         """The engine's outcome, once the episode is over."""
@@ -218,7 +220,7 @@ class Session:
 
     # --- coroutines from sync code ----------------------------------------------------
 
-    def run(self, coro: Coroutine[Any, Any, Action]) -> Action:
+    def run(self, coro: Coroutine[object, None, Action]) -> Action:
         """Run an agent's ``act`` to its end (see the module docstring)."""
         try:
             asyncio.get_running_loop()

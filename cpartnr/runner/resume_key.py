@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from typing import Any
 
 VOLATILE: tuple[str, ...] = (
     "workers",
@@ -55,10 +54,14 @@ SELECTION: tuple[str, ...] = ("selection", "conditions", "samples")
 """Dotted paths of what a run covers (which episodes, conditions and samples)."""
 
 
-ADDED: tuple[tuple[str, Any], ...] = (
+Tree = dict[str, object]
+"""A configuration as run.json holds it: JSON objects as dicts, read by dotted paths."""
+
+ADDED: tuple[tuple[str, object], ...] = (
     ("sim.channel", "partnr"),
     ("sim.channel_option", []),
     ("sim.feedback_mode", None),
+    ("llm.list_states", False),
 )
 """Options added after run directories were first written, with the value they had before.
 
@@ -67,14 +70,31 @@ that time, so such a run still resumes and merges with a run of today's defaults
 """
 
 
-def _fill(tree: dict[str, Any], path: str, value: Any) -> None:
+MOVED: tuple[tuple[str, str], ...] = (("sim.list_states", "llm.list_states"),)
+"""Options that moved, old path -> new path: an old run.json's value is read at the new
+place (and dropped where no such table is: a run without LLM agents never read it)."""
+
+
+def _move(tree: Tree, old: str, new: str) -> None:
+    head, _, rest = old.partition(".")
+    child = tree.get(head)
+    if not isinstance(child, dict) or rest not in child:
+        return
+    value = child.pop(rest)
+    head, _, rest = new.partition(".")
+    target = tree.get(head)
+    if isinstance(target, dict):
+        target.setdefault(rest, value)
+
+
+def _fill(tree: Tree, path: str, value: object) -> None:
     head, _, rest = path.partition(".")
     child = tree.get(head)
     if isinstance(child, dict) and rest not in child:
         child[rest] = copy.deepcopy(value)
 
 
-def _drop(tree: dict[str, Any], path: str) -> None:
+def _drop(tree: Tree, path: str) -> None:
     head, _, rest = path.partition(".")
     if not rest:
         tree.pop(head, None)
@@ -84,35 +104,38 @@ def _drop(tree: dict[str, Any], path: str) -> None:
         _drop(child, rest)
 
 
-def resume_key(config: Mapping[str, Any]) -> dict[str, Any]:
+def resume_key(config: Mapping[str, object]) -> Tree:
     """The configuration without the options of :data:`VOLATILE` and :data:`SELECTION`.
 
     Two runs whose keys are equal give the same result lines (wall times aside), so one
     may resume or be merged with the other.
     """
-    key: dict[str, Any] = copy.deepcopy(dict(config))
-    sampled = int(key.get("samples") or 1) > 1
+    key: Tree = copy.deepcopy(dict(config))
+    samples = key.get("samples")
+    sampled = isinstance(samples, int) and samples > 1
     for path in (*VOLATILE, *SELECTION):
         _drop(key, path)
     if sampled:
         key["sampled"] = True  # lines with a sample index; a one-sample run's have none
+    for old, new in MOVED:
+        _move(key, old, new)
     for path, value in ADDED:
         _fill(key, path, value)
     return key
 
 
-def without_shard(config: Mapping[str, Any]) -> dict[str, Any]:
+def without_shard(config: Mapping[str, object]) -> Tree:
     """The configuration of a whole run from one of its shards' (the shard removed)."""
-    out: dict[str, Any] = copy.deepcopy(dict(config))
+    out: Tree = copy.deepcopy(dict(config))
     for path in ("shard", "selection.shard"):
         _drop(out, path)
     return out
 
 
-def differences(old: Any, new: Any, where: str = "") -> dict[str, Any]:
+def differences(old: object, new: object, where: str = "") -> Tree:
     """Every value of ``new`` that differs from ``old``: dotted path -> new value."""
     if isinstance(old, dict) and isinstance(new, dict):
-        out: dict[str, Any] = {}
+        out: Tree = {}
         for name in sorted(set(old) | set(new)):
             path = f"{where}.{name}" if where else name
             out.update(differences(old.get(name), new.get(name), path))
@@ -120,7 +143,7 @@ def differences(old: Any, new: Any, where: str = "") -> dict[str, Any]:
     return {} if old == new else {where or "config": new}
 
 
-def first_difference(old: Any, new: Any, where: str = "") -> str | None:
+def first_difference(old: object, new: object, where: str = "") -> str | None:
     """The dotted path of the first value that differs, with both values; None if equal."""
     if isinstance(old, dict) and isinstance(new, dict):
         for name in sorted(set(old) | set(new)):
