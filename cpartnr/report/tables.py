@@ -255,6 +255,8 @@ def oracle_gap_episodes(df: pd.DataFrame) -> pd.DataFrame:
     out["ratio"] = np.where(valid, out["sim_steps"] / out["oracle_makespan"], np.nan)
     bounded = out["success"].astype(bool) & (out["lower_bound_steps"] > 0)
     out["ratio_bound"] = np.where(bounded, out["sim_steps"] / out["lower_bound_steps"], np.nan)
+    # One order whatever order the workers finished in: the intervals resample by position.
+    out = out.sort_values(["agents", "condition", "episode_id"], kind="stable")
     return out.reset_index(drop=True)
 
 
