@@ -18,7 +18,10 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, overload
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject, JSONValue
 
 
 class CpartnrError(Exception):
@@ -113,14 +116,18 @@ def scrub(text: str, secrets: Iterable[str] = ()) -> str:
     return _USERINFO.sub(rf"\1{HIDDEN}@", text)
 
 
-def redact_tree(value: Any) -> Any:
+@overload
+def redact_tree(value: JSONObject) -> JSONObject: ...
+@overload
+def redact_tree(value: JSONValue) -> JSONValue: ...
+def redact_tree(value: JSONValue) -> JSONValue:
     """A JSON-like value with its secrets hidden (``***``).
 
     The values of secret-named fields, the secret fields of a JSON object held in a
     string (``--llm-extra``), and whatever :func:`scrub` finds in the other strings.
     """
     if isinstance(value, dict):
-        out: dict[Any, Any] = {}
+        out: JSONObject = {}
         for key, item in value.items():
             secret = (
                 isinstance(key, str) and SECRET_KEY_NAMES.match(key) and not key.endswith("_env")

@@ -11,13 +11,19 @@ from __future__ import annotations
 import importlib
 import json
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cpartnr.errors import CpartnrError
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject, JSONValue
 
 
 def load_factory(entry: str, what: str, expected: str) -> Callable[..., Any]:
     """The callable that ``entry`` (``module:attr``, ``attr`` may be dotted) names.
+
+    What it makes is unknown here (``Any``): each registry checks it (an agent, a channel
+    model) and types it.
 
     Args:
         entry: ``module:attr``.
@@ -30,7 +36,7 @@ def load_factory(entry: str, what: str, expected: str) -> Callable[..., Any]:
     """
     module, _, attr = entry.partition(":")
     try:
-        obj: Any = importlib.import_module(module)
+        obj: object = importlib.import_module(module)
         for part in attr.split("."):
             obj = getattr(obj, part)
     except ImportError as exc:
@@ -39,21 +45,20 @@ def load_factory(entry: str, what: str, expected: str) -> Callable[..., Any]:
         raise CpartnrError(f"{what}: module {module!r} has no {attr!r}") from None
     if not callable(obj):
         raise CpartnrError(f"{what}: {entry} is not {expected}")
-    factory: Callable[..., Any] = obj
-    return factory
+    return obj
 
 
-def parse_options(items: Iterable[str]) -> dict[str, Any]:
+def parse_options(items: Iterable[str]) -> JSONObject:
     """``key=value`` items as a dict; a later key wins.
 
     A value is JSON if it parses (``3``, ``true``, ``[1, 2]``, ``"x"``), else the string
     as given.
     """
-    out: dict[str, Any] = {}
+    out: JSONObject = {}
     for item in items:
         key, _, raw = item.partition("=")
         try:
-            value: Any = json.loads(raw)
+            value: JSONValue = json.loads(raw)
         except json.JSONDecodeError:
             value = raw
         out[key.strip()] = value

@@ -18,6 +18,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "cpartnr"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
+    ("jsontypes",),
     ("errors",),
     ("paths", "io", "plugins"),
     ("scene",),

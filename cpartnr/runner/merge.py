@@ -19,16 +19,20 @@ import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
 
 from cpartnr.errors import ConfigMismatchError, CpartnrError, InputFileError
 from cpartnr.io import inside
+from cpartnr.jsontypes import as_list, as_object
 from cpartnr.runner.lock import RunLock
 from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.resume_key import first_difference, resume_key, without_shard
 from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE, run_id_of, write_atomic
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject
 
 IGNORED_FIELDS = ("wall_s", "run_id")
 """Fields two copies of one result line may differ in (timing, and the directory's id)."""
@@ -50,7 +54,7 @@ class MergeOutcome:
     event_logs: int
 
 
-def read_run(path: Path) -> dict[str, Any]:
+def read_run(path: Path) -> JSONObject:
     """A part's run.json (it must hold ``config``).
 
     Raises:
@@ -70,7 +74,7 @@ def read_run(path: Path) -> dict[str, Any]:
     return data
 
 
-def result_lines(path: Path) -> list[dict[str, Any]]:
+def result_lines(path: Path) -> list[JSONObject]:
     """A part's complete, valid result lines as dicts (a cut last line is left out).
 
     Raises:
@@ -80,7 +84,7 @@ def result_lines(path: Path) -> list[dict[str, Any]]:
     if not file.exists():
         return []
     raw = file.read_bytes().split(b"\n")
-    out: list[dict[str, Any]] = []
+    out: list[JSONObject] = []
     for number, line in enumerate(raw[:-1], start=1):
         if not line.strip():
             continue
@@ -93,16 +97,16 @@ def result_lines(path: Path) -> list[dict[str, Any]]:
     return out
 
 
-def check_parts(runs: Sequence[tuple[Path, dict[str, Any]]]) -> None:
+def check_parts(runs: Sequence[tuple[Path, JSONObject]]) -> None:
     """Refuse runs that are not parts of one sweep.
 
     Raises:
         ConfigMismatchError: two configurations (or dataset checksums) differ.
     """
     first_path, first = runs[0]
-    want = resume_key(first["config"])
+    want = resume_key(as_object(first["config"]))
     for path, meta in runs[1:]:
-        diff = first_difference(want, resume_key(meta["config"]))
+        diff = first_difference(want, resume_key(as_object(meta["config"])))
         if diff is None and "dataset_checksum" in first and "dataset_checksum" in meta:
             diff = first_difference(first["dataset_checksum"], meta["dataset_checksum"], "dataset")
         if diff is not None:
@@ -112,18 +116,21 @@ def check_parts(runs: Sequence[tuple[Path, dict[str, Any]]]) -> None:
             )
 
 
-def _key(line: dict[str, Any]) -> Key:
+def _key(line: JSONObject) -> Key:
     ids = (str(line["episode_id"]), str(line["condition"]), str(line["agents"]))
-    return ids if line.get("sample") is None else (*ids, int(line["sample"]))
+    sample = line.get("sample")
+    if sample is None or isinstance(sample, list | dict):  # validated: a number if there
+        return ids
+    return (*ids, int(sample))
 
 
-def _comparable(line: dict[str, Any]) -> dict[str, Any]:
+def _comparable(line: JSONObject) -> JSONObject:
     return {k: v for k, v in line.items() if k not in IGNORED_FIELDS}
 
 
 def merge_lines(
-    parts: Sequence[tuple[Path, list[dict[str, Any]]]],
-) -> tuple[list[dict[str, Any]], int]:
+    parts: Sequence[tuple[Path, list[JSONObject]]],
+) -> tuple[list[JSONObject], int]:
     """The lines of every part, each key once; returns them and the duplicates dropped.
 
     An ``ok`` line replaces an earlier ``error`` line of its key (the error would run again
@@ -132,7 +139,7 @@ def merge_lines(
     Raises:
         MergeConflictError: two ``ok`` lines of one key disagree.
     """
-    kept: dict[Key, tuple[Path, dict[str, Any]]] = {}
+    kept: dict[Key, tuple[Path, JSONObject]] = {}
     duplicates = 0
     for path, lines in parts:
         for line in lines:
@@ -173,28 +180,29 @@ def copy_events(sources: Sequence[Path], out: Path) -> int:
 
 
 def merged_meta(
-    runs: Sequence[tuple[Path, dict[str, Any]]], run_id: str, command: Sequence[str]
-) -> dict[str, Any]:
+    runs: Sequence[tuple[Path, JSONObject]], run_id: str, command: Sequence[str]
+) -> JSONObject:
     """The merged run.json: the first part's, with the shard gone and the parts listed."""
     meta = dict(runs[0][1])
     meta.pop("resumed", None)
     meta["run_id"] = run_id
-    meta["config"] = without_shard(meta["config"])
+    config = meta["config"] = without_shard(as_object(meta["config"]))
     options = meta.get("options")
-    if isinstance(options, dict) and isinstance(options.get("run"), dict):
-        meta["options"] = {**options, "run": {**options["run"], "shard": None}}
+    if isinstance(options, dict) and isinstance(run := options.get("run"), dict):
+        meta["options"] = {**options, "run": {**run, "shard": None}}
     meta["started_at"] = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     meta["command"] = list(command)
     meta["merged_from"] = [
-        {"path": str(p), "run_id": m.get("run_id", p.name), **_covers(m["config"])} for p, m in runs
+        {"path": str(p), "run_id": m.get("run_id", p.name), **_covers(as_object(m["config"]))}
+        for p, m in runs
     ]
-    conditions = [c for _, m in runs for c in m["config"].get("conditions", [])]
+    conditions = [c for _, m in runs for c in as_list(as_object(m["config"]).get("conditions"))]
     if conditions:
-        meta["config"]["conditions"] = list(dict.fromkeys(conditions))
+        config["conditions"] = list(dict.fromkeys(conditions))
     return meta
 
 
-def _covers(config: dict[str, Any]) -> dict[str, Any]:
+def _covers(config: JSONObject) -> JSONObject:
     """What one part selected (its episodes, conditions, samples), for ``merged_from``."""
     return {k: config[k] for k in ("selection", "conditions", "samples") if k in config}
 

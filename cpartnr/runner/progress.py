@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import time
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol, TextIO
 
 from cpartnr.runner.episode import Finished
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.progress import Progress as Bar
+    from rich.progress import TaskID
 
 
 class Progress(Protocol):
@@ -46,11 +51,11 @@ def progress_for(description: str, every: float = 30.0) -> RichProgress | LinePr
 class RichProgress:
     """A rich progress bar on stderr (results and summaries go to stdout)."""
 
-    def __init__(self, description: str = "episodes", console: Any = None) -> None:
+    def __init__(self, description: str = "episodes", console: Console | None = None) -> None:
         self.description = description
         self._console = console
-        self._progress: Any = None
-        self._task: Any = None
+        self._progress: Bar | None = None
+        self._task: TaskID | None = None
         self._ran = 0
         self._ok = 0
         self._successes = 0
@@ -92,6 +97,8 @@ class RichProgress:
         self._successes += int(finished.success and finished.ok)
         elapsed = max(time.perf_counter() - self._started, 1e-9)
         success = f"{self._successes / self._ok:.3f}" if self._ok else "-"
+        if self._progress is None or self._task is None:
+            return  # not begun: nothing shown
         self._progress.update(
             self._task, advance=1, rate=f"{self._ran / elapsed:,.0f} ep/s", success=success
         )
@@ -109,7 +116,9 @@ class LineProgress:
     thread prints it, so a line comes even while no episode finishes.
     """
 
-    def __init__(self, description: str = "episodes", every: float = 30.0, stream: Any = None):
+    def __init__(
+        self, description: str = "episodes", every: float = 30.0, stream: TextIO | None = None
+    ):
         import threading
 
         self.description = description

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    JsonValue,
     SerializerFunctionWrapHandler,
     field_validator,
     model_serializer,
@@ -68,7 +69,7 @@ class OracleFigures(_Strict):
 
     best_plan_steps: int | None = None
     lower_bound_steps: int
-    lower_bound: dict[str, Any]
+    lower_bound: dict[str, JsonValue]
     plan_status: str | None = None
     objective: str
     schedule: str | None = None
@@ -139,9 +140,9 @@ class ResultRecord(_Strict):
         return (self.episode_id, self.condition, self.agents, self.sample)
 
     @model_serializer(mode="wrap")
-    def _without_no_sample(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+    def _without_no_sample(self, handler: SerializerFunctionWrapHandler) -> dict[str, JsonValue]:
         # A line of a one-sample sweep has no ``sample`` field: the same bytes as before.
-        data: dict[str, Any] = handler(self)
+        data: dict[str, JsonValue] = handler(self)
         if data.get("sample", 0) is None:
             del data["sample"]
         if data.get("oracle", 0) is None:  # an agent's line: the same bytes as before

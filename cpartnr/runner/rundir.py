@@ -26,9 +26,9 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, overload
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError
 
 from cpartnr.errors import (
     ConfigMismatchError,
@@ -44,6 +44,7 @@ from cpartnr.runner.records import ResultRecord
 from cpartnr.runner.resume_key import differences, resume_key
 
 if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject, JSONValue
     from cpartnr.scene.models import Scene
     from cpartnr.tasks.models import Episode
 
@@ -61,17 +62,41 @@ _SECRET = re.compile(r"(key|token|secret|password|passwd)", re.IGNORECASE)
 Key = tuple[str, str, str] | tuple[str, str, str, int]
 
 
-def jsonable(value: Any) -> Any:
-    """A config value as plain JSON (infinite floats become the string ``"inf"``)."""
+@overload
+def jsonable(value: Mapping[str, str]) -> dict[str, str]: ...
+@overload
+def jsonable(value: Mapping[str, object]) -> JSONObject: ...
+@overload
+def jsonable(value: object) -> JSONValue: ...
+def jsonable(value: object) -> object:
+    """A config value as plain JSON (infinite floats become the string ``"inf"``).
+
+    Anything else that is not JSON (a model, an enum) becomes what pydantic's JSON mode
+    makes of it, as run.json's writer would.
+    """
+    return _plain(value)
+
+
+def _plain(value: object) -> JSONValue:
     if isinstance(value, float) and math.isinf(value):
         return "inf" if value > 0 else "-inf"
+    if value is None or isinstance(value, str | int | float | bool):
+        return value
     if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
+        return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
+        return [_plain(v) for v in value]
     if isinstance(value, Path):
         return str(value)
-    return value
+    from pydantic_core import to_jsonable_python
+
+    plain: JSONValue = to_jsonable_python(value)
+    return plain
+
+
+def _redacted(config: Mapping[str, object]) -> JSONObject:
+    """A config as plain JSON with its secrets hidden (:func:`~cpartnr.errors.redact_tree`)."""
+    return redact_tree(jsonable(dict(config)))
 
 
 def redact_argv(argv: Sequence[str]) -> list[str]:
@@ -127,7 +152,7 @@ class Resumed(BaseModel):
 
     at: str
     command: list[str]
-    changed: dict[str, Any] = Field(default_factory=dict)
+    changed: dict[str, JsonValue] = Field(default_factory=dict)
     """What this resume ran with that run.json's ``config`` and ``options`` do not say:
     dotted path -> value (only options that cannot change a result line differ)."""
 
@@ -142,9 +167,9 @@ class RunRecord(BaseModel):
 
     run_id: SafeId
     """The run's id (the directory's name)."""
-    config: dict[str, Any]
+    config: dict[str, JsonValue]
     """The configuration a resume must repeat (the results depend on it)."""
-    options: dict[str, Any] | None = None
+    options: dict[str, JsonValue] | None = None
     """Every option in force (also workers, save_events, out), so that runs can be told apart."""
     dataset_checksum: str
     """The checksum of the dataset the episodes come from."""
@@ -169,7 +194,7 @@ class RunRecord(BaseModel):
         write_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
-def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
+def _first_difference(old: JSONValue, new: JSONValue, where: str = "") -> str | None:
     if isinstance(old, dict) and isinstance(new, dict):
         for key in sorted(set(old) | set(new)):
             found = _first_difference(
@@ -235,12 +260,12 @@ class RunDir:
     def open(
         cls,
         path: Path | str,
-        config: Mapping[str, Any],
+        config: Mapping[str, object],
         *,
         resume: bool,
         dataset_checksum: str,
         command: Sequence[str] = (),
-        options: Mapping[str, Any] | None = None,
+        options: Mapping[str, object] | None = None,
     ) -> RunDir:
         """Create a run directory, or reopen one to resume it.
 
@@ -258,8 +283,8 @@ class RunDir:
         inside(root, RESULTS_FILE)  # a link planted there is refused before it is read
         # Secrets (an api_key in --llm-extra, a header) never reach run.json: the resume
         # check compares the redacted forms.
-        wanted = redact_tree(jsonable(dict(config)))
-        options = None if options is None else redact_tree(jsonable(dict(options)))
+        wanted = _redacted(config)
+        hidden = None if options is None else _redacted(options)
         if run_file.exists():
             if not resume:
                 raise CpartnrError(
@@ -276,9 +301,9 @@ class RunDir:
                     f"{root} was made with a different configuration ({diff}); "
                     "resume with the same options or choose another --out"
                 )
-            now = {"config": wanted, "options": jsonable(dict(options or {}))}
+            now: JSONObject = {"config": wanted, "options": hidden or {}}
             changed = differences({"config": meta.config, "options": meta.options or {}}, now)
-            if options is None:
+            if hidden is None:
                 changed = {k: v for k, v in changed.items() if not k.startswith("options.")}
             meta.resumed.append(Resumed(at=_now(), command=redact_argv(command), changed=changed))
             meta.write(run_file)
@@ -291,7 +316,7 @@ class RunDir:
         RunRecord(
             run_id=run_id,
             config=wanted,
-            options=None if options is None else jsonable(dict(options)),
+            options=hidden,
             dataset_checksum=dataset_checksum,
             versions=versions(),
             git_commit=git_commit(),

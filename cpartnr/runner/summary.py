@@ -15,11 +15,14 @@ from __future__ import annotations
 import statistics
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.protocol.conditions import CONDITIONS, NO_MESSAGE, Condition
 from cpartnr.runner.records import ResultRecord
 from cpartnr.tasks.models import CATEGORIES
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 BEST_PLAN, LOWER_BOUND = "best plan", "lower bound"
 ORDER = (*CONDITIONS, BEST_PLAN, LOWER_BOUND)
@@ -160,7 +163,9 @@ HEADERS = (
 )
 
 
-def render(records: Sequence[ResultRecord], console: Any = None, title: str = "") -> None:
+def render(
+    records: Sequence[ResultRecord], console: Console | None = None, title: str = ""
+) -> None:
     """Print the Table-1-shaped summary and the per-category deltas with rich."""
     from rich.console import Console
     from rich.table import Table

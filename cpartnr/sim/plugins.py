@@ -17,7 +17,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Mapping
 from functools import lru_cache
-from typing import Any
+from typing import Literal, TypeGuard
 
 from cpartnr.errors import CpartnrError, UnknownNameError
 from cpartnr.plugins import load_factory
@@ -89,7 +89,7 @@ class Registry:
                 "or module:attr of a factory"
             )
 
-    def factory(self, name: str) -> Callable[..., Any]:
+    def factory(self, name: str) -> Callable[..., object]:
         """The factory of a name or a ``module:attr`` (imports its module now).
 
         Raises:
@@ -108,7 +108,7 @@ class Registry:
             entry = name
         return _load(entry, f"{self.what} {name!r}")
 
-    def check_options(self, name: str, options: Mapping[str, Any]) -> None:
+    def check_options(self, name: str, options: Mapping[str, object]) -> None:
         """Check that the factory takes these options, by its signature, then by a call.
 
         Raises:
@@ -132,7 +132,7 @@ class Registry:
             raise CpartnrError(f"{self.what} {name!r}: {exc}") from None
 
 
-def _load(entry: str, what: str) -> Callable[..., Any]:
+def _load(entry: str, what: str) -> Callable[..., object]:
     return load_factory(entry, what, "a factory or a class")
 
 
@@ -149,7 +149,7 @@ for _mode in ("opaque", "binary", "causal", "traceable"):
     FEEDBACK.register(_mode, f"cpartnr.sim.channel_models:{_mode}")
 
 
-def _checked_waivers(what: str, obj: Any, laws: tuple[str, ...]) -> None:
+def _checked_waivers(what: str, obj: ChannelModel | FeedbackModel, laws: tuple[str, ...]) -> None:
     unknown = sorted(set(obj.waives) - set(laws))
     if unknown:
         raise CpartnrError(
@@ -159,11 +159,11 @@ def _checked_waivers(what: str, obj: Any, laws: tuple[str, ...]) -> None:
 
 
 @lru_cache(maxsize=64)
-def _channel_factory(name: str) -> Callable[..., Any]:
+def _channel_factory(name: str) -> Callable[..., object]:
     return CHANNELS.factory(name)
 
 
-def _is_channel(obj: Any) -> bool:
+def _is_channel(obj: object) -> TypeGuard[ChannelModel]:
     """ChannelModel's shape, checked by attribute (``isinstance`` on a Protocol is slow)."""
     return (
         isinstance(getattr(obj, "name", None), str)
@@ -172,7 +172,7 @@ def _is_channel(obj: Any) -> bool:
     )
 
 
-def make_channel(name: str, options: Mapping[str, Any] | None = None) -> ChannelModel:
+def make_channel(name: str, options: Mapping[str, object] | None = None) -> ChannelModel:
     """A channel model by name (or ``module:attr``) made with its options.
 
     Made anew for every episode (the courier's): the factory is looked up once per name.
@@ -192,8 +192,7 @@ def make_channel(name: str, options: Mapping[str, Any] | None = None) -> Channel
         )
     if model.waives:
         _checked_waivers("channel model", model, CHANNEL_LAWS)
-    checked: ChannelModel = model
-    return checked
+    return model
 
 
 @lru_cache(maxsize=32)
@@ -218,12 +217,12 @@ def make_feedback(name: str, preset: str) -> FeedbackModel:
     return mode
 
 
-_SETTINGS: dict[tuple[Any, ...], ChannelSettings] = {}
+_SETTINGS: dict[tuple[object, ...], ChannelSettings] = {}
 
 
 def channel_settings(
     range_m: float,
-    range_metric: Any,
+    range_metric: Literal["euclidean", "geodesic"],
     wake_up: bool,
     loss_probability: float,
     latency: int,
