@@ -12,7 +12,7 @@ use it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TypeAlias
 
 JSONScalar: TypeAlias = str | int | float | bool | None
@@ -27,9 +27,13 @@ JSONObject: TypeAlias = dict[str, JSONValue]
 JSONArray: TypeAlias = list[JSONValue]
 """A JSON array."""
 
-JSONMapping: TypeAlias = Mapping[str, object]
-"""A read-only view of a JSON-like object whose values need not be :data:`JSONValue`
-(``dict`` is invariant: a ``dict[str, int]`` is not a :data:`JSONObject`)."""
+JSONLike: TypeAlias = "JSONScalar | Sequence[JSONLike] | Mapping[str, JSONLike]"
+"""What ``json.dumps`` writes, read-only: a ``list[str]`` or a ``dict[str, int]`` is one,
+where it is not a :data:`JSONValue` (``list`` and ``dict`` are invariant). For code that
+builds JSON; code that reads it gets a :data:`JSONValue`."""
+
+JSONLikeObject: TypeAlias = Mapping[str, JSONLike]
+"""A JSON object being built or passed on (:data:`JSONLike`)."""
 
 
 def as_object(value: object) -> JSONObject:

@@ -9,11 +9,14 @@ from __future__ import annotations
 import errno
 import importlib
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, cast
 
 import typer
 
 from cpartnr.errors import CpartnrError
+
+if TYPE_CHECKING:
+    from typer._click.exceptions import UsageError
 
 app = typer.Typer(
     name="cpartnr",
@@ -118,11 +121,11 @@ def main() -> None:
 _DISK_ERRORS = frozenset({errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EACCES, errno.EPERM})
 
 
-def _usage_error_type() -> type[Any]:
+def _usage_error_type() -> type[UsageError]:
     """The option parser's usage-error class (typer vendors click in recent versions)."""
     for cls in typer.BadParameter.__mro__:
         if cls.__name__ == "UsageError":
-            return cls
+            return cast("type[UsageError]", cls)
     return typer.BadParameter
 
 

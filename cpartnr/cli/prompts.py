@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import typer
 
 if TYPE_CHECKING:
+    from cpartnr.agents.llm.show import Prompt
     from cpartnr.llm.options import LLMOptions
     from cpartnr.sim.config import SimConfig
 
@@ -141,13 +142,14 @@ def schema() -> None:
     typer.echo(schema_text(), nl=False)
 
 
-def _recorded(run_dir: Path, episode_id: str, condition: str, agent_id: str, cycle: int) -> Any:
+def _recorded(run_dir: Path, episode_id: str, condition: str, agent_id: str, cycle: int) -> Prompt:
     """The prompt of ``agent_id``'s ``cycle``-th LLM call (1 is the first), from the event log.
 
     Raises:
         InputFileError: no such log, or fewer calls than ``cycle``.
     """
     from cpartnr.errors import InputFileError
+    from cpartnr.jsontypes import as_list
     from cpartnr.report.load import read_events
     from cpartnr.runner.rundir import EVENTS_DIR
 
@@ -157,4 +159,8 @@ def _recorded(run_dir: Path, episode_id: str, condition: str, agent_id: str, cyc
     ]
     if not 1 <= cycle <= len(calls):
         raise InputFileError(path, "", f"{agent_id} made {len(calls)} LLM calls, not {cycle}")
-    return calls[cycle - 1]["prompt"]
+    prompt = calls[cycle - 1].get("prompt")
+    if isinstance(prompt, str):
+        return prompt
+    messages = [m for m in as_list(prompt) if isinstance(m, dict)]
+    return [{k: str(v) for k, v in m.items()} for m in messages]

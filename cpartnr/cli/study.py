@@ -9,8 +9,8 @@ options and ``--out`` to resume after a stop: each participant continues where t
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import typer
 
@@ -87,7 +87,7 @@ def _note(pid: str, text: str) -> None:
     output.console().print(f"[dim]{time.strftime('%H:%M:%S')}[/dim] {pid} {text}", soft_wrap=True)
 
 
-def _study() -> Any:
+def _study() -> Callable[..., None]:
     """Serve a user study: instructions, practice, counterbalanced episodes, questionnaires."""
     from cpartnr.runner.config import LLM, RUN, SIM
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import InputFileError
 from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE
@@ -17,6 +17,7 @@ from cpartnr.runner.rundir import EVENTS_DIR, RESULTS_FILE, RUN_FILE
 if TYPE_CHECKING:
     import pandas as pd
 
+    from cpartnr.jsontypes import JSONObject
     from cpartnr.runner.records import ResultRecord
 
 ORACLE = "oracle"
@@ -64,9 +65,9 @@ COLUMNS: tuple[str, ...] = (
 """The columns of :func:`load_results`, in order."""
 
 
-def _flatten(rec: ResultRecord) -> dict[str, Any]:
+def _flatten(rec: ResultRecord) -> dict[str, object]:
     cats = tuple(rec.categories)
-    row: dict[str, Any] = {
+    row: dict[str, object] = {
         "run_id": rec.run_id,
         "episode_id": rec.episode_id,
         "scene_id": rec.scene_id,
@@ -159,7 +160,7 @@ def load_results(run_dir: Path | str) -> pd.DataFrame:
     return records_frame(iter_jsonl_models(ResultRecord, path, torn_notice(path)))
 
 
-def load_run_config(run_dir: Path | str) -> dict[str, Any]:
+def load_run_config(run_dir: Path | str) -> JSONObject:
     """The run's ``run.json`` as a dict; empty when the run has none."""
     from cpartnr.io import read_json
 
@@ -177,7 +178,7 @@ def events_path(run_dir: Path | str, condition: str, episode_id: str) -> Path:
     return Path(run_dir) / EVENTS_DIR / condition / f"{episode_id}.jsonl"
 
 
-def _read_with_events_module(path: Path) -> list[dict[str, Any]] | None:
+def _read_with_events_module(path: Path) -> list[JSONObject] | None:
     try:
         from cpartnr.sim.events import EventLog
     except ImportError:
@@ -190,7 +191,7 @@ def _read_with_events_module(path: Path) -> list[dict[str, Any]] | None:
         return None
 
 
-def _read_raw(path: Path) -> list[dict[str, Any]]:
+def _read_raw(path: Path) -> list[JSONObject]:
     from cpartnr.io import iter_json_lines
 
     return [
@@ -200,7 +201,7 @@ def _read_raw(path: Path) -> list[dict[str, Any]]:
     ]
 
 
-def read_events(path: Path | str) -> list[dict[str, Any]]:
+def read_events(path: Path | str) -> list[JSONObject]:
     """The events of one event log as dicts with a ``kind`` (lines without one are skipped).
 
     Validated with :meth:`cpartnr.sim.events.EventLog.read_jsonl`; a log that does not

@@ -50,8 +50,8 @@ Choices where docs/semantics.md leaves room (documented here, tested in ``tests/
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Collection, Coroutine, Mapping, Sequence
-from typing import Any, NamedTuple, cast
+from collections.abc import Awaitable, Callable, Collection, Mapping, Sequence
+from typing import NamedTuple, cast
 
 import simpy
 
@@ -363,7 +363,7 @@ class Simulation(Lives):
         )
 
 
-async def _decide(acts: list[Coroutine[Any, Any, Action]]) -> list[Action | BaseException]:
+async def _decide(acts: Sequence[Awaitable[Action]]) -> list[Action | BaseException]:
     """The agents' decisions of one instant, in the order asked; a failure is its exception.
 
     One decision is awaited directly (a task per lone decision costs scripted sweeps time).

@@ -7,11 +7,14 @@ gives the ``cpartnr play --json`` shapes (schemas.md).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.sim.events import EventLog
 from cpartnr.tasks.state import WorldState
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject
 
 
 @dataclass
@@ -32,7 +35,7 @@ class ActionRecord:
     success: bool = False
     ended: bool = False
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JSONObject:
         """The ``play --json`` form."""
         return {
             "agent": self.agent,
@@ -55,7 +58,7 @@ class MessageRecord:
     feedback: str
     reason: str
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JSONObject:
         """The ``play --json`` form."""
         return {
             "sender": self.sender,
@@ -120,7 +123,7 @@ class EpisodeOutcome:
         """``ok``, or ``error`` after an infrastructure failure."""
         return "ok" if self.error is None else "error"
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JSONObject:
         """The ``cpartnr play --json`` object (schemas.md)."""
         m = self.metrics
         return {

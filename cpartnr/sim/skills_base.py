@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Generator
 from dataclasses import dataclass
-from typing import Any
 
 import simpy
 
@@ -16,7 +15,7 @@ from cpartnr.protocol.tools import FailureKind, MessageFeedback
 from cpartnr.rules import CALL_STEPS, FAILED_STEPS, FAILURE_PREFIX, SUCCESS, Reason
 from cpartnr.sim.runtime import Runtime
 
-SkillGen = Generator[simpy.Event, Any, "SkillResult"]
+SkillGen = Generator[simpy.Event, object, "SkillResult"]
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ where the object is when the walk starts and fails if the other agent holds it o
 from __future__ import annotations
 
 from collections.abc import Generator
-from typing import Any
 
 import simpy
 
@@ -29,7 +28,7 @@ from cpartnr.sim.perception import look
 from cpartnr.sim.runtime import Runtime
 from cpartnr.sim.skills_state import IN_PLACE, run_in_place
 
-WalkGen = Generator[simpy.Event, Any, str]
+WalkGen = Generator[simpy.Event, object, str]
 ARRIVED, CUT, INTERRUPTED = "arrived", "cut", "interrupted"
 NAVIGATE, EXPLORE, REARRANGE = SKILLS["Navigate"], SKILLS["Explore"], SKILLS["Rearrange"]
 NAVIGATE_LIMIT = NAVIGATE.limit or 0

@@ -16,7 +16,7 @@ import dataclasses
 import heapq
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 from cpartnr.scene.models import Scene
 from cpartnr.scene.worldgraph import ObjectBelief
@@ -185,12 +185,8 @@ def compile_goals(evaluation: Evaluation, scene: Scene) -> GoalSet:
     for a, b in edges:
         preds[b].add(a)
         succs[a].add(b)
-    final = tuple(_with(g, after=tuple(sorted(preds[g.index]))) for g in goals)
+    final = tuple(dataclasses.replace(g, after=tuple(sorted(preds[g.index]))) for g in goals)
     return GoalSet(final, order, {k: tuple(sorted(v)) for k, v in succs.items()})
-
-
-def _with(goal: Subgoal, **changes: Any) -> Subgoal:
-    return dataclasses.replace(goal, **changes)
 
 
 def _subgoal(
@@ -315,7 +311,7 @@ def _merge_next_to(goals: list[Subgoal]) -> list[tuple[int, int]]:
             for obj in place.objects:
                 if obj in refs:
                     merged[obj] = tuple(dict.fromkeys(merged.get(obj, ()) + refs[obj]))
-            goals[p] = _with(place, refs=tuple(merged.items()))
+            goals[p] = dataclasses.replace(place, refs=tuple(merged.items()))
             for q, other in enumerate(goals):
                 ref_objs = {r for rs in refs.values() for r in rs}
                 if q != p and other.kind == "place" and set(other.objects) & ref_objs:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import random
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 from cpartnr.scene.models import Furniture, Relation, Scene
 from cpartnr.tasks.generator.catalogue import OBJECTS
@@ -34,6 +34,9 @@ from cpartnr.tasks.generator.goals import (
 )
 from cpartnr.tasks.generator.language import Renderer, reference_options
 from cpartnr.tasks.models import Episode
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject
 
 Steps = list[list[Goal]]
 Family = Callable[[Draft], Steps]
@@ -344,7 +347,7 @@ def _next_to_pairs(d: Draft, steps: Steps) -> list[list[str]]:
     return pairs
 
 
-def _object_json(o: Obj) -> dict[str, Any]:
+def _object_json(o: Obj) -> JSONObject:
     return {"id": o.id, "type": o.type, o.relation: o.furniture.id, "states": dict(o.states)}
 
 

@@ -21,12 +21,13 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Literal
+from typing import Literal
 
+from cpartnr.jsontypes import JSONLike
 from cpartnr.scene.models import Furniture, Relation, Scene
 from cpartnr.tasks.generator.catalogue import OBJECTS
 
-JSON = dict[str, Any]
+JSON = dict[str, JSONLike]
 PLACEMENT_FUNCTIONS = frozenset(
     ("is_on_top", "is_inside", "is_in_room", "is_on_floor", "is_next_to")
 )
@@ -220,7 +221,7 @@ Pairs = list[tuple[str, int, int]]
 def compile_goal(goal: Goal) -> tuple[list[JSON], Pairs]:
     """The propositions of one goal, and index pairs constrained on their receptacle."""
     if isinstance(goal, NextToSome):
-        args = {
+        args: JSON = {
             "entity_handles_a": [o.id for o in goal.objects],
             "entity_handles_b": [goal.b.id],
             "number": goal.number,
@@ -304,7 +305,7 @@ def compile_steps(steps: Sequence[Sequence[Goal]], temporal: bool) -> JSON:
         constraints.append(
             {"type": "TerminalSatisfactionConstraint", "args": {"proposition_indices": terminal}}
         )
-    dependencies = [
+    dependencies: list[JSON] = [
         {
             "proposition_indices": [later],
             "depends_on": [earlier],
