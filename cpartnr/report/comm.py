@@ -7,7 +7,7 @@ they need no event log. Only ``status: ok`` rows count.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.report.load import CATEGORIES, ORACLE
 from cpartnr.report.tables import CONDITION_ORDER, ok_rows
@@ -48,7 +48,7 @@ def failure_reasons(df: pd.DataFrame) -> list[str]:
     return sorted(reasons)
 
 
-def _summary(sub: pd.DataFrame, reasons: list[str]) -> dict[str, Any]:
+def _summary(sub: pd.DataFrame, reasons: list[str]) -> dict[str, object]:
     attempted = int(sub["messages_attempted"].sum())
     delivered = int(sub["messages_delivered"].sum())
     talk = sub.loc[sub["communicated"], "dialogue_length"]

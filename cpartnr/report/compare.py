@@ -8,7 +8,7 @@ success, paired permutation tests on completion and sim steps.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.report.load import ORACLE
 from cpartnr.report.stats import derive_seed, mcnemar_exact, paired_permutation_test
@@ -16,6 +16,8 @@ from cpartnr.report.tables import cell, conditions, ok_rows, paired
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from cpartnr.report.doc import Section
 
 
 def _keys(df: pd.DataFrame) -> list[tuple[str, str]]:
@@ -33,7 +35,7 @@ def _mean(values: pd.Series) -> float:
 
 def _compare_cell(
     a: pd.DataFrame, b: pd.DataFrame, seed: int, key: tuple[str, str]
-) -> dict[str, Any]:
+) -> dict[str, object]:
     pa, pb = paired(a, b)
     steps = "makespan_steps" if key[0] == ORACLE else "sim_steps"
     return {
@@ -79,7 +81,7 @@ def compare_runs(a: pd.DataFrame, b: pd.DataFrame, *, seed: int = 0) -> pd.DataF
     return pd.DataFrame(rows)
 
 
-def comparison_section(cmp: pd.DataFrame, name_a: str, name_b: str) -> Any:
+def comparison_section(cmp: pd.DataFrame, name_a: str, name_b: str) -> Section:
     """The comparison of run A with run B as a report section."""
     from cpartnr.report.doc import Para, Section, Table, num, pval
 

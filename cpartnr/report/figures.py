@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypedDict
 
 from cpartnr.io import write_atomic
 from cpartnr.report.doc import Figure
@@ -21,6 +21,9 @@ from cpartnr.report.tables import BASELINE, CONDITION_ORDER, FEEDBACK_MODES
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure as MplFigure
+    from matplotlib.typing import RcKeyType
 
     from cpartnr.report.timeline import Timeline
 
@@ -32,11 +35,22 @@ COLORS: dict[str, str] = {
     "traceable": "#d62728",
 }
 LANE_COLORS = {True: "#4c9f70", False: "#d1495b", None: "#8d99ae"}
-MARKS: dict[str, dict[str, Any]] = {
+
+
+class Mark(TypedDict, total=False):
+    """How a timeline mark is drawn (keyword arguments of ``plot`` and ``Line2D``)."""
+
+    marker: str
+    color: str
+    markersize: float
+    markeredgewidth: float
+
+
+MARKS: dict[str, Mark] = {
     "done": {"marker": "|", "color": "black", "markersize": 14, "markeredgewidth": 2},
     "woken": {"marker": "*", "color": "#f4a259", "markersize": 11},
 }
-_RC: dict[str, Any] = {
+_RC: dict[RcKeyType, object] = {
     "text.parse_math": False,  # task and message texts may hold "$": never mathtext
     "svg.hashsalt": "cpartnr",
     "font.size": 9,
@@ -47,20 +61,22 @@ _RC: dict[str, Any] = {
 def _style() -> Iterator[None]:
     import matplotlib
 
-    rc: Any = _RC  # matplotlib types its keys as literals; ours are checked at run time
-    with matplotlib.rc_context(rc):
+    with matplotlib.rc_context(_RC):
         yield
 
 
-def _new(width: float, height: float, rows: int = 1, *, sharex: bool = False) -> tuple[Any, Any]:
+def _new(
+    width: float, height: float, rows: int = 1, *, sharex: bool = False
+) -> tuple[MplFigure, list[Axes]]:
+    """A figure of ``rows`` panels in one column, and its panels, top first."""
     from matplotlib.figure import Figure as MplFigure
 
     fig = MplFigure(figsize=(width, height), layout="constrained")
     axes = fig.subplots(rows, 1, squeeze=False, sharex=sharex)
-    return fig, axes
+    return fig, list(axes[:, 0])
 
 
-def save(fig: Any, name: str, caption: str, out_dir: Path) -> Figure:
+def save(fig: MplFigure, name: str, caption: str, out_dir: Path) -> Figure:
     """Write ``figures/<name>.png``, ``.svg`` and ``.pdf`` under ``out_dir``; keep the PNG."""
     folder = out_dir / "figures"
     folder.mkdir(parents=True, exist_ok=True)
@@ -92,12 +108,12 @@ def _err(low: float, est: float, high: float) -> tuple[float, float]:
     return (est - low, high - est)
 
 
-def figure3_chart(data: pd.DataFrame) -> Any:
+def figure3_chart(data: pd.DataFrame) -> MplFigure:
     """Grouped bars: change in success rate against no_message, per category and mode."""
     kinds = sorted(data["agents"].unique())
     with _style():
         fig, axes = _new(7.0, 2.8 * len(kinds), rows=len(kinds))
-        for ax, agents in zip(axes[:, 0], kinds, strict=True):
+        for ax, agents in zip(axes, kinds, strict=True):
             sub = data[(data["agents"] == agents) & (data["category"] != "all")]
             modes = [m for m in CONDITION_ORDER if m in set(sub["condition"])]
             width = 0.8 / max(1, len(modes))
@@ -125,7 +141,7 @@ def figure3_chart(data: pd.DataFrame) -> Any:
     return fig
 
 
-def _plain_log_axis(ax: Any) -> None:
+def _plain_log_axis(ax: Axes) -> None:
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     ax.set_yscale("log")
@@ -134,7 +150,7 @@ def _plain_log_axis(ax: Any) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
-def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
+def oracle_gap_chart(episodes: pd.DataFrame) -> MplFigure:
     """Box plots of sim steps over the oracle's best plan (its makespan), per condition.
 
     The axis is logarithmic unless an episode took no step (a ratio of 0), which a log
@@ -143,7 +159,7 @@ def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
     kinds = sorted(episodes["agents"].unique())
     with _style():
         fig, axes = _new(7.0, 2.8 * len(kinds), rows=len(kinds))
-        for ax, agents in zip(axes[:, 0], kinds, strict=True):
+        for ax, agents in zip(axes, kinds, strict=True):
             sub = episodes[(episodes["agents"] == agents) & episodes["ratio"].notna()]
             present = set(sub["condition"])
             conds = [c for c in CONDITION_ORDER if c in present] + sorted(
@@ -165,12 +181,12 @@ def oracle_gap_chart(episodes: pd.DataFrame) -> Any:
     return fig
 
 
-def dialogue_chart(dist: pd.DataFrame, bins: list[str]) -> Any:
+def dialogue_chart(dist: pd.DataFrame, bins: list[str]) -> MplFigure:
     """Share of episodes per dialogue-length bin, one bar group per bin, one bar per mode."""
     kinds = sorted(dist["agents"].unique())
     with _style():
         fig, axes = _new(7.0, 2.6 * len(kinds), rows=len(kinds))
-        for ax, agents in zip(axes[:, 0], kinds, strict=True):
+        for ax, agents in zip(axes, kinds, strict=True):
             sub = dist[(dist["agents"] == agents) & dist["condition"].isin(FEEDBACK_MODES)]
             width = 0.8 / max(1, len(sub))
             for i, (_, d) in enumerate(sub.iterrows()):
@@ -187,7 +203,7 @@ def dialogue_chart(dist: pd.DataFrame, bins: list[str]) -> Any:
     return fig
 
 
-def _draw_lanes(ax: Any, tl: Timeline) -> None:
+def _draw_lanes(ax: Axes, tl: Timeline) -> None:
     lane = {a: i for i, a in enumerate(tl.agents)}
     for bar in tl.bars:
         y = lane.get(bar.agent, len(lane))
@@ -216,8 +232,8 @@ def _draw_lanes(ax: Any, tl: Timeline) -> None:
                 ax.plot([arrow.end], [y1], marker="x", color="#c1121f", markersize=7)
         ax.plot([msg.step], [y0], marker="o", color="#1b4965", markersize=3)
     for mark in tl.marks:
-        style = MARKS[mark.kind]
-        ax.plot([mark.step], [lane.get(mark.agent, 0)], linestyle="none", **style)
+        drawn = MARKS[mark.kind]
+        ax.plot([mark.step], [lane.get(mark.agent, 0)], linestyle="none", **drawn)
     ax.axvline(tl.end_step, color="#555555", linewidth=0.8, linestyle=":")
     ax.set_yticks(range(len(tl.agents)), tl.agents)
     ax.set_ylim(-0.7, len(tl.agents) - 0.3)
@@ -226,7 +242,7 @@ def _draw_lanes(ax: Any, tl: Timeline) -> None:
     ax.set_title(f"{tl.episode_id} under {tl.condition}")
 
 
-def _legend(fig: Any) -> None:
+def _legend(fig: MplFigure) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -242,7 +258,7 @@ def _legend(fig: Any) -> None:
     fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
 
 
-def timeline_chart(timelines: list[Timeline]) -> Any:
+def timeline_chart(timelines: list[Timeline]) -> MplFigure:
     """One panel per condition: a lane per agent, actions as bars, messages as arrows.
 
     Bars are green for a successful action, red for a failed one, grey when unknown;
@@ -250,8 +266,8 @@ def timeline_chart(timelines: list[Timeline]) -> Any:
     """
     with _style():
         fig, axes = _new(8.0, 1.4 + 1.3 * len(timelines), rows=len(timelines), sharex=True)
-        for ax, tl in zip(axes[:, 0], timelines, strict=True):
+        for ax, tl in zip(axes, timelines, strict=True):
             _draw_lanes(ax, tl)
-        axes[-1, 0].set_xlabel("sim steps")
+        axes[-1].set_xlabel("sim steps")
         _legend(fig)
     return fig

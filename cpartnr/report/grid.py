@@ -14,18 +14,25 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cpartnr.jsontypes import as_list, as_object
 from cpartnr.report import figures
-from cpartnr.report.doc import DASH, Figure, Para, Section, Table, ci
+from cpartnr.report.doc import DASH, Block, Figure, Para, Section, Table, ci
 from cpartnr.report.load import ORACLE, load_results
 from cpartnr.report.stats import Interval, bootstrap_mean_ci, derive_seed
 from cpartnr.report.tables import CONDITION_ORDER
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure as MplFigure
+    from matplotlib.image import AxesImage
+    from numpy.typing import ArrayLike, NDArray
+
+    from cpartnr.jsontypes import JSONObject, JSONValue
 
 GRID_FILE = "grid.json"
 
@@ -36,17 +43,17 @@ def is_grid(root: Path | str) -> bool:
     return (path / GRID_FILE).is_file() and not (path / "results.jsonl").exists()
 
 
-def _interval(values: Any, seed: int, *key: str) -> Interval:
+def _interval(values: ArrayLike, seed: int, *key: str) -> Interval:
     return bootstrap_mean_ci(np.asarray(values, dtype=np.float64), seed=derive_seed(seed, *key))
 
 
 def _cell_rows(
-    name: str, values: dict[str, Any], df: pd.DataFrame, seed: int
-) -> list[dict[str, Any]]:
+    name: str, values: JSONObject, df: pd.DataFrame, seed: int
+) -> list[dict[str, object]]:
     ok = df[(df["status"] == "ok") & (df["agents"] != ORACLE)]
     present = set(ok["condition"])
     order = [c for c in CONDITION_ORDER if c in present] + sorted(present - set(CONDITION_ORDER))
-    rows = []
+    rows: list[dict[str, object]] = []
     for agents in sorted(set(ok["agents"])):
         for condition in order:
             sub = ok[(ok["agents"] == agents) & (ok["condition"] == condition)]
@@ -74,40 +81,50 @@ def _cell_rows(
     return rows
 
 
-def grid_frame(root: Path | str, document: dict[str, Any], *, seed: int = 0) -> pd.DataFrame:
+def grid_frame(root: Path | str, document: JSONObject, *, seed: int = 0) -> pd.DataFrame:
     """One row per cell x agent kind x condition (cells without results are left out)."""
     import pandas as pd
 
-    rows: list[dict[str, Any]] = []
-    for cell in document["cells"]:
+    rows: list[dict[str, object]] = []
+    for cell in map(as_object, as_list(document["cells"])):
         path = Path(root) / str(cell["name"])
         if not (path / "results.jsonl").is_file():
             continue
-        rows.extend(_cell_rows(str(cell["name"]), dict(cell["values"]), load_results(path), seed))
+        values = dict(as_object(cell["values"]))
+        rows.extend(_cell_rows(str(cell["name"]), values, load_results(path), seed))
     return pd.DataFrame(rows)
 
 
-def varying_axes(document: dict[str, Any]) -> list[str]:
+def _axes(document: JSONObject) -> list[JSONObject]:
+    return [as_object(a) for a in as_list(document["axes"])]
+
+
+def varying_axes(document: JSONObject) -> list[str]:
     """The axes with more than one value, in the grid's order."""
-    return [str(a["field"]) for a in document["axes"] if len(a["values"]) > 1]
+    return [str(a["field"]) for a in _axes(document) if len(as_list(a["values"])) > 1]
 
 
-def _label(value: Any) -> str:
+def _label(value: object) -> str:
     if isinstance(value, float):
         return f"{value:g}"
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 
 def _draw(
-    ax: Any, grid: Any, xs: list[Any], ys: list[Any], cmap: str, lim: tuple[float, float]
-) -> Any:
+    ax: Axes,
+    grid: NDArray[np.float64],
+    xs: list[JSONValue],
+    ys: list[JSONValue],
+    cmap: str,
+    lim: tuple[float, float],
+) -> AxesImage:
     percent = lim == (0.0, 1.0)
     image = ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, vmin=lim[0], vmax=lim[1])
     ax.set_xticks(range(len(xs)), [_label(x) for x in xs])
     ax.set_yticks(range(len(ys)), [_label(y) for y in ys])
     for (i, j), value in np.ndenumerate(grid):
         if not math.isnan(value):
-            red, green, blue, _ = image.cmap(image.norm(value))
+            red, green, blue, _ = image.cmap(image.norm(np.asarray(value)))
             # Light text on dark cells: luminance of the cell's colour.
             dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.5
             text = f"{value:.2f}" if percent else f"{value:.0f}"
@@ -117,7 +134,9 @@ def _draw(
     return image
 
 
-def heatmap_chart(frame: pd.DataFrame, x: str, y: str, xs: list[Any], ys: list[Any]) -> Any:
+def heatmap_chart(
+    frame: pd.DataFrame, x: str, y: str, xs: list[JSONValue], ys: list[JSONValue]
+) -> MplFigure:
     """Heat maps over two axes: success rate (top) and mean sim steps (bottom) per condition."""
     from matplotlib.figure import Figure as MplFigure
 
@@ -128,10 +147,9 @@ def heatmap_chart(frame: pd.DataFrame, x: str, y: str, xs: list[Any], ys: list[A
     steps = frame["sim_steps"].to_numpy(dtype=np.float64)
     low, high = float(np.nanmin(steps)), float(np.nanmax(steps))
     steps_lim = (low, high if high > low else low + 1.0)
-    rc: Any = figures._RC
     import matplotlib
 
-    with matplotlib.rc_context(rc):
+    with matplotlib.rc_context(figures._RC):
         fig = MplFigure(figsize=(2.2 * len(columns) + 1.0, 4.6), layout="constrained")
         axes = fig.subplots(2, len(columns), squeeze=False)
         for col, (agents, condition) in enumerate(columns):
@@ -166,15 +184,16 @@ def _table(frame: pd.DataFrame, axes: list[str]) -> Table:
     return Table(headers, rows or [[DASH] * len(headers)], caption, "tables/grid.csv")
 
 
-def grid_section(frame: pd.DataFrame, document: dict[str, Any], figure: Figure | None) -> Section:
+def grid_section(frame: pd.DataFrame, document: JSONObject, figure: Figure | None) -> Section:
     """The grid's section: what was swept, the table, the heat maps if any."""
-    axes = [str(a["field"]) for a in document["axes"]]
+    axes = [str(a["field"]) for a in _axes(document)]
     swept = "; ".join(
-        f"{a['field']}: {', '.join(_label(v) for v in a['values'])}" for a in document["axes"]
+        f"{a['field']}: {', '.join(_label(v) for v in as_list(a['values']))}"
+        for a in _axes(document)
     )
     done = len(set(frame["cell"])) if not frame.empty else 0
-    intro = f"{len(document['cells'])} cells ({done} with results) over {swept}."
-    blocks: list[Any] = [Para(intro), _table(frame, axes)]
+    intro = f"{len(as_list(document['cells']))} cells ({done} with results) over {swept}."
+    blocks: list[Block] = [Para(intro), _table(frame, axes)]
     if figure is not None:
         blocks.append(figure)
     elif len(varying_axes(document)) != 2:
@@ -207,7 +226,7 @@ def grid_report_sections(
     figure = None
     varying = varying_axes(document)
     if len(varying) == 2 and not frame.empty:
-        values = {str(a["field"]): list(a["values"]) for a in document["axes"]}
+        values = {str(a["field"]): list(as_list(a["values"])) for a in _axes(document)}
         x, y = varying
         chart = heatmap_chart(frame, x, y, values[x], values[y])
         caption = f"Success rate and mean sim steps over {x} and {y}, per condition."

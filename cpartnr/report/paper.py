@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from itertools import combinations
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import InputFileError
 from cpartnr.report.load import ORACLE
@@ -19,6 +19,8 @@ from cpartnr.report.tables import BASELINE, CONDITION_ORDER
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from cpartnr.report.doc import Section
 
 PAPER_COLUMNS: tuple[str, ...] = (
     "model",
@@ -100,7 +102,7 @@ def directions(run_table: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
     """
     import pandas as pd
 
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, object]] = []
     runs = run_table[run_table["agents"] != ORACLE]
     for agents, mine in runs.groupby("agents", sort=True):
         for model, theirs in paper.groupby("model", sort=True):
@@ -200,7 +202,7 @@ def _direction_rows(dirs: pd.DataFrame) -> list[list[str]]:
     return rows
 
 
-def paper_section(run_table: pd.DataFrame, paper: pd.DataFrame, dirs: pd.DataFrame) -> Any:
+def paper_section(run_table: pd.DataFrame, paper: pd.DataFrame, dirs: pd.DataFrame) -> Section:
     """The paper's Table 1 beside this run's rows, and the directions of the differences."""
     from cpartnr.report.doc import Para, Section, Table
 

@@ -22,11 +22,15 @@ import json
 import statistics
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, TypedDict
 
 import pandas as pd
 
-from cpartnr.report.doc import DASH, Para, Section, Table
+from cpartnr.jsontypes import as_float, as_list, as_object
+from cpartnr.report.doc import DASH, Block, Para, Section, Table
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject, JSONValue
 
 STUDY_FILE = "study.json"
 QUESTIONNAIRES_FILE = "questionnaires.jsonl"
@@ -44,10 +48,10 @@ def is_study(root: Path) -> bool:
     return any((d / STUDY_FILE).is_file() for d in root.iterdir() if d.is_dir())
 
 
-def _lines(path: Path) -> list[dict[str, Any]]:
+def _lines(path: Path) -> list[JSONObject]:
     if not path.is_file():
         return []
-    out = []
+    out: list[JSONObject] = []
     for line in path.read_text(encoding="utf-8").split("\n"):
         if line.strip():
             try:
@@ -59,7 +63,7 @@ def _lines(path: Path) -> list[dict[str, Any]]:
     return out
 
 
-def _named(value: Any, objects: set[str]) -> set[str]:
+def _named(value: JSONValue, objects: set[str]) -> set[str]:
     if isinstance(value, str):
         return {value} & objects
     if isinstance(value, dict):
@@ -73,8 +77,8 @@ def task_objects(root: Path) -> dict[str, set[str]]:
     """Per episode of the run's saved dataset, the objects its propositions name."""
     out: dict[str, set[str]] = {}
     for data in _lines(root / "dataset" / "episodes.jsonl"):
-        objects = {str(o.get("id")) for o in data.get("objects", [])}
-        props = data.get("evaluation", {}).get("propositions", [])
+        objects = {str(as_object(o).get("id")) for o in as_list(data.get("objects"))}
+        props = as_object(data.get("evaluation")).get("propositions", [])
         out[str(data.get("episode_id"))] = _named(props, objects)
     return out
 
@@ -91,9 +95,24 @@ def seat_of(root: Path) -> str:
     return SEAT
 
 
+class EpisodeMeasures(TypedDict):
+    """The measures of one episode for one seat (:func:`episode_measures`)."""
+
+    decisions: int
+    decision_s_median: float | None
+    decision_s_mean: float | None
+    decision_s_total: float
+    actions: int
+    extraneous: int
+    messages: int
+    message_chars: float | None
+    robot_done: int
+    completed: int
+
+
 def episode_measures(
-    events: Iterable[dict[str, Any]], named: set[str] | None, seat: str = SEAT
-) -> dict[str, Any]:
+    events: Iterable[JSONObject], named: set[str] | None, seat: str = SEAT
+) -> EpisodeMeasures:
     """The measures of one episode's event log for the agent in ``seat``."""
     decisions: list[float] = []
     calls: dict[int, float] = {}
@@ -104,13 +123,14 @@ def episode_measures(
     for e in events:
         kind = e.get("kind")
         if kind == "proposition_satisfied":
-            satisfied.append(e.get("actor"))
+            actor = e.get("actor")
+            satisfied.append(actor if isinstance(actor, str) else None)
         if e.get("agent", e.get("sender")) != seat:
             continue
         if kind == "decision":
-            decisions.append(float(e["think_s"]))
+            decisions.append(as_float(e["think_s"]))
         elif kind == "llm_call":
-            calls[len(calls)] = float(e["latency_s"])
+            calls[len(calls)] = as_float(e["latency_s"])
         elif kind == "action_started":
             started.append(str(e["action"]))
         elif kind == "action_ended":
@@ -145,7 +165,7 @@ def run_measures(root: Path, who: str = "", seat: str | None = None) -> pd.DataF
     """One row per ``ok`` result line of a run with a saved event log."""
     seat = seat or seat_of(root)
     named = task_objects(root)
-    rows = []
+    rows: list[dict[str, object]] = []
     for r in _lines(root / "results.jsonl"):
         if r.get("status") != "ok" or r.get("agents") == "oracle":
             continue
@@ -162,7 +182,7 @@ def run_measures(root: Path, who: str = "", seat: str | None = None) -> pd.DataF
                 "episode_id": r["episode_id"],
                 "condition": r["condition"],
                 "success": bool(r.get("success")),
-                "percent_complete": float(r.get("percent_complete", 0.0)),
+                "percent_complete": as_float(r.get("percent_complete", 0.0)),
                 "offloading": share,
                 **m,
             }
@@ -170,7 +190,7 @@ def run_measures(root: Path, who: str = "", seat: str | None = None) -> pd.DataF
     return pd.DataFrame(rows)
 
 
-def _fmt(value: Any, digits: int = 2) -> str:
+def _fmt(value: object, digits: int = 2) -> str:
     if value is None or (isinstance(value, float) and value != value):
         return DASH
     if isinstance(value, float):
@@ -267,7 +287,7 @@ def people_sections(
 
 
 def _measures_section(frame: pd.DataFrame, out: Path, vs: Path | None, who: str) -> Section:
-    blocks: list[Any] = [Para(NOTE)]
+    blocks: list[Block] = [Para(NOTE)]
     _save(frame, out, "people_episodes")
     by = summary(frame, ["condition"])
     csv = _save(by, out, "people_by_condition")
@@ -278,7 +298,7 @@ def _measures_section(frame: pd.DataFrame, out: Path, vs: Path | None, who: str)
     return Section("people", "People in the loop", blocks)
 
 
-def _beside(people: pd.DataFrame, vs: Path, out: Path, who: str) -> list[Any]:
+def _beside(people: pd.DataFrame, vs: Path, out: Path, who: str) -> list[Block]:
     """The LLM human of another run on the same episodes and conditions, beside the people."""
     other = run_measures(vs, seat=SEAT)
     if other.empty:
@@ -300,12 +320,12 @@ def _beside(people: pd.DataFrame, vs: Path, out: Path, who: str) -> list[Any]:
     return [Table(["condition", "who", *HEADERS], _rows(table, ["condition", "who"]), caption, csv)]
 
 
-def questionnaire_table(root: Path, out: Path) -> list[Any]:
+def questionnaire_table(root: Path, out: Path) -> list[Block]:
     """Mean (sd) of each Likert item per condition, and the free-text answers counted."""
     rows = []
     for folder in sorted(d for d in root.iterdir() if d.is_dir()):
         for q in _lines(folder / QUESTIONNAIRES_FILE):
-            for item, value in (q.get("answers") or {}).items():
+            for item, value in as_object(q.get("answers")).items():
                 rows.append(
                     {
                         "participant": q.get("participant", folder.name),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import base64
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import CpartnrError, InputFileError, UnknownNameError
 from cpartnr.report import comm, figures, tables
@@ -42,7 +42,10 @@ from cpartnr.report.stats import N_RESAMPLES
 from cpartnr.report.timeline import Timeline, build_timeline
 
 if TYPE_CHECKING:
+    import jinja2
     import pandas as pd
+
+    from cpartnr.jsontypes import JSONObject
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 REPORT_DIR = "report"
@@ -75,7 +78,7 @@ def md_table(table: Table) -> str:
     return "\n".join(lines)
 
 
-def _environment(autoescape: bool) -> Any:
+def _environment(autoescape: bool) -> jinja2.Environment:
     import jinja2
 
     env = jinja2.Environment(
@@ -192,8 +195,8 @@ def _view_link(root: Path, episode: str, out: Path) -> Para:
 
 
 def _analysis_sections(
-    df: pd.DataFrame, out: Path, seed: int, config: dict[str, Any]
-) -> tuple[list[Section], Any]:
+    df: pd.DataFrame, out: Path, seed: int, config: JSONObject
+) -> tuple[list[Section], pd.DataFrame]:
     t1 = tables.table1(df, seed=seed)
     fig3 = tables.figure3_data(df, seed=seed)
     gap_eps = tables.oracle_gap_episodes(df)

@@ -6,7 +6,7 @@ CSV files keep the full-precision numbers.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from cpartnr.report.doc import (
     DASH,
@@ -27,10 +27,11 @@ from cpartnr.report.tables import BASELINE, BEST_PLAN, LOWER_BOUND
 if TYPE_CHECKING:
     import pandas as pd
 
-    from cpartnr.report.timeline import Timeline
+    from cpartnr.jsontypes import JSONObject
+    from cpartnr.report.timeline import MessageMark, Timeline
 
 
-def _iv(row: Any, prefix: str) -> Interval:
+def _iv(row: pd.Series, prefix: str) -> Interval:
     return Interval(float(row[prefix]), float(row[f"{prefix}_low"]), float(row[f"{prefix}_high"]))
 
 
@@ -46,7 +47,7 @@ def error_note(df: pd.DataFrame) -> str:
     )
 
 
-def overview_section(df: pd.DataFrame, config: dict[str, Any], run_dir: str) -> Section:
+def overview_section(df: pd.DataFrame, config: JSONObject, run_dir: str) -> Section:
     """What run this is: its id, size and configuration."""
     agents = df[df["agents"] != ORACLE]
     runs = ", ".join(sorted(df["run_id"].unique())) or DASH
@@ -62,7 +63,7 @@ def overview_section(df: pd.DataFrame, config: dict[str, Any], run_dir: str) -> 
     return Section("overview", "Run", blocks)
 
 
-def config_table(config: dict[str, Any]) -> Table | None:
+def config_table(config: JSONObject) -> Table | None:
     """The run's configuration (run.json) as a folded table; None without a run.json."""
     rows = [[k, v] for k, v in _flatten_config(config)]
     if not rows:
@@ -70,9 +71,7 @@ def config_table(config: dict[str, Any]) -> Table | None:
     return Table(["run.json", "value"], rows, "The run's configuration (run.json).", folded=True)
 
 
-def _flatten_config(
-    config: dict[str, Any], prefix: str = "", depth: int = 0
-) -> list[tuple[str, str]]:
+def _flatten_config(config: JSONObject, prefix: str = "", depth: int = 0) -> list[tuple[str, str]]:
     out: list[tuple[str, str]] = []
     for key, value in config.items():
         name = f"{prefix}{key}"
@@ -150,9 +149,7 @@ def _oracle_note(t1: pd.DataFrame) -> list[Block]:
     return [Para(text)]
 
 
-def table1_section(
-    t1: pd.DataFrame, df: pd.DataFrame, config: dict[str, Any] | None = None
-) -> Section:
+def table1_section(t1: pd.DataFrame, df: pd.DataFrame, config: JSONObject | None = None) -> Section:
     """Table 1 with its footnotes, then the run's configuration (folded)."""
     pairs = t1.loc[t1["condition"] != BASELINE, "n_pairs"].dropna() if "n_pairs" in t1 else []
     paired_note = (
@@ -327,7 +324,7 @@ def communication_section(
     return Section("communication", "Communication diagnostics", blocks)
 
 
-def _fate(msg: Any) -> str:
+def _fate(msg: MessageMark) -> str:
     parts = []
     for a in msg.arrows:
         if a.delivered:

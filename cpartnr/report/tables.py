@@ -10,7 +10,7 @@ and counted separately.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from cpartnr.report.stats import (
 
 if TYPE_CHECKING:
     import pandas as pd
+    from numpy.typing import ArrayLike
 
 BASELINE: Condition = NO_MESSAGE
 CONDITION_ORDER: tuple[Condition, ...] = CONDITIONS
@@ -62,11 +63,11 @@ def paired(a: pd.DataFrame, b: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame
     return a.loc[shared], b.loc[shared]
 
 
-def _rate(values: Any, seed: int, *key: str) -> Interval:
+def _rate(values: ArrayLike, seed: int, *key: str) -> Interval:
     return bootstrap_mean_ci(np.asarray(values, dtype=np.float64), seed=derive_seed(seed, *key))
 
 
-def _sd(values: Any) -> float:
+def _sd(values: ArrayLike) -> float:
     arr = np.asarray(values, dtype=np.float64)
     return float(arr.std(ddof=1)) if arr.size > 1 else math.nan
 
@@ -96,7 +97,7 @@ def _versus_baseline(
 
 def _agent_row(
     ok: pd.DataFrame, errors: int, agents: str, condition: str, seed: int
-) -> dict[str, Any]:
+) -> dict[str, object]:
     sub = cell(ok, agents, condition)
     key = (agents, condition)
     talk = sub.loc[sub["communicated"], "dialogue_length"]
@@ -127,7 +128,7 @@ LOWER_BOUND = "lower bound"
 """The oracle's two rows of Table 1 (their ``condition``), named alike everywhere."""
 
 
-def _oracle_rows(df: pd.DataFrame, seed: int) -> list[dict[str, Any]]:
+def _oracle_rows(df: pd.DataFrame, seed: int) -> list[dict[str, object]]:
     """The best plan (its makespan, equal to its replay) and the lower bound."""
     orc = df[df["agents"] == ORACLE]
     if orc.empty:
@@ -212,7 +213,7 @@ def figure3_data(df: pd.DataFrame, *, seed: int = 0) -> pd.DataFrame:
     import pandas as pd
 
     ok = ok_rows(df)
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, object]] = []
     for agents in agent_kinds(df):
         present = conditions(ok[ok["agents"] == agents])
         if BASELINE not in present:
@@ -258,7 +259,7 @@ def oracle_gap_episodes(df: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def _gap_row(sub: pd.DataFrame, seed: int, key: tuple[str, str]) -> dict[str, Any]:
+def _gap_row(sub: pd.DataFrame, seed: int, key: tuple[str, str]) -> dict[str, object]:
     a, o = sub["success"].astype(bool), sub["oracle_success"].astype(bool)
     ratio = sub["ratio"].dropna()
     won = sub.loc[sub["success"].astype(bool), "ratio"].dropna()

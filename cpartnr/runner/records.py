@@ -13,7 +13,6 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    JsonValue,
     SerializerFunctionWrapHandler,
     field_validator,
     model_serializer,
@@ -69,7 +68,7 @@ class OracleFigures(_Strict):
 
     best_plan_steps: int | None = None
     lower_bound_steps: int
-    lower_bound: dict[str, JsonValue]
+    lower_bound: dict[str, object]
     plan_status: str | None = None
     objective: str
     schedule: str | None = None
@@ -140,9 +139,9 @@ class ResultRecord(_Strict):
         return (self.episode_id, self.condition, self.agents, self.sample)
 
     @model_serializer(mode="wrap")
-    def _without_no_sample(self, handler: SerializerFunctionWrapHandler) -> dict[str, JsonValue]:
+    def _without_no_sample(self, handler: SerializerFunctionWrapHandler) -> dict[str, object]:
         # A line of a one-sample sweep has no ``sample`` field: the same bytes as before.
-        data: dict[str, JsonValue] = handler(self)
+        data: dict[str, object] = handler(self)
         if data.get("sample", 0) is None:
             del data["sample"]
         if data.get("oracle", 0) is None:  # an agent's line: the same bytes as before

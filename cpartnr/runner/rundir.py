@@ -28,7 +28,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, overload
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cpartnr.errors import (
     ConfigMismatchError,
@@ -152,7 +152,7 @@ class Resumed(BaseModel):
 
     at: str
     command: list[str]
-    changed: dict[str, JsonValue] = Field(default_factory=dict)
+    changed: dict[str, object] = Field(default_factory=dict)
     """What this resume ran with that run.json's ``config`` and ``options`` do not say:
     dotted path -> value (only options that cannot change a result line differ)."""
 
@@ -167,9 +167,9 @@ class RunRecord(BaseModel):
 
     run_id: SafeId
     """The run's id (the directory's name)."""
-    config: dict[str, JsonValue]
+    config: dict[str, object]
     """The configuration a resume must repeat (the results depend on it)."""
-    options: dict[str, JsonValue] | None = None
+    options: dict[str, object] | None = None
     """Every option in force (also workers, save_events, out), so that runs can be told apart."""
     dataset_checksum: str
     """The checksum of the dataset the episodes come from."""
@@ -315,8 +315,8 @@ class RunDir:
         root.mkdir(parents=True, exist_ok=True)
         RunRecord(
             run_id=run_id,
-            config=wanted,
-            options=hidden,
+            config=dict(wanted),
+            options=None if hidden is None else dict(hidden),
             dataset_checksum=dataset_checksum,
             versions=versions(),
             git_commit=git_commit(),
