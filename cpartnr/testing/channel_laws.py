@@ -21,9 +21,9 @@ docs/channels.md lists the laws and what each means.
 from __future__ import annotations
 
 import random
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Generic, Literal, TypeVar
 
 from hypothesis import HealthCheck, Verbosity, given, settings
 from hypothesis import strategies as st
@@ -41,6 +41,8 @@ from cpartnr.protocol.tools import MessageFeedback
 from cpartnr.testing import strategies as cst
 
 Verdict = Literal["passed", "failed", "waived"]
+M = TypeVar("M", bound=ChannelModel | FeedbackModel)
+C = TypeVar("C")
 
 
 class LawBroken(AssertionError):
@@ -75,7 +77,7 @@ def describe(send: Send) -> str:
     )
 
 
-def _fresh(send: Send, state: Any) -> Send:
+def _fresh(send: Send, state: tuple[object, ...]) -> Send:
     rng = random.Random()
     rng.setstate(state)
     return replace(send, rng=rng)
@@ -182,25 +184,45 @@ def _fifo_pairs(draw: st.DrawFn) -> tuple[Send, Send]:
     return first, second
 
 
-ChannelCheck = Callable[[ChannelModel, Any], None]
-_CHANNEL: dict[str, tuple[str, Callable[[], st.SearchStrategy[Any]], ChannelCheck]] = {
-    "well_formed": (
+@dataclass(frozen=True)
+class _Law(Generic[M]):
+    """A law: what it says, and its test of a model.
+
+    ``test(model, max_examples)`` is '' when the law holds, else the counter-example; the
+    type of the law's cases stays inside it (:func:`_law`).
+    """
+
+    meaning: str
+    test: Callable[[M, int], str]
+
+
+def _law(
+    meaning: str, strategy: Callable[[], st.SearchStrategy[C]], check: Callable[[M, C], None]
+) -> _Law[M]:
+    def test(model: M, examples: int) -> str:
+        return _run(lambda case: check(model, case), strategy(), examples)
+
+    return _Law(meaning, test)
+
+
+_CHANNEL: dict[str, _Law[ChannelModel]] = {
+    "well_formed": _law(
         "a verdict's reason is a known one, delivered exactly when the reason says so, to "
         "the recipient, with a whole delay >= 0, woken only for a Done partner reached",
         lambda: cst.sends(),
         _well_formed,
     ),
-    "empty_never_delivered": (
+    "empty_never_delivered": _law(
         "an empty or blank text is never delivered, with the reason empty",
         lambda: cst.sends(text=st.sampled_from(["", " ", "\t", "  \n "])),
         _empty,
     ),
-    "range_monotone": (
+    "range_monotone": _law(
         "under the same RNG state, a larger range never delivers to fewer",
         _range_pairs,
         _range_monotone,
     ),
-    "same_room_in_range": (
+    "same_room_in_range": _law(
         "a non-empty message between agents the channel sees in the same room is delivered "
         "(no loss, partner awake)",
         lambda: cst.sends(
@@ -211,23 +233,23 @@ _CHANNEL: dict[str, tuple[str, Callable[[], st.SearchStrategy[Any]], ChannelChec
         ),
         _same_room,
     ),
-    "deterministic": (
+    "deterministic": _law(
         "the same send with the same RNG state gives the same verdict and draws the same numbers",
         lambda: cst.sends(),
         _deterministic,
     ),
-    "done_partner_woken": (
+    "done_partner_woken": _law(
         "a Done partner is reached only if wake_up is on, and then the verdict says woken",
         lambda: cst.sends(),
         _done_partner,
     ),
-    "fifo_per_pair": (
+    "fifo_per_pair": _law(
         "with latency on, two messages between the same pair that both arrive, arrive in "
         "the order they were sent",
         _fifo_pairs,
         _fifo,
     ),
-    "max_chars": (
+    "max_chars": _law(
         "a delivered text is never longer than max_chars",
         lambda: cst.sends(),
         _max_chars,
@@ -299,16 +321,16 @@ def _two() -> st.SearchStrategy[tuple[Delivery, Delivery, float]]:
     )
 
 
-_FEEDBACK: dict[str, tuple[str, Callable[[], st.SearchStrategy[Any]], Any]] = {
-    "well_formed": ("observe returns a text and a MessageFeedback", _one, _fb_well_formed),
-    "deterministic": ("the same verdict gives the same observation", _one, _fb_deterministic),
-    "information_order": (
+_FEEDBACK: dict[str, _Law[FeedbackModel]] = {
+    "well_formed": _law("observe returns a text and a MessageFeedback", _one, _fb_well_formed),
+    "deterministic": _law("the same verdict gives the same observation", _one, _fb_deterministic),
+    "information_order": _law(
         "a mode tells at least as much as the built-in mode it refines: two verdicts it "
         "tells alike, the refined mode tells alike (opaque <= binary <= causal <= traceable)",
         _two,
         _information_order,
     ),
-    "kind_within_text": (
+    "kind_within_text": _law(
         "the feedback kind reveals no more than the text: the same text, the same kind",
         _two,
         _kind_within_text,
@@ -320,7 +342,7 @@ assert tuple(_FEEDBACK) == FEEDBACK_LAWS
 # --- running them ------------------------------------------------------------------------
 
 
-def _run(check: Callable[[Any], None], strategy: st.SearchStrategy[Any], examples: int) -> str:
+def _run(check: Callable[[C], None], strategy: st.SearchStrategy[C], examples: int) -> str:
     """'' if the property holds, else the shrunk counter-example (or the error raised)."""
 
     @settings(
@@ -332,7 +354,7 @@ def _run(check: Callable[[Any], None], strategy: st.SearchStrategy[Any], example
         suppress_health_check=list(HealthCheck),
     )
     @given(strategy)
-    def prop(case: Any) -> None:
+    def prop(case: C) -> None:
         check(case)
 
     try:
@@ -350,7 +372,7 @@ class LawCase:
 
     law: str
     meaning: str
-    model: Any
+    model: ChannelModel | FeedbackModel
     waived: str | None
     _check: Callable[[], LawResult]
 
@@ -372,22 +394,21 @@ class LawCase:
             raise LawBroken(f"{self.law}: {found.detail}")
 
 
-def _cases(
-    model: Any, laws: dict[str, tuple[str, Any, Any]], max_examples: int
-) -> Iterator[LawCase]:
+def _cases(model: M, laws: dict[str, _Law[M]], max_examples: int) -> Iterator[LawCase]:
     waives = dict(model.waives)
-    for law, (meaning, strategy, check) in laws.items():
+    for law, rule in laws.items():
         reason = waives.get(law)
+        meaning = rule.meaning
 
         def result(
-            law: str = law, meaning: str = meaning, strategy: Any = strategy, check: Any = check,
+            law: str = law, meaning: str = meaning, rule: _Law[M] = rule,
             reason: str | None = reason,
         ) -> LawResult:  # fmt: skip
             if reason is not None:
                 return LawResult(law, meaning, "waived", reason)
-            if law == "information_order" and model.refines is None:
+            if law == "information_order" and getattr(model, "refines", None) is None:
                 return LawResult(law, meaning, "waived", "refines no built-in mode (refines=None)")
-            found = _run(lambda case: check(model, case), strategy(), max_examples)
+            found = rule.test(model, max_examples)
             return LawResult(law, meaning, "failed" if found else "passed", found)
 
         yield LawCase(law, meaning, model, reason, result)
@@ -415,12 +436,14 @@ def check_feedback(mode: FeedbackModel, max_examples: int = 60) -> list[LawResul
 
 def channel_law_meanings() -> dict[str, str]:
     """Law name -> meaning, channel laws then feedback laws (``feedback.`` prefixed)."""
-    out = {law: meaning for law, (meaning, _, _) in _CHANNEL.items()}
-    out.update({f"feedback.{law}": meaning for law, (meaning, _, _) in _FEEDBACK.items()})
+    out = {law: rule.meaning for law, rule in _CHANNEL.items()}
+    out.update({f"feedback.{law}": rule.meaning for law, rule in _FEEDBACK.items()})
     return out
 
 
-def load_model(target: str, options: dict[str, Any] | None = None) -> Any:
+def load_model(
+    target: str, options: Mapping[str, object] | None = None
+) -> ChannelModel | FeedbackModel:
     """A channel model or a feedback mode by name or ``module:attr``, made to be checked.
 
     A registered channel name is made with ``options``; a registered feedback mode in the
@@ -460,7 +483,7 @@ def load_model(target: str, options: dict[str, Any] | None = None) -> Any:
     )
 
 
-def check(model: Any, max_examples: int = 60) -> list[LawResult]:
+def check(model: ChannelModel | FeedbackModel, max_examples: int = 60) -> list[LawResult]:
     """The channel laws' verdicts on a channel model, the feedback laws' on a feedback mode."""
     if isinstance(model, FeedbackModel):
         return check_feedback(model, max_examples)

@@ -22,7 +22,7 @@ import random
 from collections.abc import Sequence
 from dataclasses import replace
 from functools import lru_cache
-from typing import Any
+from typing import Literal, TypedDict, Unpack
 
 from hypothesis import strategies as st
 
@@ -114,12 +114,27 @@ def endpoints(
     return Endpoint(agent_id, seen, point, is_done)
 
 
+class ChannelOptions(TypedDict, total=False):
+    """:class:`~cpartnr.protocol.channel.ChannelSettings`'s fields, by keyword."""
+
+    range: float
+    range_metric: Literal["euclidean", "geodesic"]
+    wake_up: bool
+    loss_probability: float
+    latency: int
+    max_chars: int | None
+    same_room_only: bool
+
+
+_METRICS: list[Literal["euclidean", "geodesic"]] = ["euclidean", "geodesic"]
+
+
 @st.composite
-def channel_settings(draw: st.DrawFn, /, **fixed: Any) -> ChannelSettings:
+def channel_settings(draw: st.DrawFn, /, **fixed: Unpack[ChannelOptions]) -> ChannelSettings:
     """Channel options (any of them fixed by keyword, e.g. ``latency=0``)."""
-    values: dict[str, Any] = {
+    values: ChannelOptions = {
         "range": draw(st.sampled_from([0.0, 3.0, 7.0, 12.0, float("inf")])),
-        "range_metric": draw(st.sampled_from(["euclidean", "geodesic"])),
+        "range_metric": draw(st.sampled_from(_METRICS)),
         "wake_up": draw(st.booleans()),
         "loss_probability": draw(st.sampled_from([0.0, 0.0, 0.3, 1.0])),
         "latency": draw(st.integers(0, 3)),
