@@ -21,14 +21,18 @@ import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import CpartnrError
+from cpartnr.jsontypes import as_float
 from cpartnr.protocol.actions import MESSAGE_TOOL, Action, parse_call
 from cpartnr.protocol.agent import AgentUsage, EpisodeView, Observation
 from cpartnr.web.server import Hub, hub_at
 from cpartnr.web.session import Session
 from cpartnr.web.state import LLMText, decision_state
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONObject
 
 
 @dataclass(frozen=True)
@@ -48,12 +52,12 @@ class Journal:
     """The answered decisions of one episode, on disk (one JSON object a line)."""
 
     path: Path
-    entries: list[dict[str, Any]] = field(default_factory=list)
+    entries: list[JSONObject] = field(default_factory=list)
 
     @classmethod
     def open(cls, path: Path) -> Journal:
         """Read what is there (a torn last line from a kill is dropped)."""
-        entries: list[dict[str, Any]] = []
+        entries: list[JSONObject] = []
         if path.exists():
             for line in path.read_text(encoding="utf-8").split("\n"):
                 try:
@@ -64,7 +68,7 @@ class Journal:
                     entries.append(entry)
         return cls(path, entries)
 
-    def append(self, entry: dict[str, Any]) -> None:
+    def append(self, entry: JSONObject) -> None:
         """Add one decision and make it durable before returning."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         line = json.dumps(entry, ensure_ascii=False) + "\n"
@@ -153,7 +157,7 @@ class BrowserAgent:
                     f"{journal.path}: decision {n + 1} was answered to another observation "
                     "(the episode or its options changed since); move the file away to restart it"
                 )
-            text, think = str(entry["action"]), float(entry["think_s"])
+            text, think = str(entry["action"]), as_float(entry["think_s"])
         else:
             state = decision_state(
                 view, observation, llm_text=llm_text, sent=self._sent, label=self.label

@@ -15,14 +15,17 @@ import os
 import re
 import time
 import tomllib
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import InputFileError
 from cpartnr.protocol.conditions import Condition, as_condition
 from cpartnr.web.session import new_token
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONArray, JSONLike, JSONLikeObject, JSONObject, JSONValue
 
 DEFAULT_TEXTS = Path(__file__).resolve().parent / "questionnaire.toml"
 ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
@@ -110,7 +113,7 @@ class StudyTexts:
             thanks=str(data.get("thanks", {}).get("text", "Thank you for taking part.")),
         )
 
-    def screen(self) -> dict[str, Any]:
+    def screen(self) -> dict[str, JSONLike]:
         """The questionnaire screen."""
         return {
             "screen": "questionnaire",
@@ -119,11 +122,11 @@ class StudyTexts:
             "items": [item.__dict__ for item in self.items],
         }
 
-    def check(self, answers: Any) -> dict[str, Any] | None:
+    def check(self, answers: JSONValue) -> JSONObject | None:
         """The answers cleaned (strings capped), or None when a required one is missing."""
         if not isinstance(answers, dict):
             return None
-        out: dict[str, Any] = {}
+        out: JSONObject = {}
         for item in self.items:
             value = answers.get(item.id)
             if item.kind == "likert":
@@ -196,9 +199,9 @@ class Plan:
     trials: list[Trial]
     practice: Trial | None
     created_at: str = ""
-    robot: dict[str, Any] = field(default_factory=dict)
+    robot: Mapping[str, object] = field(default_factory=dict)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JSONObject:
         """The JSON of ``study.json``."""
         data = dict(self.__dict__)
         data["trials"] = [t.__dict__ for t in self.trials]
@@ -207,20 +210,64 @@ class Plan:
         return data
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Plan:
-        """Read ``study.json`` back."""
-        data = dict(data)
-        data.pop("latin_square", None)
-        data["conditions"] = [as_condition(c) for c in data["conditions"]]
-        data["order"] = [as_condition(c) for c in data["order"]]
-        data["trials"] = [_trial(t) for t in data["trials"]]
-        data["practice"] = None if data["practice"] is None else _trial(data["practice"])
-        return cls(**data)
+    def from_json(cls, data: JSONObject) -> Plan:
+        """Read ``study.json`` back.
+
+        Raises:
+            KeyError: a field is missing.
+            TypeError: a field is unknown or of another type.
+            ValueError: a condition is not one.
+        """
+        unknown = sorted(set(data) - {f.name for f in fields(cls)} - {"latin_square"})
+        if unknown:
+            raise TypeError(f"unexpected field {unknown[0]!r}")
+        practice = data["practice"]
+        return cls(
+            participant=_text(data["participant"]),
+            token=_text(data["token"]),
+            split=_text(data["split"]),
+            conditions=[as_condition(_text(c)) for c in _items(data["conditions"])],
+            episodes=[_text(e) for e in _items(data["episodes"])],
+            row=_whole(data["row"]),
+            keyed_by=_text(data["keyed_by"]),
+            order=[as_condition(_text(c)) for c in _items(data["order"])],
+            trials=[_trial(t) for t in _items(data["trials"])],
+            practice=None if practice is None else _trial(practice),
+            created_at=_text(data.get("created_at", "")),
+            robot=_object(data.get("robot", {})),
+        )
 
 
-def _trial(data: dict[str, Any]) -> Trial:
+def _text(value: JSONValue) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{value!r} is not a string")
+    return value
+
+
+def _whole(value: JSONValue) -> int:
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise TypeError(f"{value!r} is not a whole number")
+    return value
+
+
+def _items(value: JSONValue) -> JSONArray:
+    if not isinstance(value, list):
+        raise TypeError(f"{value!r} is not a list")
+    return value
+
+
+def _object(value: JSONValue) -> JSONObject:
+    if not isinstance(value, dict):
+        raise TypeError(f"{value!r} is not an object")
+    return value
+
+
+def _trial(value: JSONValue) -> Trial:
     """A trial of ``study.json``, its condition checked."""
-    return Trial(data["index"], data["episode_id"], as_condition(data["condition"]))
+    data = _object(value)
+    return Trial(
+        _whole(data["index"]), _text(data["episode_id"]), as_condition(_text(data["condition"]))
+    )
 
 
 def make_plan(
@@ -229,7 +276,7 @@ def make_plan(
     conditions: Sequence[Condition],
     episodes: Sequence[str],
     practice: str | None,
-    robot: dict[str, Any],
+    robot: Mapping[str, object],
 ) -> Plan:
     """A new participant's plan: their row of the square, the trials, a new token."""
     square = latin_square(len(conditions))
@@ -260,7 +307,7 @@ def now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
-def append_line(path: Path, record: dict[str, Any]) -> None:
+def append_line(path: Path, record: JSONLikeObject) -> None:
     """Append one JSON line and make it durable."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a", encoding="utf-8") as f:
@@ -269,11 +316,11 @@ def append_line(path: Path, record: dict[str, Any]) -> None:
         os.fsync(f.fileno())
 
 
-def read_lines(path: Path) -> list[dict[str, Any]]:
+def read_lines(path: Path) -> list[JSONObject]:
     """The JSON lines of a file (a torn last line is dropped)."""
     if not path.exists():
         return []
-    out = []
+    out: list[JSONObject] = []
     for line in path.read_text(encoding="utf-8").split("\n"):
         try:
             value = json.loads(line)

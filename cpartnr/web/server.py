@@ -28,11 +28,15 @@ import time
 from collections.abc import Coroutine
 from functools import cache
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from cpartnr.errors import CpartnrError
 from cpartnr.view.html import embed_json
 from cpartnr.web.session import Session
+
+if TYPE_CHECKING:
+    import uvicorn
+    from starlette.applications import Starlette
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
@@ -80,7 +84,7 @@ def _allowed(session: Session | None, token: str | None) -> bool:
     return secrets.compare_digest(session.token.encode(), token.encode())
 
 
-def make_app(sessions: dict[str, Session]) -> Any:
+def make_app(sessions: dict[str, Session]) -> Starlette:
     """The Starlette app over a live dict of sessions by id."""
     from starlette.applications import Starlette
     from starlette.requests import Request
@@ -151,7 +155,7 @@ class Hub:
         self.port = port
         self.sessions: dict[str, Session] = {}
         self.loop: asyncio.AbstractEventLoop | None = None
-        self._server: Any = None
+        self._server: uvicorn.Server | None = None
         self._thread: threading.Thread | None = None
         self._failed: BaseException | None = None
         self.farewell = ("The episode is over", "Thank you. You can close this tab.")
@@ -247,14 +251,14 @@ class Hub:
         host = "127.0.0.1" if self.host in ("0.0.0.0", "::") else self.host
         return f"http://{host}:{self.port}/s/{session.session_id}?token={session.token}"
 
-    def call(self, coro: Coroutine[Any, Any, T]) -> concurrent.futures.Future[T]:
+    def call(self, coro: Coroutine[object, None, T]) -> concurrent.futures.Future[T]:
         """Run a coroutine on the server's loop (sessions live there)."""
         if self.loop is None:
             coro.close()
             raise RuntimeError("the hub is not started")
         return asyncio.run_coroutine_threadsafe(coro, self.loop)
 
-    async def run(self, coro: Coroutine[Any, Any, T]) -> T:
+    async def run(self, coro: Coroutine[object, None, T]) -> T:
         """Await a coroutine on the server's loop from another loop."""
         return await asyncio.wrap_future(self.call(coro))
 

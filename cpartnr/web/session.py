@@ -15,7 +15,10 @@ import asyncio
 import secrets
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONLike, JSONLikeObject, JSONObject
 
 
 class Socket(Protocol):
@@ -47,12 +50,12 @@ class Session:
     epoch: str = field(default_factory=lambda: secrets.token_hex(4))
     """This server's run of the session: an answer to a screen of an earlier run (a tab
     that outlived a restart) never matches, whatever its number."""
-    screen: dict[str, Any] = field(default_factory=lambda: {"screen": "wait", "seq": 0})
+    screen: dict[str, JSONLike] = field(default_factory=lambda: {"screen": "wait", "seq": 0})
     shown_at: float = 0.0
-    sockets: set[Any] = field(default_factory=set)
-    _answer: asyncio.Future[dict[str, Any]] | None = None
+    sockets: set[Socket] = field(default_factory=set)
+    _answer: asyncio.Future[JSONObject] | None = None
 
-    async def show(self, screen: dict[str, Any]) -> int:
+    async def show(self, screen: JSONLikeObject) -> int:
         """Put a screen that waits for no answer (a waiting page); its number."""
         self.seq += 1
         self.screen = {**screen, "seq": self.seq, "epoch": self.epoch}
@@ -61,16 +64,16 @@ class Session:
         await self.broadcast()
         return self.seq
 
-    async def ask(self, screen: dict[str, Any]) -> tuple[dict[str, Any], float]:
+    async def ask(self, screen: JSONLikeObject) -> tuple[JSONObject, float]:
         """Put a screen and wait for its answer; the answer and the wall seconds it took."""
         await self.show(screen)
-        future: asyncio.Future[dict[str, Any]] = asyncio.get_running_loop().create_future()
+        future: asyncio.Future[JSONObject] = asyncio.get_running_loop().create_future()
         self._answer = future
         started = self.shown_at
         answer = await future
         return answer, time.monotonic() - started
 
-    def answer(self, message: dict[str, Any]) -> bool:
+    def answer(self, message: JSONObject) -> bool:
         """Take an answer from a tab; whether it answered the current screen."""
         future = self._answer
         current = (self.seq, self.epoch)

@@ -13,7 +13,7 @@ graph believes them. The tool pickers are the calls an LLM agent would be offere
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.agents.llm.constrained import action_choices
 from cpartnr.agents.llm.prompt import Opening, PromptSet, Turn
@@ -23,6 +23,9 @@ from cpartnr.protocol.conditions import has_channel
 from cpartnr.scene.worldgraph import WorldGraph
 from cpartnr.view.episode import scene_data
 
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONLike
+
 MESSAGE_CHOICE = "SendMessageTool[<message>]"
 REARRANGE = "Rearrange"
 CHOICE_LIMIT = 5000
@@ -30,7 +33,7 @@ CHOICE_LIMIT = 5000
 ROLE_NAMES = {"agent_0": "robot", "agent_1": "human"}
 
 
-def world_data(world: WorldGraph) -> dict[str, Any]:
+def world_data(world: WorldGraph) -> dict[str, JSONLike]:
     """Rooms with their furniture, and the objects seen so far where the graph has them."""
     objects = []
     for name, belief in world.objects.items():
@@ -59,7 +62,7 @@ def world_data(world: WorldGraph) -> dict[str, Any]:
     }
 
 
-def plan_data(view: EpisodeView, world: WorldGraph) -> dict[str, Any]:
+def plan_data(view: EpisodeView, world: WorldGraph) -> dict[str, JSONLike]:
     """The viewer's floor plan data, limited to the rooms and furniture the graph holds."""
     data = scene_data(view.scene)
     rooms = set(world.furniture_of_room)
@@ -88,7 +91,7 @@ def rearrange_calls(view: EpisodeView, world: WorldGraph) -> list[str]:
     return calls
 
 
-def tool_choices(view: EpisodeView, observation: Observation) -> list[dict[str, Any]]:
+def tool_choices(view: EpisodeView, observation: Observation) -> list[dict[str, JSONLike]]:
     """Each tool with its calls over known entities (``SendMessageTool`` takes free text)."""
     calls = action_choices(
         view,
@@ -104,7 +107,7 @@ def tool_choices(view: EpisodeView, observation: Observation) -> list[dict[str, 
         by_tool.setdefault(call.partition("[")[0], []).append(call)
     if REARRANGE in view.tool_names:
         by_tool[REARRANGE] = rearrange_calls(view, observation.world)
-    out = []
+    out: list[dict[str, JSONLike]] = []
     for spec in view.tools:
         if spec.name == MESSAGE_TOOL:
             if not has_channel(view.condition):
@@ -162,7 +165,7 @@ def decision_state(
     llm_text: str = "",
     sent: Sequence[str] = (),
     label: str = "",
-) -> dict[str, Any]:
+) -> dict[str, JSONLike]:
     """The page's data of one decision (JSON-able; every text is shown as text).
 
     Args:

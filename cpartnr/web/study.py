@@ -24,7 +24,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.errors import CpartnrError, InputFileError
 from cpartnr.protocol.conditions import as_condition
@@ -37,6 +37,11 @@ from cpartnr.tasks.models import Episode
 from cpartnr.web.plan import ID, Plan, StudyTexts, Trial, append_line, make_plan, now, read_lines
 from cpartnr.web.server import Hub, hub_at
 from cpartnr.web.session import Session
+
+if TYPE_CHECKING:
+    from cpartnr.jsontypes import JSONLikeObject, JSONObject
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.tasks.dataset import Dataset
 
 STUDY_FILE = "study.json"
 PROGRESS_FILE = "progress.jsonl"
@@ -56,7 +61,7 @@ class StudyOptions:
     out: Path
     robot: AgentSpec
     sim: SimConfig = field(default_factory=SimConfig)
-    llm: Any = None
+    llm: LLMOptions | None = None
     practice: str | None = None
     texts: StudyTexts = field(default_factory=StudyTexts.load)
     host: str = "127.0.0.1"
@@ -160,19 +165,19 @@ class Participant:
     def answered(self) -> set[int]:
         """The trials whose questionnaire is answered."""
         lines = read_lines(self.root / QUESTIONNAIRES_FILE)
-        return {int(r["trial"]) for r in lines if "trial" in r}
+        return {int(trial) for r in lines if isinstance(trial := r.get("trial"), int | float | str)}
 
-    async def ask(self, screen: dict[str, Any]) -> dict[str, Any]:
+    async def ask(self, screen: JSONLikeObject) -> JSONObject:
         """Put a screen on the participant's page and wait for their answer."""
         answer, _ = await self.hub.run(self.session.ask(screen))
         return answer
 
-    async def run(self, episodes: dict[str, Episode], dataset: Any) -> None:
+    async def run(self, episodes: dict[str, Episode], dataset: Dataset) -> None:
         """Everything the participant has still to do, in order."""
         with self._stack:
             await self._run(episodes, dataset)
 
-    async def _run(self, episodes: dict[str, Episode], dataset: Any) -> None:
+    async def _run(self, episodes: dict[str, Episode], dataset: Dataset) -> None:
         texts = self.options.texts
         plan = self.plan
         if not self.done("instructions"):
@@ -264,7 +269,7 @@ class Participant:
         )
 
     async def play(
-        self, trial: Trial, root: Path, episodes: dict[str, Episode], dataset: Any
+        self, trial: Trial, root: Path, episodes: dict[str, Episode], dataset: Dataset
     ) -> None:
         """Play one trial into its run directory, unless it is there already."""
         from cpartnr.tasks.dataset import dataset_checksum
