@@ -16,9 +16,15 @@ import statistics
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from cpartnr.bench.core import Figure, Target, percentile, summarize
+
+if TYPE_CHECKING:
+    from playwright.sync_api import Page
+
+    from cpartnr.jsontypes import JSONObject
+    from cpartnr.web.agent import BrowserAgent
 
 TARGET = Target(100.0, "max", "median <= 100 ms, click to next observation shown")
 CHROMIUM = Path("/usr/bin/chromium")
@@ -28,16 +34,19 @@ SIZES = {True: (12, 1), False: (25, 5)}
 """quick -> (decisions per repeat, repeats)."""
 
 
-def _episode(hub_port: int, session: str) -> tuple[Any, threading.Thread]:
+def _episode(hub_port: int, session: str) -> tuple[BrowserAgent, threading.Thread]:
     """Start the episode in a thread of its own (the engine's loop); its agent and thread."""
     from cpartnr.agents import registry
     from cpartnr.sim.config import SimConfig
     from cpartnr.sim.engine import play_episode
     from cpartnr.tasks.dataset import load_dataset
+    from cpartnr.web.agent import BrowserAgent
 
     dataset = load_dataset("val")
     episode = next(e for e in dataset.episodes if e.episode_id == EPISODE)
     human = registry.make("browser", "agent_1", port=hub_port, session=session)
+    if not isinstance(human, BrowserAgent):
+        raise TypeError(f"the browser kind made a {type(human).__name__}")
     robot = registry.make("scripted", "agent_0")
     agents = {"agent_0": robot, "agent_1": human}
     config = SimConfig(condition="traceable")
@@ -50,7 +59,7 @@ def _episode(hub_port: int, session: str) -> tuple[Any, threading.Thread]:
     return human, thread
 
 
-def _next_screen(page: Any, before: str | None, episode: threading.Thread) -> bool:
+def _next_screen(page: Page, before: str | None, episode: threading.Thread) -> bool:
     """Wait for the page's next screen; False if the episode ended instead."""
     from playwright.sync_api import TimeoutError as PageTimeout
 
@@ -87,7 +96,7 @@ def _chromium(url: str, decisions: int, episode: threading.Thread) -> list[float
     return [float(t) for t in trips]
 
 
-def _key(screen: dict[str, Any]) -> dict[str, Any]:
+def _key(screen: JSONObject) -> JSONObject:
     """What names the screen an answer is for."""
     return {"seq": screen["seq"], "epoch": screen["epoch"]}
 

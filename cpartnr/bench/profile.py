@@ -13,7 +13,7 @@ import cProfile
 import pstats
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TypeAlias
 
 PARTS: dict[str, tuple[str, ...]] = {
     "perception": ("cpartnr/sim/perception.py",),
@@ -27,6 +27,10 @@ PARTS: dict[str, tuple[str, ...]] = {
 """Part name -> the files (path suffixes) whose entries it counts."""
 
 FuncKey = tuple[str, int, str]
+Timing: TypeAlias = tuple[int, int, float, float]
+"""pstats' figures of a function or a call edge: calls, primitive calls, own and cumulative s."""
+Entry: TypeAlias = tuple[int, int, float, float, dict[FuncKey, Timing]]
+"""One function's row of ``pstats.Stats.stats``: its :data:`Timing` and its callers'."""
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,7 @@ class Breakdown:
         return out
 
 
-def profile(fn: Callable[[], Any], top: int = 8) -> Breakdown:
+def profile(fn: Callable[[], object], top: int = 8) -> Breakdown:
     """Run ``fn`` under cProfile and split its time into :data:`PARTS`."""
     profiler = cProfile.Profile()
     profiler.enable()
@@ -59,7 +63,7 @@ def profile(fn: Callable[[], Any], top: int = 8) -> Breakdown:
     finally:
         profiler.disable()
     stats = pstats.Stats(profiler)
-    table: dict[FuncKey, Any] = stats.stats  # type: ignore[attr-defined]
+    table: dict[FuncKey, Entry] = stats.stats  # type: ignore[attr-defined]
     total = float(stats.total_tt)  # type: ignore[attr-defined]
     parts = {name: _entered(table, files) for name, files in PARTS.items()}
     return Breakdown(total, parts, _costliest(table, top))
@@ -69,7 +73,7 @@ def _in(key: FuncKey, files: tuple[str, ...]) -> bool:
     return key[0].replace("\\", "/").endswith(files)
 
 
-def _entered(table: dict[FuncKey, Any], files: tuple[str, ...]) -> float:
+def _entered(table: dict[FuncKey, Entry], files: tuple[str, ...]) -> float:
     """Cumulative seconds of calls into ``files`` from callers outside them."""
     seconds = 0.0
     for key, (_cc, _nc, _tt, _ct, callers) in table.items():
@@ -81,7 +85,7 @@ def _entered(table: dict[FuncKey, Any], files: tuple[str, ...]) -> float:
     return seconds
 
 
-def _costliest(table: dict[FuncKey, Any], top: int) -> list[tuple[str, float]]:
+def _costliest(table: dict[FuncKey, Entry], top: int) -> list[tuple[str, float]]:
     """The functions with the most own time: ``file:line(name)`` and seconds."""
     rows = sorted(table.items(), key=lambda item: item[1][2], reverse=True)[:top]
     return [(f"{_short(k[0])}:{k[1]}({k[2]})", float(v[2])) for k, v in rows]

@@ -11,7 +11,8 @@ import argparse
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+
+from cpartnr.jsontypes import as_float, as_list, as_object
 
 BEGIN = "<!-- bench-table:begin -->"
 END = "<!-- bench-table:end -->"
@@ -23,20 +24,20 @@ def _number(value: float) -> str:
     return f"{value:.2e}"
 
 
-def _verdict(figure: Mapping[str, Any]) -> str:
+def _verdict(figure: Mapping[str, object]) -> str:
     if figure.get("target") is None:
         return ""
     mark = "met" if figure["met"] else "**missed**"
     return f"{figure['ratio']:.2f} {mark}"
 
 
-def _row(figure: Mapping[str, Any]) -> str:
-    target = figure.get("target") or {}
+def _row(figure: Mapping[str, object]) -> str:
+    target = as_object(figure.get("target"))
     cells = [
         f"{figure['bench']}",
         f"{figure['name']}",
-        f"{_number(figure['median'])} {figure['unit']}",
-        f"{_number(figure['min'])} - {_number(figure['max'])}",
+        f"{_number(as_float(figure['median']))} {figure['unit']}",
+        f"{_number(as_float(figure['min']))} - {_number(as_float(figure['max']))}",
         str(figure["repeats"]),
         str(target.get("text", "")),
         _verdict(figure),
@@ -44,9 +45,9 @@ def _row(figure: Mapping[str, Any]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-def markdown(doc: Mapping[str, Any], skip: Sequence[str] = ("breakdown_",)) -> str:
+def markdown(doc: Mapping[str, object], skip: Sequence[str] = ("breakdown_",)) -> str:
     """The machine line and the table of figures (breakdown rows left to bench.json)."""
-    m = doc["machine"]
+    m = as_object(doc["machine"])
     head = (
         f"Measured on {m['cpu']} ({m['cores']} cores, {m.get('memory_gib')} GiB), "
         f"Python {m['python']}, commit {m.get('git_commit')}, {m.get('date')}"
@@ -56,7 +57,8 @@ def markdown(doc: Mapping[str, Any], skip: Sequence[str] = ("breakdown_",)) -> s
         "| bench | figure | median | min - max | repeats | target | ratio |",
         "|---|---|---|---|---|---|---|",
     ]
-    rows += [_row(f) for f in doc["figures"] if not str(f["name"]).startswith(tuple(skip))]
+    figures = [as_object(f) for f in as_list(doc["figures"])]
+    rows += [_row(f) for f in figures if not str(f["name"]).startswith(tuple(skip))]
     return "\n".join([head, "", *rows])
 
 

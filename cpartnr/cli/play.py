@@ -9,8 +9,9 @@ the documented object, otherwise rich tables.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import typer
 
@@ -18,6 +19,7 @@ from cpartnr.cli import output
 from cpartnr.cli.options import Given, add_lazy, with_sections
 
 if TYPE_CHECKING:
+    from cpartnr.protocol.agent import Agent
     from cpartnr.scene.models import Scene
     from cpartnr.sim.config import SimConfig
     from cpartnr.sim.outcome import EpisodeOutcome
@@ -114,7 +116,7 @@ def play(
             f"not {the_scene.scene_id!r}",
         )
     check_episode(the_scene, episode, episodes, next(n for n, e in lines if e is episode))
-    agents: dict[str, Any] = {
+    agents: dict[str, Agent] = {
         agent_id: _agent(agent_id, path, host, port)
         for agent_id, path in (("agent_0", robot), ("agent_1", human))
         if path is not None
@@ -150,7 +152,7 @@ def _save_events(
 BROWSER = "browser"
 
 
-def _agent(agent_id: str, path: Path, host: str, port: int) -> Any:
+def _agent(agent_id: str, path: Path, host: str, port: int) -> Agent:
     """An action script's agent, or a person's (``browser``: cpartnr[web])."""
     from cpartnr.agents.script import ScriptAgent
 
@@ -161,7 +163,7 @@ def _agent(agent_id: str, path: Path, host: str, port: int) -> Any:
     return ScriptAgent(agent_id, path)
 
 
-def _play() -> Any:
+def _play() -> Callable[..., None]:
     """Play one episode from action scripts and print what happened."""
     from cpartnr.runner.config import PLAY_SIM
 

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import json
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING
 
 import typer
+
+if TYPE_CHECKING:
+    from pydantic.json_schema import JsonSchemaValue
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -32,32 +35,30 @@ TITLES = {
 }
 
 
-def json_schema(name: SchemaName) -> dict[str, Any]:
+def json_schema(name: SchemaName) -> JsonSchemaValue:
     """The JSON Schema of one file format, with ``$schema`` first."""
     from pydantic import TypeAdapter
 
-    adapter: TypeAdapter[Any]
     if name is SchemaName.scene:
         from cpartnr.scene.models import Scene
 
-        adapter = TypeAdapter(Scene)
+        schema = TypeAdapter(Scene).json_schema()
     elif name is SchemaName.episode:
         from cpartnr.tasks.models import Episode
 
-        adapter = TypeAdapter(Episode)
+        schema = TypeAdapter(Episode).json_schema()
     elif name is SchemaName.results:
         from cpartnr.runner.records import ResultRecord
 
-        adapter = TypeAdapter(ResultRecord)
+        schema = TypeAdapter(ResultRecord).json_schema()
     elif name is SchemaName.events:
         from cpartnr.sim.events import event_adapter
 
-        adapter = event_adapter()
+        schema = event_adapter().json_schema()
     else:
         from cpartnr.runner.rundir import RunRecord
 
-        adapter = TypeAdapter(RunRecord)
-    schema = adapter.json_schema()
+        schema = TypeAdapter(RunRecord).json_schema()
     title = TITLES.get(name)
     if title is not None and "title" not in schema:
         schema = {"title": title, **schema}
