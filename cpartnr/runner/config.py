@@ -145,14 +145,14 @@ class RunConfig(BaseModel):
         """``--robot-option`` as a dict (values parsed as JSON where they parse)."""
         from cpartnr.agents.registry import parse_options
 
-        return parse_options(self.robot_option)
+        return {**parse_options(self.robot_option)}
 
     @property
     def human_options(self) -> dict[str, object]:
         """``--human-option`` as a dict (values parsed as JSON where they parse)."""
         from cpartnr.agents.registry import parse_options
 
-        return parse_options(self.human_option)
+        return {**parse_options(self.human_option)}
 
     @property
     def robot_kind(self) -> str:

@@ -174,7 +174,7 @@ class ChannelOptions(_Part):
     @property
     def model_options(self) -> dict[str, object]:
         """``options`` as a dict (values parsed as JSON where they parse)."""
-        return parse_options(self.options)
+        return {**parse_options(self.options)}
 
     @property
     def settings(self) -> ChannelSettings:

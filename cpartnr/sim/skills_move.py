@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from collections.abc import Generator
 from functools import partial
-from typing import Any
 
 import simpy
 
@@ -31,7 +30,7 @@ from cpartnr.sim.perception import look
 from cpartnr.sim.runtime import Runtime, keyframes
 from cpartnr.sim.skills_state import IN_PLACE, run_in_place
 
-WalkGen = Generator[simpy.Event, Any, WalkEnd]
+WalkGen = Generator[simpy.Event, object, WalkEnd]
 ARRIVED: WalkEnd = "arrived"
 CUT: WalkEnd = "cut"
 INTERRUPTED: WalkEnd = "interrupted"
