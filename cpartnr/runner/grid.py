@@ -207,7 +207,7 @@ def grid_document(axes: Sequence[Axis], cells: Sequence[Cell], base: SweepReques
         "cells": [
             {"name": c.name, "values": {k: json_value(v) for k, v in c.values}} for c in cells
         ],
-        "base": base.config(),
+        "base": {**base.config()},
     }
 
 

@@ -15,9 +15,10 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 from cpartnr.errors import CpartnrError, UnknownNameError
+from cpartnr.jsontypes import JSONObject, as_object
 from cpartnr.runner.config import SweepConfig
 from cpartnr.runner.episode import (
     AgentResources,
@@ -142,10 +143,10 @@ class SweepRequest:
         )
         return {a: llm.for_role(role) for a, spec, role in roles if spec.kind == "llm"}
 
-    def config(self) -> dict[str, Any]:
+    def config(self) -> JSONObject:
         """The configuration that run.json records and a resume must repeat."""
         llm = None if self.llm is None else self.llm.model_dump(mode="json")
-        config: dict[str, Any] = jsonable(
+        config: JSONObject = jsonable(
             {
                 "split": self.split,
                 "selection": {
@@ -168,7 +169,7 @@ class SweepRequest:
             from cpartnr.agents.llm.prompt import PromptSet
 
             pack = PromptSet.load(self.llm.prompts_dir, self.llm.prompt_hints)
-            config["llm"]["prompt_pack"] = {"name": pack.name, "sha256": pack.sha256}
+            as_object(config["llm"])["prompt_pack"] = {"name": pack.name, "sha256": pack.sha256}
         if self.samples > 1:
             # Only then: run directories of one sample resume with the key they were made with.
             config["samples"] = self.samples

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cpartnr.errors import CpartnrError, InputFileError
+from cpartnr.jsontypes import as_object
 from cpartnr.protocol.conditions import as_condition
 from cpartnr.runner.episode import AgentSpec, Task
 from cpartnr.runner.lock import RunLock
@@ -277,8 +278,9 @@ class Participant:
         request = self.request(trial, root)
         # Where it is served and the screens' labels are not what a resume must repeat.
         config = request.config()
+        human = as_object(as_object(config["agents"])["human"])
         for name in ("label", "host", "port", "journal"):
-            config["agents"]["human"]["options"].pop(name, None)
+            as_object(human["options"]).pop(name, None)
         chosen = [episodes[i] for i in request.episode_ids]
         rundir = self._rundirs.get(root)
         if rundir is None:  # opened once per server run, locked while the study runs
