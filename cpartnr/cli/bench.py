@@ -16,8 +16,8 @@ def register(app: typer.Typer) -> None:
     def bench(
         names: list[str] = typer.Argument(
             None,
-            help="sweep, decision, llm-pipeline, embedded-llm, oracle, memory, startup, "
-            "ray-sweep, prompt-context (default: all)",
+            help="sweep, decision, llm-pipeline, llm-history, embedded-llm, oracle, memory, "
+            "startup, ray-sweep, prompt-context, people (default: all)",
         ),
         quick: bool = typer.Option(
             False, "--quick", help="small sizes: proves each runs (< 1 min)"

@@ -88,7 +88,12 @@ def test_unknown_benchmark_is_a_one_line_error(tmp_path: Path) -> None:
 def test_bench_help_lists_the_benchmarks() -> None:
     result = CliRunner().invoke(app, ["bench", "--help"])
     assert result.exit_code == 0
-    assert "--quick" in result.output and "llm-pipeline" in result.output
+    assert "--quick" in result.output
+    from cpartnr.bench.suite import BENCHMARKS
+
+    words = " ".join(result.output.replace("│", " ").split())
+    missing = [name for name in BENCHMARKS if f" {name}," not in words and f" {name} " not in words]
+    assert not missing, f"bench --help does not name {missing}"
 
 
 def test_write_is_stable_json(tmp_path: Path) -> None:
