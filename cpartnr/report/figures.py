@@ -80,19 +80,21 @@ def save(fig: MplFigure, name: str, caption: str, out_dir: Path) -> Figure:
     """Write ``figures/<name>.png``, ``.svg`` and ``.pdf`` under ``out_dir``; keep the PNG."""
     folder = out_dir / "figures"
     folder.mkdir(parents=True, exist_ok=True)
-    # Lay the figure out once, then freeze it: both formats reuse the same layout.
-    fig.draw_without_rendering()
-    fig.set_layout_engine("none")
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
-    png = buf.getvalue()
+    # Written under the style too: the SVG's ids come from its hash salt (else random).
+    with _style():
+        # Lay the figure out once, then freeze it: both formats reuse the same layout.
+        fig.draw_without_rendering()
+        fig.set_layout_engine("none")
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+        png = buf.getvalue()
+        svg = io.BytesIO()
+        fig.savefig(svg, format="svg", metadata={"Date": None})
+        # No creation date: the same run gives the same bytes.
+        pdf = io.BytesIO()
+        fig.savefig(pdf, format="pdf", metadata={"CreationDate": None})
     write_atomic(folder / f"{name}.png", png)
-    svg = io.BytesIO()
-    fig.savefig(svg, format="svg", metadata={"Date": None})
     write_atomic(folder / f"{name}.svg", svg.getvalue())
-    # No creation date: the same run gives the same bytes.
-    pdf = io.BytesIO()
-    fig.savefig(pdf, format="pdf", metadata={"CreationDate": None})
     write_atomic(folder / f"{name}.pdf", pdf.getvalue())
     files = [f"figures/{name}.{ext}" for ext in ("png", "svg", "pdf")]
     return Figure(name, caption, png, files)

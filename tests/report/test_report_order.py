@@ -2,7 +2,7 @@
 
 Workers finish in any order, so two runs of one configuration write the same lines in
 different orders; every table (intervals included: they resample by position) must be
-the same bytes either way.
+the same bytes either way. The figures too: the SVGs' ids come from a fixed hash salt.
 """
 
 from __future__ import annotations
@@ -26,10 +26,11 @@ def test_shuffled_results_give_the_same_tables(tmp_path: Path, seed: int) -> Non
     lines = (second / RESULTS_FILE).read_text().splitlines(keepends=True)
     random.Random(seed).shuffle(lines)
     (second / RESULTS_FILE).write_text("".join(lines))
-    tables = []
+    files = []
     for run in (first, second):
-        out = build_report(run).parent / "tables"
-        tables.append({p.name: p.read_bytes() for p in sorted(out.glob("*.csv"))})
-    assert tables[0].keys() == tables[1].keys() and "oracle_gap.csv" in tables[0]
-    for name, data in tables[0].items():
-        assert tables[1][name] == data, f"{name} depends on the order of the results"
+        out = build_report(run).parent
+        files.append({p.name: p.read_bytes() for p in sorted(out.glob("*/*.*"))})
+    assert files[0].keys() == files[1].keys()
+    assert {"oracle_gap.csv", "oracle_gap.svg", "figure3.svg"} <= files[0].keys()
+    for name, data in files[0].items():
+        assert files[1][name] == data, f"{name} depends on the order of the results"
