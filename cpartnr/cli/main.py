@@ -112,6 +112,10 @@ def main() -> None:
     except RecursionError:
         print("error: an input is nested too deeply to be read", file=sys.stderr)
         sys.exit(2)
+    if code == 130:  # interrupted: every file is closed; no slow teardown of the interpreter
+        from cpartnr.runner.interrupts import exit_now
+
+        exit_now(130)
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -2,13 +2,15 @@
 
 :class:`Interrupts` turns the first SIGINT into a cancellation of the sweep's driving task
 (the run directory closed, every finished line kept, :class:`SweepInterrupted` raised for
-the command line's one line), and the second into an exit at once. :func:`no_half_run`
+the command line's one line), and the second into an exit at once. :func:`exit_now` ends
+an interrupted command without the interpreter's slow teardown. :func:`no_half_run`
 removes a run directory that a failed start made without writing a line.
 """
 
 from __future__ import annotations
 
 import asyncio
+import atexit
 import contextlib
 import os
 import shutil
@@ -17,7 +19,7 @@ import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     from cpartnr.runner.executor import Executor
@@ -74,7 +76,8 @@ class Interrupts:
         if self.count == 1 and self.loop is not None and self.task is not None:
             self.loop.call_soon_threadsafe(self.task.cancel)
             return
-        kill = getattr(self.executor, "kill", None)
+        # An executor's abort (Ray: SIGKILL to its local instance) or else its kill.
+        kill = getattr(self.executor, "abort", None) or getattr(self.executor, "kill", None)
         if kill is not None:
             with contextlib.suppress(Exception):
                 kill()
@@ -86,6 +89,24 @@ class Interrupts:
         self.loop = asyncio.get_running_loop()
         self.task = asyncio.ensure_future(coro)
         return await self.task
+
+
+def exit_now(code: int) -> NoReturn:
+    """End the process with ``code`` once a command has written all it writes.
+
+    The standard streams are flushed and the ``atexit`` handlers run, as at a normal exit;
+    what is skipped is the interpreter's teardown of every module and object, which takes
+    a second or more once Ray is imported. Only for a command whose files are closed (an
+    interrupted sweep, exit 130).
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
 
 
 @contextlib.contextmanager

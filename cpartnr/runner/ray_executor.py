@@ -13,19 +13,31 @@ LLM agents: each actor owns one LLM client. The client's ``max_in_flight`` is a 
 client, so ``--max-in-flight M`` is divided across the actors (each gets ``M // A``, the
 first ``M % A`` one more, and there are never more actors than ``M``): the cluster as a
 whole keeps at most ``M`` requests in flight, as one process would.
+
+Stopping: a sweep that ends closes the actors' clients and shuts Ray down gracefully. On
+Ctrl-C the actors are killed, the driver disconnects, and a local instance this executor
+started is stopped at once: its processes and their children (raylet, GCS, workers,
+agents) get SIGKILL instead of Ray's graceful stop (a SIGTERM and up to a second's wait
+for each), so the sweep stops within a second. A cluster given by address is never
+touched beyond the actors of this sweep: the driver only disconnects from it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import importlib
 import os
+import subprocess
+import time
 from collections import deque
 from collections.abc import AsyncIterator, Sequence
 from contextlib import AsyncExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import psutil
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import (
@@ -46,6 +58,10 @@ PREFETCH = 2
 """Chunks queued per actor: one playing, one waiting, so an actor never idles on a round trip."""
 QUIET_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_DISABLE_USAGE_STATS": "1"}
 """Set before ``import ray``: no usage statistics leave the machine."""
+WAIT_S = 0.1
+"""The driver waits for chunks in waits this short, so a Ctrl-C never waits on one."""
+REAP_S = 1.0
+"""How long a Ctrl-C waits for the killed processes of a local instance to be gone."""
 
 
 @dataclass(frozen=True)
@@ -190,6 +206,10 @@ class RayExecutor:
         self._chunk = chunk_size
         self._ray: Any = None
         self._started_ray = False
+        self._local = False
+        self._killed = False
+        self._processes: list[subprocess.Popen[bytes]] = []
+        """A local instance's processes, once taken from Ray (Ctrl-C)."""
         self._actors: list[Any] = []
 
     def _init_ray(self) -> Any:
@@ -198,10 +218,15 @@ class RayExecutor:
             return ray
         quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
         if self._address is None:
-            ray.init(num_cpus=self._num_cpus or os.cpu_count() or 1, **quiet)
+            # "local": a new instance, never a cluster found on the machine.
+            ray.init(address="local", num_cpus=self._num_cpus or os.cpu_count() or 1, **quiet)
+            self._local = True
         else:
             ray.init(address=self._address, log_to_driver=False, configure_logging=False)
         self._started_ray = True
+        # What ray.shutdown imports, imported now, so that a Ctrl-C does not wait for it.
+        with contextlib.suppress(ImportError):
+            importlib.import_module("ray.dag.compiled_dag_node")
         return ray
 
     def _shares(self, cpus: int) -> list[int]:
@@ -257,7 +282,7 @@ class RayExecutor:
             done: list[Any] = []
             while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
                 done, _ = await asyncio.to_thread(
-                    ray.wait, list(running), num_returns=1, timeout=0.5
+                    ray.wait, list(running), num_returns=1, timeout=WAIT_S
                 )
             actor = running.pop(done[0])
             if todo:
@@ -266,14 +291,31 @@ class RayExecutor:
                 yield finished
 
     def kill(self) -> None:
-        """Kill the actors at once (Ctrl-C: their episodes in flight are given up)."""
+        """Kill the actors at once (Ctrl-C: their episodes in flight are given up).
+
+        :meth:`close` then stops a local instance at once instead of gracefully.
+        """
         ray = self._ray
         if ray is None:
             return
+        self._killed = True
         for actor in self._actors:
             with contextlib.suppress(Exception):
                 ray.kill(actor)
         self._actors = []  # nothing left to close gracefully
+
+    def abort(self) -> None:
+        """A second Ctrl-C: SIGKILL to a local instance's processes, no waiting for anything.
+
+        The process exits right after; a cluster given by address keeps running (only the
+        actors are killed, by Ray).
+        """
+        if self._ray is None:
+            return
+        if self._local and self._started_ray:
+            self._processes += _detach_local_instance()
+            _kill_processes(self._processes, wait_s=0.0)
+        self.kill()
 
     def close(self) -> None:
         """Close the actors' clients, stop the actors, and stop Ray if this executor started it."""
@@ -288,9 +330,74 @@ class RayExecutor:
                 ray.kill(actor)
         self._actors = []
         if self._started_ray:
-            ray.shutdown()
+            if self._killed and self._local:
+                # Ctrl-C: the driver disconnects while the instance is up (quick), then the
+                # instance is killed rather than stopped process by process.
+                self._processes += _detach_local_instance()
+                ray.shutdown()
+                _kill_processes(self._processes, wait_s=REAP_S)
+            else:
+                ray.shutdown()
             self._started_ray = False
         self._ray = None
+
+
+def _detach_local_instance() -> list[subprocess.Popen[bytes]]:
+    """Take the processes of the local Ray instance from Ray (the caller stops them).
+
+    ``ray.shutdown`` then only disconnects the driver (:func:`_kill_processes` follows).
+
+    Only processes this process started are listed (none when the driver connected to a
+    cluster). Spilled objects are deleted as ``ray.shutdown`` would.
+    """
+    worker = importlib.import_module("ray._private.worker")
+    node = getattr(worker, "_global_node", None)
+    if node is None:
+        return []
+    setattr(worker, "_global_node", None)  # noqa: B010 (a module attribute of Ray's)
+    if node.is_head():
+        with contextlib.suppress(Exception):
+            node.destroy_external_storage()
+    return [info.process for infos in node.all_processes.values() for info in infos]
+
+
+def _kill_processes(processes: Sequence[subprocess.Popen[bytes]], wait_s: float) -> list[int]:
+    """SIGKILL to ``processes`` and all their descendants; the pids running after ``wait_s``.
+
+    A zombie counts as gone: it runs nothing.
+
+    Each process is stopped (SIGSTOP) before its children are listed, so that a raylet
+    cannot start a worker that escapes the list.
+    """
+    tops: list[psutil.Process] = []
+    for popen in processes:
+        if popen.poll() is None:
+            with contextlib.suppress(psutil.Error):
+                top = psutil.Process(popen.pid)
+                top.suspend()
+                tops.append(top)
+    every = list(tops)
+    for top in tops:
+        with contextlib.suppress(psutil.Error):
+            every.extend(top.children(recursive=True))
+    for proc in every:
+        with contextlib.suppress(psutil.Error):
+            proc.kill()
+    deadline = time.monotonic() + wait_s
+    while True:
+        for popen in processes:
+            popen.poll()  # reap this process's own children
+        alive = [p.pid for p in every if _running(p)]
+        if not alive or time.monotonic() >= deadline:
+            return alive
+        time.sleep(0.01)
+
+
+def _running(proc: psutil.Process) -> bool:
+    try:
+        return bool(proc.status() != psutil.STATUS_ZOMBIE)
+    except psutil.Error:
+        return False
 
 
 def ray_executor_for(

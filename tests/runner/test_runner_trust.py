@@ -3,6 +3,7 @@ agent options checked first, failed starts, all through the real command line.""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import os
@@ -13,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from tests.runner.helpers import comparable
@@ -405,19 +407,107 @@ def test_ctrl_c_stops_a_grid_with_one_line(tmp_path: Path, mini_split: Path) -> 
     assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
 
 
+RAY = ("ablate", "--executor", "ray", "--workers", "2", "--no-oracle", "--no-report")
+needs_ray = pytest.mark.skipif(
+    importlib.util.find_spec("ray") is None or not sys.platform.startswith("linux"),
+    reason="needs ray and /proc",
+)
+
+
+def ray_tree(pid: int) -> list[psutil.Process]:
+    """The processes below ``pid``: Ray's GCS, raylet, agents and the actors' workers."""
+    tree = psutil.Process(pid).children(recursive=True)
+    names = {p.name() for p in tree}
+    assert "raylet" in names and "gcs_server" in names, names
+    return tree
+
+
+def running(procs: list[psutil.Process]) -> list[str]:
+    """Those of ``procs`` still running (a zombie runs nothing)."""
+    alive = []
+    for proc in procs:
+        with contextlib.suppress(psutil.Error):
+            if proc.status() != psutil.STATUS_ZOMBIE:
+                alive.append(f"{proc.pid} {proc.name()}")
+    return alive
+
+
+@pytest.fixture(scope="module")
+def clean_mini(tmp_path_factory: pytest.TempPathFactory, mini_split: Path) -> list[str]:
+    """The results of a clean (fork) run of the Ray tests' sweep."""
+    out = tmp_path_factory.mktemp("clean") / "run"
+    code, _, err = run(*RAY[:1], "--split", str(mini_split), *RAY[3:], "--out", str(out))
+    assert code == 0, err
+    return comparable(out)
+
+
 @pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray")
-def test_first_ctrl_c_stops_a_ray_sweep_with_one_line(tmp_path: Path) -> None:
+@needs_ray
+def test_first_ctrl_c_stops_a_ray_sweep_within_2_s_and_resume_equals_a_clean_run(
+    tmp_path: Path, mini_split: Path, clean_mini: list[str]
+) -> None:
     out = tmp_path / "run"
-    proc = cli("ablate", "--limit", "300", "--executor", "ray", "--workers", "2",
-               "--no-oracle", "--no-report", "--out", str(out))  # fmt: skip
+    args = (*RAY, "--split", str(mini_split), "--out", str(out))
+    proc = cli(*args)
     wait_for_lines(out / "results.jsonl", 1, timeout=180)
+    tree = ray_tree(proc.pid)
     started = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     took = time.monotonic() - started
     assert proc.returncode == 130, err
     assert "Traceback" not in err, err
-    assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
-    # Ray's own shutdown of the local instance takes about 2 s of this on a loaded machine.
-    assert took < 5.0, took
+    lines = [x for x in err.splitlines() if x.startswith("interrupted:")]
+    assert len(lines) == 1, err
+    assert "--resume" in lines[0] and str(out) in lines[0]
+    assert took < 2.0, took  # SIGINT to the end of the process (its stderr closed)
+    # The local instance was killed whole before the driver ended: nothing left running.
+    assert not running(tree), running(tree)
+    # Every line the summary counts is written.
+    done = (out / "results.jsonl").read_text().count("\n")
+    assert lines[0].startswith(f"interrupted: {done} of 300 episodes finished"), lines[0]
+    code, _, err = run(*args, "--resume", timeout=300)
+    assert code == 0, err
+    assert comparable(out) == clean_mini
+
+
+@pytest.mark.slow
+@needs_ray
+def test_a_second_ctrl_c_stops_a_ray_sweep_at_once(tmp_path: Path, mini_split: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli(*RAY, "--split", str(mini_split), "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 1, timeout=180)
+    tree = ray_tree(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
+    started = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - started < 2.0
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    time.sleep(0.5)  # SIGKILL was sent, not waited for
+    assert not running(tree), running(tree)
+
+
+@pytest.mark.slow
+@needs_ray
+def test_a_killed_ray_driver_resumes_to_a_clean_run_and_leaves_no_process(
+    tmp_path: Path, mini_split: Path, clean_mini: list[str]
+) -> None:
+    out = tmp_path / "run"
+    args = (*RAY, "--split", str(mini_split), "--out", str(out))
+    proc = cli(*args)
+    wait_for_lines(out / "results.jsonl", 1, timeout=180)
+    tree = ray_tree(proc.pid)
+    proc.kill()  # SIGKILL to the driver alone: nothing of cpartnr runs after this
+    proc.communicate(timeout=30)
+    # The next run copes with what is left (its own new local instance).
+    code, _, err = run(*args, "--resume", timeout=300)
+    assert code == 0, err
+    assert comparable(out) == clean_mini
+    # Ray's processes stop with their driver: GCS and raylet within a second or so, the
+    # raylet's agents once they see it gone (about 30 s on a loaded machine).
+    deadline = time.monotonic() + 90
+    while running(tree) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not running(tree), running(tree)
