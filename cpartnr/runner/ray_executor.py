@@ -278,17 +278,23 @@ class RayExecutor:
             for actor in self._actors:
                 if todo:
                     running[actor.play.remote(todo.popleft())] = actor
-        while running:
-            done: list[Any] = []
-            while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
-                done, _ = await asyncio.to_thread(
-                    ray.wait, list(running), num_returns=1, timeout=WAIT_S
-                )
-            actor = running.pop(done[0])
-            if todo:
-                running[actor.play.remote(todo.popleft())] = actor
-            for finished in self._wait(done)[0]:
-                yield finished
+        try:
+            while running:
+                done: list[Any] = []
+                while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
+                    done, _ = await asyncio.to_thread(
+                        ray.wait, list(running), num_returns=1, timeout=WAIT_S
+                    )
+                actor = running.pop(done[0])
+                if todo:
+                    running[actor.play.remote(todo.popleft())] = actor
+                for finished in self._wait(done)[0]:
+                    yield finished
+        except (asyncio.CancelledError, GeneratorExit):
+            # Cancelled (Ctrl-C, in a sweep or the oracle's asyncio.run) or abandoned:
+            # the chunks in flight are given up, and close() stops Ray at once.
+            self.kill()
+            raise
 
     def kill(self) -> None:
         """Kill the actors at once (Ctrl-C: their episodes in flight are given up).
