@@ -17,12 +17,18 @@ import shutil
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Coroutine, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from types import FrameType
+from typing import TYPE_CHECKING, NoReturn, TypeVar
 
 if TYPE_CHECKING:
     from cpartnr.runner.executor import Executor
+    from cpartnr.runner.sweep import SweepStats
+
+T = TypeVar("T")
+Handler = Callable[[int, FrameType | None], object] | int | None
+"""What ``signal.signal`` returns: a function, SIG_DFL or SIG_IGN, or None (not Python's)."""
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -34,7 +40,7 @@ class SweepInterrupted(KeyboardInterrupt):
             :class:`~cpartnr.runner.sweep.SweepStats`).
     """
 
-    def __init__(self, path: Path, stats: Any) -> None:
+    def __init__(self, path: Path, stats: SweepStats) -> None:
         super().__init__(f"interrupted: {path}")
         self.path = path
         self.stats = stats
@@ -58,8 +64,8 @@ class Interrupts:
         self.executor = executor
         self.count = 0
         self.loop: asyncio.AbstractEventLoop | None = None
-        self.task: asyncio.Task[Any] | None = None
-        self._old: Any = None
+        self.task: asyncio.Task[object] | None = None
+        self._old: Handler = None
 
     def __enter__(self) -> Interrupts:
         if threading.current_thread() is threading.main_thread():
@@ -84,11 +90,12 @@ class Interrupts:
         print("interrupted again: stopped at once", file=sys.stderr, flush=True)
         os._exit(130)
 
-    async def run(self, coro: Any) -> Any:
+    async def run(self, coro: Coroutine[object, object, T]) -> T:
         """Await ``coro`` as a task the first Ctrl-C cancels."""
         self.loop = asyncio.get_running_loop()
-        self.task = asyncio.ensure_future(coro)
-        return await self.task
+        task = asyncio.ensure_future(coro)
+        self.task = task
+        return await task
 
 
 def exit_now(code: int) -> NoReturn:

@@ -31,11 +31,11 @@ import os
 import subprocess
 import time
 from collections import deque
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Hashable, Sequence
 from contextlib import AsyncExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Protocol, cast
 
 import psutil
 
@@ -52,6 +52,9 @@ from cpartnr.runner.executor import AsyncExecutor, GuardedRunner, RunnerFactory,
 from cpartnr.sim.config import SimConfig
 
 if TYPE_CHECKING:
+    from cpartnr.llm.client import LLMClient
+    from cpartnr.llm.options import LLMOptions
+    from cpartnr.runner.sweep import SweepRequest
     from cpartnr.tasks.models import Episode
 
 PREFETCH = 2
@@ -81,12 +84,16 @@ class RunnerSpec:
     run_id: str
     label: str
     events_dir: Path | None = None
-    llm: Any = None
+    llm: LLMOptions | None = None
     """The LLMOptions when an agent is an LLM agent (its ``max_in_flight`` is per actor)."""
 
     @classmethod
     def for_sweep(
-        cls, request: Any, episodes: Sequence[Episode], run_id: str, events_dir: Path | None
+        cls,
+        request: SweepRequest,
+        episodes: Sequence[Episode],
+        run_id: str,
+        events_dir: Path | None,
     ) -> RunnerSpec:
         """The spec of a :class:`~cpartnr.runner.sweep.SweepRequest`'s runner."""
         return cls(
@@ -101,7 +108,7 @@ class RunnerSpec:
             llm=request.llm if request.uses_llm else None,
         )
 
-    def build(self, client: Any = None) -> GuardedRunner:
+    def build(self, client: LLMClient | None = None) -> GuardedRunner:
         """Load the split and build the runner (as the sweep's fork workers do)."""
         from cpartnr.agents.policy.goals import GoalCache
         from cpartnr.tasks.dataset import load_dataset
@@ -146,7 +153,7 @@ class _Worker:
             from cpartnr.llm.client import open_llm
 
             spec = self._factory
-            assert isinstance(spec, RunnerSpec)
+            assert isinstance(spec, RunnerSpec) and spec.llm is not None
             client = await self._stack.enter_async_context(open_llm(spec.llm))
             self._runner = spec.build(client)
         return self._runner
@@ -168,16 +175,79 @@ class _Worker:
         await self._stack.aclose()
 
 
-def _import_ray() -> Any:
+class _ObjectRef(Hashable, Protocol):
+    """A Ray object reference: the future result of an actor's method."""
+
+
+class _Method(Protocol):
+    def remote(self, *args: object) -> _ObjectRef: ...
+
+
+class _Actor(Protocol):
+    """A handle of a :class:`_Worker` actor: its methods are called with ``.remote``."""
+
+    @property
+    def ready(self) -> _Method: ...
+    @property
+    def play(self) -> _Method: ...
+    @property
+    def close(self) -> _Method: ...
+
+
+class _ActorClass(Protocol):
+    def remote(self, factory: RunnerFactory | RunnerSpec, in_flight: int) -> _Actor: ...
+
+
+class _Exceptions(Protocol):
+    @property
+    def RayActorError(self) -> type[Exception]: ...
+    @property
+    def RayTaskError(self) -> type[Exception]: ...
+
+
+class _RayApi(Protocol):
+    """The part of the ``ray`` module this executor uses (``ray`` is imported late)."""
+
+    @property
+    def exceptions(self) -> _Exceptions: ...
+    def is_initialized(self) -> bool: ...
+    def init(self, address: str | None = None, **options: object) -> object: ...
+    def cluster_resources(self) -> dict[str, float]: ...
+    def remote(
+        self, *, num_cpus: int, max_concurrency: int
+    ) -> Callable[[type[_Worker]], _ActorClass]: ...
+    def get(self, refs: list[_ObjectRef], *, timeout: float | None = None) -> list[object]: ...
+    def wait(
+        self, refs: list[_ObjectRef], *, num_returns: int, timeout: float
+    ) -> tuple[list[_ObjectRef], list[_ObjectRef]]: ...
+    def kill(self, actor: _Actor) -> None: ...
+    def shutdown(self) -> None: ...
+
+
+class _ProcessInfo(Protocol):
+    @property
+    def process(self) -> subprocess.Popen[bytes]: ...
+
+
+class _Node(Protocol):
+    """Ray's record of the instance this process started (``ray._private.node.Node``)."""
+
+    @property
+    def all_processes(self) -> dict[str, list[_ProcessInfo]]: ...
+    def is_head(self) -> bool: ...
+    def destroy_external_storage(self) -> None: ...
+
+
+def _import_ray() -> _RayApi:
     for name, value in QUIET_ENV.items():
         os.environ.setdefault(name, value)
     try:
-        import ray
+        module = importlib.import_module("ray")
     except ImportError:
         from cpartnr.errors import CpartnrError
 
         raise CpartnrError("the Ray executor needs ray (pip install 'cpartnr[ray]')") from None
-    return ray
+    return cast("_RayApi", module)
 
 
 class RayExecutor:
@@ -204,15 +274,15 @@ class RayExecutor:
         self._address = address
         self._num_cpus = num_cpus
         self._chunk = chunk_size
-        self._ray: Any = None
+        self._ray: _RayApi | None = None
         self._started_ray = False
         self._local = False
         self._killed = False
         self._processes: list[subprocess.Popen[bytes]] = []
         """A local instance's processes, once taken from Ray (Ctrl-C)."""
-        self._actors: list[Any] = []
+        self._actors: list[_Actor] = []
 
-    def _init_ray(self) -> Any:
+    def _init_ray(self) -> _RayApi:
         ray = _import_ray()
         if ray.is_initialized():
             return ray
@@ -255,8 +325,9 @@ class RayExecutor:
         """How many actors play (0 before :meth:`start`)."""
         return len(self._actors)
 
-    def _wait(self, refs: list[Any]) -> list[Any]:
+    def _wait(self, refs: list[_ObjectRef]) -> list[object]:
         ray = self._ray
+        assert ray is not None
         try:
             return list(ray.get(refs))
         except ray.exceptions.RayActorError as exc:
@@ -273,14 +344,15 @@ class RayExecutor:
         """Yield results chunk by chunk as the actors finish them."""
         self.start()
         ray, todo = self._ray, self._chunks(tasks)
-        running: dict[Any, Any] = {}
+        assert ray is not None
+        running: dict[_ObjectRef, _Actor] = {}
         for _ in range(PREFETCH):
             for actor in self._actors:
                 if todo:
                     running[actor.play.remote(todo.popleft())] = actor
         try:
             while running:
-                done: list[Any] = []
+                done: list[_ObjectRef] = []
                 while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
                     done, _ = await asyncio.to_thread(
                         ray.wait, list(running), num_returns=1, timeout=WAIT_S
@@ -288,7 +360,7 @@ class RayExecutor:
                 actor = running.pop(done[0])
                 if todo:
                     running[actor.play.remote(todo.popleft())] = actor
-                for finished in self._wait(done)[0]:
+                for finished in cast("list[Finished]", self._wait(done)[0]):
                     yield finished
         except (asyncio.CancelledError, GeneratorExit):
             # Cancelled (Ctrl-C, in a sweep or the oracle's asyncio.run) or abandoned:
@@ -357,7 +429,7 @@ def _detach_local_instance() -> list[subprocess.Popen[bytes]]:
     cluster). Spilled objects are deleted as ``ray.shutdown`` would.
     """
     worker = importlib.import_module("ray._private.worker")
-    node = getattr(worker, "_global_node", None)
+    node = cast("_Node | None", getattr(worker, "_global_node", None))
     if node is None:
         return []
     setattr(worker, "_global_node", None)  # noqa: B010 (a module attribute of Ray's)
@@ -407,7 +479,7 @@ def _running(proc: psutil.Process) -> bool:
 
 
 def ray_executor_for(
-    request: Any,
+    request: SweepRequest,
     episodes: Sequence[Episode],
     run_id: str,
     events_dir: Path | None,
