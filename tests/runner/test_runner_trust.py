@@ -511,3 +511,54 @@ def test_a_killed_ray_driver_resumes_to_a_clean_run_and_leaves_no_process(
     while running(tree) and time.monotonic() < deadline:
         time.sleep(0.5)
     assert not running(tree), running(tree)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs /proc")
+def test_a_local_instance_is_killed_with_its_children() -> None:
+    from cpartnr.runner.ray_executor import _kill_processes
+
+    # A parent (as the raylet) with a child in its own session (as a worker) and a grandchild.
+    script = (
+        "import subprocess, sys, time\n"
+        "subprocess.Popen([sys.executable, '-c', 'import subprocess, sys, time; "
+        'subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]); '
+        "time.sleep(60)'], start_new_session=True)\n"
+        "print('up', flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    top = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
+    assert top.stdout is not None and top.stdout.readline() == b"up\n"
+    deadline = time.monotonic() + 10
+    while len(psutil.Process(top.pid).children(recursive=True)) < 2:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    tree = [psutil.Process(top.pid), *psutil.Process(top.pid).children(recursive=True)]
+    try:
+        assert _kill_processes([top], wait_s=2.0) == []
+        assert top.returncode == -signal.SIGKILL  # reaped: no zombie of ours
+        assert not running(tree), running(tree)
+    finally:
+        for proc in tree:
+            with contextlib.suppress(psutil.Error):
+                proc.kill()
+
+
+def test_exit_now_runs_the_exit_handlers_and_flushes_the_streams(tmp_path: Path) -> None:
+    marker = tmp_path / "atexit"
+    script = (
+        "import atexit, pathlib, sys\n"
+        "from cpartnr.runner.interrupts import exit_now\n"
+        f"atexit.register(pathlib.Path({str(marker)!r}).write_text, 'ran')\n"
+        "sys.stdout.write('kept')\n"  # buffered: a pipe is not a terminal
+        "exit_now(130)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=60,
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stdout == "kept"
+    assert marker.read_text() == "ran"
