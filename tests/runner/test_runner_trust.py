@@ -513,6 +513,26 @@ def test_a_killed_ray_driver_resumes_to_a_clean_run_and_leaves_no_process(
     assert not running(tree), running(tree)
 
 
+@pytest.mark.slow
+@needs_ray
+def test_ctrl_c_stops_the_oracle_on_ray_within_2_s(mini_split: Path) -> None:
+    # The oracle drives the executor under asyncio.run's own Ctrl-C handling.
+    proc = cli(
+        "oracle", str(mini_split), "--executor", "ray", "--workers", "2", "--no-cache", "--json"
+    )
+    assert proc.stdout is not None
+    assert proc.stdout.readline().startswith("{")  # one episode solved: the actors are up
+    tree = ray_tree(proc.pid)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    took = time.monotonic() - started
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert took < 2.0, took
+    assert not running(tree), running(tree)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs /proc")
 def test_a_local_instance_is_killed_with_its_children() -> None:
     from cpartnr.runner.ray_executor import _kill_processes
