@@ -20,15 +20,30 @@ import threading
 from collections.abc import Callable, Coroutine, Iterator
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, NoReturn, TypeVar
+from typing import TYPE_CHECKING, NoReturn, Protocol, TypeVar
 
 if TYPE_CHECKING:
     from cpartnr.runner.executor import Executor
-    from cpartnr.runner.sweep import SweepStats
 
 T = TypeVar("T")
 Handler = Callable[[int, FrameType | None], object] | int | None
 """What ``signal.signal`` returns: a function, SIG_DFL or SIG_IGN, or None (not Python's)."""
+
+
+class Tally(Protocol):
+    """What a sweep had done when it stopped (its :class:`~cpartnr.runner.sweep.SweepStats`)."""
+
+    @property
+    def total(self) -> int:
+        """Tasks planned."""
+
+    @property
+    def skipped(self) -> int:
+        """Tasks with a line before this run."""
+
+    @property
+    def ran(self) -> int:
+        """Tasks this run finished."""
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -40,7 +55,7 @@ class SweepInterrupted(KeyboardInterrupt):
             :class:`~cpartnr.runner.sweep.SweepStats`).
     """
 
-    def __init__(self, path: Path, stats: SweepStats) -> None:
+    def __init__(self, path: Path, stats: Tally) -> None:
         super().__init__(f"interrupted: {path}")
         self.path = path
         self.stats = stats
@@ -48,7 +63,7 @@ class SweepInterrupted(KeyboardInterrupt):
     @property
     def done(self) -> int:
         """Tasks with a line, this time and before."""
-        return int(self.stats.skipped + self.stats.ran)
+        return self.stats.skipped + self.stats.ran
 
 
 class Interrupts:

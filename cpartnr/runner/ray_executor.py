@@ -29,15 +29,12 @@ import contextlib
 import importlib
 import os
 import subprocess
-import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable, Hashable, Sequence
 from contextlib import AsyncExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, cast
-
-import psutil
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import (
@@ -49,12 +46,12 @@ from cpartnr.runner.episode import (
     registry_factory,
 )
 from cpartnr.runner.executor import AsyncExecutor, GuardedRunner, RunnerFactory, TaskRunner
+from cpartnr.runner.ray_local import detach_local_instance, kill_processes
 from cpartnr.sim.config import SimConfig
 
 if TYPE_CHECKING:
     from cpartnr.llm.client import LLMClient
     from cpartnr.llm.options import LLMOptions
-    from cpartnr.runner.sweep import SweepRequest
     from cpartnr.tasks.models import Episode
 
 PREFETCH = 2
@@ -65,6 +62,25 @@ WAIT_S = 0.1
 """The driver waits for chunks in waits this short, so a Ctrl-C never waits on one."""
 REAP_S = 1.0
 """How long a Ctrl-C waits for the killed processes of a local instance to be gone."""
+
+
+class _SweepLike(Protocol):
+    """What a :class:`~cpartnr.runner.sweep.SweepRequest` tells its Ray runner."""
+
+    @property
+    def split(self) -> str: ...
+    @property
+    def sim(self) -> SimConfig: ...
+    @property
+    def robot(self) -> AgentSpec: ...
+    @property
+    def human(self) -> AgentSpec: ...
+    @property
+    def llm(self) -> LLMOptions | None: ...
+    @property
+    def label(self) -> str: ...
+    @property
+    def uses_llm(self) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -90,7 +106,7 @@ class RunnerSpec:
     @classmethod
     def for_sweep(
         cls,
-        request: SweepRequest,
+        request: _SweepLike,
         episodes: Sequence[Episode],
         run_id: str,
         events_dir: Path | None,
@@ -222,20 +238,6 @@ class _RayApi(Protocol):
     ) -> tuple[list[_ObjectRef], list[_ObjectRef]]: ...
     def kill(self, actor: _Actor) -> None: ...
     def shutdown(self) -> None: ...
-
-
-class _ProcessInfo(Protocol):
-    @property
-    def process(self) -> subprocess.Popen[bytes]: ...
-
-
-class _Node(Protocol):
-    """Ray's record of the instance this process started (``ray._private.node.Node``)."""
-
-    @property
-    def all_processes(self) -> dict[str, list[_ProcessInfo]]: ...
-    def is_head(self) -> bool: ...
-    def destroy_external_storage(self) -> None: ...
 
 
 def _import_ray() -> _RayApi:
@@ -391,8 +393,8 @@ class RayExecutor:
         if self._ray is None:
             return
         if self._local and self._started_ray:
-            self._processes += _detach_local_instance()
-            _kill_processes(self._processes, wait_s=0.0)
+            self._processes += detach_local_instance()
+            kill_processes(self._processes, wait_s=0.0)
         self.kill()
 
     def close(self) -> None:
@@ -411,75 +413,17 @@ class RayExecutor:
             if self._killed and self._local:
                 # Ctrl-C: the driver disconnects while the instance is up (quick), then the
                 # instance is killed rather than stopped process by process.
-                self._processes += _detach_local_instance()
+                self._processes += detach_local_instance()
                 ray.shutdown()
-                _kill_processes(self._processes, wait_s=REAP_S)
+                kill_processes(self._processes, wait_s=REAP_S)
             else:
                 ray.shutdown()
             self._started_ray = False
         self._ray = None
 
 
-def _detach_local_instance() -> list[subprocess.Popen[bytes]]:
-    """Take the processes of the local Ray instance from Ray (the caller stops them).
-
-    ``ray.shutdown`` then only disconnects the driver (:func:`_kill_processes` follows).
-
-    Only processes this process started are listed (none when the driver connected to a
-    cluster). Spilled objects are deleted as ``ray.shutdown`` would.
-    """
-    worker = importlib.import_module("ray._private.worker")
-    node = cast("_Node | None", getattr(worker, "_global_node", None))
-    if node is None:
-        return []
-    setattr(worker, "_global_node", None)  # noqa: B010 (a module attribute of Ray's)
-    if node.is_head():
-        with contextlib.suppress(Exception):
-            node.destroy_external_storage()
-    return [info.process for infos in node.all_processes.values() for info in infos]
-
-
-def _kill_processes(processes: Sequence[subprocess.Popen[bytes]], wait_s: float) -> list[int]:
-    """SIGKILL to ``processes`` and all their descendants; the pids running after ``wait_s``.
-
-    A zombie counts as gone: it runs nothing.
-
-    Each process is stopped (SIGSTOP) before its children are listed, so that a raylet
-    cannot start a worker that escapes the list.
-    """
-    tops: list[psutil.Process] = []
-    for popen in processes:
-        if popen.poll() is None:
-            with contextlib.suppress(psutil.Error):
-                top = psutil.Process(popen.pid)
-                top.suspend()
-                tops.append(top)
-    every = list(tops)
-    for top in tops:
-        with contextlib.suppress(psutil.Error):
-            every.extend(top.children(recursive=True))
-    for proc in every:
-        with contextlib.suppress(psutil.Error):
-            proc.kill()
-    deadline = time.monotonic() + wait_s
-    while True:
-        for popen in processes:
-            popen.poll()  # reap this process's own children
-        alive = [p.pid for p in every if _running(p)]
-        if not alive or time.monotonic() >= deadline:
-            return alive
-        time.sleep(0.01)
-
-
-def _running(proc: psutil.Process) -> bool:
-    try:
-        return bool(proc.status() != psutil.STATUS_ZOMBIE)
-    except psutil.Error:
-        return False
-
-
 def ray_executor_for(
-    request: SweepRequest,
+    request: _SweepLike,
     episodes: Sequence[Episode],
     run_id: str,
     events_dir: Path | None,

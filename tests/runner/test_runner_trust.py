@@ -535,7 +535,7 @@ def test_ctrl_c_stops_the_oracle_on_ray_within_2_s(mini_split: Path) -> None:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs /proc")
 def test_a_local_instance_is_killed_with_its_children() -> None:
-    from cpartnr.runner.ray_executor import _kill_processes
+    from cpartnr.runner.ray_local import kill_processes
 
     # A parent (as the raylet) with a child in its own session (as a worker) and a grandchild.
     script = (
@@ -554,7 +554,7 @@ def test_a_local_instance_is_killed_with_its_children() -> None:
         time.sleep(0.02)
     tree = [psutil.Process(top.pid), *psutil.Process(top.pid).children(recursive=True)]
     try:
-        assert _kill_processes([top], wait_s=2.0) == []
+        assert kill_processes([top], wait_s=2.0) == []
         assert top.returncode == -signal.SIGKILL  # reaped: no zombie of ours
         assert not running(tree), running(tree)
     finally:
