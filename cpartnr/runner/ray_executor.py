@@ -13,19 +13,28 @@ LLM agents: each actor owns one LLM client. The client's ``max_in_flight`` is a 
 client, so ``--max-in-flight M`` is divided across the actors (each gets ``M // A``, the
 first ``M % A`` one more, and there are never more actors than ``M``): the cluster as a
 whole keeps at most ``M`` requests in flight, as one process would.
+
+Stopping: a sweep that ends closes the actors' clients and shuts Ray down gracefully. On
+Ctrl-C the actors are killed, the driver disconnects, and a local instance this executor
+started is stopped at once: its processes and their children (raylet, GCS, workers,
+agents) get SIGKILL instead of Ray's graceful stop (a SIGTERM and up to a second's wait
+for each), so the sweep stops within a second. A cluster given by address is never
+touched beyond the actors of this sweep: the driver only disconnects from it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import importlib
 import os
+import subprocess
 from collections import deque
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Hashable, Sequence
 from contextlib import AsyncExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Protocol, cast
 
 from cpartnr.errors import InfrastructureError
 from cpartnr.runner.episode import (
@@ -37,15 +46,41 @@ from cpartnr.runner.episode import (
     registry_factory,
 )
 from cpartnr.runner.executor import AsyncExecutor, GuardedRunner, RunnerFactory, TaskRunner
+from cpartnr.runner.ray_local import detach_local_instance, kill_processes
 from cpartnr.sim.config import SimConfig
 
 if TYPE_CHECKING:
+    from cpartnr.llm.client import LLMClient
+    from cpartnr.llm.options import LLMOptions
     from cpartnr.tasks.models import Episode
 
 PREFETCH = 2
 """Chunks queued per actor: one playing, one waiting, so an actor never idles on a round trip."""
 QUIET_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_DISABLE_USAGE_STATS": "1"}
 """Set before ``import ray``: no usage statistics leave the machine."""
+WAIT_S = 0.1
+"""The driver waits for chunks in waits this short, so a Ctrl-C never waits on one."""
+REAP_S = 1.0
+"""How long a Ctrl-C waits for the killed processes of a local instance to be gone."""
+
+
+class _SweepLike(Protocol):
+    """What a :class:`~cpartnr.runner.sweep.SweepRequest` tells its Ray runner."""
+
+    @property
+    def split(self) -> str: ...
+    @property
+    def sim(self) -> SimConfig: ...
+    @property
+    def robot(self) -> AgentSpec: ...
+    @property
+    def human(self) -> AgentSpec: ...
+    @property
+    def llm(self) -> LLMOptions | None: ...
+    @property
+    def label(self) -> str: ...
+    @property
+    def uses_llm(self) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -65,12 +100,16 @@ class RunnerSpec:
     run_id: str
     label: str
     events_dir: Path | None = None
-    llm: Any = None
+    llm: LLMOptions | None = None
     """The LLMOptions when an agent is an LLM agent (its ``max_in_flight`` is per actor)."""
 
     @classmethod
     def for_sweep(
-        cls, request: Any, episodes: Sequence[Episode], run_id: str, events_dir: Path | None
+        cls,
+        request: _SweepLike,
+        episodes: Sequence[Episode],
+        run_id: str,
+        events_dir: Path | None,
     ) -> RunnerSpec:
         """The spec of a :class:`~cpartnr.runner.sweep.SweepRequest`'s runner."""
         return cls(
@@ -85,7 +124,7 @@ class RunnerSpec:
             llm=request.llm if request.uses_llm else None,
         )
 
-    def build(self, client: Any = None) -> GuardedRunner:
+    def build(self, client: LLMClient | None = None) -> GuardedRunner:
         """Load the split and build the runner (as the sweep's fork workers do)."""
         from cpartnr.agents.policy.goals import GoalCache
         from cpartnr.tasks.dataset import load_dataset
@@ -130,7 +169,7 @@ class _Worker:
             from cpartnr.llm.client import open_llm
 
             spec = self._factory
-            assert isinstance(spec, RunnerSpec)
+            assert isinstance(spec, RunnerSpec) and spec.llm is not None
             client = await self._stack.enter_async_context(open_llm(spec.llm))
             self._runner = spec.build(client)
         return self._runner
@@ -152,16 +191,65 @@ class _Worker:
         await self._stack.aclose()
 
 
-def _import_ray() -> Any:
+class _ObjectRef(Hashable, Protocol):
+    """A Ray object reference: the future result of an actor's method."""
+
+
+class _Method(Protocol):
+    def remote(self, *args: object) -> _ObjectRef: ...
+
+
+class _Actor(Protocol):
+    """A handle of a :class:`_Worker` actor: its methods are called with ``.remote``."""
+
+    @property
+    def ready(self) -> _Method: ...
+    @property
+    def play(self) -> _Method: ...
+    @property
+    def close(self) -> _Method: ...
+
+
+class _ActorClass(Protocol):
+    def remote(self, factory: RunnerFactory | RunnerSpec, in_flight: int) -> _Actor: ...
+
+
+class _Exceptions(Protocol):
+    @property
+    def RayActorError(self) -> type[Exception]: ...
+    @property
+    def RayTaskError(self) -> type[Exception]: ...
+
+
+class _RayApi(Protocol):
+    """The part of the ``ray`` module this executor uses (``ray`` is imported late)."""
+
+    @property
+    def exceptions(self) -> _Exceptions: ...
+    def is_initialized(self) -> bool: ...
+    def init(self, address: str | None = None, **options: object) -> object: ...
+    def cluster_resources(self) -> dict[str, float]: ...
+    def remote(
+        self, *, num_cpus: int, max_concurrency: int
+    ) -> Callable[[type[_Worker]], _ActorClass]: ...
+    def get(self, refs: list[_ObjectRef], *, timeout: float | None = None) -> list[object]: ...
+    def wait(
+        self, refs: list[_ObjectRef], *, num_returns: int, timeout: float
+    ) -> tuple[list[_ObjectRef], list[_ObjectRef]]: ...
+    def kill(self, actor: _Actor) -> None: ...
+    def shutdown(self) -> None: ...
+
+
+def _import_ray() -> _RayApi:
     for name, value in QUIET_ENV.items():
         os.environ.setdefault(name, value)
     try:
-        import ray
+        module = importlib.import_module("ray")
     except ImportError:
         from cpartnr.errors import CpartnrError
 
         raise CpartnrError("the Ray executor needs ray (pip install 'cpartnr[ray]')") from None
-    return ray
+    return cast("_RayApi", module)
 
 
 class RayExecutor:
@@ -188,20 +276,29 @@ class RayExecutor:
         self._address = address
         self._num_cpus = num_cpus
         self._chunk = chunk_size
-        self._ray: Any = None
+        self._ray: _RayApi | None = None
         self._started_ray = False
-        self._actors: list[Any] = []
+        self._local = False
+        self._killed = False
+        self._processes: list[subprocess.Popen[bytes]] = []
+        """A local instance's processes, once taken from Ray (Ctrl-C)."""
+        self._actors: list[_Actor] = []
 
-    def _init_ray(self) -> Any:
+    def _init_ray(self) -> _RayApi:
         ray = _import_ray()
         if ray.is_initialized():
             return ray
         quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
         if self._address is None:
-            ray.init(num_cpus=self._num_cpus or os.cpu_count() or 1, **quiet)
+            # "local": a new instance, never a cluster found on the machine.
+            ray.init(address="local", num_cpus=self._num_cpus or os.cpu_count() or 1, **quiet)
+            self._local = True
         else:
             ray.init(address=self._address, log_to_driver=False, configure_logging=False)
         self._started_ray = True
+        # What ray.shutdown imports, imported now, so that a Ctrl-C does not wait for it.
+        with contextlib.suppress(ImportError):
+            importlib.import_module("ray.dag.compiled_dag_node")
         return ray
 
     def _shares(self, cpus: int) -> list[int]:
@@ -230,8 +327,9 @@ class RayExecutor:
         """How many actors play (0 before :meth:`start`)."""
         return len(self._actors)
 
-    def _wait(self, refs: list[Any]) -> list[Any]:
+    def _wait(self, refs: list[_ObjectRef]) -> list[object]:
         ray = self._ray
+        assert ray is not None
         try:
             return list(ray.get(refs))
         except ray.exceptions.RayActorError as exc:
@@ -248,32 +346,56 @@ class RayExecutor:
         """Yield results chunk by chunk as the actors finish them."""
         self.start()
         ray, todo = self._ray, self._chunks(tasks)
-        running: dict[Any, Any] = {}
+        assert ray is not None
+        running: dict[_ObjectRef, _Actor] = {}
         for _ in range(PREFETCH):
             for actor in self._actors:
                 if todo:
                     running[actor.play.remote(todo.popleft())] = actor
-        while running:
-            done: list[Any] = []
-            while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
-                done, _ = await asyncio.to_thread(
-                    ray.wait, list(running), num_returns=1, timeout=0.5
-                )
-            actor = running.pop(done[0])
-            if todo:
-                running[actor.play.remote(todo.popleft())] = actor
-            for finished in self._wait(done)[0]:
-                yield finished
+        try:
+            while running:
+                done: list[_ObjectRef] = []
+                while not done:  # in short waits: a Ctrl-C does not wait for a whole chunk
+                    done, _ = await asyncio.to_thread(
+                        ray.wait, list(running), num_returns=1, timeout=WAIT_S
+                    )
+                actor = running.pop(done[0])
+                if todo:
+                    running[actor.play.remote(todo.popleft())] = actor
+                for finished in cast("list[Finished]", self._wait(done)[0]):
+                    yield finished
+        except (asyncio.CancelledError, GeneratorExit):
+            # Cancelled (Ctrl-C, in a sweep or the oracle's asyncio.run) or abandoned:
+            # the chunks in flight are given up, and close() stops Ray at once.
+            self.kill()
+            raise
 
     def kill(self) -> None:
-        """Kill the actors at once (Ctrl-C: their episodes in flight are given up)."""
+        """Kill the actors at once (Ctrl-C: their episodes in flight are given up).
+
+        :meth:`close` then stops a local instance at once instead of gracefully.
+        """
         ray = self._ray
         if ray is None:
             return
+        self._killed = True
         for actor in self._actors:
             with contextlib.suppress(Exception):
                 ray.kill(actor)
         self._actors = []  # nothing left to close gracefully
+
+    def abort(self) -> None:
+        """A second Ctrl-C: SIGKILL to a local instance's processes, no waiting for anything.
+
+        The process exits right after; a cluster given by address keeps running (only the
+        actors are killed, by Ray).
+        """
+        if self._ray is None:
+            return
+        if self._local and self._started_ray:
+            self._processes += detach_local_instance()
+            kill_processes(self._processes, wait_s=0.0)
+        self.kill()
 
     def close(self) -> None:
         """Close the actors' clients, stop the actors, and stop Ray if this executor started it."""
@@ -288,13 +410,20 @@ class RayExecutor:
                 ray.kill(actor)
         self._actors = []
         if self._started_ray:
-            ray.shutdown()
+            if self._killed and self._local:
+                # Ctrl-C: the driver disconnects while the instance is up (quick), then the
+                # instance is killed rather than stopped process by process.
+                self._processes += detach_local_instance()
+                ray.shutdown()
+                kill_processes(self._processes, wait_s=REAP_S)
+            else:
+                ray.shutdown()
             self._started_ray = False
         self._ray = None
 
 
 def ray_executor_for(
-    request: Any,
+    request: _SweepLike,
     episodes: Sequence[Episode],
     run_id: str,
     events_dir: Path | None,
