@@ -23,14 +23,13 @@ from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any
 
 import httpx
 
 from cpartnr.errors import LLMError, scrub
 from cpartnr.llm.answers import BadBody, answer_limit, complete_answer, parse_completion, snippet
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
-from cpartnr.llm.encode import encode_body
+from cpartnr.llm.encode import Encoded, encode_body, encode_json
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, ServerWait, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
@@ -59,13 +58,17 @@ class LLMRequest:
         response_format: sent as is (constrained decoding), or None.
         stop: stop strings (the ReAct agent sends its ``Assigned!``; none by default).
         sample_index: which sample of this prompt (part of the cache key and the seed).
+        encoded: the JSON text of ``messages`` (chat) or ``prompt`` (completions) when the
+            caller keeps it (an agent's append-only transcript); it must be what
+            :func:`~cpartnr.llm.encode.encode_json` gives for that value.
     """
 
     messages: tuple[ChatMessage, ...] = ()
     prompt: str | None = None
-    response_format: dict[str, Any] | None = None
+    response_format: dict[str, object] | None = None
     stop: tuple[str, ...] = ()
     sample_index: int = 0
+    encoded: Encoded | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -173,6 +176,9 @@ class LLMClient:
         wait = options.server_wait_s if health is None and transport is None else 0.0
         self._outage = ServerWait(wait, self._sleep)
         self._turn = 0
+        self._ends: dict[tuple[tuple[str, ...], int], tuple[str, str]] = {}
+        """A body's JSON text before and after its messages or prompt, by stop and sample
+        (one client's model and sampling options are fixed; a view starts its own)."""
         self._inflight: dict[str, asyncio.Future[CachedResponse]] = {}
         self.tokens = TokenCounter(options.urls[0], options.model, self._pools[0], health)
         """The server's token counts (the agents' context budget)."""
@@ -195,10 +201,10 @@ class LLMClient:
         if self.cache is not None:
             self.cache.close()
 
-    def body(self, request: LLMRequest) -> dict[str, Any]:
+    def body(self, request: LLMRequest) -> dict[str, object]:
         """The JSON body of a request (what is sent, less the API key header)."""
         opts = self.options
-        body: dict[str, Any] = {"model": opts.model}
+        body: dict[str, object] = {"model": opts.model}
         if opts.endpoint == "chat":
             body["messages"] = [dict(m) for m in request.messages]
         else:
@@ -206,9 +212,31 @@ class LLMClient:
         body.update(self.sampling(request))
         return body
 
-    def sampling(self, request: LLMRequest) -> dict[str, Any]:
+    def encode(self, request: LLMRequest) -> str:
+        """:meth:`body` as the compact JSON text sent (``json.dumps``'s, exactly).
+
+        A request that carries its messages' or prompt's JSON text (``encoded``) is not
+        encoded again: the call's work does not grow with the history.
+        """
+        known = request.encoded
+        big = "messages" if self.options.endpoint == "chat" else "prompt"
+        if known is None or known.key != big:
+            return encode_body(self.body(request))
+        memo = request.response_format is None
+        ends = self._ends.get((request.stop, request.sample_index)) if memo else None
+        if ends is None:
+            sampling = self.sampling(request)
+            if "model" in sampling or big in sampling:  # an extra field replaces one
+                return encode_body(self.body(request))
+            head = f'{{"model":{encode_json(self.options.model)},"{big}":'
+            ends = head, "," + encode_body(sampling)[1:] if sampling else "}"
+            if memo:
+                self._ends[(request.stop, request.sample_index)] = ends
+        return "".join((ends[0], *known.parts, ends[1]))
+
+    def sampling(self, request: LLMRequest) -> dict[str, object]:
         """The sampling parameters of a request (part of its cache key)."""
-        params: dict[str, Any] = {
+        params: dict[str, object] = {
             "temperature": self.options.temperature,
             "max_tokens": self.options.max_tokens,
             "seed": self.options.seed + request.sample_index,
@@ -220,7 +248,7 @@ class LLMClient:
         params.update(self.options.extra_fields)
         return params
 
-    def view(self, **changes: Any) -> LLMClient:
+    def view(self, **changes: object) -> LLMClient:
         """This client with other options (one agent's model, servers, temperature).
 
         The view shares the connections, the bound on requests in flight, the cache and
@@ -230,6 +258,7 @@ class LLMClient:
             return self
         view = copy.copy(self)
         view.options = self.options.model_copy(update=changes)
+        view._ends = {}
         view.aclose = _nothing  # type: ignore[method-assign]
         if {"urls", "model"} & set(changes):
             opts = view.options
@@ -308,19 +337,17 @@ class LLMClient:
                 # The request's owner was cancelled, not this caller: ask again.
 
     async def _generate(self, request: LLMRequest) -> tuple[CachedResponse, int]:
-        answer, attempts = await self._post(self.body(request))
+        payload = self.encode(request).encode() if self._lean is not None else self.body(request)
+        answer, attempts = await self._post(payload)
         self.totals.prompt_tokens += answer.prompt_tokens
         self.totals.completion_tokens += answer.completion_tokens
         return answer, attempts
 
-    async def _send(self, url: str, body: dict[str, Any]) -> Answer:
-        """POST the body as JSON: by the lean transport, else the least busy httpx pool."""
+    async def _send(self, url: str, body: bytes | dict[str, object]) -> Answer:
+        """POST the body: its JSON text by the lean transport, else by the least busy pool."""
         limit = answer_limit(self.options.max_tokens)
-        if self._lean is not None:
-            data = encode_body(body)  # json.dumps's text, the unchanged prefix not re-encoded
-            return await self._lean.post(
-                url, data.encode(), self._post_headers, self._timeouts, limit
-            )
+        if isinstance(body, bytes) and self._lean is not None:
+            return await self._lean.post(url, body, self._post_headers, self._timeouts, limit)
         shard = min(range(len(self._pools)), key=self._busy.__getitem__)
         self._busy[shard] += 1
         try:
@@ -331,7 +358,7 @@ class LLMClient:
         reason = reply.reason_phrase.encode()
         return Answer(reply.status_code, reason, tuple(reply.headers.raw), content)
 
-    async def _post(self, body: dict[str, Any]) -> tuple[CachedResponse, int]:
+    async def _post(self, body: bytes | dict[str, object]) -> tuple[CachedResponse, int]:
         fault = ""
         tries = self.options.max_retries + 1
         attempt = -1

@@ -12,7 +12,8 @@ whole's).
 from __future__ import annotations
 
 import json
-from typing import Any
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 _MEMO_LIMIT = 20_000
 _strings: dict[str, str] = {}
@@ -24,6 +25,30 @@ _ENCODER = json.JSONEncoder(ensure_ascii=False, separators=(",", ":"), allow_nan
 """What ``json.dumps`` with those arguments builds on every call, built once."""
 _dumps = _ENCODER.encode
 _messages: dict[tuple[str, str], str] = {}
+
+
+@dataclass(frozen=True)
+class Encoded:
+    """A body value's JSON text, kept by its caller (an agent's append-only transcript).
+
+    Attributes:
+        key: the body's key it is the value of (``messages`` or ``prompt``).
+        parts: the value's JSON text, as :func:`encode_json` would give it, in pieces
+            (joined only into the body sent).
+    """
+
+    key: str
+    parts: tuple[str, ...]
+
+    @property
+    def text(self) -> str:
+        """The JSON text, its parts joined."""
+        return "".join(self.parts)
+
+
+def encode_json(value: object) -> str:
+    """``value``'s compact JSON text, as :func:`encode_body` encodes each value."""
+    return _dumps(value)
 
 
 def _string(text: str) -> str:
@@ -47,7 +72,7 @@ def _prompt(text: str) -> str:
     return out
 
 
-def _message(message: Any) -> str:
+def _message(message: object) -> str:
     """A chat message's JSON text; a ``{"role": ..., "content": ...}`` of strings once."""
     if type(message) is dict and len(message) == 2:
         role, content = message.get("role"), message.get("content")
@@ -63,7 +88,7 @@ def _message(message: Any) -> str:
     return _dumps(message)
 
 
-def encode_body(body: dict[str, Any]) -> str:
+def encode_body(body: Mapping[str, object]) -> str:
     """``body`` as the compact JSON text the client sends (see the module docstring)."""
     parts = []
     for key, value in body.items():

@@ -31,6 +31,7 @@ from cpartnr.agents.llm.constrained import (
 )
 from cpartnr.agents.llm.context import ContextInput, full, strategy
 from cpartnr.agents.llm.prompt import Budget, Cut, Opening, PromptSet, Turn, plan_cut, prompt_size
+from cpartnr.agents.llm.transcript import Transcript
 from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.llm.options import LLMOptions
 from cpartnr.protocol.actions import STOP_TOKEN, Action, parse_react
@@ -119,6 +120,7 @@ class LLMAgent:
         )
         self._strategy = strategy(self.options.context)
         self._view: EpisodeView | None = None
+        self._note = self.prompts.omitted_note(9999)  # the longest note an episode needs
         self.reset_state()
 
     def reset_state(self) -> None:
@@ -131,6 +133,9 @@ class LLMAgent:
         self._cut = Cut()
         self._sizes: dict[str, int] = {}
         self._last_prompt = ""
+        self._last_messages: tuple[dict[str, str], ...] = ()
+        self._last_chars = 0
+        self._transcript = Transcript(self.prompts, self.options.endpoint, self.options.action_mode)
         self._usage = AgentUsage()
         self._calls: list[LLMCallRecord] = []
 
@@ -183,7 +188,7 @@ class LLMAgent:
     async def _budget(self) -> tuple[Budget, bool] | None:
         """The prompt budget and whether it is in tokens (None: the whole history fits)."""
         opts = self.options
-        note = self.prompts.omitted_note(9999)  # the longest note an episode needs
+        note = self._note
         if opts.context_chars is not None:
             return Budget(opts.context_chars, 0, CHARS_MARGIN, len(note)), False
         context = opts.context_limit
@@ -218,19 +223,13 @@ class LLMAgent:
                 self._sizes[text] = await self.client.tokens.count(text)
 
     def _request(self, view: EpisodeView, observation: Observation) -> tuple[LLMRequest, str]:
-        messages: tuple[dict[str, str], ...] = ()
-        prompt: str | None = None
-        if self.options.endpoint == "chat":
-            mode = self.options.action_mode
-            messages = tuple(self.prompts.chat(self._shown, self._turns, self._cut, mode))
-        else:
-            prompt = self.prompts.completion(
-                self._shown, self._turns, self._cut, self.options.action_mode
-            )
+        # Only the turns new since the last call are rendered and encoded (Transcript).
+        messages, prompt, encoded = self._transcript.render(self._shown, self._turns, self._cut)
         if self.options.action_mode == "react":
-            return LLMRequest(
-                messages, prompt, stop=(STOP_TOKEN,), sample_index=self.sample_index
-            ), ""
+            request = LLMRequest(
+                messages, prompt, stop=_STOP, sample_index=self.sample_index, encoded=encoded
+            )
+            return request, ""
         message_choice = self.prompts.strings["message_choice"]
         choices = action_choices(
             view, observation.world, room=observation.position_room, message_choice=message_choice
@@ -239,15 +238,27 @@ class LLMAgent:
         schema = action_schema(choices, with_message)
         fmt = response_format(schema, self.options.resolved_schema_format)
         # No stop string: it could cut the JSON short.
-        request = LLMRequest(messages, prompt, fmt, stop=(), sample_index=self.sample_index)
+        request = LLMRequest(
+            messages, prompt, fmt, stop=(), sample_index=self.sample_index, encoded=encoded
+        )
         return request, message_choice
 
     def _reuse(self, request: LLMRequest) -> float:
-        """The share of this prompt that the previous one began with (in characters)."""
-        text = request.prompt or "".join(
-            f"\x00{m['role']}\x01{m['content']}" for m in request.messages
-        )
-        previous, self._last_prompt = self._last_prompt, text
+        """The share of this prompt that the previous one began with (in characters).
+
+        A chat counts each message as its role and content between two marks; one that
+        only appended to the last call's begins with all of that one's characters.
+        """
+        if request.prompt is not None or not request.messages:
+            text = request.prompt or ""
+            previous, self._last_prompt = self._last_prompt, text
+            return common_prefix(previous, text) / len(text) if text else 0.0
+        messages, chars = request.messages, self._transcript.chars
+        before, self._last_messages = self._last_messages, messages
+        known, self._last_chars = self._last_chars, chars
+        if self._transcript.extended and messages[: len(before)] == before:
+            return known / chars if chars else 0.0
+        previous, text = _marked(before), _marked(messages)
         return common_prefix(previous, text) / len(text) if text else 0.0
 
     def _parse(self, text: str, message_choice: str) -> Action:
@@ -281,7 +292,8 @@ class LLMAgent:
         cut: Cut | None,
     ) -> None:
         chat = self.options.endpoint == "chat"
-        prompt = [dict(m) for m in request.messages] if chat else (request.prompt or "")
+        # The messages are the transcript's own, never changed after they are made.
+        prompt = list(request.messages) if chat else (request.prompt or "")
         self._calls.append(
             LLMCallRecord(
                 agent_id=self.agent_id,
@@ -317,14 +329,26 @@ class LLMAgent:
         return calls
 
 
+_STOP = (STOP_TOKEN,)
+
+
+def _marked(messages: tuple[dict[str, str], ...]) -> str:
+    """A chat as one text for the reuse share: each message's role and content, marked."""
+    return "".join(f"\x00{m['role']}\x01{m['content']}" for m in messages)
+
+
 def common_prefix(a: str, b: str) -> int:
-    """The length of the common start of two strings (string compares, not a char loop)."""
+    """The length of the common start of two strings (string compares, not a char loop).
+
+    A binary search that compares only the part past what is known to agree: its
+    compares add up to the strings' length, not that times its logarithm.
+    """
     if b.startswith(a):
         return len(a)
     low, high = 0, min(len(a), len(b))
-    while low < high:
+    while low < high:  # a[:low] == b[:low], and they differ before high + 1
         middle = (low + high + 1) // 2
-        if a[:middle] == b[:middle]:
+        if a[low:middle] == b[low:middle]:
             low = middle
         else:
             high = middle - 1

@@ -325,18 +325,18 @@ class PromptSet:
         """
         messages = [
             {"role": "system", "content": opening.system},
-            {"role": "user", "content": self._first(opening, cut)},
+            {"role": "user", "content": self.first_turn(opening, cut)},
         ]
         kind = "react_user" if mode == "react" else "user"
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
                 messages.append({"role": "assistant", "content": turn.output})
                 messages.append(
-                    {"role": "user", "content": self._turn(kind, turn, index >= cut.bare)}
+                    {"role": "user", "content": self.rendered(kind, turn, index >= cut.bare)}
                 )
         return messages
 
-    def _turn(self, kind: str, turn: Turn, with_objects: bool) -> str:
+    def rendered(self, kind: str, turn: Turn, with_objects: bool) -> str:
         """One past turn as a prompt shows it, rendered once (``kind``: how it is shown)."""
         key = (kind, turn, with_objects)
         found = self._rendered.get(key)
@@ -363,13 +363,13 @@ class PromptSet:
         prompt").
         """
         history = "".join(
-            self._turn("completion", turn, index >= cut.bare)
+            self.rendered("completion", turn, index >= cut.bare)
             for index, turn in enumerate(turns)
             if index >= cut.dropped
         )
         cue = self.strings["react_cue"] if mode == "react" and turns else ""
         text = self.fill(
-            "completion", system=opening.system, task=self._first(opening, cut), history=history
+            "completion", system=opening.system, task=self.first_turn(opening, cut), history=history
         )
         if self.generation.trim_end:
             text = text.rstrip()
@@ -384,14 +384,15 @@ class PromptSet:
         texts = [opening.system, opening.task]
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
-                texts += [turn.output, self._turn("react_user", turn, index >= cut.bare)]
+                texts += [turn.output, self.rendered("react_user", turn, index >= cut.bare)]
         return texts
 
     def omitted_note(self, count: int) -> str:
         """The note that stands for ``count`` dropped turns, as the first user turn ends."""
         return "\n\n" + Template(self.strings["history_omitted"]).safe_substitute(count=str(count))
 
-    def _first(self, opening: Opening, cut: Cut) -> str:
+    def first_turn(self, opening: Opening, cut: Cut) -> str:
+        """The first user turn under ``cut``: the task, then the note of any dropped turns."""
         task = opening.task
         return task + self.omitted_note(cut.dropped) if cut.dropped else task
 
