@@ -154,9 +154,9 @@ class LLMAgent:
         view = self._view
         if view is None:
             raise RuntimeError("LLMAgent.act before reset")
-        world = observation.world.to_text(self.list_states)
         if self._pending is None and not self._turns:
             self._first_text = observation.text
+            world = observation.world.to_text(self.list_states)
             self._opening = self.prompts.opening(
                 view, self.options.action_mode, world, observation.text
             )
@@ -169,6 +169,7 @@ class LLMAgent:
             self._cut = cut
         else:
             mode, first = self.options.action_mode, self._first_text
+            world = observation.world.to_text(self.list_states)
             now = self.prompts.opening(view, mode, world, first)
             shown = self._strategy(ContextInput(self.prompts, self._opening, now, self._turns))
             self._shown = shown.opening

@@ -271,7 +271,7 @@ class PromptSet:
 
     def turn(self, output: str, observation: Observation, list_states: bool = False) -> Turn:
         """The turn of an answer and the observation that followed it."""
-        objects = objects_text(observation.world.to_text(list_states))
+        objects = observation.world.objects_text(list_states)  # what follows "Objects:"
         return Turn(output, observation.result, objects, observation.messages, observation.woken)
 
     def answer_text(self, output: str, mode: str, cued: bool, lenient: bool = False) -> str:
