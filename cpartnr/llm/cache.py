@@ -16,7 +16,6 @@ import sqlite3
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from cpartnr.paths import cache_home
 
@@ -43,7 +42,7 @@ def cache_key(
     *,
     messages: list[dict[str, str]] | None,
     prompt: str | None,
-    sampling: Mapping[str, Any],
+    sampling: Mapping[str, object],
     sample_index: int,
     policy: str | None = None,
 ) -> str:
@@ -53,7 +52,7 @@ def cache_key(
     only): a client that keeps answers cut by ``max_tokens`` (``keep-cut-answers``) has keys of its
     own. The default adds nothing, so the keys of earlier caches stay valid.
     """
-    payload: dict[str, Any] = {
+    payload: dict[str, object] = {
         "model": model,
         "messages": messages,
         "prompt": prompt,

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal, cast
 
 from pydantic import (
     BaseModel,
@@ -182,7 +183,7 @@ class LLMOptions(BaseModel):
 
     @model_validator(mode="before")
     @classmethod
-    def _local_defaults(cls, data: Any) -> Any:
+    def _local_defaults(cls, data: object) -> object:
         if not isinstance(data, dict) or not data.get("local"):
             return data
         defaults = {"max_in_flight": LOCAL_IN_FLIGHT, "max_tokens": LOCAL_MAX_TOKENS}
@@ -190,12 +191,12 @@ class LLMOptions(BaseModel):
 
     @field_validator("prompt_hints", mode="before")
     @classmethod
-    def _hint_names(cls, value: Any) -> frozenset[str]:
+    def _hint_names(cls, value: object) -> frozenset[str]:
         if value is None:
             return frozenset()
         if isinstance(value, str):
             value = [part.strip() for part in value.split(",") if part.strip()]
-        return frozenset(str(v) for v in value)
+        return frozenset(str(v) for v in cast(Iterable[object], value))  # pydantic checks
 
     @field_serializer("prompt_hints")
     def _hints_sorted(self, hints: frozenset[str]) -> list[str]:
@@ -246,12 +247,12 @@ class LLMOptions(BaseModel):
         return json.dumps(fields, sort_keys=True, separators=(",", ":"))
 
     @property
-    def extra_fields(self) -> dict[str, Any]:
+    def extra_fields(self) -> dict[str, object]:
         """``extra`` as a dict (empty when unset)."""
-        fields: dict[str, Any] = json.loads(self.extra) if self.extra else {}
+        fields: dict[str, object] = json.loads(self.extra) if self.extra else {}
         return fields
 
-    def role_overrides(self, role: Literal["robot", "human"]) -> dict[str, Any]:
+    def role_overrides(self, role: Literal["robot", "human"]) -> dict[str, object]:
         """What one agent changes of the shared options: its servers, model, temperature."""
         own = {
             "urls": getattr(self, f"{role}_urls") or None,

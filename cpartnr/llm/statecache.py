@@ -20,13 +20,13 @@ capacity_bytes=--cache_size)`` when it starts): this module runs in the server o
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import llama_cpp
+from llama_cpp.llama import LlamaState
 from llama_cpp.llama_cache import LlamaRAMCache
 
 
-def state_bytes(state: Any) -> int:
+def state_bytes(state: LlamaState) -> int:
     """The bytes one saved ``LlamaState`` holds: KV data, logits copy, token ids."""
     return int(state.llama_state_size) + int(state.scores.nbytes) + int(state.input_ids.nbytes)
 
@@ -39,7 +39,7 @@ class TrueSizeRAMCache(LlamaRAMCache):
         """The bytes the cached states hold."""
         return sum(state_bytes(state) for state in self.cache_state.values())
 
-    def __setitem__(self, key: Sequence[int], value: Any) -> None:
+    def __setitem__(self, key: Sequence[int], value: LlamaState) -> None:
         """Keep the state with one row of its logits copy (see the module's docstring)."""
         if len(value.scores) > 1:
             value.scores = value.scores[-1:].copy()

@@ -19,7 +19,6 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import httpx
 
@@ -87,7 +86,7 @@ class TokenCounter:
         return estimate(text)
 
     async def _ask(self, route: str, text: str) -> int | None:
-        body: dict[str, Any] = {"model": self.model}
+        body: dict[str, object] = {"model": self.model}
         if route == "/tokenize":
             body.update(prompt=text, add_special_tokens=False)
         else:

@@ -16,7 +16,7 @@ the first group that does not fit is cut, so what is left out is the least usefu
 from __future__ import annotations
 
 import json
-from typing import Any, Literal
+from typing import Literal
 
 from cpartnr.protocol.actions import MESSAGE_TOOL, Action, parse_call
 from cpartnr.protocol.agent import EpisodeView
@@ -121,9 +121,9 @@ def _bounded(groups: list[list[str]], limit: int) -> list[str]:
     return out
 
 
-def action_schema(choices: list[str], with_message: bool) -> dict[str, Any]:
+def action_schema(choices: list[str], with_message: bool) -> dict[str, object]:
     """The JSON schema of an answer: a bounded thought, an action from the list, a message."""
-    properties: dict[str, Any] = {
+    properties: dict[str, object] = {
         "thought": {"type": "string", "maxLength": MAX_THOUGHT_CHARS},
         "action": {"type": "string", "enum": choices},
     }
@@ -138,8 +138,8 @@ def action_schema(choices: list[str], with_message: bool) -> dict[str, Any]:
 
 
 def response_format(
-    schema: dict[str, Any], style: Literal["json_object", "json_schema"]
-) -> dict[str, Any]:
+    schema: dict[str, object], style: Literal["json_object", "json_schema"]
+) -> dict[str, object]:
     """The request's ``response_format`` for a server dialect.
 
     ``json_object`` is llama.cpp's (llama-cpp-python) form; ``json_schema`` is OpenAI's

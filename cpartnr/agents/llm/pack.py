@@ -12,8 +12,8 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -89,7 +89,7 @@ class PackManifest(BaseModel):
     hints: dict[str, Hint] = Field(default_factory=dict)
 
 
-def manifest_schema() -> dict[str, Any]:
+def manifest_schema() -> dict[str, object]:
     """The JSON Schema of ``pack.toml`` (as parsed from TOML), with the required texts."""
     schema = PackManifest.model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
@@ -130,7 +130,7 @@ def read_manifest(path: Path) -> PackManifest:
     return manifest
 
 
-def pack_hash(content: dict[str, Any]) -> str:
+def pack_hash(content: Mapping[str, object]) -> str:
     """The SHA-256 of a pack's content as canonical JSON (the first 16 hex digits)."""
     text = json.dumps(content, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]

@@ -33,7 +33,6 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -193,7 +192,7 @@ def _escape(text: str) -> str:
     return text.replace("$", "$$")
 
 
-def _load_yaml(path: Path) -> Any:
+def _load_yaml(path: Path) -> object:
     try:
         return yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError:
@@ -202,20 +201,20 @@ def _load_yaml(path: Path) -> Any:
         raise InputFileError(path, "", f"not valid YAML ({exc})") from None
 
 
-def _mapping(value: Any, path: Path, key: str = "") -> dict[str, Any]:
+def _mapping(value: object, path: Path, key: str = "") -> dict[str, object]:
     if not isinstance(value, dict):
         raise InputFileError(path, key, "is not a mapping" if key else "is not a YAML mapping")
     return value
 
 
-def _string(table: dict[str, Any], path: Path, key: str) -> str:
+def _string(table: dict[str, object], path: Path, key: str) -> str:
     value = table.get(key)
     if not isinstance(value, str):
         raise InputFileError(path, key, "is missing (a string was expected)")
     return value
 
 
-def _defaults(path: Path) -> list[Any]:
+def _defaults(path: Path) -> list[object]:
     data = _mapping(_load_yaml(path), path)
     defaults = data.get("defaults")
     if not isinstance(defaults, list):
@@ -223,8 +222,8 @@ def _defaults(path: Path) -> list[Any]:
     return defaults
 
 
-def _overrides(path: Path) -> dict[str, Any]:
-    out: dict[str, Any] = {}
+def _overrides(path: Path) -> dict[str, object]:
+    out: dict[str, object] = {}
     for item in _defaults(path):
         if isinstance(item, dict):
             for key, value in item.items():
@@ -232,7 +231,7 @@ def _overrides(path: Path) -> dict[str, Any]:
     return out
 
 
-def _override(overrides: dict[str, Any], path: Path, group: str, agent: str) -> str:
+def _override(overrides: dict[str, object], path: Path, group: str, agent: str) -> str:
     targets = {
         "planner": f"/planner@evaluation.agents.{agent}.planner",
         "instruct": f"/instruct@evaluation.agents.{agent}.planner.plan_config.instruct",

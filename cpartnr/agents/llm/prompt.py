@@ -23,7 +23,6 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from string import Template
-from typing import Any
 
 from cpartnr.agents.llm.pack import (
     Generation,
@@ -207,7 +206,7 @@ class PromptSet:
         )
 
     @property
-    def record(self) -> dict[str, Any]:
+    def record(self) -> dict[str, object]:
         """What run.json records of the pack: its name, hash and the hints in force."""
         return {"name": self.name, "sha256": self.sha256, "hints": list(self.active)}
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import difflib
 import json
-from typing import Any
+from typing import cast
 
 from cpartnr.agents.llm.agent import LLMAgent
 from cpartnr.errors import CpartnrError
-from cpartnr.llm.client import LLMRequest
+from cpartnr.llm.client import LLMClient, LLMRequest, LLMResponse
 from cpartnr.llm.options import LLMOptions
 from cpartnr.protocol.actions import Action, parse_call
 from cpartnr.protocol.agent import HUMAN, ROBOT, AgentUsage, EpisodeView, Observation
@@ -39,7 +39,7 @@ class _CaptureClient:
     def __init__(self, options: LLMOptions) -> None:
         self.options = options
 
-    async def complete(self, request: LLMRequest) -> Any:
+    async def complete(self, request: LLMRequest) -> LLMResponse:
         raise _Captured(request)
 
 
@@ -64,7 +64,7 @@ async def first_prompt(
     scene: Scene, episode: Episode, agent_id: str, config: SimConfig, options: LLMOptions
 ) -> Prompt:
     """The prompt of ``agent_id``'s first decision in the episode (chat messages or text)."""
-    client: Any = _CaptureClient(options)
+    client = cast(LLMClient, _CaptureClient(options))  # it only ever takes one request
     agent = LLMAgent(agent_id, client=client, options=options, list_states=config.list_states)
     other = HUMAN if agent_id == ROBOT else ROBOT
     try:
