@@ -25,7 +25,9 @@ def register(app: typer.Typer) -> None:
 def serve(
     port: int = typer.Option(0, "--port", help="port on 127.0.0.1 (0: a free one)"),
     n_ctx: int = typer.Option(4096, "--n-ctx", help="context size in tokens"),
-    threads: int = typer.Option(1, "--threads", min=1, help="llama.cpp threads"),
+    threads: int = typer.Option(
+        0, "--threads", min=0, help="llama.cpp threads (0: one per core it may use)"
+    ),
     model: str = typer.Option(
         "smollm2-135m-instruct", "--model", help="the model name the server answers to"
     ),
@@ -36,7 +38,9 @@ def serve(
     from cpartnr.llm.server import LocalServer
 
     async def main() -> int:
-        server = LocalServer(port=port or None, model_alias=model, n_ctx=n_ctx, threads=threads)
+        server = LocalServer(
+            port=port or None, model_alias=model, n_ctx=n_ctx, threads=threads or None
+        )
         async with server:
             typer.echo(f"serving {model} at {server.url} (Ctrl-C stops it)")
             code = await server.wait()

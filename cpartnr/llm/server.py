@@ -164,20 +164,34 @@ def listener_owned_by(pid: int, port: int) -> bool | None:
     return False
 
 
+def usable_cores() -> int:
+    """The cores this process may run on: its CPU affinity.
+
+    ``os.cpu_count`` counts the machine's, which a container or ``taskset`` may not give it.
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # no affinity call on this platform
+        return max(1, os.cpu_count() or 1)
+
+
 def server_command(
     port: int,
     *,
     model_alias: str = LOCAL_MODEL,
     n_ctx: int = LOCAL_N_CTX,
     seed: int = 0,
-    threads: int = 1,
+    threads: int | None = None,
 ) -> list[str]:
     """The command line of the server process.
 
     The prompt cache (``--cache``) keeps the evaluated state of recent prompts, so two
     agents taking turns each continue their own prompt instead of evaluating it again
-    (about 6x faster per call here). One thread by default: llama.cpp's threads spin while
-    they wait, which on a busy two-core machine makes two threads far slower than one.
+    (about 6x faster per call here). ``threads`` (for generation and prompt evaluation)
+    is by default one per core the process may use (:func:`usable_cores`).
+    Logits are computed for the last token only (``--logits_all False``): the server's
+    default computes every prompt token's (196 KB each) and copies them into every saved
+    state (0.4 GB for a 2,000-token prompt); nothing here asks for logprobs.
     """
     return [
         sys.executable,
@@ -197,13 +211,15 @@ def server_command(
         "--seed",
         str(seed),
         "--n_threads",
-        str(threads),
+        str(threads or usable_cores()),
         "--n_threads_batch",
-        str(threads),
+        str(threads or usable_cores()),
         "--cache",
         "True",
         "--cache_size",
         str(CACHE_BYTES),
+        "--logits_all",
+        "False",
         "--verbose",
         "False",
     ]
@@ -230,7 +246,8 @@ class LocalServer:
         model_alias: the model name the server answers to.
         n_ctx: the context size in tokens.
         seed: the server's sampling seed.
-        threads: llama.cpp threads (for generation and for prompt evaluation).
+        threads: llama.cpp threads (for generation and for prompt evaluation); None: one
+            per core the process may use.
         startup_timeout_s: how long to wait for the first answer.
         command: the command line to run instead of :func:`server_command` (tests run a
             process that crashes).
@@ -244,7 +261,7 @@ class LocalServer:
         model_alias: str = LOCAL_MODEL,
         n_ctx: int = LOCAL_N_CTX,
         seed: int = 0,
-        threads: int = 1,
+        threads: int | None = None,
         startup_timeout_s: float = 120.0,
         command: list[str] | None = None,
         on_crash: Callable[[ServerCrashed], None] | None = None,

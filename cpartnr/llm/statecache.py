@@ -10,8 +10,9 @@ whatever the length, so a state held up to three times what was counted.
 
 :class:`TrueSizeRAMCache` counts all three, so its capacity is what the cache really
 holds, and it keeps one row of the logits instead of 512: the server never asks for
-logprobs (``logits_all`` is off), so the copy is never read (llama.cpp samples from the
-context's own logits, which are part of the KV data; ``load_state`` broadcasts the row).
+logprobs (it runs with ``--logits_all False``), so the copy is never read (llama.cpp
+samples from the context's own logits, which are part of the KV data; ``load_state``
+broadcasts the row).
 A state is then its KV data, and 1 GiB holds about 20 recent prompts. :func:`install`
 makes the server build it (``llama_cpp.server`` creates ``llama_cpp.LlamaRAMCache(
 capacity_bytes=--cache_size)`` when it starts): this module runs in the server only.

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import socket
+import subprocess
 import sys
 
 import pytest
@@ -26,6 +28,19 @@ def test_the_command_serves_on_loopback_with_the_prompt_cache() -> None:
     assert flags["--host"] == HOST == "127.0.0.1" and flags["--port"] == "8123"
     assert flags["--model_alias"] == LOCAL_MODEL and flags["--seed"] == "5"
     assert flags["--cache"] == "True" and flags["--n_threads"] == "2"
+    assert flags["--logits_all"] == "False"  # the last token's logits only
+
+
+def test_threads_default_to_the_cores_the_process_may_use() -> None:
+    code = (
+        "import os; from cpartnr.llm.server import server_command, usable_cores; "
+        "os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
+        "c = server_command(1); print(usable_cores(), c[c.index('--n_threads') + 1])"
+    )
+    one = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert one.stdout.split() == ["1", "1"]  # whatever os.cpu_count() says
+    flags = server_command(8123)
+    assert flags[flags.index("--n_threads_batch") + 1] == str(len(os.sched_getaffinity(0)))
 
 
 def test_a_free_port_can_be_bound() -> None:
