@@ -44,6 +44,10 @@ holds the model, its context and the server (0.55 GiB) and the copies a save mak
 embedded-llm``), and with 512 MiB 2.66 GiB over a 5-condition ablation of one val
 episode (12 planning cycles, 4 episodes in flight), hence 256 MiB."""
 HOST = "127.0.0.1"
+N_BATCH = 64
+"""Prompt tokens evaluated per llama.cpp batch. The logits buffer holds this many rows
+(196 KB each) and every saved state copies it: 12 MB at 64 where the default 512 made
+100 MB; at 64 the prompt evaluates as fast here (``cpartnr bench embedded-llm``)."""
 REBUILD = "rm -rf ~/.cache/cpartnr/wheels && make install"
 """How to rebuild llama-cpp-python with the Makefile's portable CPU flags."""
 SELF_CHECK = {"prompt": "Hello", "max_tokens": 1, "temperature": 0.0}
@@ -191,7 +195,8 @@ def server_command(
     is by default one per core the process may use (:func:`usable_cores`).
     Logits are computed for the last token only (``--logits_all False``): the server's
     default computes every prompt token's (196 KB each) and copies them into every saved
-    state (0.4 GB for a 2,000-token prompt); nothing here asks for logprobs.
+    state (0.4 GB for a 2,000-token prompt); nothing here asks for logprobs. Batches are
+    :data:`N_BATCH` tokens.
     """
     return [
         sys.executable,
@@ -220,6 +225,10 @@ def server_command(
         str(CACHE_BYTES),
         "--logits_all",
         "False",
+        "--n_batch",
+        str(N_BATCH),
+        "--n_ubatch",
+        str(N_BATCH),
         "--verbose",
         "False",
     ]

@@ -3,13 +3,14 @@
 llama-cpp-python's ``LlamaRAMCache`` keeps the evaluated state of recent prompts and
 evicts the oldest when its size passes its capacity, but it counts only the KV part of a
 state (``llama_state_size``). A state also holds a copy of the logits buffer (``scores``:
-``n_batch x n_vocab`` floats, 100 MB for SmolLM2 with the default batch of 512) and the
-token ids. Measured for SmolLM2-135M at ``n_ctx`` 4096: the KV data is 23 KB per token
-(46 MB for a 2,000-token prompt, 94 MB for a full context), the logits copy 100 MB
-whatever the length, so a state held up to three times what was counted.
+``n_batch x n_vocab`` floats, 100 MB for SmolLM2 with the default batch of 512, 12 MB
+with the server's 64) and the token ids. Measured for SmolLM2-135M at ``n_ctx`` 4096:
+the KV data is 23 KB per token (46 MB for a 2,000-token prompt, 94 MB for a full
+context), the logits copy 100 MB whatever the length at the default batch, so a state
+held up to three times what was counted.
 
 :class:`TrueSizeRAMCache` counts all three, so its capacity is what the cache really
-holds, and it keeps one row of the logits instead of 512: the server never asks for
+holds, and it keeps one row of the logits instead of ``n_batch``: the server never asks for
 logprobs (it runs with ``--logits_all False``), so the copy is never read (llama.cpp
 samples from the context's own logits, which are part of the KV data; ``load_state``
 broadcasts the row).

@@ -29,6 +29,7 @@ def test_the_command_serves_on_loopback_with_the_prompt_cache() -> None:
     assert flags["--model_alias"] == LOCAL_MODEL and flags["--seed"] == "5"
     assert flags["--cache"] == "True" and flags["--n_threads"] == "2"
     assert flags["--logits_all"] == "False"  # the last token's logits only
+    assert flags["--n_batch"] == flags["--n_ubatch"] == "64"
 
 
 def test_threads_default_to_the_cores_the_process_may_use() -> None:
