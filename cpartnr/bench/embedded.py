@@ -1,8 +1,8 @@
 """``embedded-llm``: the embedded server on val prompts: seconds per cycle, reuse, peak RSS.
 
 The embedded llama.cpp server (:class:`~cpartnr.llm.server.LocalServer`, SmolLM2-135M,
-its default threads, batches and prompt cache) serves both :class:`~cpartnr.agents.llm.agent.LLMAgent`
-of one val episode in each of the five conditions, ``LOCAL_IN_FLIGHT`` episodes at once,
+its default threads, batches and prompt cache) serves both
+:class:`~cpartnr.agents.llm.agent.LLMAgent` of one val episode in each of the five conditions, ``LOCAL_IN_FLIGHT`` episodes at once,
 as ``cpartnr ablate --agents llm --llm local`` plays them. A thread polls the server
 process's resident memory (psutil) every :data:`POLL_S`. The figures:
 
