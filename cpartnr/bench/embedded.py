@@ -3,8 +3,9 @@
 The embedded llama.cpp server (:class:`~cpartnr.llm.server.LocalServer`, SmolLM2-135M,
 its default threads, batches and prompt cache) serves both
 :class:`~cpartnr.agents.llm.agent.LLMAgent` of one val episode in each of the five
-conditions, ``LOCAL_IN_FLIGHT`` episodes at once, as ``cpartnr ablate --agents llm --llm local`` plays them. A thread polls the server
-process's resident memory (psutil) every :data:`POLL_S`. The figures:
+conditions, ``LOCAL_IN_FLIGHT`` episodes at once, as ``cpartnr ablate --agents llm --llm
+local`` plays them. A thread polls the server process's resident memory (psutil) every
+:data:`POLL_S`. The figures:
 
 - ``s_per_cycle``: the generation time of one completion (median over the calls; the
   wait behind other episodes' calls excluded);
