@@ -23,7 +23,6 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from string import Template
-from typing import Any
 
 from cpartnr.agents.llm.pack import (
     Generation,
@@ -207,7 +206,7 @@ class PromptSet:
         )
 
     @property
-    def record(self) -> dict[str, Any]:
+    def record(self) -> dict[str, object]:
         """What run.json records of the pack: its name, hash and the hints in force."""
         return {"name": self.name, "sha256": self.sha256, "hints": list(self.active)}
 
@@ -271,7 +270,7 @@ class PromptSet:
 
     def turn(self, output: str, observation: Observation, list_states: bool = False) -> Turn:
         """The turn of an answer and the observation that followed it."""
-        objects = objects_text(observation.world.to_text(list_states))
+        objects = observation.world.objects_text(list_states)  # what follows "Objects:"
         return Turn(output, observation.result, objects, observation.messages, observation.woken)
 
     def answer_text(self, output: str, mode: str, cued: bool, lenient: bool = False) -> str:
@@ -325,18 +324,18 @@ class PromptSet:
         """
         messages = [
             {"role": "system", "content": opening.system},
-            {"role": "user", "content": self._first(opening, cut)},
+            {"role": "user", "content": self.first_turn(opening, cut)},
         ]
         kind = "react_user" if mode == "react" else "user"
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
                 messages.append({"role": "assistant", "content": turn.output})
                 messages.append(
-                    {"role": "user", "content": self._turn(kind, turn, index >= cut.bare)}
+                    {"role": "user", "content": self.rendered(kind, turn, index >= cut.bare)}
                 )
         return messages
 
-    def _turn(self, kind: str, turn: Turn, with_objects: bool) -> str:
+    def rendered(self, kind: str, turn: Turn, with_objects: bool) -> str:
         """One past turn as a prompt shows it, rendered once (``kind``: how it is shown)."""
         key = (kind, turn, with_objects)
         found = self._rendered.get(key)
@@ -363,13 +362,13 @@ class PromptSet:
         prompt").
         """
         history = "".join(
-            self._turn("completion", turn, index >= cut.bare)
+            self.rendered("completion", turn, index >= cut.bare)
             for index, turn in enumerate(turns)
             if index >= cut.dropped
         )
         cue = self.strings["react_cue"] if mode == "react" and turns else ""
         text = self.fill(
-            "completion", system=opening.system, task=self._first(opening, cut), history=history
+            "completion", system=opening.system, task=self.first_turn(opening, cut), history=history
         )
         if self.generation.trim_end:
             text = text.rstrip()
@@ -384,14 +383,15 @@ class PromptSet:
         texts = [opening.system, opening.task]
         for index, turn in enumerate(turns):
             if index >= cut.dropped:
-                texts += [turn.output, self._turn("react_user", turn, index >= cut.bare)]
+                texts += [turn.output, self.rendered("react_user", turn, index >= cut.bare)]
         return texts
 
     def omitted_note(self, count: int) -> str:
         """The note that stands for ``count`` dropped turns, as the first user turn ends."""
         return "\n\n" + Template(self.strings["history_omitted"]).safe_substitute(count=str(count))
 
-    def _first(self, opening: Opening, cut: Cut) -> str:
+    def first_turn(self, opening: Opening, cut: Cut) -> str:
+        """The first user turn under ``cut``: the task, then the note of any dropped turns."""
         task = opening.task
         return task + self.omitted_note(cut.dropped) if cut.dropped else task
 
