@@ -1,8 +1,7 @@
 """``Any`` stays out of the modules typed precisely (issue 21: under 3 per 1,000 lines).
 
-An ``Any`` is the name used in code: not in a comment, a string or an import line. The
-packages and modules below have none but the listed ones; add a module to ``TYPED`` once
-its ``Any`` are gone.
+An ``Any`` is the name used in code: not in a comment, a string or an import line. No
+module has one but those of ``ALLOWED``, each with its reason.
 """
 
 from __future__ import annotations
@@ -12,46 +11,18 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "cpartnr"
 
-TYPED = (
-    "__init__.py",
-    "jsontypes.py",
-    "errors.py",
-    "plugins.py",
-    "scene",
-    "tasks",
-    "protocol",
-    "rules",
-    "testing",
-    "web",
-    "bench",
-    "agents/policy",
-    "agents/scripted.py",
-    "sim/engine.py",
-    "sim/outcome.py",
-    "sim/plugins.py",
-    *(f"sim/{p.name}" for p in sorted((PACKAGE / "sim").glob("skills_*.py"))),
-    "runner/merge.py",
-    "runner/rundir.py",
-    "runner/progress.py",
-    "runner/records.py",
-    "runner/summary.py",
-    *(
-        f"report/{p.name}"
-        for p in sorted((PACKAGE / "report").glob("*.py"))
-        if p.name != "timeline.py"
-    ),
-    *(
-        f"cli/{p.name}"
-        for p in sorted((PACKAGE / "cli").glob("*.py"))
-        if p.name not in ("options.py", "run.py", "grid.py", "oracle.py")
-    ),
-)
-"""Paths under ``cpartnr/`` (a folder: every module in it)."""
+TYPED = ("",)
+"""Paths under ``cpartnr/`` (a folder: every module in it): the whole package."""
 
 ALLOWED = {
     "plugins.py": 1,  # load_factory: what a plugin's factory makes is its registry's to check
     "agents/scripted.py": 1,  # make_scripted(**options): the registry's untyped keywords
+    # The lazy command class: typer bundles its own click, whose types have no public name.
+    "cli/options.py": 6,
+    "view/episode.py": 1,  # scene_data: rows of mixed cells the web page narrows
 }
+LIMIT_PER_1000_LINES = 3.0
+"""The issue's bound on ``Any`` over the whole package."""
 
 
 def any_names(source: str) -> int:
@@ -79,6 +50,15 @@ def test_the_typed_modules_use_no_any_but_the_listed() -> None:
         if n:
             found[str(path.relative_to(PACKAGE))] = n
     assert found == ALLOWED
+
+
+def test_any_stays_under_three_per_1000_lines() -> None:
+    names = lines = 0
+    for path in modules():
+        source = path.read_text(encoding="utf-8")
+        names += any_names(source)
+        lines += source.count("\n")
+    assert 1000 * names / lines < LIMIT_PER_1000_LINES, (names, lines)
 
 
 def test_the_counter_sees_names_not_imports_comments_or_strings() -> None:
