@@ -32,6 +32,7 @@ no recipient at all (O :184-188 iterate an empty history on the first loop itera
 
 from __future__ import annotations
 
+import heapq
 import math
 import string
 import tomllib
@@ -91,9 +92,12 @@ def estimated_room(point: Point, entities: Sequence[tuple[Point, str | None]]) -
     Returns:
         The winning room, or :data:`UNKNOWN_ROOM` when no nearest entity votes.
     """
-    nearest = sorted(entities, key=lambda e: math.hypot(e[0][0] - point[0], e[0][1] - point[1]))
+    x, y = point
+    hypot = math.hypot
+    # heapq.nsmallest is sorted(...)[:n], stable on ties, without sorting all of them.
+    nearest = heapq.nsmallest(ROOM_VOTERS, entities, key=lambda e: hypot(e[0][0] - x, e[0][1] - y))
     votes: dict[str, int] = {}
-    for _, room in nearest[:ROOM_VOTERS]:
+    for _, room in nearest:
         if room is not None:
             votes[room] = votes.get(room, 0) + 1
     if not votes:

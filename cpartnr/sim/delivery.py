@@ -262,10 +262,9 @@ def robot_estimated_room(rt: Runtime, agent_id: str, point: Point | None = None)
     if graph is None:
         return channel.UNKNOWN_ROOM
     point_of = rt.geo.furniture_point
+    placed = rt.geo.placed_point
     entities: list[tuple[Point, str | None]] = [
-        (point_of[f], room)
-        for f, room in graph.furniture_room.items()
-        if not rt.scene.furniture_by_id[f].is_floor
+        (at, room) for f, room in graph.furniture_room.items() if (at := placed.get(f)) is not None
     ]
     for belief in graph.objects.values():
         if belief.held_by is not None:

@@ -41,6 +41,10 @@ class SceneGeometry(Geometry):
         self.furniture_point: dict[str, Point] = {f.id: (f.x, f.y) for f in scene.all_furniture}
         self.furniture_room: dict[str, str] = {f.id: f.room for f in scene.all_furniture}
         self.room_centre: dict[str, Point] = {r.id: r.centre for r in scene.rooms}
+        self.placed_point: dict[str, Point] = {
+            f.id: (f.x, f.y) for f in scene.all_furniture if not f.is_floor
+        }
+        """The points of the furniture that is not a floor (floors have no position)."""
         self._paths: dict[tuple[Point, str, Point, str], WalkPath] = {}
         self._views: dict[tuple[Point, str, float], frozenset[str]] = {}
         self._tours: dict[tuple[Point, str, tuple[str, ...]], int] = {}

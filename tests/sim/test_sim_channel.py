@@ -165,6 +165,27 @@ def test_the_estimate_is_a_room_of_the_five_nearest_or_unknown(
         assert voters.count(room) == max(voters.count(r) for r in voters)
 
 
+grid = st.tuples(st.integers(-3, 3).map(float), st.integers(-3, 3).map(float))
+
+
+@given(
+    point=grid,
+    entities=st.lists(st.tuples(grid, st.one_of(st.none(), rooms)), max_size=40),
+)
+def test_the_estimate_is_the_stable_sorts_vote_on_ties(
+    point: tuple[float, float], entities: list[tuple[tuple[float, float], str | None]]
+) -> None:
+    # On a grid many entities lie at one distance: the five voters are the first five of
+    # a stable sort by distance (graph order on ties), the winner the first to its maximum.
+    near = sorted(entities, key=lambda e: math.hypot(e[0][0] - point[0], e[0][1] - point[1]))
+    votes: dict[str, int] = {}
+    for _, r in near[:5]:
+        if r is not None:
+            votes[r] = votes.get(r, 0) + 1
+    expected = max(votes, key=lambda r: votes[r]) if votes else UNKNOWN_ROOM
+    assert estimated_room(point, entities) == expected
+
+
 def test_no_voting_entity_is_unknown() -> None:
     assert estimated_room((0.0, 0.0), []) == UNKNOWN_ROOM
     objects: list[tuple[tuple[float, float], str | None]] = [((0.5, 0.0), None)] * 5
