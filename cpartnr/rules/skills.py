@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from typing import Literal
 
 from cpartnr.protocol.actions import MESSAGE_TOOL
@@ -298,8 +299,9 @@ SKILLS: dict[str, Skill] = {
 """Every tool, by name, in the order the tools were introduced."""
 
 
+@cache
 def tools_of(agent_id: str, condition: Condition) -> tuple[Skill, ...]:
-    """The tools of an agent in a condition: sorted by name, ``Done`` last."""
+    """The tools of an agent in a condition: sorted by name, ``Done`` last (computed once)."""
     out = [
         s
         for s in SKILLS.values()

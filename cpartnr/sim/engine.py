@@ -411,8 +411,9 @@ async def run_episode(
     )  # fmt: skip
     for agent_id, view in sim.views.items():
         agents[agent_id].reset(view)
-    # Whether an agent hands over its model calls, checked once (a Protocol check is slow).
-    logging = {a for a, agent in agents.items() if isinstance(agent, LogsCalls)}
+    # Whether an agent hands over its model calls, checked once. What isinstance(agent,
+    # LogsCalls) asks of a runtime-checkable Protocol's method, without its slow machinery.
+    logging = {a for a, agent in agents.items() if getattr(agent, "drain_calls", None) is not None}
     while batch := sim.pending:
         actions = await _decide([agents[d.agent_id].act(d.observation) for d in batch])
         for decision, action in zip(batch, actions, strict=True):

@@ -48,6 +48,17 @@ class SceneGeometry(Geometry):
         self._paths: dict[tuple[Point, str, Point, str], WalkPath] = {}
         self._views: dict[tuple[Point, str, float], frozenset[str]] = {}
         self._tours: dict[tuple[Point, str, tuple[str, ...]], int] = {}
+        self._rooms: dict[Point, str] = {}
+
+    def room_of(self, point: Point) -> str:
+        """The room containing the point (memoised: agents start at the same few points)."""
+        found = self._rooms.get(point)
+        if found is None:
+            if len(self._rooms) >= _PATH_CACHE_LIMIT:
+                self._rooms.clear()
+            found = super().room_of(point)
+            self._rooms[point] = found
+        return found
 
     def path(
         self, a: Point, b: Point, a_room: str | None = None, b_room: str | None = None

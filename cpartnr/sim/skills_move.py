@@ -37,6 +37,28 @@ EXPLORE_LIMIT = EXPLORE.limit or 0
 REARRANGE_LIMIT = REARRANGE.limit or 0
 
 
+_Entry = tuple[int, str, Point]
+_PLANS: dict[int, tuple[WalkPath, int, tuple[_Entry, ...]]] = {}
+"""Per path (by identity; the path is kept alive): its steps and its room entries."""
+
+
+def _plan(path: WalkPath) -> tuple[int, tuple[_Entry, ...]]:
+    """A walk's steps, and (steps into the walk, room, door point) of each room it enters.
+
+    Paths are memoised per scene (:class:`~cpartnr.sim.runtime.SceneGeometry`), so most
+    walks find their plan here.
+    """
+    found = _PLANS.get(id(path))
+    if found is None or found[0] is not path:
+        if len(_PLANS) >= 50_000:
+            _PLANS.clear()
+        cumulative, rooms, points = path.cumulative, path.rooms, path.points
+        entries = tuple((walk_steps(cumulative[i]), rooms[i], points[i]) for i in path.room_changes)
+        found = (path, walk_steps(path.length), entries)
+        _PLANS[id(path)] = found
+    return found[1], found[2]
+
+
 def walk(
     rt: Runtime, agent_id: str, path: WalkPath, limit: int, interruptible: bool = False
 ) -> WalkGen:
@@ -44,28 +66,41 @@ def walk(
 
     Returns ``arrived`` (it took at most ``limit`` steps), ``cut`` (it needed more: the agent
     stops on the way after ``limit + 1`` steps, the act that exceeds the limit) or
-    ``interrupted`` (a message arrived during an interruptible walk).
+    ``interrupted`` (a message arrived during an interruptible walk). Each leg to the next
+    room entry, and the last one, is one hold (:func:`~cpartnr.sim.skills_base.hold`,
+    inlined: one generator less per leg).
     """
     env = rt.env
     body = rt.bodies[agent_id]
     start = env.now
-    total = walk_steps(path.length)
+    total, entries = _plan(path)
     cut = total if total <= limit else max(limit, 0) + 1
     body.start_walk(path, start)
-    for i in path.room_changes:
-        at = walk_steps(path.cumulative[i])
+    for at, room, point in entries:
         if at >= cut:
             break
-        done = yield from T.hold(rt, agent_id, int(start + at - env.now), interruptible)
-        if not done.success:
-            body.stop_walk(env.now, arrived=False)
-            return INTERRUPTED
-        rt.entered(agent_id, path.rooms[i])
-        look(rt, agent_id, path.points[i], path.rooms[i])
-    done = yield from T.hold(rt, agent_id, int(start + cut - env.now), interruptible)
-    if not done.success:
-        body.stop_walk(env.now, arrived=False)
-        return INTERRUPTED
+        steps = int(start + at - env.now)
+        if steps > 0:
+            if interruptible:
+                try:
+                    yield T.CuttableHold(env, steps)
+                except simpy.Interrupt:
+                    body.stop_walk(env.now, arrived=False)
+                    return INTERRUPTED
+            else:
+                yield env.timeout(steps)
+        rt.entered(agent_id, room)
+        look(rt, agent_id, point, room)
+    steps = int(start + cut - env.now)
+    if steps > 0:
+        if interruptible:
+            try:
+                yield T.CuttableHold(env, steps)
+            except simpy.Interrupt:
+                body.stop_walk(env.now, arrived=False)
+                return INTERRUPTED
+        else:
+            yield env.timeout(steps)
     body.stop_walk(env.now, arrived=cut == total)
     return ARRIVED if cut == total else CUT
 
