@@ -32,7 +32,6 @@ no recipient at all (O :184-188 iterate an empty history on the first loop itera
 
 from __future__ import annotations
 
-import heapq
 import math
 import string
 import tomllib
@@ -94,10 +93,13 @@ def estimated_room(point: Point, entities: Sequence[tuple[Point, str | None]]) -
     """
     x, y = point
     hypot = math.hypot
-    # heapq.nsmallest is sorted(...)[:n], stable on ties, without sorting all of them.
-    nearest = heapq.nsmallest(ROOM_VOTERS, entities, key=lambda e: hypot(e[0][0] - x, e[0][1] - y))
+    # The distances once, then a stable sort of the indices by them (in C): the same
+    # nearest as sorting the entities, ties in the given order.
+    keys = [hypot(at[0] - x, at[1] - y) for at, _ in entities]
+    nearest = sorted(range(len(keys)), key=keys.__getitem__)[:ROOM_VOTERS]
     votes: dict[str, int] = {}
-    for _, room in nearest:
+    for i in nearest:
+        room = entities[i][1]
         if room is not None:
             votes[room] = votes.get(room, 0) + 1
     if not votes:
