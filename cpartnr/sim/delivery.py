@@ -262,13 +262,29 @@ def robot_estimated_room(rt: Runtime, agent_id: str, point: Point | None = None)
     if graph is None:
         return channel.UNKNOWN_ROOM
     point_of = rt.geo.furniture_point
-    placed = rt.geo.placed_point
-    entities: list[tuple[Point, str | None]] = [
-        (at, room) for f, room in graph.furniture_room.items() if (at := placed.get(f)) is not None
-    ]
+    entities = list(_furniture_voters(rt, graph.furniture_room))
     for belief in graph.objects.values():
         if belief.held_by is not None:
             entities.append((rt.position(belief.held_by), None))
         elif belief.furniture is not None:
             entities.append((point_of[belief.furniture], None))
     return channel.estimated_room(rt.position(agent_id) if point is None else point, entities)
+
+
+_Voters = tuple[tuple[Point, str | None], ...]
+
+
+def _furniture_voters(rt: Runtime, furniture_room: dict[str, str]) -> _Voters:
+    """The graph's furniture that is not a floor, at its point, in graph order.
+
+    A graph's furniture is known from the start and never changes, so the list is built
+    once per episode (kept on the runtime, checked against the graph's own dict).
+    """
+    found = rt.voters
+    if found is None or found[0] is not furniture_room or found[1] != len(furniture_room):
+        placed = rt.geo.placed_point
+        voters = tuple(
+            (at, room) for f, room in furniture_room.items() if (at := placed.get(f)) is not None
+        )
+        found = rt.voters = (furniture_room, len(furniture_room), voters)
+    return found[2]

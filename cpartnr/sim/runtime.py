@@ -196,6 +196,8 @@ class Runtime:
         version: counts the changes of ``state`` (a look repeated at the same instant,
             place and version sees nothing new and is skipped).
         last_look: per agent, (instant, point, room, version) of its last look.
+        voters: the channel's cache of the robot's furniture voters (see
+            :func:`~cpartnr.sim.delivery.robot_estimated_room`).
     """
 
     env: simpy.Environment
@@ -212,6 +214,8 @@ class Runtime:
     probe: Callable[[str, Runtime, str], None] | None = None
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
+    voters: tuple[dict[str, str], int, tuple[tuple[Point, str | None], ...]] | None = None
+    """The robot's graph's furniture as the room estimate's voters (built at the first send)."""
 
     @classmethod
     def create(
