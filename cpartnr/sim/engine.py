@@ -275,21 +275,22 @@ class Simulation(Lives):
         """
         if self._over or self._batch:
             return
-        env, limit = self.env, self.config.step_limit
+        env, limit, requests = self.env, self.config.step_limit, self.requests
+        step, peek = env.step, env.peek
         while not self.finished:
             self.rounds += 1
             if self.rounds > limit:
                 break
-            while not self.requests:
-                if self.finished or env.peek() >= limit:
+            while not requests:
+                if self.finished or peek() >= limit:
                     self._over = True
                     return
-                env.step()
+                step()
             # Let every process due at this instant reach its decision (ties by agent id).
-            while env.peek() == env.now:
-                env.step()
-            batch = sorted(self.requests, key=lambda item: item[0].agent_id)
-            self.requests.clear()
+            while peek() == env.now:
+                step()
+            batch = sorted(requests, key=_by_agent) if len(requests) > 1 else list(requests)
+            requests.clear()
             # The observations of this instant are fixed: both agents decide at once, and
             # their actions are handed back in agent-id order, so the log is the same as
             # one after the other.
@@ -361,6 +362,10 @@ class Simulation(Lives):
             world_graphs=self.rt.graphs,
             error=self.error,
         )
+
+
+def _by_agent(request: Request) -> str:
+    return request[0].agent_id
 
 
 async def _decide(acts: list[Coroutine[Any, Any, Action]]) -> list[Action | BaseException]:

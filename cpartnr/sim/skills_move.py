@@ -148,9 +148,9 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
     interruptible = rt.config.interrupt_on_message
     start = env.now
     body = rt.bodies[agent_id]
+    path_of, point_of = rt.geo.path, rt.geo.furniture_point
     for furniture in rt.graphs[agent_id].furniture_of_room[room]:
-        point = rt.geo.furniture_point[furniture]
-        path = rt.geo.path(body.position, point, body.room, room)
+        path = path_of(body.position, point_of[furniture], body.room, room)
         end = yield from walk(
             rt, agent_id, path, int(start + EXPLORE_LIMIT - env.now), interruptible
         )
