@@ -137,6 +137,7 @@ class Simulation(Lives):
         self.actions: list[ActionRecord] = []
         self.metrics = EpisodeMetrics()
         self.requests: list[Request] = []
+        self.rt.asking = self.requests
         self.finished = False
         self.error: str | None = None
         self.rounds = 0

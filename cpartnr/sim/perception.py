@@ -45,7 +45,7 @@ def _listeners(rt: Runtime, agent_id: str) -> tuple[WorldGraph, ...]:
 
 def visible_objects(rt: Runtime, agent_id: str, point: Point, room: str) -> dict[str, Sighting]:
     """Every object the agent sees from ``point`` in ``room`` now, with where it is."""
-    return _visible(rt, agent_id, point, room, _view(rt, point, room))
+    return _visible(rt, agent_id, point, room, _view(rt, point, room), rt.env.now)
 
 
 def _view(rt: Runtime, point: Point, room: str) -> frozenset[str]:
@@ -53,7 +53,7 @@ def _view(rt: Runtime, point: Point, room: str) -> frozenset[str]:
 
 
 def _visible(
-    rt: Runtime, agent_id: str, point: Point, room: str, view: frozenset[str]
+    rt: Runtime, agent_id: str, point: Point, room: str, view: frozenset[str], now: float
 ) -> dict[str, Sighting]:
     st = rt.state
     is_open = st.is_open
@@ -63,7 +63,7 @@ def _visible(
         if furniture is None:
             holder = st.holder[obj]
             assert holder is not None
-            if holder == agent_id or _sees_agent(rt, holder, point, room, rt.env.now):
+            if holder == agent_id or _sees_agent(rt, holder, point, room, now):
                 seen[obj] = (None, None, holder)
             continue
         if furniture not in view:
@@ -97,12 +97,21 @@ def _apply(rt: Runtime, graph: WorldGraph, seen: dict[str, Sighting], step: int)
         belief.last_seen = step
 
 
-def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | None = None) -> None:
+def look(
+    rt: Runtime,
+    agent_id: str,
+    point: Point | None = None,
+    room: str | None = None,
+    now: float | None = None,
+) -> None:
     """The agent looks around from ``point`` in ``room`` (default: where it stands now).
 
-    Never at step 0 unless ``look_at_start`` (see the module's docstring).
+    Never at step 0 unless ``look_at_start`` (see the module's docstring). ``now`` is the
+    instant of the look (default: the clock's); Explore passes the instant of a stop it
+    reached between two clock events (:func:`~cpartnr.sim.skills_move.explore`).
     """
-    now = rt.env.now
+    if now is None:
+        now = rt.env.now
     config = rt.config
     if now == 0 and not config.look_at_start:
         return
@@ -116,7 +125,7 @@ def look(rt: Runtime, agent_id: str, point: Point | None = None, room: str | Non
         return
     last_look[agent_id] = key
     seen = _visible(
-        rt, agent_id, point, room, rt.geo.furniture_in_view(point, room, config.view_radius)
+        rt, agent_id, point, room, rt.geo.furniture_in_view(point, room, config.view_radius), now
     )
     step = int(now)
     graphs = rt.graphs

@@ -13,7 +13,7 @@ and hand it to every episode of that scene.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sized
 from dataclasses import dataclass, field
 
 import simpy
@@ -196,6 +196,8 @@ class Runtime:
         version: counts the changes of ``state`` (a look repeated at the same instant,
             place and version sees nothing new and is skipped).
         last_look: per agent, (instant, point, room, version) of its last look.
+        asking: the decision requests waiting at this instant (an agent that waits for its
+            answer acts without a clock event first: Explore's quiet stops wait for it).
         voters: the channel's cache of the robot's furniture voters (see
             :func:`~cpartnr.sim.delivery.robot_estimated_room`).
     """
@@ -214,6 +216,8 @@ class Runtime:
     probe: Callable[[str, Runtime, str], None] | None = None
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
+    asking: Sized = ()
+    """The decisions the agents wait for at this instant (the engine's request list)."""
     voters: tuple[dict[str, str], int, tuple[tuple[Point, str | None], ...]] | None = None
     """The robot's graph's furniture as the room estimate's voters (built at the first send)."""
 

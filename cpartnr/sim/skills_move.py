@@ -60,7 +60,12 @@ def _plan(path: WalkPath) -> tuple[int, tuple[_Entry, ...]]:
 
 
 def walk(
-    rt: Runtime, agent_id: str, path: WalkPath, limit: int, interruptible: bool = False
+    rt: Runtime,
+    agent_id: str,
+    path: WalkPath,
+    limit: int,
+    interruptible: bool = False,
+    start: float | None = None,
 ) -> WalkGen:
     """Walk ``path``, looking at each room entered; a walk longer than ``limit`` is cut.
 
@@ -68,11 +73,13 @@ def walk(
     stops on the way after ``limit + 1`` steps, the act that exceeds the limit) or
     ``interrupted`` (a message arrived during an interruptible walk). Each leg to the next
     room entry, and the last one, is one hold (:func:`~cpartnr.sim.skills_base.hold`,
-    inlined: one generator less per leg).
+    inlined: one generator less per leg). ``start`` is the walk's first instant when it is
+    later than the clock's (Explore's stops passed between clock events: :func:`explore`).
     """
     env = rt.env
     body = rt.bodies[agent_id]
-    start = env.now
+    if start is None:
+        start = env.now
     total, entries = _plan(path)
     cut = total if total <= limit else max(limit, 0) + 1
     body.start_walk(path, start)
@@ -140,26 +147,62 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
 
     A known name that is not a room has no furniture: an empty queue, which succeeds after
     one act and the report (O explore/oracle_explore_skill.py:92, 163-177).
+
+    A stop inside the room that nothing else can happen before (:func:`_quiet_until`) is
+    reached without a clock event: the agent walks there and looks at the stop's instant
+    while the clock stays where it is, and the next walk that needs the clock waits from
+    then on. The last stop always waits on the clock, so the action ends at its instant.
     """
     if room not in rt.geo.room_centre:
         yield rt.env.timeout(EXPLORE.steps)
         return T.OK
     env = rt.env
     interruptible = rt.config.interrupt_on_message
-    start = env.now
+    start = now = env.now
     body = rt.bodies[agent_id]
     path_of, point_of = rt.geo.path, rt.geo.furniture_point
-    for furniture in rt.graphs[agent_id].furniture_of_room[room]:
+    tour = rt.graphs[agent_id].furniture_of_room[room]
+    last = len(tour) - 1
+    for k, furniture in enumerate(tour):
         path = path_of(body.position, point_of[furniture], body.room, room)
+        if k < last:
+            total, entries = _plan(path)
+            if not entries and total <= start + EXPLORE_LIMIT - now:
+                arrive = now + total
+                if _quiet_until(rt, arrive):
+                    body.start_walk(path, now)
+                    body.stop_walk(arrive, arrived=True)
+                    now = arrive
+                    look(rt, agent_id, now=now)
+                    continue
         end = yield from walk(
-            rt, agent_id, path, int(start + EXPLORE_LIMIT - env.now), interruptible
+            rt, agent_id, path, int(start + EXPLORE_LIMIT - now), interruptible, now
         )
+        now = env.now
         if end == INTERRUPTED:
             return T.OK
         if end == CUT:
             return T.fail(EXPLORE.reason("timeout"))
         look(rt, agent_id)
     return T.OK
+
+
+def _quiet_until(rt: Runtime, instant: float) -> bool:
+    """Whether nothing but this agent's walk can happen until ``instant``, that included.
+
+    True when no agent waits for its decision now (its action may send or change things
+    at this instant), the clock's next event comes after it (every other process and
+    delivery waits on one), it is before the step limit (the engine stops the clock
+    there), and no probe watches (a test's probe reads the clock at each look). The
+    agent's stops before then see what they would see at their instants, and the events
+    after keep their order.
+    """
+    return (
+        not rt.asking
+        and rt.probe is None
+        and instant < rt.config.step_limit
+        and rt.env.peek() > instant
+    )
 
 
 def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
