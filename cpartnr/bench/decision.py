@@ -19,7 +19,7 @@ from cpartnr.bench.core import Figure, Target, percentile, summarize
 from cpartnr.bench.profile import Breakdown, profile
 from cpartnr.bench.workload import DecisionClock, Recorded, Workload, record, replay
 
-TARGET = Target(100.0, "max", "median <= 100 us per decision")
+TARGET = Target(40.0, "max", "median <= 40 us per decision")
 SIZES = {True: (10, 2), False: (200, 7)}
 """quick -> (episodes x conditions to replay, repeats)."""
 
