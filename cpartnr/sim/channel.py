@@ -91,9 +91,15 @@ def estimated_room(point: Point, entities: Sequence[tuple[Point, str | None]]) -
     Returns:
         The winning room, or :data:`UNKNOWN_ROOM` when no nearest entity votes.
     """
-    nearest = sorted(entities, key=lambda e: math.hypot(e[0][0] - point[0], e[0][1] - point[1]))
+    x, y = point
+    hypot = math.hypot
+    # The distances once, then a stable sort of the indices by them (in C): the same
+    # nearest as sorting the entities, ties in the given order.
+    keys = [hypot(at[0] - x, at[1] - y) for at, _ in entities]
+    nearest = sorted(range(len(keys)), key=keys.__getitem__)[:ROOM_VOTERS]
     votes: dict[str, int] = {}
-    for _, room in nearest[:ROOM_VOTERS]:
+    for i in nearest:
+        room = entities[i][1]
         if room is not None:
             votes[room] = votes.get(room, 0) + 1
     if not votes:

@@ -138,6 +138,7 @@ class Simulation(Lives):
         self.actions: list[ActionRecord] = []
         self.metrics = EpisodeMetrics()
         self.requests: list[Request] = []
+        self.rt.asking = self.requests
         self.finished = False
         self.error: str | None = None
         self.rounds = 0
@@ -276,21 +277,22 @@ class Simulation(Lives):
         """
         if self._over or self._batch:
             return
-        env, limit = self.env, self.config.limits.step_limit
+        env, limit, requests = self.env, self.config.limits.step_limit, self.requests
+        step, peek = env.step, env.peek
         while not self.finished:
             self.rounds += 1
             if self.rounds > limit:
                 break
-            while not self.requests:
-                if self.finished or env.peek() >= limit:
+            while not requests:
+                if self.finished or peek() >= limit:
                     self._over = True
                     return
-                env.step()
+                step()
             # Let every process due at this instant reach its decision (ties by agent id).
-            while env.peek() == env.now:
-                env.step()
-            batch = sorted(self.requests, key=lambda item: item[0].agent_id)
-            self.requests.clear()
+            while peek() == env.now:
+                step()
+            batch = sorted(requests, key=_by_agent) if len(requests) > 1 else list(requests)
+            requests.clear()
             # The observations of this instant are fixed: both agents decide at once, and
             # their actions are handed back in agent-id order, so the log is the same as
             # one after the other.
@@ -364,6 +366,10 @@ class Simulation(Lives):
         )
 
 
+def _by_agent(request: Request) -> str:
+    return request[0].agent_id
+
+
 async def _decide(acts: Sequence[Awaitable[Action]]) -> list[Action | BaseException]:
     """The agents' decisions of one instant, in the order asked; a failure is its exception.
 
@@ -412,8 +418,9 @@ async def run_episode(
     )  # fmt: skip
     for agent_id, view in sim.views.items():
         agents[agent_id].reset(view)
-    # Whether an agent hands over its model calls, checked once (a Protocol check is slow).
-    logging = {a for a, agent in agents.items() if isinstance(agent, LogsCalls)}
+    # Whether an agent hands over its model calls, checked once. What isinstance(agent,
+    # LogsCalls) asks of a runtime-checkable Protocol's method, without its slow machinery.
+    logging = {a for a, agent in agents.items() if getattr(agent, "drain_calls", None) is not None}
     while batch := sim.pending:
         actions = await _decide([agents[d.agent_id].act(d.observation) for d in batch])
         for decision, action in zip(batch, actions, strict=True):

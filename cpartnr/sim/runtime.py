@@ -13,7 +13,7 @@ and hand it to every episode of that scene.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sized
 from dataclasses import dataclass, field
 
 import simpy
@@ -42,9 +42,24 @@ class SceneGeometry(Geometry):
         self.furniture_point: dict[str, Point] = {f.id: (f.x, f.y) for f in scene.all_furniture}
         self.furniture_room: dict[str, str] = {f.id: f.room for f in scene.all_furniture}
         self.room_centre: dict[str, Point] = {r.id: r.centre for r in scene.rooms}
+        self.placed_point: dict[str, Point] = {
+            f.id: (f.x, f.y) for f in scene.all_furniture if not f.is_floor
+        }
+        """The points of the furniture that is not a floor (floors have no position)."""
         self._paths: dict[tuple[Point, str, Point, str], WalkPath] = {}
         self._views: dict[tuple[Point, str, float], frozenset[str]] = {}
         self._tours: dict[tuple[Point, str, tuple[str, ...]], int] = {}
+        self._rooms: dict[Point, str] = {}
+
+    def room_of(self, point: Point) -> str:
+        """The room containing the point (memoised: agents start at the same few points)."""
+        found = self._rooms.get(point)
+        if found is None:
+            if len(self._rooms) >= _PATH_CACHE_LIMIT:
+                self._rooms.clear()
+            found = super().room_of(point)
+            self._rooms[point] = found
+        return found
 
     def path(
         self, a: Point, b: Point, a_room: str | None = None, b_room: str | None = None
@@ -210,6 +225,10 @@ class Runtime:
             place and version sees nothing new and is skipped).
         last_look: per agent, (instant, point, room, version) of its last look.
         log: the episode's event log (the skills log their walks and phases in it).
+        asking: the decision requests waiting at this instant (an agent that waits for its
+            answer acts without a clock event first: Explore's quiet stops wait for it).
+        voters: the channel's cache of the robot's furniture voters (see
+            :func:`~cpartnr.sim.delivery.robot_estimated_room`).
     """
 
     env: simpy.Environment
@@ -227,6 +246,10 @@ class Runtime:
     version: int = 0
     last_look: dict[str, tuple[float, Point, str, int]] = field(default_factory=dict)
     log: EventLog = field(default_factory=NullEventLog)
+    asking: Sized = ()
+    """The decisions the agents wait for at this instant (the engine's request list)."""
+    voters: tuple[dict[str, str], int, tuple[tuple[Point, str | None], ...]] | None = None
+    """The robot's graph's furniture as the room estimate's voters (built at the first send)."""
 
     @classmethod
     def create(

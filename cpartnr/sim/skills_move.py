@@ -40,33 +40,75 @@ EXPLORE_LIMIT = EXPLORE.limit or 0
 REARRANGE_LIMIT = REARRANGE.limit or 0
 
 
+_Entry = tuple[int, str, Point]
+_PLANS: dict[int, tuple[WalkPath, int, tuple[_Entry, ...]]] = {}
+"""Per path (by identity; the path is kept alive): its steps and its room entries."""
+
+
+def _plan(path: WalkPath) -> tuple[int, tuple[_Entry, ...]]:
+    """A walk's steps, and (steps into the walk, room, door point) of each room it enters.
+
+    Paths are memoised per scene (:class:`~cpartnr.sim.runtime.SceneGeometry`), so most
+    walks find their plan here.
+    """
+    found = _PLANS.get(id(path))
+    if found is None or found[0] is not path:
+        if len(_PLANS) >= 50_000:
+            _PLANS.clear()
+        cumulative, rooms, points = path.cumulative, path.rooms, path.points
+        entries = tuple((walk_steps(cumulative[i]), rooms[i], points[i]) for i in path.room_changes)
+        found = (path, walk_steps(path.length), entries)
+        _PLANS[id(path)] = found
+    return found[1], found[2]
+
+
 def walk(
-    rt: Runtime, agent_id: str, path: WalkPath, limit: int, interruptible: bool = False
+    rt: Runtime,
+    agent_id: str,
+    path: WalkPath,
+    limit: int,
+    interruptible: bool = False,
+    start: float | None = None,
 ) -> WalkGen:
     """Walk ``path``, looking at each room entered; a walk longer than ``limit`` is cut.
 
     Returns ``arrived`` (it took at most ``limit`` steps), ``cut`` (it needed more: the agent
     stops on the way after ``limit + 1`` steps, the act that exceeds the limit) or
-    ``interrupted`` (a message arrived during an interruptible walk).
+    ``interrupted`` (a message arrived during an interruptible walk). Each leg to the next
+    room entry, and the last one, is one hold (:func:`~cpartnr.sim.skills_base.hold`,
+    inlined: one generator less per leg). ``start`` is the walk's first instant when it is
+    later than the clock's (Explore's stops passed between clock events: :func:`explore`).
     """
     env = rt.env
     body = rt.bodies[agent_id]
-    start = env.now
-    total = walk_steps(path.length)
+    if start is None:
+        start = env.now
+    total, entries = _plan(path)
     cut = total if total <= limit else max(limit, 0) + 1
     body.start_walk(path, start)
-    for i in path.room_changes:
-        at = walk_steps(path.cumulative[i])
+    for at, room, point in entries:
         if at >= cut:
             break
-        done = yield from T.hold(rt, agent_id, int(start + at - env.now), interruptible)
-        if not done.success:
-            return _stop(rt, agent_id, INTERRUPTED)
-        rt.entered(agent_id, path.rooms[i])
-        look(rt, agent_id, path.points[i], path.rooms[i])
-    done = yield from T.hold(rt, agent_id, int(start + cut - env.now), interruptible)
-    if not done.success:
-        return _stop(rt, agent_id, INTERRUPTED)
+        steps = int(start + at - env.now)
+        if steps > 0:
+            if interruptible:
+                try:
+                    yield T.CuttableHold(env, steps)
+                except simpy.Interrupt:
+                    return _stop(rt, agent_id, INTERRUPTED)
+            else:
+                yield env.timeout(steps)
+        rt.entered(agent_id, room)
+        look(rt, agent_id, point, room)
+    steps = int(start + cut - env.now)
+    if steps > 0:
+        if interruptible:
+            try:
+                yield T.CuttableHold(env, steps)
+            except simpy.Interrupt:
+                return _stop(rt, agent_id, INTERRUPTED)
+        else:
+            yield env.timeout(steps)
     return _stop(rt, agent_id, ARRIVED if cut == total else CUT)
 
 
@@ -120,26 +162,66 @@ def explore(rt: Runtime, agent_id: str, room: str) -> T.SkillGen:
 
     A known name that is not a room has no furniture: an empty queue, which succeeds after
     one act and the report (O explore/oracle_explore_skill.py:92, 163-177).
+
+    A stop inside the room that nothing else can happen before (:func:`_quiet_until`) is
+    reached without a clock event: the agent walks there and looks at the stop's instant
+    while the clock stays where it is, and the next walk that needs the clock waits from
+    then on. The last stop always waits on the clock, so the action ends at its instant.
     """
     if room not in rt.geo.room_centre:
         yield rt.env.timeout(EXPLORE.steps)
         return T.OK
     env = rt.env
     interruptible = rt.config.options.interrupt_on_message
-    start = env.now
+    start = now = env.now
     body = rt.bodies[agent_id]
-    for furniture in rt.graphs[agent_id].furniture_of_room[room]:
-        point = rt.geo.furniture_point[furniture]
-        path = rt.geo.path(body.position, point, body.room, room)
+    path_of, point_of = rt.geo.path, rt.geo.furniture_point
+    tour = rt.graphs[agent_id].furniture_of_room[room]
+    last = len(tour) - 1
+    for k, furniture in enumerate(tour):
+        path = path_of(body.position, point_of[furniture], body.room, room)
+        if k < last:
+            total, entries = _plan(path)
+            if not entries and total <= start + EXPLORE_LIMIT - now:
+                arrive = now + total
+                if _quiet_until(rt, arrive):
+                    body.start_walk(path, now)
+                    if rt.log.recording:  # as walk's own stop logs it, at the stop's instant
+                        rt.log.later(
+                            partial(_walk_event, agent_id, path, body.move_start, arrive, ARRIVED)
+                        )
+                    body.stop_walk(arrive, arrived=True)
+                    now = arrive
+                    look(rt, agent_id, now=now)
+                    continue
         end = yield from walk(
-            rt, agent_id, path, int(start + EXPLORE_LIMIT - env.now), interruptible
+            rt, agent_id, path, int(start + EXPLORE_LIMIT - now), interruptible, now
         )
+        now = env.now
         if end == INTERRUPTED:
             return T.OK
         if end == CUT:
             return T.fail(EXPLORE.reason("timeout"))
         look(rt, agent_id)
     return T.OK
+
+
+def _quiet_until(rt: Runtime, instant: float) -> bool:
+    """Whether nothing but this agent's walk can happen until ``instant``, that included.
+
+    True when no agent waits for its decision now (its action may send or change things
+    at this instant), the clock's next event comes after it (every other process and
+    delivery waits on one), it is before the step limit (the engine stops the clock
+    there), and no probe watches (a test's probe reads the clock at each look). The
+    agent's stops before then see what they would see at their instants, and the events
+    after keep their order.
+    """
+    return (
+        not rt.asking
+        and rt.probe is None
+        and instant < rt.config.limits.step_limit
+        and rt.env.peek() > instant
+    )
 
 
 def rearrange(rt: Runtime, agent_id: str, args: tuple[str, ...]) -> T.SkillGen:
