@@ -85,9 +85,15 @@ def _check_or_store(path: Path, meta: dict[str, object], wanted: dict[str, str])
 
 
 def _refuse(path: Path, field: str, then: object, now: object) -> None:
+    # Lines of an older oracle cannot be made again: only leaving the oracle out resumes.
+    fix = (
+        "resume with --no-oracle (the agents' lines) or choose another --out"
+        if field == "oracle.oracle_version"
+        else "use the same options or choose another --out"
+    )
     raise ConfigMismatchError(
         f"{path} was made with a different configuration ({field}: {json.dumps(then)} then, "
-        f"{json.dumps(now)} now); use the same options or choose another --out"
+        f"{json.dumps(now)} now); {fix}"
     )
 
 

@@ -137,3 +137,17 @@ def test_a_carried_walk_is_scheduled_as_the_simulator_scores_it() -> None:
         if held is not None and held.startswith("vase") and a.step.name == "navigate"
     ]
     assert walks and any(w.after for w in walks)
+
+
+def test_lines_of_an_older_oracle_are_refused_saying_how_to_resume(tmp_path: Path) -> None:
+    out = tmp_path / "ablation"
+    RunDir.open(
+        out, {"agents": "scripted"}, resume=False, dataset_checksum=_request(None).checksum
+    ).close()
+    run_oracle(_request(out, replay=False))
+    run_file = out / "run.json"
+    meta = json.loads(run_file.read_text(encoding="utf-8"))
+    del meta["oracle"]["oracle_version"]  # as a run directory made before the version tag
+    run_file.write_text(json.dumps(meta), encoding="utf-8")
+    with pytest.raises(ConfigMismatchError, match=r"oracle\.oracle_version.*--no-oracle"):
+        run_oracle(_request(out, replay=False))
