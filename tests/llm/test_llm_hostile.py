@@ -18,13 +18,13 @@ from cpartnr.llm.answers import answer_limit
 from cpartnr.llm.cache import ResponseCache
 from cpartnr.llm.client import LLMClient, LLMRequest
 from cpartnr.llm.options import LLMOptions
-from tests.llm.hostile_server import BOMB_BYTES, GOOD, HostileServer
+from tests.llm.misbehaving import BOMB_BYTES, GOOD, Misbehaving
 
 CHAT = LLMRequest(messages=({"role": "user", "content": "hi"},))
 KEY = "sk-test-0123456789abcdefSECRET"
 
 
-def options(server: HostileServer, tmp_path: Path, **more: object) -> LLMOptions:
+def options(server: Misbehaving, tmp_path: Path, **more: object) -> LLMOptions:
     fields: dict[str, object] = {
         "urls": [server.url],
         "model": "m",
@@ -45,7 +45,7 @@ def peak_rss_mb() -> float:
 async def test_an_answer_over_the_bound_is_a_fault_retried_then_good(
     tmp_path: Path, kind: str
 ) -> None:
-    with HostileServer([kind, "good"]) as server:
+    with Misbehaving(answers=[kind, "good"]) as server:
         before = peak_rss_mb()
         started = time.monotonic()
         async with LLMClient(options(server, tmp_path)) as client:
@@ -60,7 +60,7 @@ async def test_an_answer_over_the_bound_is_a_fault_retried_then_good(
 
 async def test_the_bound_is_a_small_multiple_of_max_tokens(tmp_path: Path) -> None:
     assert answer_limit(256) < 200_000 < 10 * 1024 * 1024
-    with HostileServer(["big"]) as server:
+    with Misbehaving(answers=["big"]) as server:
         async with LLMClient(options(server, tmp_path)) as client:
             with pytest.raises(LLMError, match=r"larger than [\d,]+ bytes"):
                 await client.complete(CHAT)
@@ -68,16 +68,16 @@ async def test_the_bound_is_a_small_multiple_of_max_tokens(tmp_path: Path) -> No
 
 @pytest.mark.parametrize("kind", ["null", "empty", "length"])
 async def test_an_incomplete_answer_is_not_cached(tmp_path: Path, kind: str) -> None:
-    with HostileServer([kind]) as bad:
+    with Misbehaving(answers=[kind]) as bad:
         async with LLMClient(options(bad, tmp_path)) as client:
             first = await client.complete(CHAT)
         assert not first.cached
     assert ResponseCache(tmp_path / "cache.sqlite").stats().entries == 0
-    with HostileServer(["good"]) as good:
+    with Misbehaving(answers=["good"]) as good:
         async with LLMClient(options(good, tmp_path)) as client:
             again = await client.complete(CHAT)
         assert not again.cached and again.text == GOOD and good.posts == 1
-    with HostileServer(["good"]) as third:
+    with Misbehaving(answers=["good"]) as third:
         async with LLMClient(options(third, tmp_path)) as client:
             replay = await client.complete(CHAT)
         assert replay.cached and replay.text == GOOD and third.posts == 0
@@ -86,7 +86,7 @@ async def test_an_incomplete_answer_is_not_cached(tmp_path: Path, kind: str) -> 
 async def test_a_bad_answer_an_older_cache_holds_is_not_replayed(tmp_path: Path) -> None:
     from cpartnr.llm.cache import CachedResponse
 
-    with HostileServer(["good"]) as good:
+    with Misbehaving(answers=["good"]) as good:
         async with LLMClient(options(good, tmp_path)) as client:
             stored = ResponseCache(tmp_path / "cache.sqlite")
             stored.put(client.key(CHAT), "m", CachedResponse("", 1, 0, 0.1, "stop"))
@@ -99,7 +99,7 @@ async def test_a_bad_answer_an_older_cache_holds_is_not_replayed(tmp_path: Path)
 async def test_cut_answers_are_kept_only_when_asked_and_under_their_own_key(
     tmp_path: Path,
 ) -> None:
-    with HostileServer(["length"]) as server:
+    with Misbehaving(answers=["length"]) as server:
         async with LLMClient(options(server, tmp_path, keep_cut_answers=True)) as keep:
             await keep.complete(CHAT)
             kept_key = keep.key(CHAT)

@@ -12,13 +12,13 @@ import sys
 from pathlib import Path
 
 from cpartnr.llm.server import listener_owned_by
-from tests.llm.hostile_server import HostileServer
+from tests.llm.misbehaving import Misbehaving
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_a_busy_port_is_refused_in_one_sentence() -> None:
-    with HostileServer(["good"], models=("smollm2-135m-instruct",)) as other:
+    with Misbehaving(["smollm2-135m-instruct"], answers=["good"]) as other:
         port = int(other.url.rsplit(":", 1)[1].split("/")[0])
         done = subprocess.run(
             [sys.executable, "-m", "cpartnr", "llm", "serve", "--port", str(port)],
@@ -35,7 +35,7 @@ def test_a_busy_port_is_refused_in_one_sentence() -> None:
 
 
 def test_the_listener_of_a_port_is_told_by_its_process() -> None:
-    with HostileServer(["good"]) as server:
+    with Misbehaving(answers=["good"]) as server:
         port = int(server.url.rsplit(":", 1)[1].split("/")[0])
         assert listener_owned_by(os.getpid(), port) is True
         child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])

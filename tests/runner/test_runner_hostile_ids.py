@@ -7,32 +7,23 @@ results through ``--save-events``; a scene id did the same to a run.json.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from cpartnr.errors import WriteError
 from cpartnr.io import inside
+from tests import child
 from tests.runner.helpers import invoke
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    """The real command line in a child process."""
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
-    return subprocess.run(
-        [sys.executable, "-m", "cpartnr", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    """The real command line in a child process (the test's own cache, not one in cwd)."""
+    return child.cli(*args, cwd=cwd, own_cache=False)
 
 
 def hostile_split(root: Path, episode_id: str = "tiny_move", scene_id: str = "tiny_house") -> Path:

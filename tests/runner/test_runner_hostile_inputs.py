@@ -7,28 +7,14 @@ episodes.jsonl a UnicodeDecodeError (verify too); a 5,000-deep TOML a RecursionE
 
 from __future__ import annotations
 
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.child import ROOT, cli
+
 DATA = ROOT / "tests" / "data"
-
-
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "CPARTNR_CACHE_DIR": str(cwd / "cache")}
-    return subprocess.run(
-        [sys.executable, "-m", "cpartnr", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
 
 
 def split_of(root: Path, episodes: bytes) -> Path:

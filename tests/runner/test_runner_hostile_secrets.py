@@ -8,14 +8,12 @@ configuration.tex. Through the real command line, against a real server on 127.0
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
-from tests.llm.hostile_server import HostileServer
+from tests import child
+from tests.llm.misbehaving import Misbehaving
 
-ROOT = Path(__file__).resolve().parents[2]
 KEY = "sk-header-0123456789abcdefSECRET"
 EXTRA_KEY = "sk-extra-9876543210SECRET"
 
@@ -23,16 +21,7 @@ EXTRA_KEY = "sk-extra-9876543210SECRET"
 def cli(
     *args: str, cwd: Path, extra_env: dict[str, str] | None = None
 ) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENAI_API_KEY": KEY, **(extra_env or {})}
-    env["CPARTNR_CACHE_DIR"] = str(cwd / "cache")
-    return subprocess.run(
-        [sys.executable, "-m", "cpartnr", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    return child.cli(*args, cwd=cwd, timeout=180, env={"OPENAI_API_KEY": KEY, **(extra_env or {})})
 
 
 def leaks(root: Path) -> list[str]:
@@ -51,7 +40,7 @@ def test_no_secret_in_any_file_of_a_run_its_report_its_view_or_its_output(
 ) -> None:
     out = tmp_path / "run"
     extra = json.dumps({"api_key": EXTRA_KEY, "top_p": 0.9})
-    with HostileServer(["401"]) as server:
+    with Misbehaving(answers=["401"]) as server:
         done = cli(
             "run", "--agents", "llm", "--llm", server.url, "--model", "m",
             "--split", str(tiny_split), "--out", str(out), "--limit", "1",
@@ -87,7 +76,7 @@ def test_no_secret_in_the_logs_of_a_ray_sweep(tmp_path: Path, tiny_split: Path) 
     out = tmp_path / "run"
     extra = json.dumps({"api_key": EXTRA_KEY})
     try:
-        with HostileServer(["401"]) as server:
+        with Misbehaving(answers=["401"]) as server:
             done = cli(
                 "run", "--agents", "llm", "--llm", server.url, "--model", "m",
                 "--split", str(tiny_split), "--out", str(out), "--limit", "1",

@@ -9,10 +9,7 @@ outside-every-room agent positions were tracebacks. Finding 13: lax values.
 from __future__ import annotations
 
 import json
-import os
-import resource
 import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,8 +18,9 @@ import pytest
 
 from cpartnr.errors import InputFileError
 from cpartnr.tasks.models import Episode
+from tests import child
+from tests.child import ROOT
 
-ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "tests" / "data"
 Edit = Callable[[dict[str, Any]], None]
 
@@ -31,25 +29,12 @@ MEMORY_LIMIT = 3 << 30
 """The child's address space: a command that grows past it fails, not the machine."""
 
 
-def _limit_memory() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-
-
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     """The real command line in a child process, with a time and a memory limit.
 
     A hang or a runaway (``number: 1000000000`` once grew past 4.8 GB) fails the test.
     """
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "CPARTNR_CACHE_DIR": str(cwd / "cache")}
-    return subprocess.run(
-        [sys.executable, "-m", "cpartnr", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        preexec_fn=_limit_memory,
-    )
+    return child.cli(*args, cwd=cwd, timeout=60, preexec_fn=child.memory_limit(MEMORY_LIMIT))
 
 
 def first_episode() -> dict[str, Any]:
