@@ -304,6 +304,16 @@ def _serve(script: Path, port: int) -> subprocess.Popen[bytes]:
     raise AssertionError("the test server did not start")
 
 
+def _slow_server(tmp_path: Path) -> tuple[Path, int, subprocess.Popen[bytes]]:
+    """SERVER started on a free port: its script (to start it again), the port, the process."""
+    script = tmp_path / "server.py"
+    script.write_text(SERVER)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    return script, port, _serve(script, port)
+
+
 def _llm_sweep(split: Path, out: Path, port: int, *more: str) -> subprocess.Popen[str]:
     return cli(
         "run", "--agents", "llm", "--llm", f"http://127.0.0.1:{port}/v1", "--model", "m",
@@ -315,12 +325,7 @@ def _llm_sweep(split: Path, out: Path, port: int, *more: str) -> subprocess.Pope
 def test_a_sweep_pauses_while_its_server_is_down_and_goes_on_when_it_is_back(
     tmp_path: Path, tiny_split: Path
 ) -> None:
-    script = tmp_path / "server.py"
-    script.write_text(SERVER)
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    server = _serve(script, port)
+    script, port, server = _slow_server(tmp_path)
     out = tmp_path / "run"
     sweep = _llm_sweep(tiny_split, out, port, "--server-wait", "60")
     try:
@@ -344,12 +349,7 @@ def test_a_sweep_pauses_while_its_server_is_down_and_goes_on_when_it_is_back(
 def test_a_server_that_stays_down_fails_its_episodes_after_the_wait(
     tmp_path: Path, tiny_split: Path
 ) -> None:
-    script = tmp_path / "server.py"
-    script.write_text(SERVER)
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    server = _serve(script, port)
+    _, port, server = _slow_server(tmp_path)
     out = tmp_path / "run"
     sweep = _llm_sweep(tiny_split, out, port, "--server-wait", "2")
     try:
@@ -365,12 +365,7 @@ def test_a_server_that_stays_down_fails_its_episodes_after_the_wait(
 
 
 def test_first_ctrl_c_stops_an_llm_sweep_with_one_line(tmp_path: Path, mini_split: Path) -> None:
-    script = tmp_path / "server.py"
-    script.write_text(SERVER)
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    server = _serve(script, port)
+    _, port, server = _slow_server(tmp_path)
     out = tmp_path / "run"
     sweep = _llm_sweep(mini_split, out, port)
     try:
