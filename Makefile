@@ -69,8 +69,11 @@ lint: install
 typecheck: install
 	$(BIN)/mypy
 
+# One pytest worker per usable core (pytest-xdist); a file runs whole on one worker, so a
+# module's heavy fixture starts once. PYTEST_WORKERS=1 runs in this process, in file order.
+PYTEST_WORKERS ?= auto
 pytest: install
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q $(if $(filter 1,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 
 clean:
 	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache

@@ -1,7 +1,15 @@
-"""Fixtures every test area shares: the handmade tiny house of tests/data, a private cache."""
+"""Fixtures every test area shares: the handmade tiny house of tests/data, a private cache.
+
+Under pytest-xdist (``make test`` runs ``pytest -n auto --dist loadfile``) each worker is
+its own process with its own temporary folders, caches and session fixtures; a test file
+runs whole on one worker, so a module's heavy fixture (a Ray instance, a real run, a
+browser) starts once. The files with a ``slow`` or ``integration`` test go first, so the
+longest ones do not start last and leave one worker running alone at the end.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -17,6 +25,23 @@ DATA = Path(__file__).resolve().parent / "data"
 # machine made a property test's first example miss hypothesis's default 200 ms).
 settings.register_profile("cpartnr", deadline=None)
 settings.load_profile("cpartnr")
+
+
+LONG_MARKS = ("slow", "integration")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """On an xdist worker: files with a slow or integration test first, else in file order.
+
+    The order of files is kept among the long ones and among the others, and a file's
+    tests keep theirs; a run without xdist is left in plain file order.
+    """
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        return
+    long_files = {
+        item.path for item in items if any(item.get_closest_marker(m) for m in LONG_MARKS)
+    }
+    items.sort(key=lambda item: item.path not in long_files)
 
 
 @pytest.fixture(scope="session")
