@@ -71,9 +71,10 @@ typecheck: install
 
 # One pytest worker per usable core (pytest-xdist); a file runs whole on one worker, so a
 # module's heavy fixture starts once. PYTEST_WORKERS=1 runs in this process, in file order.
+# The 20 slowest tests are listed at the end (the figures the speed notes quote).
 PYTEST_WORKERS ?= auto
 pytest: install
-	$(BIN)/pytest -q $(if $(filter 1,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
+	$(BIN)/pytest -q --durations=20 $(if $(filter 1,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 
 clean:
 	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache
