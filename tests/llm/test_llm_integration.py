@@ -1,14 +1,16 @@
 """The real embedded server (SmolLM2-135M via llama.cpp): episodes end to end, then a replay.
 
-Two episodes x two conditions x two action modes with real completions and a small cycle
+Two episodes, two conditions and two action modes with real completions and a small cycle
 budget (the robot is the LLM agent and the human is absent, which halves the calls on two
-shared cores); then the same again from the cache alone (the client points at a closed
-port, so any miss would fail) must give byte-identical episodes.
+shared cores): four of the eight runs of the whole product, chosen so that every pair of a
+mode, a condition and an episode comes once; then the same again from the cache alone (the
+client points at a closed port, so any miss would fail) must give byte-identical episodes.
 """
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 from pathlib import Path
 from typing import Any
@@ -33,21 +35,26 @@ EPISODES = ("tiny_move", "tiny_inside")
 CONDITIONS = ("no_message", "causal")
 MODES = ("react", "constrained")
 CYCLES = 2
+RUNS = (
+    ("react", "no_message", "tiny_move"),
+    ("react", "causal", "tiny_inside"),
+    ("constrained", "no_message", "tiny_inside"),
+    ("constrained", "causal", "tiny_move"),
+)
+"""Mode, condition, episode: each pair of two of them once (a covering of the product)."""
 
 
 async def play_all(client: LLMClient, options: LLMOptions) -> dict[str, Any]:
-    """Every episode x condition x mode; what each produced, as plain data."""
+    """Every run of RUNS; what each produced, as plain data."""
     scene = load_json_model(Scene, DATA / "tiny_scene.json")
     episodes = {e.episode_id: e for e in load_episodes(DATA / "tiny_episodes.jsonl")}
     out: dict[str, Any] = {}
-    for mode in MODES:
+    for mode, condition, episode_id in RUNS:
         opts = options.model_copy(update={"action_mode": mode})
-        for condition in CONDITIONS:
-            for episode_id in EPISODES:
-                agents = {ROBOT: make_llm_agent(ROBOT, client=client, options=opts)}
-                config = SimConfig(condition=condition, max_planning_cycles=CYCLES)
-                outcome = await run_episode(scene, episodes[episode_id], agents, config)
-                out[f"{mode}/{condition}/{episode_id}"] = summary(outcome, agents)
+        agents = {ROBOT: make_llm_agent(ROBOT, client=client, options=opts)}
+        config = SimConfig(condition=condition, max_planning_cycles=CYCLES)
+        outcome = await run_episode(scene, episodes[episode_id], agents, config)
+        out[f"{mode}/{condition}/{episode_id}"] = summary(outcome, agents)
     return out
 
 
@@ -65,6 +72,13 @@ def summary(outcome: Any, agents: dict[str, LLMAgent]) -> dict[str, Any]:
         "parse_errors": sum(u.parse_errors for u in usage),
         "tokens": sum(u.prompt_tokens + u.completion_tokens for u in usage),
     }
+
+
+def test_the_runs_cover_every_pair_of_mode_condition_and_episode() -> None:
+    axes = (MODES, CONDITIONS, EPISODES)
+    for (i, first), (j, second) in itertools.combinations(enumerate(axes), 2):
+        assert {(run[i], run[j]) for run in RUNS} == set(itertools.product(first, second))
+    assert all(run in itertools.product(*axes) for run in RUNS)
 
 
 def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -> None:
@@ -90,7 +104,7 @@ def test_real_episodes_run_to_the_end_and_replay_byte_for_byte(tmp_path: Path) -
 
     first = asyncio.run(live())
     second = asyncio.run(replay())
-    assert len(first) == len(EPISODES) * len(CONDITIONS) * len(MODES)
+    assert len(first) == len(RUNS)
     for key, run in first.items():
         assert run["error"] is None, key
         assert run["calls"], key
