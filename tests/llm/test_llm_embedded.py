@@ -14,6 +14,7 @@ from cpartnr.protocol.agent import ROBOT
 from tests.agents.test_agents_llm import obs, view
 
 pytestmark = pytest.mark.integration
+CALLS = 3
 
 
 async def test_a_long_history_is_cut_and_never_gets_an_http_400() -> None:
@@ -22,15 +23,18 @@ async def test_a_long_history_is_cut_and_never_gets_an_http_400() -> None:
         agent = LLMAgent(ROBOT, client=client)
         agent.reset(view())
         prompt_tokens = []
-        # Each observation is about 1,000 tokens: the 4,096 of the context overflow on the
-        # fourth call without a cut (the old failure was an HTTP 400 there).
-        for step in range(6):
-            text = f"Successful execution! step {step}. " + "The cup_1 is on table_2. " * 130
+        # The first observation is short (it is in the opening, which is never cut); each
+        # later one is about 1,800 tokens: the 4,096 of the context overflow on the third
+        # call without a cut (the old failure was an HTTP 400 there). The fewest calls
+        # that need a cut: half the prompt evaluation of six calls of 1,000 tokens.
+        for step in range(CALLS):
+            text = f"Successful execution! step {step}. "
+            text += "The cup_1 is on table_2. " * (180 if step else 0)
             await agent.act(obs(text, step))
             prompt_tokens += [call.prompt_tokens for call in agent.drain_calls()]
         assert client.tokens.method == "/extras/tokenize/count"
     usage = agent.usage()
-    assert usage.calls == 6 and usage.history_cuts >= 1
+    assert usage.calls == CALLS and usage.history_cuts >= 1
     assert max(prompt_tokens) + options.max_tokens <= LOCAL_N_CTX
     assert max(prompt_tokens) > LOCAL_N_CTX // 2  # the history was long, not emptied
 
