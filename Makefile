@@ -69,8 +69,12 @@ lint: install
 typecheck: install
 	$(BIN)/mypy
 
+# One pytest worker per usable core (pytest-xdist); a file runs whole on one worker, so a
+# module's heavy fixture starts once. PYTEST_WORKERS=1 runs in this process, in file order.
+# The 20 slowest tests are listed at the end (the figures the speed notes quote).
+PYTEST_WORKERS ?= auto
 pytest: install
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q --durations=20 $(if $(filter 1,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 
 clean:
 	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache
