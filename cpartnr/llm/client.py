@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import copy
-import functools
 import os
-import ssl
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
@@ -30,6 +28,10 @@ from cpartnr.errors import LLMError, scrub
 from cpartnr.llm.answers import BadBody, answer_limit, complete_answer, parse_completion, snippet
 from cpartnr.llm.cache import CachedResponse, ResponseCache, cache_key
 from cpartnr.llm.encode import Encoded, encode_body, encode_json
+from cpartnr.llm.headers import USER_AGENT as USER_AGENT
+from cpartnr.llm.headers import headers as _headers
+from cpartnr.llm.headers import post_headers as _post_headers
+from cpartnr.llm.headers import tls_context as _tls_context
 from cpartnr.llm.options import LLMOptions
 from cpartnr.llm.retry import Backoff, ServerWait, is_retryable_status, parse_retry_after
 from cpartnr.llm.tokens import TokenCounter
@@ -44,8 +46,6 @@ from cpartnr.llm.transport import (
 ChatMessage = dict[str, str]
 POOL_SIZE = 16
 """Connections of one pool; the client opens enough pools for max_in_flight requests."""
-USER_AGENT = "cpartnr"
-"""What every request says it is."""
 
 
 @dataclass(frozen=True)
@@ -414,40 +414,6 @@ class LLMClient:
             base += "/v1"
         path = "/chat/completions" if self.options.endpoint == "chat" else "/completions"
         return base + path
-
-
-@functools.cache
-def _tls_context() -> ssl.SSLContext:
-    """The default TLS context of httpx, built once per process and shared by every pool.
-
-    Building it loads the CA bundle (about 25 ms); one per pool made a 64-wide client
-    spend a tenth of a second before its first request.
-    """
-    return httpx.create_ssl_context()
-
-
-def _headers(options: LLMOptions) -> dict[str, str]:
-    key = os.environ.get(options.api_key_env, "")
-    return {"Authorization": f"Bearer {key}"} if key else {}
-
-
-def _post_headers(options: LLMOptions) -> tuple[tuple[bytes, bytes], ...]:
-    """The headers of a completion on the lean path (Host and Content-Length aside).
-
-    Raises:
-        LLMError: the API key holds a line break (it would end the header).
-    """
-    fixed = [
-        (b"Accept", b"application/json"),
-        (b"Accept-Encoding", b"gzip, deflate"),
-        (b"Content-Type", b"application/json"),
-        (b"User-Agent", USER_AGENT.encode()),
-    ]
-    for name, value in _headers(options).items():
-        if "\r" in value or "\n" in value:
-            raise LLMError(f"${options.api_key_env} holds a line break; it cannot be sent")
-        fixed.append((name.encode(), value.encode("latin-1", errors="replace")))
-    return tuple(fixed)
 
 
 def _response(answer: CachedResponse, wall: float, *, cached: bool, attempts: int) -> LLMResponse:
