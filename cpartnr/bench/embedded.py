@@ -126,7 +126,7 @@ async def _play(workload: Workload, jobs: list[Job], client: LLMClient) -> Total
 async def _measure(plan: Plan) -> tuple[Totals, int, dict[str, float | int | str]]:
     workload = Workload.load()
     workload.configs = {
-        name: config.model_copy(update={"max_planning_cycles": plan.cycles})
+        name: config.replace(max_planning_cycles=plan.cycles)
         for name, config in workload.configs.items()
     }
     jobs = workload.jobs(plan.jobs)

@@ -80,7 +80,7 @@ async def _episodes(
             agents: dict[str, Agent] = {
                 aid: LLMAgent(aid, client=client, prompts=prompts) for aid in AGENT_IDS
             }
-            config = workload.configs[condition].model_copy(update={"step_limit": step_limit})
+            config = workload.configs[condition].replace(step_limit=step_limit)
             outcome = await run_episode(
                 workload.scenes[episode.scene_id],
                 episode,

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING, ClassVar, Literal, get_args
+from typing import TYPE_CHECKING, ClassVar, Literal, Self, get_args
 
 from pydantic import (
     BaseModel,
@@ -329,7 +329,7 @@ class SimConfig(BaseModel):
         holder: BaseModel = self if flat.part is None else getattr(self, flat.part)
         return getattr(holder, flat.field)
 
-    def replace(self, **changes: object) -> SimConfig:
+    def replace(self, **changes: object) -> Self:
         """A copy with some options changed (flat names, or whole groups), validated.
 
         Unlike ``model_copy(update=)``, which takes any value as it is.
@@ -354,6 +354,18 @@ class SimConfig(BaseModel):
                 assert isinstance(group, dict)
                 group[flat.field] = value
         return type(self).model_validate(data)
+
+    def model_copy(self, *, update: Mapping[str, object] | None = None, deep: bool = False) -> Self:
+        """A copy; with ``update``, the same as :meth:`replace` (flat names or groups, validated).
+
+        Pydantic's own ``model_copy(update=)`` sets the attributes as given, unvalidated: on
+        the nested configuration a flat name (``step_limit``) would be set beside the groups
+        and change nothing the simulator reads.
+
+        Raises:
+            pydantic.ValidationError: a changed value is not valid, or names no option.
+        """
+        return self.replace(**update) if update else super().model_copy(deep=deep)
 
     def capped(self, calls: int) -> bool:
         """Whether an agent's call number ``calls`` is discarded and the agent made Done.

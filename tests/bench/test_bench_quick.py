@@ -33,3 +33,7 @@ def test_quick_bench_runs_every_benchmark(tmp_path: Path) -> None:
     assert ("sweep", "wall_2_workers") in names
     for bench in BENCHMARKS:
         assert f"bench {bench}" in result.output
+    # Quick mode's embedded run is one episode of at most 2 cycles per agent: each agent's
+    # calls are its 2 and the capped third (SimConfig.capped).
+    embedded = next(f for f in figures if f["name"] == "s_per_cycle")
+    assert 1 <= embedded["details"]["calls"] <= 2 * 3, embedded["details"]

@@ -113,6 +113,20 @@ def test_replace_takes_flat_names_and_whole_groups() -> None:
         base.replace(range=-1)
 
 
+def test_model_copy_with_an_update_is_replace_and_validates() -> None:
+    # pydantic's own model_copy(update=) would set step_limit beside the groups, unread.
+    base = SimConfig(latency=2)
+    copied = base.model_copy(update={"step_limit": 7, "max_planning_cycles": 2})
+    assert copied == base.replace(step_limit=7, max_planning_cycles=2)
+    assert copied.limits.step_limit == 7 and copied.limits.max_planning_cycles == 2
+    assert copied.channel.latency == 2 and "step_limit" not in copied.__dict__
+    assert base.model_copy() == base and base.model_copy(deep=True) == base
+    with pytest.raises(ValidationError):
+        base.model_copy(update={"step_limit": -1})
+    with pytest.raises(ValidationError):
+        base.model_copy(update={"no_such_option": 1})
+
+
 @given(
     st.floats(0, 50, allow_nan=False),
     st.integers(0, 9),
