@@ -8,7 +8,7 @@ local`` plays them. A thread polls the server process's resident memory (psutil)
 :data:`POLL_S`. The figures:
 
 - ``s_per_cycle``: the generation time of one completion (median over the calls; the
-  wait behind other episodes' calls excluded);
+  wait behind other episodes' calls excluded), against :data:`CYCLE_TARGET` (3 s);
 - ``prompt_tokens_per_cycle``: prompt tokens per call, as the server counted them;
 - ``reused_share``: the share of the prompt tokens that the agent's previous prompt
   began with (what the prefix cache can skip), over all calls;
@@ -35,6 +35,7 @@ from cpartnr.llm.server import CACHE_BYTES, LocalServer
 from cpartnr.protocol.agent import AGENT_IDS
 
 TARGET = Target(2.0, "max", "embedded server's peak RSS <= 2 GiB over a 5-condition val set")
+CYCLE_TARGET = Target(3.0, "max", "median <= 3 s per planning cycle (issue 26)")
 POLL_S = 0.1
 
 
@@ -174,7 +175,7 @@ def run(quick: bool) -> list[Figure]:
     details["mean_s_per_cycle"] = round(statistics.fmean(totals.walls or [0.0]), 3)
     name = "embedded-llm"
     return [
-        summarize(name, "s_per_cycle", "s", totals.walls or [0.0], details=details),
+        summarize(name, "s_per_cycle", "s", totals.walls or [0.0], CYCLE_TARGET, details),
         summarize(name, "prompt_tokens_per_cycle", "tokens", [per_cycle]),
         summarize(name, "reused_share", "of prompt", [share]),
         summarize(name, "peak_rss", "GiB", [peak / 2**30], TARGET),
