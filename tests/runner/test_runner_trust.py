@@ -436,16 +436,23 @@ def clean_mini(tmp_path_factory: pytest.TempPathFactory, mini_split: Path) -> li
     return comparable(out)
 
 
+def ray_sweep_under_way(
+    tmp_path: Path, split: Path
+) -> tuple[tuple[str, ...], Path, subprocess.Popen[str], list[psutil.Process]]:
+    """A Ray sweep started, with a first line written: its args, folder, process and tree."""
+    out = tmp_path / "run"
+    args = (*RAY, "--split", str(split), "--out", str(out))
+    proc = cli(*args)
+    wait_for_lines(out / "results.jsonl", 1, timeout=180)
+    return args, out, proc, ray_tree(proc.pid)
+
+
 @pytest.mark.slow
 @needs_ray
 def test_first_ctrl_c_stops_a_ray_sweep_within_2_s_and_resume_equals_a_clean_run(
     tmp_path: Path, mini_split: Path, clean_mini: list[str]
 ) -> None:
-    out = tmp_path / "run"
-    args = (*RAY, "--split", str(mini_split), "--out", str(out))
-    proc = cli(*args)
-    wait_for_lines(out / "results.jsonl", 1, timeout=180)
-    tree = ray_tree(proc.pid)
+    args, out, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
     started = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -469,10 +476,7 @@ def test_first_ctrl_c_stops_a_ray_sweep_within_2_s_and_resume_equals_a_clean_run
 @pytest.mark.slow
 @needs_ray
 def test_a_second_ctrl_c_stops_a_ray_sweep_at_once(tmp_path: Path, mini_split: Path) -> None:
-    out = tmp_path / "run"
-    proc = cli(*RAY, "--split", str(mini_split), "--out", str(out))
-    wait_for_lines(out / "results.jsonl", 1, timeout=180)
-    tree = ray_tree(proc.pid)
+    _, _, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
     os.killpg(proc.pid, signal.SIGINT)
     os.killpg(proc.pid, signal.SIGINT)
     started = time.monotonic()
@@ -489,11 +493,7 @@ def test_a_second_ctrl_c_stops_a_ray_sweep_at_once(tmp_path: Path, mini_split: P
 def test_a_killed_ray_driver_resumes_to_a_clean_run_and_leaves_no_process(
     tmp_path: Path, mini_split: Path, clean_mini: list[str]
 ) -> None:
-    out = tmp_path / "run"
-    args = (*RAY, "--split", str(mini_split), "--out", str(out))
-    proc = cli(*args)
-    wait_for_lines(out / "results.jsonl", 1, timeout=180)
-    tree = ray_tree(proc.pid)
+    args, out, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
     proc.kill()  # SIGKILL to the driver alone: nothing of cpartnr runs after this
     proc.communicate(timeout=30)
     # The next run copes with what is left (its own new local instance).
