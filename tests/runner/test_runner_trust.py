@@ -132,10 +132,8 @@ def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
-def test_a_second_ctrl_c_stops_at_once(tmp_path: Path) -> None:
-    out = tmp_path / "run"
-    proc = cli(*SWEEP, "--out", str(out))
-    wait_for_lines(out / "results.jsonl", 1)
+def two_ctrl_c_stop_at_once(proc: subprocess.Popen[str]) -> None:
+    """Two SIGINTs to the process group: gone within 2 s, exit code 130, no traceback."""
     os.killpg(proc.pid, signal.SIGINT)
     os.killpg(proc.pid, signal.SIGINT)
     started = time.monotonic()
@@ -143,6 +141,13 @@ def test_a_second_ctrl_c_stops_at_once(tmp_path: Path) -> None:
     assert time.monotonic() - started < 2.0
     assert proc.returncode == 130, err
     assert "Traceback" not in err, err
+
+
+def test_a_second_ctrl_c_stops_at_once(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = cli(*SWEEP, "--out", str(out))
+    wait_for_lines(out / "results.jsonl", 1)
+    two_ctrl_c_stop_at_once(proc)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
@@ -477,13 +482,7 @@ def test_first_ctrl_c_stops_a_ray_sweep_within_2_s_and_resume_equals_a_clean_run
 @needs_ray
 def test_a_second_ctrl_c_stops_a_ray_sweep_at_once(tmp_path: Path, mini_split: Path) -> None:
     _, _, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
-    os.killpg(proc.pid, signal.SIGINT)
-    os.killpg(proc.pid, signal.SIGINT)
-    started = time.monotonic()
-    _, err = proc.communicate(timeout=30)
-    assert time.monotonic() - started < 2.0
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err, err
+    two_ctrl_c_stop_at_once(proc)
     time.sleep(0.5)  # SIGKILL was sent, not waited for
     assert not running(tree), running(tree)
 
