@@ -12,6 +12,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import psutil
@@ -441,6 +442,21 @@ def clean_mini(tmp_path_factory: pytest.TempPathFactory, mini_split: Path) -> li
     return comparable(out)
 
 
+@pytest.fixture(scope="module")
+def lingering() -> Iterator[list[psutil.Process]]:
+    """Processes a test leaves to stop by themselves, checked gone when the module ends.
+
+    A killed driver's Ray agents stop once they see it gone (about 30 s on a loaded
+    machine): the module's other tests run in that time instead of a sleep.
+    """
+    procs: list[psutil.Process] = []
+    yield procs
+    deadline = time.monotonic() + 90
+    while running(procs) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not running(procs), running(procs)
+
+
 def ray_sweep_under_way(
     tmp_path: Path, split: Path
 ) -> tuple[tuple[str, ...], Path, subprocess.Popen[str], list[psutil.Process]]:
@@ -450,6 +466,23 @@ def ray_sweep_under_way(
     proc = cli(*args)
     wait_for_lines(out / "results.jsonl", 1, timeout=180)
     return args, out, proc, ray_tree(proc.pid)
+
+
+@pytest.mark.slow
+@needs_ray
+def test_a_killed_ray_driver_resumes_to_a_clean_run_and_leaves_no_process(
+    tmp_path: Path, mini_split: Path, clean_mini: list[str], lingering: list[psutil.Process]
+) -> None:
+    args, out, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
+    proc.kill()  # SIGKILL to the driver alone: nothing of cpartnr runs after this
+    proc.communicate(timeout=30)
+    # The next run copes with what is left (its own new local instance).
+    code, _, err = run(*args, "--resume", timeout=300)
+    assert code == 0, err
+    assert comparable(out) == clean_mini
+    # Ray's processes stop with their driver: GCS and raylet within a second or so, the
+    # raylet's agents once they see it gone (checked when the module ends: `lingering`).
+    lingering.extend(tree)
 
 
 @pytest.mark.slow
@@ -484,26 +517,6 @@ def test_a_second_ctrl_c_stops_a_ray_sweep_at_once(tmp_path: Path, mini_split: P
     _, _, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
     two_ctrl_c_stop_at_once(proc)
     time.sleep(0.5)  # SIGKILL was sent, not waited for
-    assert not running(tree), running(tree)
-
-
-@pytest.mark.slow
-@needs_ray
-def test_a_killed_ray_driver_resumes_to_a_clean_run_and_leaves_no_process(
-    tmp_path: Path, mini_split: Path, clean_mini: list[str]
-) -> None:
-    args, out, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
-    proc.kill()  # SIGKILL to the driver alone: nothing of cpartnr runs after this
-    proc.communicate(timeout=30)
-    # The next run copes with what is left (its own new local instance).
-    code, _, err = run(*args, "--resume", timeout=300)
-    assert code == 0, err
-    assert comparable(out) == clean_mini
-    # Ray's processes stop with their driver: GCS and raylet within a second or so, the
-    # raylet's agents once they see it gone (about 30 s on a loaded machine).
-    deadline = time.monotonic() + 90
-    while running(tree) and time.monotonic() < deadline:
-        time.sleep(0.5)
     assert not running(tree), running(tree)
 
 
