@@ -83,6 +83,20 @@ def wait_for_lines(results: Path, n: int, timeout: float = 60) -> None:
     raise AssertionError(f"{results} never reached {n} lines")
 
 
+def ctrl_c(proc: subprocess.Popen[str], *, times: int = 1, timeout: float = 30) -> str:
+    """``times`` SIGINTs to the process group; it must end within 2 s of the first, with
+    exit code 130 and no traceback. Returns its stderr."""
+    started = time.monotonic()
+    for _ in range(times):
+        os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=timeout)
+    took = time.monotonic() - started
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert took < 2.0, took  # SIGINT to the end of the process (its stderr closed)
+    return err
+
+
 def children(pid: int) -> list[int]:
     """Processes whose parent is ``pid`` or that were in its process group."""
     found = []
@@ -111,13 +125,8 @@ def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean
     args = ("ablate", "--split", str(mini_split), "--workers", "2", "--no-oracle", "--no-report")
     proc = cli(*args, "--out", str(out))
     wait_for_lines(out / "results.jsonl", 20)
-    started = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
-    took = time.monotonic() - started
-    assert proc.returncode == 130, err
-    assert took < 2.0, took
-    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    err = ctrl_c(proc)
+    assert "KeyboardInterrupt" not in err, err
     lines = [line for line in err.splitlines() if line.startswith("interrupted:")]
     assert len(lines) == 1, err
     assert "--resume" in lines[0] and str(out) in lines[0]
@@ -133,22 +142,11 @@ def test_first_ctrl_c_stops_a_fork_sweep_with_one_line_and_resume_equals_a_clean
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
-def two_ctrl_c_stop_at_once(proc: subprocess.Popen[str]) -> None:
-    """Two SIGINTs to the process group: gone within 2 s, exit code 130, no traceback."""
-    os.killpg(proc.pid, signal.SIGINT)
-    os.killpg(proc.pid, signal.SIGINT)
-    started = time.monotonic()
-    _, err = proc.communicate(timeout=30)
-    assert time.monotonic() - started < 2.0
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err, err
-
-
 def test_a_second_ctrl_c_stops_at_once(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = cli(*SWEEP, "--out", str(out))
     wait_for_lines(out / "results.jsonl", 1)
-    two_ctrl_c_stop_at_once(proc)
+    ctrl_c(proc, times=2)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs fork and /proc")
@@ -378,17 +376,11 @@ def test_first_ctrl_c_stops_an_llm_sweep_with_one_line(tmp_path: Path, mini_spli
     sweep = _llm_sweep(mini_split, out, port)
     try:
         wait_for_lines(out / "results.jsonl", 1)
-        started = time.monotonic()
-        os.killpg(sweep.pid, signal.SIGINT)
-        _, err = sweep.communicate(timeout=30)
-        took = time.monotonic() - started
+        err = ctrl_c(sweep)
     finally:
         server.kill()
         if sweep.poll() is None:
             sweep.kill()
-    assert sweep.returncode == 130, err
-    assert took < 2.0, took
-    assert "Traceback" not in err, err
     assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
 
 
@@ -399,12 +391,8 @@ def test_ctrl_c_stops_a_grid_with_one_line(tmp_path: Path, mini_split: Path) -> 
         "--out", str(root),
     )  # fmt: skip
     wait_for_lines(root / "range=3" / "results.jsonl", 5)
-    started = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
-    assert time.monotonic() - started < 2.0
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "aborted" not in err, err
+    err = ctrl_c(proc)
+    assert "aborted" not in err, err
     assert len([x for x in err.splitlines() if x.startswith("interrupted:")]) == 1, err
 
 
@@ -491,16 +479,10 @@ def test_first_ctrl_c_stops_a_ray_sweep_within_2_s_and_resume_equals_a_clean_run
     tmp_path: Path, mini_split: Path, clean_mini: list[str]
 ) -> None:
     args, out, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
-    started = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    took = time.monotonic() - started
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err, err
+    err = ctrl_c(proc, timeout=60)
     lines = [x for x in err.splitlines() if x.startswith("interrupted:")]
     assert len(lines) == 1, err
     assert "--resume" in lines[0] and str(out) in lines[0]
-    assert took < 2.0, took  # SIGINT to the end of the process (its stderr closed)
     # The local instance was killed whole before the driver ended: nothing left running.
     assert not running(tree), running(tree)
     # Every line the summary counts is written.
@@ -515,7 +497,7 @@ def test_first_ctrl_c_stops_a_ray_sweep_within_2_s_and_resume_equals_a_clean_run
 @needs_ray
 def test_a_second_ctrl_c_stops_a_ray_sweep_at_once(tmp_path: Path, mini_split: Path) -> None:
     _, _, proc, tree = ray_sweep_under_way(tmp_path, mini_split)
-    two_ctrl_c_stop_at_once(proc)
+    ctrl_c(proc, times=2)
     time.sleep(0.5)  # SIGKILL was sent, not waited for
     assert not running(tree), running(tree)
 
@@ -530,13 +512,7 @@ def test_ctrl_c_stops_the_oracle_on_ray_within_2_s(mini_split: Path) -> None:
     assert proc.stdout is not None
     assert proc.stdout.readline().startswith("{")  # one episode solved: the actors are up
     tree = ray_tree(proc.pid)
-    started = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    took = time.monotonic() - started
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err, err
-    assert took < 2.0, took
+    ctrl_c(proc, timeout=60)
     assert not running(tree), running(tree)
 
 
