@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from importlib import metadata
 from pathlib import Path
 
@@ -15,20 +13,13 @@ import pytest
 import cpartnr
 from cpartnr.cli.schema import DIALECT, SchemaName, json_schema
 from cpartnr.llm.options import DEFAULT_URL, LLMOptions
+from tests.child import cli
 
 ROOT = Path(cpartnr.__file__).resolve().parents[1]
 
 
 def _cli(*args: str, **env: str) -> subprocess.CompletedProcess[str]:
-    environ = dict(os.environ, PYTHONPATH=str(ROOT), **env)
-    return subprocess.run(
-        [sys.executable, "-m", "cpartnr", *args],
-        cwd=ROOT,
-        env=environ,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return cli(*args, cwd=ROOT, timeout=300, env=env, own_cache=False)
 
 
 def test_version_comes_from_the_installed_metadata() -> None:

@@ -14,6 +14,7 @@ import pytest
 
 from cpartnr.agents import registry
 from cpartnr.errors import CpartnrError, UnknownNameError
+from tests.child import cli
 
 ROOT = Path(registry.__file__).resolve().parents[2]
 
@@ -65,16 +66,10 @@ def _installed_plugin(folder: Path, name: str = "waiter", dist: str = "plugpkg")
 
 
 def _cli(args: list[str], cwd: Path, path: Path | None = None) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, COLUMNS="200", NO_COLOR="1")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(path or ""), str(ROOT)) if p)
-    return subprocess.run(
-        [sys.executable, "-m", "cpartnr", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    """``python -m cpartnr`` with ``path`` (a user's packages) before the checkout."""
+    pythonpath = os.pathsep.join(p for p in (str(path or ""), str(ROOT)) if p)
+    env = {"PYTHONPATH": pythonpath, "COLUMNS": "200", "NO_COLOR": "1"}
+    return cli(*args, cwd=cwd, timeout=300, env=env, own_cache=False)
 
 
 def test_a_users_agent_class_runs_from_a_module_on_pythonpath(tmp_path: Path) -> None:
